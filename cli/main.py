@@ -1,0 +1,164 @@
+"""The ``hacaudit`` command: thin typer commands over the hacaudit library.
+
+Exit codes: 0 ok, 1 check failed, 2 usage or configuration error, 3 unreadable
+log or checkpoint. Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+
+from hacaudit.errors import ConfigError, HacauditError, LogError, OutputExistsError
+
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_UNREADABLE = 0, 1, 2, 3
+
+HELP = """Goal-based explanations for deep RL agents.
+
+Train a two-level HAC-General agent with a teacher, record every step, goal and
+plan into MCAP, and audit the agent from its logs.
+
+Exit codes: 0 ok, 1 check failed, 2 usage or configuration error, 3 unreadable log
+or checkpoint.
+"""
+
+app = typer.Typer(help=HELP, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False)
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+def fail(message: str, code: int) -> None:
+    err.print(f"[red]error:[/red] {message}", soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def guarded(fn):
+    """Run a command body, mapping hacaudit's errors to one line and an exit code."""
+    from hacaudit.checkpoint import CheckpointError
+
+    try:
+        return fn()
+    except (ConfigError, OutputExistsError) as e:
+        fail(str(e), EXIT_USAGE)
+    except (LogError, CheckpointError) as e:
+        fail(str(e), EXIT_UNREADABLE)
+    except HacauditError as e:
+        fail(str(e), EXIT_USAGE)
+
+
+@app.command()
+def train(
+    env: str = typer.Option("MountainCarContinuous-v0", help="Built-in env id."),
+    teacher: str = typer.Option("heuristic", help="heuristic, none, or module:callable."),
+    seed: int = typer.Option(0, help="Seeds the env, the networks and every random choice."),
+    steps: Optional[int] = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
+    max_wall: Optional[float] = typer.Option(None, help="Training budget in wall-clock seconds."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: a new folder under runs/)."),
+    eval_episodes: Optional[int] = typer.Option(None, help="Episodes of the final evaluation."),
+    no_log: bool = typer.Option(False, "--no-log", help="Do not record train.mcap / eval.mcap."),
+    overwrite: bool = typer.Option(False, help="Replace existing outputs in the run folder."),
+    threads: int = typer.Option(1, help="torch threads (one per process is fastest on small CPUs)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
+) -> None:
+    """Train HAC-General with Teacher; write train.mcap, checkpoint.pt and eval.mcap.
+
+    Example: hacaudit train --env MountainCarContinuous-v0 --teacher heuristic --seed 0
+    """
+
+    def body():
+        from hacaudit import run
+        from hacaudit.config import EvalConfig, TrainConfig
+        from hacaudit.envs.spec import builtin_spec
+
+        cfg = TrainConfig(env=builtin_spec(env), teacher=teacher, seed=seed, torch_threads=threads)
+        changes = {}
+        if steps is not None:
+            changes["max_env_steps"] = steps
+        if max_wall is not None:
+            changes["max_wall_s"] = max_wall
+        if eval_episodes is not None:
+            changes["eval"] = dataclasses.replace(cfg.eval, episodes=eval_episodes)
+        if changes:
+            cfg = dataclasses.replace(cfg, **changes)
+        if not isinstance(cfg.eval, EvalConfig):
+            raise ConfigError("bad eval settings")
+        folder = out_dir or run.new_run_dir(Path("runs"), cfg)
+        watchers = () if quiet else (_progress(cfg.max_env_steps, "train"),)
+        outcome = run.train(cfg, folder, record=not no_log, overwrite=overwrite, final_eval=False,
+                            watchers=watchers)
+        p = outcome.progress
+        out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
+                  f"(stopped: {p.stop_reason})")
+        if outcome.interrupted:
+            out.print(f"checkpoint: {outcome.checkpoint}")
+            if outcome.train_log:
+                out.print(f"log:        {outcome.train_log}")
+            raise typer.Exit(130)
+        ev_watch = () if quiet else (_progress(cfg.eval.episodes, "eval", per_episode=True),)
+        eval_log = None if no_log else folder / run.EVAL_LOG
+        result = run.evaluate_checkpoint(outcome.checkpoint, eval_log, episodes=cfg.eval.episodes,
+                                         overwrite=True, record=not no_log, watchers=ev_watch)
+        out.print(f"evaluation: mean return {result.mean_return:.2f} ± {result.std_return:.2f} over "
+                  f"{result.episodes} episodes, goal reach {result.mean_reach_rate:.1%}, "
+                  f"{'solved' if result.solved else 'not solved'}")
+        if outcome.train_log:
+            out.print(f"log:        {outcome.train_log}")
+        out.print(f"checkpoint: {outcome.checkpoint}")
+        if eval_log:
+            out.print(f"evaluation: {eval_log}")
+        out.print(f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out my_eval.mcap")
+
+    guarded(body)
+
+
+@app.command("eval")
+def eval_cmd(
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
+    episodes: int = typer.Option(100, help="Deterministic episodes to run."),
+    out_path: Optional[Path] = typer.Option(None, "--out", help="Evaluation log (MCAP) to write."),
+    overwrite: bool = typer.Option(False, help="Replace an existing --out file."),
+    no_plans: bool = typer.Option(False, "--no-plans", help="Do not record a plan at every step."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Evaluate a checkpoint deterministically, without the teacher, a plan logged at every step.
+
+    Example: hacaudit eval runs/x/checkpoint.pt --episodes 100 --out eval.mcap
+    """
+
+    def body():
+        from hacaudit import run
+
+        watchers = () if quiet else (_progress(episodes, "eval", per_episode=True),)
+        result = run.evaluate_checkpoint(checkpoint, out_path, episodes=episodes, overwrite=overwrite,
+                                         record=out_path is not None, plans=not no_plans, watchers=watchers)
+        out.print(f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} "
+                  f"episodes, goal reach {result.mean_reach_rate:.1%}, "
+                  f"{'solved' if result.solved else 'not solved'}")
+        if out_path:
+            out.print(f"log: {out_path}")
+
+    guarded(body)
+
+
+def _progress(total: int, name: str, per_episode: bool = False):
+    from hacaudit_cli.progress import ProgressSink
+
+    return ProgressSink(total, name, per_episode=per_episode, console=err)
+
+
+def run() -> None:
+    """Console-script entry point."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    run()

@@ -1,0 +1,7 @@
+"""hacaudit: goal-based explanations for deep RL agents.
+
+Train a two-level HAC-General agent (with a teacher), record every step, goal,
+hindsight relabelling and plan into MCAP, and audit the agent from the log.
+"""
+
+__version__ = "0.1.0"

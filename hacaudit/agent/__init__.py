@@ -1,0 +1,1 @@
+"""The two-level goal-producing agent and its learners."""

@@ -1,0 +1,190 @@
+"""The two-level goal-producing agent: what it sees, what it outputs, and its plans.
+
+* Top policy (goal picker): state -> goal = (goal state, minimum reward), inside
+  the env's goal box. It gets no end goal.
+* Bottom policy (goal reacher): (state, goal state, reward still to collect) ->
+  env action.
+
+Networks work in normalised units: every input in about [-1, 1], every output in
+[-1, 1]. This class owns the conversions, so the trainer and the planner deal
+only in env units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hacaudit.agent.learner import Learner
+from hacaudit.config import HACConfig
+from hacaudit.envs.goals import goal_distance
+from hacaudit.envs.spec import EnvSpec
+from hacaudit.events import PlanStop
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A goal in env units."""
+
+    state: np.ndarray
+    reward: float
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    goal_states: np.ndarray  #: (n, goal dims)
+    goal_rewards: np.ndarray  #: (n,)
+    stop: PlanStop
+
+
+def _finite_box(low: np.ndarray, high: np.ndarray, fallback_low, fallback_high):
+    """Centre and half-width of a box, falling back where the space is unbounded."""
+    low = np.where(np.isfinite(low), low, fallback_low)
+    high = np.where(np.isfinite(high), high, fallback_high)
+    centre = (high + low) / 2.0
+    half = np.maximum((high - low) / 2.0, 1e-8)
+    return centre, half
+
+
+class HierarchicalAgent:
+    """Both levels' learners plus the unit conversions between env and networks."""
+
+    def __init__(
+        self,
+        spec: EnvSpec,
+        hac: HACConfig,
+        obs_low: np.ndarray,
+        obs_high: np.ndarray,
+        act_low: np.ndarray,
+        act_high: np.ndarray,
+        rng: np.random.Generator,
+    ):
+        self.spec = spec
+        self.hac = hac
+        gs = spec.arrays()
+        self.goal = gs
+        self.dims = gs.dims
+        self.obs_low = np.asarray(obs_low, dtype=np.float64)
+        self.obs_high = np.asarray(obs_high, dtype=np.float64)
+        self.act_low = np.asarray(act_low, dtype=np.float64)
+        self.act_high = np.asarray(act_high, dtype=np.float64)
+        n_obs = len(self.obs_low)
+        # Observation normalisation: the observation space where it is bounded,
+        # the goal box for goal dims where it is not, else unit scale.
+        fb_low = -np.ones(n_obs)
+        fb_high = np.ones(n_obs)
+        fb_low[gs.dims], fb_high[gs.dims] = gs.low, gs.high
+        self.obs_centre, self.obs_half = _finite_box(self.obs_low, self.obs_high, fb_low, fb_high)
+        self.goal_centre, self.goal_half = _finite_box(gs.low, gs.high, gs.low, gs.high)
+        self.reward_centre = (gs.reward_high + gs.reward_low) / 2.0
+        self.reward_half = (gs.reward_high - gs.reward_low) / 2.0
+        self.act_centre = (self.act_high + self.act_low) / 2.0
+        self.act_half = (self.act_high - self.act_low) / 2.0
+
+        n_goal = len(gs.dims)
+        self.top_in = n_obs
+        self.top_out = n_goal + 1
+        self.bottom_in = n_obs + n_goal + 1
+        self.bottom_out = len(self.act_low)
+        self.top = Learner(self.top_in, self.top_out, hac.top, rng)
+        self.bottom = Learner(
+            self.bottom_in, self.bottom_out, hac.bottom, rng, q_low=-float(hac.H), q_high=0.0
+        )
+
+    # ---- unit conversions -------------------------------------------------
+
+    def top_input(self, state: np.ndarray) -> np.ndarray:
+        return (state - self.obs_centre) / self.obs_half
+
+    def bottom_input(self, state: np.ndarray, goal_state: np.ndarray, remaining: float) -> np.ndarray:
+        """Normalised state, goal offset from the state's goal dims, reward still to collect."""
+        offset = (goal_state - state[self.dims]) / self.goal_half
+        rem = remaining / self.reward_half
+        return np.concatenate([(state - self.obs_centre) / self.obs_half, offset, [rem]])
+
+    def bottom_inputs(self, states: np.ndarray, goal_state: np.ndarray, remaining: np.ndarray) -> np.ndarray:
+        """:meth:`bottom_input` for a batch of states sharing one goal state."""
+        offset = (goal_state[None, :] - states[:, self.dims]) / self.goal_half
+        rem = (remaining / self.reward_half)[:, None]
+        return np.concatenate([(states - self.obs_centre) / self.obs_half, offset, rem], axis=1)
+
+    def goal_from_action(self, a: np.ndarray) -> Goal:
+        a = np.clip(a, -1.0, 1.0)
+        state = self.goal_centre + a[:-1] * self.goal_half
+        reward = self.reward_centre + float(a[-1]) * self.reward_half
+        return Goal(state, reward)
+
+    def action_from_goal(self, goal_state: np.ndarray, goal_reward: float) -> np.ndarray:
+        a = np.empty(self.top_out)
+        a[:-1] = (goal_state - self.goal_centre) / self.goal_half
+        a[-1] = (goal_reward - self.reward_centre) / self.reward_half
+        return np.clip(a, -1.0, 1.0)
+
+    def env_action(self, a: np.ndarray) -> np.ndarray:
+        return self.act_centre + np.clip(a, -1.0, 1.0) * self.act_half
+
+    def norm_env_action(self, action: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(action, dtype=np.float64) - self.act_centre) / self.act_half, -1, 1)
+
+    def clip_goal(self, goal_state: np.ndarray, goal_reward: float) -> Goal:
+        gs = self.goal
+        return Goal(
+            np.clip(goal_state, gs.low, gs.high),
+            float(min(max(goal_reward, gs.reward_low), gs.reward_high)),
+        )
+
+    # ---- acting -----------------------------------------------------------
+
+    def propose(self, state: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None) -> Goal:
+        """The top policy's goal from ``state`` (with Gaussian noise in normalised units)."""
+        a = self.top.act(self.top_input(state))
+        if noise > 0 and rng is not None:
+            a = a + rng.normal(0.0, noise, size=a.shape)
+        return self.goal_from_action(a)
+
+    def act(
+        self,
+        state: np.ndarray,
+        goal: Goal,
+        remaining: float,
+        noise: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
+        """The bottom policy's normalised action (in [-1, 1])."""
+        a = self.bottom.act(self.bottom_input(state, goal.state, remaining))
+        if noise > 0 and rng is not None:
+            a = np.clip(a + rng.normal(0.0, noise, size=a.shape), -1.0, 1.0)
+        return a
+
+    def plan(self, state: np.ndarray, max_goals: int, stop_when_stable: bool = True) -> PlanResult:
+        """The agent's intended future from ``state``, without touching the env.
+
+        Query the top policy, assume its goal state is reached (goal dims of the
+        state replaced, the others kept), query again, up to ``max_goals`` times.
+        With ``stop_when_stable`` (Appendix E), stop after a goal that lies within
+        the reach thresholds of the state it was asked from: the agent means to
+        stay where it is.
+        """
+        s = np.array(state, dtype=np.float64)
+        states, rewards = [], []
+        stop = PlanStop.MAX_GOALS
+        thr = self.goal.thresholds
+        for _ in range(max_goals):
+            g = self.propose(s)
+            states.append(g.state)
+            rewards.append(g.reward)
+            if stop_when_stable and goal_distance(g.state, s[self.dims], thr) < 1.0:
+                stop = PlanStop.STABILISED
+                break
+            s[self.dims] = g.state
+        return PlanResult(np.array(states), np.array(rewards), stop)
+
+    # ---- persistence ------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        return {"top": self.top.state_dict(), "bottom": self.bottom.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.top.load_state_dict(state["top"])
+        self.bottom.load_state_dict(state["bottom"])

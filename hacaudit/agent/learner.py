@@ -1,0 +1,127 @@
+"""TD3 / DDPG on normalised inputs and actions: the learner at each level.
+
+The learner only does arithmetic: it samples its buffer, takes gradient steps
+and returns a metrics dict. It knows nothing about goals or logs.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+
+from hacaudit.agent.networks import Actor, Critic, NumpyActor
+from hacaudit.config import LearnerConfig
+from hacaudit.replay import ReplayBuffer
+
+
+class Learner:
+    """Actor, twin critic, targets and optimisers of one level.
+
+    ``q_low`` / ``q_high`` clip the bootstrapped target (the bottom level's Q
+    lies in [-H, 0] by construction; clipping keeps early estimates sane).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        cfg: LearnerConfig,
+        rng: np.random.Generator,
+        q_low: float = -np.inf,
+        q_high: float = np.inf,
+    ):
+        self.cfg = cfg
+        self.action_dim = action_dim
+        self.q_low, self.q_high = q_low, q_high
+        n_heads = 2 if cfg.algo == "td3" else 1
+        self.actor = Actor(obs_dim, action_dim, cfg.hidden)
+        self.critic = Critic(obs_dim, action_dim, cfg.hidden, n_heads=n_heads)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=True)
+        self._online = [*self.actor.parameters(), *self.critic.parameters()]
+        self._target = [*self.actor_target.parameters(), *self.critic_target.parameters()]
+        self.buffer = ReplayBuffer(cfg.buffer_size, obs_dim, action_dim, rng)
+        self.updates = 0
+        self.policy = NumpyActor(self.actor)
+        self._torch_gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
+
+    def act(self, x: np.ndarray) -> np.ndarray:
+        """Deterministic action for one normalised input."""
+        return self.policy(x)
+
+    def train(self, n_updates: int) -> dict[str, float]:
+        """``n_updates`` gradient steps; returns mean losses and Q statistics."""
+        if n_updates <= 0 or len(self.buffer) < self.cfg.batch_size:
+            return {}
+        cfg = self.cfg
+        delay = cfg.policy_delay if cfg.algo == "td3" else 1
+        closs = aloss = 0.0
+        n_actor = 0
+        q_sum, q_min, q_max = 0.0, np.inf, -np.inf
+        for _ in range(n_updates):
+            obs, act, rew, nobs, disc = (torch.from_numpy(x) for x in self.buffer.sample(cfg.batch_size))
+            with torch.no_grad():
+                nact = self.actor_target(nobs)
+                if cfg.algo == "td3" and cfg.target_noise > 0:
+                    noise = torch.randn(nact.shape, generator=self._torch_gen) * cfg.target_noise
+                    nact = (nact + noise.clamp(-cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1, 1)
+                q_next = self.critic_target(nobs, nact).min(dim=0).values
+                target = (rew + disc * q_next).clamp(self.q_low, self.q_high)
+            qs = self.critic(obs, act)
+            loss = (qs - target).pow(2).mean(dim=1).sum()
+            self.critic_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.critic_opt.step()
+            closs += float(loss.detach()) / len(qs)
+            q0 = qs[0].detach()
+            q_sum += float(q0.mean())
+            q_min = min(q_min, float(q0.min()))
+            q_max = max(q_max, float(q0.max()))
+            self.updates += 1
+            if self.updates % delay == 0:
+                a_loss = -self.critic(obs, self.actor(obs))[0].mean()
+                self.actor_opt.zero_grad(set_to_none=True)
+                a_loss.backward()
+                self.actor_opt.step()
+                aloss += float(a_loss.detach())
+                n_actor += 1
+                self._soft_update()
+        self.policy = NumpyActor(self.actor)
+        return {
+            "updates": n_updates,
+            "critic_loss": closs / n_updates,
+            "actor_loss": aloss / max(n_actor, 1),
+            "q_mean": q_sum / n_updates,
+            "q_min": q_min,
+            "q_max": q_max,
+        }
+
+    @torch.no_grad()
+    def _soft_update(self) -> None:
+        torch._foreach_lerp_(self._target, self._online, self.cfg.tau)
+
+    def state_dict(self) -> dict:
+        """Networks and optimisers: tensors and plain data only (weights_only loadable)."""
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.updates = int(state["updates"])
+        self.policy = NumpyActor(self.actor)

@@ -1,0 +1,1 @@
+"""Training (HAC-General with Teacher) and evaluation loops. No I/O here."""

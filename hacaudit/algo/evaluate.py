@@ -1,0 +1,107 @@
+"""Deterministic evaluation: no teacher, no noise, no subgoal tests.
+
+Episode ``i`` resets the env with seed ``cfg.eval.seed_offset + i``, so two
+evaluations of the same weights see the same episodes and give the same figures.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hacaudit.config import TrainConfig
+from hacaudit.events import (
+    Actor,
+    EnvStep,
+    EpisodeSummary,
+    EvalResult,
+    EventSink,
+    GoalOutcome,
+    GoalProposed,
+    Mode,
+    Plan,
+)
+
+
+def evaluate(
+    agent,
+    env,
+    cfg: TrainConfig,
+    episodes: int,
+    train_steps: int = 0,
+    sink: EventSink | None = None,
+    plans: bool = False,
+    on_episode=None,
+) -> EvalResult:
+    """Run ``episodes`` deterministic episodes; with a sink, record every step (and plans)."""
+    dims, thr = agent.goal.dims, agent.goal.thresholds
+    H = cfg.hac.H
+    returns, reach_rates = [], []
+    t_global = 0
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=cfg.eval.seed_offset + ep)
+        state = np.asarray(obs, dtype=np.float64)
+        ep_ret, t, goals, reached_n = 0.0, 0, 0, 0
+        terminated = truncated = False
+        while not (terminated or truncated):
+            goal = agent.propose(state)
+            if sink is not None:
+                sink.emit(GoalProposed(step=t_global, episode=ep, goal_index=goals, level=1, state=state,
+                                       goal_state=goal.state, goal_reward=goal.reward,
+                                       proposer=Actor.AGENT, subgoal_test=False))
+            collected, used = 0.0, 0
+            for _ in range(H):
+                if sink is not None and plans:
+                    pl = agent.plan(state, cfg.plan.max_goals, cfg.plan.stop_when_stable)
+                    sink.emit(Plan(step=t_global, episode=ep, mode=Mode.EVAL, state=state,
+                                   goal_states=pl.goal_states, goal_rewards=pl.goal_rewards, stop=pl.stop))
+                a = agent.act(state, goal, goal.reward - collected)
+                action = agent.env_action(a)
+                obs, r, terminated, truncated, _ = env.step(action.astype(np.float32))
+                nxt = np.asarray(obs, dtype=np.float64)
+                r = float(r)
+                if sink is not None:
+                    sink.emit(EnvStep(step=t_global, episode=ep, t=t, state=state, action=action, reward=r,
+                                      next_state=nxt, terminated=bool(terminated), truncated=bool(truncated),
+                                      actor=Actor.AGENT, goal_index=goals, goal_state=goal.state,
+                                      goal_reward=goal.reward))
+                state = nxt
+                collected += r
+                ep_ret += r
+                t += 1
+                t_global += 1
+                used += 1
+                if terminated or truncated:
+                    break
+                if collected >= goal.reward and np.all(np.abs(state[dims] - goal.state) < thr):
+                    break
+            per_dim = np.abs(state[dims] - goal.state) < thr
+            reward_met = collected >= goal.reward
+            reached = bool(per_dim.all() and reward_met)
+            if sink is not None:
+                sink.emit(GoalOutcome(step=t_global, episode=ep, goal_index=goals, level=1,
+                                      proposer=Actor.AGENT, goal_state=goal.state, goal_reward=goal.reward,
+                                      reached=reached, reached_dims=per_dim, reward_met=bool(reward_met),
+                                      state_reached=state[dims].copy(), reward_collected=collected,
+                                      steps_used=used))
+            goals += 1
+            reached_n += int(reached)
+        returns.append(ep_ret)
+        reach_rates.append(reached_n / max(goals, 1))
+        summary = EpisodeSummary(step=t_global, episode=ep, mode=Mode.EVAL, episode_return=ep_ret, length=t,
+                                 goals=goals, goals_reached=reached_n, agent_steps=t, teacher_steps=0,
+                                 random_steps=0, terminated=bool(terminated), truncated=bool(truncated))
+        if sink is not None:
+            sink.emit(summary)
+        if on_episode is not None:
+            on_episode(summary)
+    rets = np.array(returns)
+    return EvalResult(
+        step=t_global,
+        episodes=episodes,
+        mean_return=float(rets.mean()),
+        std_return=float(rets.std()),
+        mean_reach_rate=float(np.mean(reach_rates)),
+        solved=bool(rets.mean() >= cfg.env.solved_return),
+        returns=rets,
+        train_steps=train_steps,
+    )

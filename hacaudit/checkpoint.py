@@ -1,0 +1,57 @@
+"""Checkpoints: state dicts and the config, loadable with ``torch.load(weights_only=True)``.
+
+A checkpoint holds only tensors, numbers, strings, lists and dicts, so loading
+one never unpickles code.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+
+from hacaudit.config import TrainConfig
+from hacaudit.errors import HacauditError
+
+FORMAT = "hacaudit-checkpoint"
+VERSION = 1
+
+
+class CheckpointError(HacauditError):
+    """A file that is not a hacaudit checkpoint, or one of an unknown version."""
+
+
+def save_checkpoint(path: Path, cfg: TrainConfig, agent, progress) -> None:
+    """Write atomically: a killed process leaves the previous checkpoint, never half of one."""
+    path = Path(path)
+    prog = asdict(progress)
+    prog.pop("last_eval", None)
+    state = {
+        "format": FORMAT,
+        "version": VERSION,
+        "config_json": cfg.to_json(),
+        "agent": agent.state_dict(),
+        "progress": {k: v for k, v in prog.items() if v is not None},
+    }
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: Path) -> tuple[TrainConfig, dict]:
+    """The config and the state of a checkpoint (weights only; no code is unpickled)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises many kinds; all mean "not loadable safely"
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise CheckpointError(f"{path} is not a loadable hacaudit checkpoint: {first}") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not a hacaudit checkpoint")
+    if state.get("version") != VERSION:
+        raise CheckpointError(f"{path} has checkpoint version {state.get('version')}; this hacaudit reads {VERSION}")
+    return TrainConfig.from_json(state["config_json"]), state

@@ -1,0 +1,1 @@
+"""Environments: goal spaces of gymnasium envs and the goal arithmetic."""

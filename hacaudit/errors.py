@@ -1,0 +1,17 @@
+"""The errors hacaudit raises on purpose. The command layer maps each to one line and an exit code."""
+
+
+class HacauditError(Exception):
+    """Base class of every error hacaudit raises on purpose."""
+
+
+class ConfigError(HacauditError, ValueError):
+    """An impossible or unknown configuration value, env id or teacher."""
+
+
+class LogError(HacauditError):
+    """A log that cannot be read: missing, not MCAP, another tool's, or an unknown schema."""
+
+
+class OutputExistsError(HacauditError):
+    """An output path exists and overwriting was not asked for."""

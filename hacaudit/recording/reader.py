@@ -1,0 +1,398 @@
+"""Read a hacaudit MCAP log back into events.
+
+:class:`LogReader` reads the file linearly, in file order (not log-time order), with
+mcap's ``StreamReader(validate_crcs=True)``. That is what lets it read a log whose
+writer was killed: such a file has no summary or footer, and ends in a partial
+record. The reader yields every message of every complete chunk, stops cleanly at
+the first broken record and sets :attr:`LogReader.truncated`. The recorder ends a
+chunk after every episode, so every finished episode is there.
+
+Speed: chunks are taken whole from the ``StreamReader`` (``emit_chunks=True``),
+decompressed and CRC-checked here, and their records are sliced with ``struct``
+instead of building one mcap record object per message; message-index records are
+skipped unread (the linear scan does not need them). Messages are parsed with the
+protobuf classes of :mod:`hacaudit.recording.schema` (upb) and converted by its
+explicit per-class decoders.
+
+Every failure to open a log is a :class:`~hacaudit.errors.LogError` with a one-line
+message: missing file, not an MCAP file, an MCAP file that is not a hacaudit log,
+an unknown schema major version, or a log that ends before its ``RunStarted``.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import zstandard
+from google.protobuf.message import DecodeError
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from hacaudit.errors import LogError
+from hacaudit.events import SCHEMA_VERSION, Event, RunStarted
+from hacaudit.recording.schema import (
+    DECODERS,
+    EVENT_BY_MESSAGE_NAME,
+    MESSAGE_CLASSES,
+    MESSAGE_ENCODING,
+    SCHEMA_ENCODING,
+    TOPICS,
+)
+from hacaudit.recording.writer import METADATA_NAME
+
+try:
+    import lz4.frame as _lz4_frame
+except ImportError:  # lz4 is optional: hacaudit writes zstd by default
+    _lz4_frame = None
+
+#: Schema major versions this reader decodes.
+KNOWN_MAJOR_VERSIONS = frozenset({int(SCHEMA_VERSION.split(".")[0])})
+
+_MAGIC = b"\x89MCAP0\r\n"
+# Footer record: opcode 0x02, u64 length 20, summary_start u64, summary_offset_start u64, crc u32.
+_FOOTER_TAIL_SIZE = 1 + 8 + 20 + len(_MAGIC)
+
+# What mcap (and the decompressors) raise on a cut or damaged record. A killed writer
+# leaves a partial record, which shows up as any of these, even a bare struct.error.
+_BROKEN_RECORD_ERRORS: tuple[type[BaseException], ...] = (
+    McapError,
+    struct.error,
+    ValueError,  # includes mcap's CRCValidationError and UnicodeDecodeError
+    EOFError,
+    OverflowError,
+    zstandard.ZstdError,
+    RuntimeError,  # lz4.frame on damaged data
+)
+
+_OP_MESSAGE = int(Opcode.MESSAGE)
+_OP_SCHEMA = int(Opcode.SCHEMA)
+_OP_CHANNEL = int(Opcode.CHANNEL)
+_OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+
+_unpack_op_len = struct.Struct("<BQ").unpack_from
+_unpack_u16 = struct.Struct("<H").unpack_from
+_unpack_u16_u16 = struct.Struct("<HH").unpack_from
+_unpack_u32 = struct.Struct("<I").unpack_from
+# In a Message record: channel_id u16, sequence u32, log_time u64, publish_time u64, data.
+_MESSAGE_DATA_OFFSET = 2 + 4 + 8 + 8
+
+
+class _BrokenChunk(ValueError):
+    """A chunk whose data does not decompress to its recorded size or CRC."""
+
+
+class _LinearReader(StreamReader):
+    """mcap's StreamReader that skips MessageIndex records without parsing them.
+
+    A linear scan never needs message indexes, and mcap parses each into a list of
+    (time, offset) tuples, which costs about as much as reading the message itself.
+    ``_read_record(opcode, length)`` is StreamReader's per-record hook (mcap 1.2 to
+    1.6); should a later mcap drop it, this override is simply never called and the
+    reader stays correct, only slower.
+    """
+
+    def _read_record(self, opcode: int, length: int) -> Any:
+        if opcode == _OP_MESSAGE_INDEX:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
+
+
+def _read_str(buf: bytes, pos: int) -> tuple[str, int]:
+    (n,) = _unpack_u32(buf, pos)
+    pos += 4
+    return str(buf[pos : pos + n], "utf-8"), pos + n
+
+
+def _parse_schema(buf: bytes, pos: int) -> tuple[int, str, str]:
+    """(id, name, encoding) of a Schema record body inside a chunk."""
+    (schema_id,) = _unpack_u16(buf, pos)
+    name, pos = _read_str(buf, pos + 2)
+    encoding, _ = _read_str(buf, pos)
+    return schema_id, name, encoding
+
+
+def _parse_channel(buf: bytes, pos: int) -> tuple[int, int, str, str]:
+    """(id, schema id, topic, message encoding) of a Channel record body inside a chunk."""
+    channel_id, schema_id = _unpack_u16_u16(buf, pos)
+    topic, pos = _read_str(buf, pos + 4)
+    encoding, _ = _read_str(buf, pos)
+    return channel_id, schema_id, topic, encoding
+
+
+def _has_footer(path: Path) -> bool:
+    """Whether the file ends with a Footer record and the closing magic."""
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+        if size < len(_MAGIC) + _FOOTER_TAIL_SIZE:
+            return False
+        f.seek(size - _FOOTER_TAIL_SIZE)
+        tail = f.read(_FOOTER_TAIL_SIZE)
+    opcode, length = _unpack_op_len(tail, 0)
+    return opcode == int(Opcode.FOOTER) and length == 20 and tail.endswith(_MAGIC)
+
+
+def _topic_set(topics: str | type | Iterable[str | type] | None) -> frozenset[str] | None:
+    if topics is None:
+        return None
+    if isinstance(topics, (str, type)):
+        topics = [topics]
+    out = set()
+    for t in topics:
+        if isinstance(t, type):
+            if t not in TOPICS:
+                raise ValueError(f"not a hacaudit event class: {t.__qualname__}")
+            out.add(TOPICS[t])
+        else:
+            out.add(t)
+    return frozenset(out)
+
+
+# Converter factories: build, once per channel, the function applied to each
+# message's bytes.
+def _event_conv(event_type: type, topic: str) -> Callable[[bytes], Any]:
+    decode = DECODERS[event_type]
+    parse = MESSAGE_CLASSES[event_type].FromString
+    return lambda data: decode(parse(data))
+
+
+def _message_conv(event_type: type, topic: str) -> Callable[[bytes], Any]:
+    parse = MESSAGE_CLASSES[event_type].FromString
+    return lambda data: (topic, parse(data))
+
+
+class LogReader:
+    """A hacaudit MCAP log, opened for reading.
+
+    Opening reads only the start of the file: it checks that the file is MCAP, that
+    it is a hacaudit log of a known schema major version, and decodes its
+    ``RunStarted`` (:attr:`metadata`). :meth:`events` and :meth:`messages` then read
+    the whole file, each call anew, in file order.
+
+    Attributes:
+        path: the log file.
+        metadata: the log's :class:`~hacaudit.events.RunStarted` event.
+        schema_version: schema version from the ``hacaudit`` metadata record.
+        kind: ``"train"`` or ``"eval"``, from the same record.
+        library: the MCAP header's library string (``"hacaudit 0.1.0"``).
+        truncated: ``True`` when the file has no valid footer (a killed writer) or a
+            read stopped at a broken record. Known from the file's tail at opening;
+            set as well by a read that hits a broken record.
+        stop_reason: why the last read stopped early, or ``None``.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise LogError(f"no such log: {self.path}")
+        if self.path.is_dir():
+            raise LogError(f"{self.path} is a directory, not a log")
+        with open(self.path, "rb") as f:
+            magic = f.read(len(_MAGIC))
+        if not magic:
+            raise LogError(f"{self.path} is empty, not an MCAP log")
+        if magic != _MAGIC:
+            raise LogError(f"{self.path} is not an MCAP file (bad magic)")
+        self.truncated: bool = not _has_footer(self.path)
+        self.stop_reason: str | None = None
+        self.library: str | None = None
+        self.schema_version: str = ""
+        self.kind: str = ""
+        self._open()
+
+    # ------------------------------------------------------------------ public
+    def events(self, topics: str | type | Iterable[str | type] | None = None) -> Iterator[Event]:
+        """Decoded events, in file order; ``topics`` (topics or event classes) filters."""
+        return self._iter(_event_conv, _topic_set(topics))
+
+    def messages(
+        self, topics: str | type | Iterable[str | type] | None = None
+    ) -> Iterator[tuple[str, Any]]:
+        """``(topic, protobuf message)`` pairs in file order, without building events."""
+        return self._iter(_message_conv, _topic_set(topics))
+
+    def __iter__(self) -> Iterator[Event]:
+        return self.events()
+
+    def __repr__(self) -> str:
+        flag = ", truncated" if self.truncated else ""
+        return (
+            f"LogReader({str(self.path)!r}, kind={self.kind!r}, schema={self.schema_version}{flag})"
+        )
+
+    # ------------------------------------------------------------------ opening
+    def _open(self) -> None:
+        meta: Metadata | None = None
+        for rec in self._records():
+            if isinstance(rec, Header):
+                self.library = rec.library
+            elif isinstance(rec, Metadata):
+                if rec.name == METADATA_NAME:
+                    meta = rec
+                    break
+            else:
+                break  # data before the hacaudit metadata record: not our log
+        if meta is None:
+            if self.library is None:
+                raise LogError(f"{self.path} is a broken MCAP file (no readable header)")
+            if self.library.startswith("hacaudit") and self.truncated:
+                raise LogError(f"{self.path} ends before its run metadata (killed at start?)")
+            raise LogError(
+                f"{self.path} is an MCAP file but not a hacaudit log "
+                f"(no {METADATA_NAME!r} metadata record; written by {self.library!r})"
+            )
+        self._check_metadata(meta)
+        run_events = self._iter(_event_conv, frozenset({TOPICS[RunStarted]}))
+        first = next(run_events, None)
+        run_events.close()
+        if first is None:
+            raise LogError(f"{self.path} has no RunStarted event (killed before its first flush?)")
+        self.metadata: RunStarted = first
+
+    def _check_metadata(self, meta: Metadata) -> None:
+        version = meta.metadata.get("schema_version", "")
+        try:
+            major = int(version.split(".")[0])
+        except ValueError:
+            raise LogError(f"{self.path} has a malformed schema version {version!r}") from None
+        if major not in KNOWN_MAJOR_VERSIONS:
+            known = ", ".join(f"{m}.x" for m in sorted(KNOWN_MAJOR_VERSIONS))
+            raise LogError(
+                f"{self.path} uses schema version {version}; this hacaudit reads {known}"
+            )
+        self.schema_version = version
+        self.kind = meta.metadata.get("kind", "")
+
+    # ------------------------------------------------------------------ reading
+    def _records(self) -> Iterator[Any]:
+        """Top-level records in file order; a chunk comes as its decompressed bytes.
+
+        Stops (and sets ``truncated``) at the first record that is cut or damaged.
+        """
+        zstd = zstandard.ZstdDecompressor()
+        with open(self.path, "rb") as f:
+            records = _LinearReader(f, validate_crcs=True, emit_chunks=True).records
+            good_end = 0
+            while True:
+                try:
+                    rec = next(records)
+                    if type(rec) is Chunk:
+                        rec = self._chunk_bytes(rec, zstd)
+                except StopIteration:
+                    return
+                except _BROKEN_RECORD_ERRORS as exc:
+                    self.truncated = True
+                    self.stop_reason = (
+                        f"broken or incomplete record after byte {good_end}: "
+                        f"{type(exc).__name__}: {exc}"
+                    )
+                    return
+                good_end = f.tell()
+                yield rec
+
+    def _chunk_bytes(self, chunk: Chunk, zstd: zstandard.ZstdDecompressor) -> bytes:
+        compression = chunk.compression
+        if compression == "zstd":
+            buf = zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        elif compression == "":
+            buf = chunk.data
+        elif compression == "lz4":
+            if _lz4_frame is None:
+                raise LogError(f"{self.path} has lz4 chunks: pip install lz4 to read it")
+            buf = _lz4_frame.decompress(chunk.data)
+        else:
+            raise LogError(f"{self.path} uses an unknown chunk compression {compression!r}")
+        if len(buf) != chunk.uncompressed_size:
+            raise _BrokenChunk(
+                f"chunk decompressed to {len(buf)} bytes, expected {chunk.uncompressed_size}"
+            )
+        if chunk.uncompressed_crc and zlib.crc32(buf) != chunk.uncompressed_crc:
+            raise _BrokenChunk("chunk CRC mismatch")
+        return buf
+
+    def _iter(
+        self,
+        make_conv: Callable[[type, str], Callable[[bytes], Any]],
+        topics: frozenset[str] | None,
+    ) -> Iterator[Any]:
+        schemas: dict[int, tuple[str, str]] = {}  # id -> (name, encoding)
+        convs: dict[int, Callable[[bytes], Any] | None] = {}  # channel id -> converter
+
+        def add_channel(channel_id: int, schema_id: int, topic: str, encoding: str) -> None:
+            name, schema_encoding = schemas.get(schema_id, ("", ""))
+            event_type = EVENT_BY_MESSAGE_NAME.get(name)
+            if (
+                event_type is None
+                or schema_encoding != SCHEMA_ENCODING
+                or encoding != MESSAGE_ENCODING
+                or (topics is not None and topic not in topics)
+            ):
+                convs[channel_id] = None  # not ours (or filtered out): skipped
+            else:
+                convs[channel_id] = make_conv(event_type, topic)
+
+        def decode_failed(exc: Exception, channel_id: int) -> LogError:
+            return LogError(
+                f"{self.path}: a message on channel {channel_id} does not decode: {exc}"
+            )
+
+        for rec in self._records():
+            if type(rec) is bytes:
+                buf = rec
+                n = len(buf)
+                pos = 0
+                try:
+                    while pos < n:
+                        op, length = _unpack_op_len(buf, pos)
+                        body = pos + 9
+                        pos = body + length
+                        if op == _OP_MESSAGE:
+                            conv = convs.get(_unpack_u16(buf, body)[0])
+                            if conv is not None:
+                                try:
+                                    item = conv(buf[body + _MESSAGE_DATA_OFFSET : pos])
+                                except (DecodeError, ValueError) as exc:
+                                    raise decode_failed(exc, _unpack_u16(buf, body)[0]) from None
+                                yield item
+                        elif op == _OP_CHANNEL:
+                            add_channel(*_parse_channel(buf, body))
+                        elif op == _OP_SCHEMA:
+                            schema_id, name, encoding = _parse_schema(buf, body)
+                            schemas[schema_id] = (name, encoding)
+                except (struct.error, UnicodeDecodeError) as exc:
+                    # The chunk passed its CRC, so this is a writer bug, not a cut file.
+                    raise LogError(
+                        f"{self.path}: a chunk holds a malformed record: {exc}"
+                    ) from None
+                if pos != n:
+                    raise LogError(f"{self.path}: a chunk's records overrun its data")
+            elif isinstance(rec, Message):  # unchunked file
+                conv = convs.get(rec.channel_id)
+                if conv is not None:
+                    try:
+                        item = conv(rec.data)
+                    except (DecodeError, ValueError) as exc:
+                        raise decode_failed(exc, rec.channel_id) from None
+                    yield item
+            elif isinstance(rec, Schema):
+                schemas[rec.id] = (rec.name, rec.encoding)
+            elif isinstance(rec, Channel):
+                add_channel(rec.id, rec.schema_id, rec.topic, rec.message_encoding)
+
+
+def iter_events(
+    path: str | os.PathLike[str], topics: str | type | Iterable[str | type] | None = None
+) -> Iterator[Event]:
+    """Decoded events of the log at ``path``, in file order (see :class:`LogReader`)."""
+    return LogReader(path).events(topics)
+
+
+__all__ = ["KNOWN_MAJOR_VERSIONS", "LogReader", "iter_events"]

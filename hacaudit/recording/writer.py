@@ -1,0 +1,219 @@
+"""Write hacaudit events into an MCAP file.
+
+Layout of a log written by :class:`McapRecorder`:
+
+* MCAP header: profile ``""``, library ``"hacaudit <version>"``.
+* Metadata record ``"hacaudit"``: ``{"schema_version": SCHEMA_VERSION, "kind": "train"|"eval"}``,
+  written when the :class:`~hacaudit.events.RunStarted` event arrives (which must be
+  the first event), before any chunk.
+* One channel per event type (topics in :data:`hacaudit.recording.schema.TOPICS`),
+  message encoding ``"protobuf"``, registered the first time an event of the type
+  arrives. Each channel has its own schema record named after its message type
+  (``"hacaudit.v1.EnvStep"``...), whose data is the shared ``FileDescriptorSet``:
+  that is the protobuf convention of MCAP, so Foxglove and Rerun can decode each
+  channel.
+* Times: ``log_time = publish_time = event.step * STEP_NS``. The step clock maps one
+  env step to 1 ms (:data:`STEP_NS` = 1,000,000 ns), so a viewer's time axis in
+  seconds reads as thousands of env steps. Times are *not* wall-clock times;
+  ``RunStarted.wall_time_unix`` holds the wall clock.
+* ``sequence`` is the 0-based index of the message within its channel.
+
+Durability: the file is flushed (the open chunk is written out and the file object
+flushed to the OS) after ``RunStarted``, after every ``EpisodeSummary`` and after every
+``EvalResult``, so a killed process leaves every finished episode readable by
+:class:`~hacaudit.recording.reader.LogReader` (which then reports ``truncated``).
+Flushing does not fsync: it survives the process dying, not the machine losing power.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+
+from hacaudit import __version__
+from hacaudit.errors import OutputExistsError
+from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, EvalResult, Event, RunStarted
+from hacaudit.recording.schema import (
+    ENCODERS,
+    MESSAGE_ENCODING,
+    MESSAGE_NAMES,
+    SCHEMA_ENCODING,
+    TOPICS,
+    schema_data,
+)
+
+#: Nanoseconds of MCAP log time per env step: one env step is 1 ms on the step clock.
+STEP_NS = 1_000_000
+
+#: Name of the MCAP metadata record hacaudit writes (and the reader requires).
+METADATA_NAME = "hacaudit"
+
+#: MCAP header library string.
+LIBRARY = f"hacaudit {__version__}"
+
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+    "": CompressionType.NONE,
+    None: CompressionType.NONE,
+}
+
+# Event types after which the recorder flushes the file.
+_FLUSH_AFTER = (RunStarted, EpisodeSummary, EvalResult)
+
+
+def end_chunk(writer: Writer, stream: IO[bytes]) -> None:
+    """Write ``writer``'s open chunk (if it holds a message) to ``stream`` and flush ``stream``.
+
+    The mcap ``Writer`` buffers messages in a chunk and writes it only once it
+    exceeds ``chunk_size`` or at ``finish()``. mcap >= 1.5 has the public
+    ``Writer.flush()`` for ending the chunk early. Older versions (the project
+    allows mcap >= 1.2) only have the private, name-mangled
+    ``Writer.__finalize_chunk()``, which compresses the chunk, writes it and its
+    message indexes to the stream and starts an empty chunk, exactly what
+    ``flush()`` does. That private call is confined to this function and tested
+    in ``tests/test_recording.py``; drop it once the dependency floor is mcap >= 1.5.
+    """
+    flush = getattr(writer, "flush", None)
+    if flush is not None:
+        flush()
+    else:  # mcap < 1.5
+        writer._Writer__finalize_chunk()  # type: ignore[attr-defined]
+    stream.flush()
+
+
+class McapRecorder:
+    """An :class:`~hacaudit.events.EventSink` that writes events into an MCAP log.
+
+    :param path: the log to write; parent folders are created.
+    :param overwrite: replace ``path`` if it exists; otherwise an existing path raises
+        :class:`~hacaudit.errors.OutputExistsError`.
+    :param chunk_size: MCAP chunk size in bytes (uncompressed); a chunk is also ended
+        at every flush (episode end, evaluation).
+    :param compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+
+    The first event must be :class:`~hacaudit.events.RunStarted`, and only one may be
+    emitted. ``close()`` writes the summary and indexes; the recorder is also a context
+    manager that closes on exit.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        overwrite: bool = False,
+        chunk_size: int = 1024 * 1024,
+        compression: str | None = "zstd",
+    ) -> None:
+        if compression not in _COMPRESSION:
+            raise ValueError(f"unknown compression {compression!r}: use 'zstd', 'lz4' or 'none'")
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise OutputExistsError(f"{self.path} is a directory, not a log file")
+        if self.path.exists() and not overwrite:
+            raise OutputExistsError(f"{self.path} exists (pass overwrite=True to replace it)")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            # "x" makes the no-overwrite check atomic against a concurrent writer.
+            self._file: IO[bytes] = open(self.path, "wb" if overwrite else "xb")
+        except FileExistsError:
+            raise OutputExistsError(
+                f"{self.path} exists (pass overwrite=True to replace it)"
+            ) from None
+        try:
+            self._writer = Writer(
+                self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression]
+            )
+            self._writer.start(profile="", library=LIBRARY)
+            self._file.flush()
+        except BaseException:
+            self._file.close()
+            raise
+        # Event type -> [channel id, next sequence, encoder, flush after it].
+        self._channels: dict[type, list[Any]] = {}
+        self._run_channel: int | None = None
+        self._closed = False
+
+    # ------------------------------------------------------------------ EventSink
+    def emit(self, event: Event) -> None:
+        """Append one event to the log."""
+        ch = self._channels.get(type(event))
+        if ch is None:
+            ch = self._first_of_type(event)
+        t = event.step * STEP_NS
+        self._writer.add_message(ch[0], t, ch[2](event).SerializeToString(), t, ch[1])
+        ch[1] += 1
+        if ch[3]:
+            self.flush()
+
+    def close(self) -> None:
+        """Finish the file (summary, indexes, footer) and close it. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._channels.clear()
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    # ------------------------------------------------------------------ extras
+    def flush(self) -> None:
+        """End the open chunk and flush the file to the OS (done after each episode)."""
+        if self._closed:
+            raise ValueError(f"recorder for {self.path} is closed")
+        end_chunk(self._writer, self._file)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> McapRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"McapRecorder({str(self.path)!r}, {state})"
+
+    # ------------------------------------------------------------------ internals
+    def _first_of_type(self, event: Event) -> list[Any]:
+        """Checks and registration for an event type not seen yet (off the hot path)."""
+        if self._closed:
+            raise ValueError(f"recorder for {self.path} is closed")
+        cls = type(event)
+        if cls not in ENCODERS:
+            raise TypeError(f"not a hacaudit event: {cls.__qualname__}")
+        # Encode once before registering anything, so that a malformed first event
+        # leaves the file as it was.
+        ENCODERS[cls](event).SerializeToString()
+        if cls is RunStarted:
+            if self._run_channel is not None:
+                raise ValueError("a log holds one RunStarted event; got a second one")
+            self._writer.add_metadata(
+                METADATA_NAME, {"schema_version": SCHEMA_VERSION, "kind": str(event.kind)}
+            )
+        elif self._run_channel is None:
+            raise ValueError(f"the first event of a log must be RunStarted, got {cls.__name__}")
+        schema_id = self._writer.register_schema(
+            name=MESSAGE_NAMES[cls], encoding=SCHEMA_ENCODING, data=schema_data()
+        )
+        channel_id = self._writer.register_channel(
+            topic=TOPICS[cls], message_encoding=MESSAGE_ENCODING, schema_id=schema_id
+        )
+        ch = [channel_id, 0, ENCODERS[cls], cls in _FLUSH_AFTER]
+        if cls is RunStarted:
+            # Not cached in _channels, so that a second RunStarted comes back here.
+            self._run_channel = channel_id
+        else:
+            self._channels[cls] = ch
+        return ch
+
+
+__all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "end_chunk"]
