@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -56,10 +55,10 @@ def train(
     env: str = typer.Option("MountainCarContinuous-v0", help="Built-in env id."),
     teacher: str = typer.Option("heuristic", help="heuristic, none, or module:callable."),
     seed: int = typer.Option(0, help="Seeds the env, the networks and every random choice."),
-    steps: Optional[int] = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
-    max_wall: Optional[float] = typer.Option(None, help="Training budget in wall-clock seconds."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Run folder (default: a new folder under runs/)."),
-    eval_episodes: Optional[int] = typer.Option(None, help="Episodes of the final evaluation."),
+    steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
+    max_wall: float | None = typer.Option(None, help="Training budget in wall-clock seconds."),
+    out_dir: Path | None = typer.Option(None, "--out", help="Run folder (default: a new folder under runs/)."),
+    eval_episodes: int | None = typer.Option(None, help="Episodes of the final evaluation."),
     no_log: bool = typer.Option(False, "--no-log", help="Do not record train.mcap / eval.mcap."),
     overwrite: bool = typer.Option(False, help="Replace existing outputs in the run folder."),
     threads: int = typer.Option(1, help="torch threads (one per process is fastest on small CPUs)."),
@@ -120,7 +119,7 @@ def train(
 def eval_cmd(
     checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
     episodes: int = typer.Option(100, help="Deterministic episodes to run."),
-    out_path: Optional[Path] = typer.Option(None, "--out", help="Evaluation log (MCAP) to write."),
+    out_path: Path | None = typer.Option(None, "--out", help="Evaluation log (MCAP) to write."),
     overwrite: bool = typer.Option(False, help="Replace an existing --out file."),
     no_plans: bool = typer.Option(False, "--no-plans", help="Do not record a plan at every step."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),

@@ -44,6 +44,9 @@ class LearnerConfig:
     """TD3: clip of the smoothing noise."""
     buffer_size: int = 200_000
     """Replay capacity in transitions."""
+    preact_penalty: float = 0.0
+    """Weight of the squared pre-tanh actor output in the actor loss. Keeps the actor out
+    of tanh saturation, where its gradient vanishes and it stays stuck in a box corner."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("td3", "ddpg"):
@@ -65,7 +68,7 @@ class HACConfig:
     """C: probability that the teacher acts at a top-level decision (0 = no teacher)."""
     teacher_min_frac: float = 0.75
     """The teacher acts for randint(teacher_min_frac * H, H) steps."""
-    subgoal_test_prob: float = 0.1
+    subgoal_test_prob: float = 0.3
     """Probability that a goal is tested: the bottom level acts without noise."""
     subgoal_penalty: float = -20.0
     """Top-level reward (scaled units) stored for a tested goal that was missed."""
@@ -89,7 +92,7 @@ class HACConfig:
     """Top-level gradient steps per top-level decision, run at the end of each episode."""
     warmup_steps: int = 1000
     """Env steps before the first gradient step."""
-    top: LearnerConfig = field(default_factory=lambda: LearnerConfig(gamma=0.98))
+    top: LearnerConfig = field(default_factory=lambda: LearnerConfig(gamma=0.98, preact_penalty=1.0))
     """Learner of the goal-picking policy."""
     bottom: LearnerConfig = field(default_factory=lambda: LearnerConfig(gamma=0.95))
     """Learner of the goal-reaching policy (its Q is bounded to [-H, 0])."""

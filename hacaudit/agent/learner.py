@@ -83,7 +83,10 @@ class Learner:
             q_max = max(q_max, float(q0.max()))
             self.updates += 1
             if self.updates % delay == 0:
-                a_loss = -self.critic(obs, self.actor(obs))[0].mean()
+                pi, pre = self.actor.forward_preact(obs)
+                a_loss = -self.critic(obs, pi)[0].mean()
+                if cfg.preact_penalty > 0:
+                    a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
                 self.actor_opt.zero_grad(set_to_none=True)
                 a_loss.backward()
                 self.actor_opt.step()

@@ -27,6 +27,11 @@ class Actor(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.net(x))
 
+    def forward_preact(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(action, pre-tanh output)."""
+        u = self.net(x)
+        return torch.tanh(u), u
+
 
 class Critic(nn.Module):
     """``n_heads`` independent Q(x, a) networks evaluated together.

@@ -90,11 +90,13 @@ class GoalSpace:
     reward_high: float
 
 
+# The flag is at x = 0.45 and the episode ends there, so a goal further right could
+# never be reached; 0.5 (one threshold past the flag) is reached by arriving at it.
 MOUNTAIN_CAR = EnvSpec(
     env_id="MountainCarContinuous-v0",
     goal_dims=(0, 1),
     goal_low=(-1.2, -0.07),
-    goal_high=(0.6, 0.07),
+    goal_high=(0.5, 0.07),
     thresholds=(0.05, 0.05),
     reward_low=-10.0,
     reward_high=10.0,

@@ -1,0 +1,79 @@
+import numpy as np
+import pytest
+import torch
+
+from hacaudit.agent.hierarchy import HierarchicalAgent
+from hacaudit.agent.networks import Actor, NumpyActor
+from hacaudit.config import HACConfig
+from hacaudit.envs.spec import MOUNTAIN_CAR
+from hacaudit.events import PlanStop
+
+
+def make_agent(seed=0):
+    torch.manual_seed(seed)
+    return HierarchicalAgent(
+        MOUNTAIN_CAR, HACConfig(), np.array([-1.2, -0.07]), np.array([0.6, 0.07]),
+        np.array([-1.0]), np.array([1.0]), np.random.default_rng(seed),
+    )
+
+
+def test_numpy_actor_matches_torch():
+    torch.manual_seed(0)
+    actor = Actor(5, 2, (16, 16))
+    x = np.random.default_rng(0).normal(size=5)
+    with torch.no_grad():
+        want = actor(torch.tensor(x, dtype=torch.float32)).numpy()
+    assert np.allclose(NumpyActor(actor)(x), want, atol=1e-5)
+
+
+def test_goal_action_round_trip():
+    agent = make_agent()
+    a = np.array([0.3, -0.5, 0.25])
+    g = agent.goal_from_action(a)
+    assert np.allclose(agent.action_from_goal(g.state, g.reward), a)
+    # the box corners map to the goal bounds
+    corner = agent.goal_from_action(np.ones(3))
+    assert np.allclose(corner.state, [0.5, 0.07]) and corner.reward == pytest.approx(10.0)
+
+
+def test_proposed_goals_stay_in_the_box():
+    agent = make_agent()
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        g = agent.propose(np.array([rng.uniform(-1.2, 0.6), rng.uniform(-0.07, 0.07)]), noise=2.0, rng=rng)
+        assert np.all(g.state >= [-1.2, -0.07]) and np.all(g.state <= [0.5, 0.07])
+        assert -10.0 <= g.reward <= 10.0
+
+
+class FixedTop:
+    """Stands in for the top learner: always proposes one normalised action."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float64)
+
+    def act(self, x):
+        return self.action
+
+
+def test_plan_stops_when_goal_equals_the_assumed_state():
+    agent = make_agent()
+    agent.top = FixedTop(agent.action_from_goal(np.array([0.5, 0.0]), 1.0))
+    plan = agent.plan(np.array([-0.5, 0.0]), max_goals=10)
+    # first goal moves the car to 0.5; the second is the same state: stable, stop
+    assert plan.stop == PlanStop.STABILISED
+    assert len(plan.goal_states) == 2
+    assert np.allclose(plan.goal_states[0], [0.5, 0.0])
+
+
+def test_plan_without_stop_rule_produces_max_goals():
+    agent = make_agent()
+    agent.top = FixedTop(agent.action_from_goal(np.array([0.5, 0.0]), 1.0))
+    plan = agent.plan(np.array([-0.5, 0.0]), max_goals=4, stop_when_stable=False)
+    assert plan.stop == PlanStop.MAX_GOALS and plan.goal_states.shape == (4, 2)
+
+
+def test_plan_does_not_touch_the_state_passed_in():
+    agent = make_agent()
+    s = np.array([-0.5, 0.01])
+    agent.plan(s, max_goals=5)
+    assert s.tolist() == [-0.5, 0.01]

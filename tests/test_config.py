@@ -1,0 +1,58 @@
+import dataclasses
+import math
+
+import pytest
+
+from hacaudit.config import HACConfig, LearnerConfig, TrainConfig, from_dict, to_dict
+from hacaudit.envs.spec import builtin_spec, with_overrides
+from hacaudit.errors import ConfigError
+
+
+def test_config_round_trips_through_json():
+    cfg = TrainConfig(seed=3, max_wall_s=math.inf)
+    again = TrainConfig.from_json(cfg.to_json())
+    assert again == cfg
+
+
+def test_unknown_key_is_named():
+    data = to_dict(TrainConfig())
+    data["hac"]["horizon"] = 5
+    with pytest.raises(ConfigError, match="hac.horizon"):
+        from_dict(TrainConfig, data)
+
+
+def test_wrong_type_is_named():
+    data = to_dict(TrainConfig())
+    data["hac"]["H"] = "twenty"
+    with pytest.raises(ConfigError, match="hac.H"):
+        from_dict(TrainConfig, data)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: HACConfig(H=0),
+        lambda: HACConfig(teacher_prob=1.5),
+        lambda: LearnerConfig(algo="ppo"),
+        lambda: LearnerConfig(gamma=2.0),
+        lambda: TrainConfig(max_env_steps=0),
+    ],
+)
+def test_impossible_values_are_refused(make):
+    with pytest.raises(ConfigError):
+        make()
+
+
+def test_unknown_env_lists_the_known_ones():
+    with pytest.raises(ConfigError, match="MountainCarContinuous-v0"):
+        builtin_spec("CartPole-v1")
+
+
+def test_env_spec_checks_lengths():
+    with pytest.raises(ConfigError, match="thresholds"):
+        with_overrides(builtin_spec("MountainCarContinuous-v0"), thresholds=(0.1,))
+
+
+def test_configs_are_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        TrainConfig().seed = 1  # type: ignore[misc]

@@ -1,0 +1,142 @@
+"""A short real training run: train -> MCAP -> read back, and the log agrees with itself."""
+
+import dataclasses
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from hacaudit import run
+from hacaudit.config import EvalConfig, PlanConfig, TrainConfig
+from hacaudit.events import (
+    Actor,
+    EnvStep,
+    EpisodeSummary,
+    EvalResult,
+    GoalOutcome,
+    GoalProposed,
+    HindsightAction,
+    HindsightGoal,
+    Plan,
+    RunStarted,
+    SubgoalPenalty,
+    TrainMetrics,
+)
+from hacaudit.recording import LogReader
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = TrainConfig(
+        seed=0,
+        max_env_steps=1500,
+        eval=EvalConfig(episodes=2, every_episodes=1000),
+        plan=PlanConfig(every_train_steps=50),
+    )
+    top = dataclasses.replace(cfg.hac.top, batch_size=32)
+    cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, warmup_steps=300, top=top))
+    outcome = run.train(cfg, out, final_eval=True)
+    return cfg, outcome
+
+
+def events_of(path):
+    return list(LogReader(path).events())
+
+
+def test_train_log_holds_every_env_step_once(trained):
+    cfg, outcome = trained
+    events = events_of(outcome.train_log)
+    assert isinstance(events[0], RunStarted)
+    assert TrainConfig.from_json(events[0].config_json) == cfg
+    steps = [e for e in events if isinstance(e, EnvStep)]
+    assert [e.step for e in steps] == list(range(outcome.progress.env_steps))
+    assert outcome.progress.env_steps == 1500
+
+
+def test_episode_summaries_match_their_steps(trained):
+    _, outcome = trained
+    events = events_of(outcome.train_log)
+    steps = [e for e in events if isinstance(e, EnvStep)]
+    summaries = [e for e in events if isinstance(e, EpisodeSummary)]
+    assert summaries, "at least one episode must have finished"
+    for s in summaries:
+        mine = [e for e in steps if e.episode == s.episode]
+        assert len(mine) == s.length
+        assert sum(e.reward for e in mine) == pytest.approx(s.episode_return)
+        actors = Counter(e.actor for e in mine)
+        assert actors[Actor.TEACHER] == s.teacher_steps
+        assert actors[Actor.AGENT] == s.agent_steps
+
+
+def test_goals_and_relabellings_are_consistent(trained):
+    _, outcome = trained
+    events = events_of(outcome.train_log)
+    proposed = [e for e in events if isinstance(e, GoalProposed)]
+    outcomes = [e for e in events if isinstance(e, GoalOutcome)]
+    assert len(proposed) == len(outcomes)
+    assert {(e.episode, e.goal_index) for e in proposed} == {(e.episode, e.goal_index) for e in outcomes}
+    # a teacher goal is where the teacher's window ended, so it is reached
+    assert all(o.reached for o in outcomes if o.proposer == Actor.TEACHER)
+    assert any(o.proposer == Actor.TEACHER for o in outcomes)
+    missed = [o for o in outcomes if not o.reached]
+    assert len([e for e in events if isinstance(e, HindsightAction)]) == len(missed)
+    tested = {(e.episode, e.goal_index) for e in proposed if e.subgoal_test}
+    penalties = [e for e in events if isinstance(e, SubgoalPenalty)]
+    assert {(p.episode, p.goal_index) for p in penalties} <= tested
+    assert len([e for e in events if isinstance(e, HindsightGoal)]) >= len(outcomes)
+    # the goal in force on each step is the one proposed for it
+    goal_of = {(e.episode, e.goal_index): e for e in proposed}
+    for s in (e for e in events if isinstance(e, EnvStep)):
+        g = goal_of[(s.episode, s.goal_index)]
+        assert np.array_equal(s.goal_state, g.goal_state)
+
+
+def test_training_metrics_and_plans_are_recorded(trained):
+    _, outcome = trained
+    events = events_of(outcome.train_log)
+    metrics = [e for e in events if isinstance(e, TrainMetrics)]
+    assert {m.level for m in metrics} == {0, 1}
+    assert all(np.isfinite(m.critic_loss) for m in metrics)
+    plans = [e for e in events if isinstance(e, Plan)]
+    assert [p.step for p in plans] == list(range(50, 1501, 50))
+    assert all(1 <= len(p.goal_rewards) <= 10 for p in plans)
+
+
+def test_eval_log_has_a_plan_at_every_step(trained):
+    _, outcome = trained
+    events = events_of(outcome.eval_log)
+    steps = [e for e in events if isinstance(e, EnvStep)]
+    plans = [e for e in events if isinstance(e, Plan)]
+    assert [p.step for p in plans] == [s.step for s in steps]
+    assert all(s.actor == Actor.AGENT for s in steps)
+    result = [e for e in events if isinstance(e, EvalResult)]
+    assert len(result) == 1 and result[0].episodes == 2
+    assert result[0].train_steps == 1500
+
+
+def test_evaluation_is_deterministic(trained, tmp_path):
+    _, outcome = trained
+    a = run.evaluate_checkpoint(outcome.checkpoint, tmp_path / "a.mcap", episodes=2)
+    b = run.evaluate_checkpoint(outcome.checkpoint, tmp_path / "b.mcap", episodes=2)
+    assert a.returns.tolist() == b.returns.tolist()
+    ea = [e for e in events_of(tmp_path / "a.mcap") if not isinstance(e, RunStarted)]
+    eb = [e for e in events_of(tmp_path / "b.mcap") if not isinstance(e, RunStarted)]
+    assert len(ea) == len(eb)
+    for x, y in zip(ea, eb):
+        assert type(x) is type(y)
+        for f in dataclasses.fields(x):
+            assert np.array_equal(np.asarray(getattr(x, f.name)), np.asarray(getattr(y, f.name)), equal_nan=True)
+
+
+def test_same_seed_trains_the_same(trained, tmp_path):
+    cfg, outcome = trained
+    again = run.train(cfg, tmp_path / "again", final_eval=False)
+    a = [e for e in events_of(outcome.train_log) if isinstance(e, (EnvStep, TrainMetrics))]
+    b = [e for e in events_of(again.train_log) if isinstance(e, (EnvStep, TrainMetrics))]
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        if isinstance(x, EnvStep):
+            assert np.array_equal(x.action, y.action) and x.reward == y.reward
+        else:
+            assert x.critic_loss == y.critic_loss
