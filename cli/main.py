@@ -144,6 +144,15 @@ def eval_cmd(
     guarded(body)
 
 
+def _register_more() -> None:
+    from hacaudit_cli import audit_cmds
+
+    audit_cmds.register(app)
+
+
+_register_more()
+
+
 def _progress(total: int, name: str, per_episode: bool = False):
     from hacaudit_cli.progress import ProgressSink
 

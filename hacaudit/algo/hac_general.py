@@ -336,6 +336,7 @@ class HACGeneral:
         solved_at = cfg.env.solved_return
         screen = evaluate(self.agent, self.eval_env, cfg, episodes=cfg.eval.screen_episodes,
                           train_steps=p.env_steps)
+        self.sink.emit(dataclasses.replace(screen, step=p.env_steps))  # the learning curve
         if not cfg.eval.stop_when_solved or not _passes(screen, solved_at, cfg.eval.min_reach_rate):
             return False
         full = evaluate(self.agent, self.eval_env, cfg, episodes=cfg.eval.episodes, train_steps=p.env_steps)
