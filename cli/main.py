@@ -144,6 +144,45 @@ def eval_cmd(
     guarded(body)
 
 
+@app.command()
+def explain(
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
+    state: str = typer.Option(..., help="The full observation, comma-separated, e.g. -0.5,0.0"),
+    goals: int = typer.Option(10, help="Most goals in the plan."),
+    no_stop: bool = typer.Option(False, "--no-stop", help="Do not stop when the plan stabilises."),
+    as_json: bool = typer.Option(False, "--json", help="Print the plan as one JSON document."),
+) -> None:
+    """Print the plan the agent would follow from a state, without running the env.
+
+    Example: hacaudit explain runs/x/checkpoint.pt --state -0.5,0.0 --goals 8
+    """
+
+    def body():
+        import json
+
+        from hacaudit.explain import explain_state, parse_state
+
+        plan, cfg = explain_state(checkpoint, parse_state(state), goals, stop_when_stable=not no_stop)
+        dims = list(cfg.env.goal_dims)
+        if as_json:
+            print(json.dumps({
+                "env_id": cfg.env.env_id, "state": plan.state, "goal_dims": dims,
+                "goals": [{"state": g, "min_reward": r} for g, r in zip(plan.goal_states, plan.goal_rewards)],
+                "stop": plan.stop,
+            }))
+            return
+        out.print(f"{cfg.env.env_id}: plan from state {_fmt(plan.state)} (goal dims {dims})")
+        for i, (g, r) in enumerate(zip(plan.goal_states, plan.goal_rewards), 1):
+            out.print(f"  g{i}: reach {_fmt(g)} collecting at least {r:.2f}")
+        out.print(f"  ({plan.stop})")
+
+    guarded(body)
+
+
+def _fmt(values) -> str:
+    return "[" + ", ".join(f"{v:.3f}" for v in values) + "]"
+
+
 def _register_more() -> None:
     from hacaudit_cli import audit_cmds
 

@@ -33,6 +33,13 @@ def save_checkpoint(path: Path, cfg: TrainConfig, agent, progress) -> None:
         "version": VERSION,
         "config_json": cfg.to_json(),
         "agent": agent.state_dict(),
+        # the spaces' bounds, so the agent can be rebuilt without its env (hacaudit explain)
+        "shapes": {
+            "obs_low": agent.obs_low.tolist(),
+            "obs_high": agent.obs_high.tolist(),
+            "act_low": agent.act_low.tolist(),
+            "act_high": agent.act_high.tolist(),
+        },
         "progress": {k: v for k, v in prog.items() if v is not None},
     }
     tmp = path.with_name(path.name + ".tmp")
@@ -54,4 +61,7 @@ def load_checkpoint(path: Path) -> tuple[TrainConfig, dict]:
         raise CheckpointError(f"{path} is not a hacaudit checkpoint")
     if state.get("version") != VERSION:
         raise CheckpointError(f"{path} has checkpoint version {state.get('version')}; this hacaudit reads {VERSION}")
+    missing = [k for k in ("config_json", "agent", "shapes", "progress") if k not in state]
+    if missing:
+        raise CheckpointError(f"{path} is an incomplete hacaudit checkpoint (no {', '.join(missing)})")
     return TrainConfig.from_json(state["config_json"]), state

@@ -86,15 +86,17 @@ class HACConfig:
     """Probability of a uniform random env action (used only without a teacher)."""
     random_action_prob_no_teacher: float = 0.2
     """random_action_prob used when teacher_prob is 0."""
-    bottom_updates_per_step: float = 0.5
+    bottom_updates_per_step: float = 0.25
     """Bottom-level gradient steps per env step, run at the end of each episode."""
-    top_updates_per_goal: float = 1.0
+    top_updates_per_goal: float = 4.0
     """Top-level gradient steps per top-level decision, run at the end of each episode."""
     warmup_steps: int = 1000
     """Env steps before the first gradient step."""
-    top: LearnerConfig = field(default_factory=lambda: LearnerConfig(gamma=0.98, preact_penalty=1.0))
+    top: LearnerConfig = field(
+        default_factory=lambda: LearnerConfig(gamma=0.98, batch_size=256, preact_penalty=1.0)
+    )
     """Learner of the goal-picking policy."""
-    bottom: LearnerConfig = field(default_factory=lambda: LearnerConfig(gamma=0.95))
+    bottom: LearnerConfig = field(default_factory=lambda: LearnerConfig(gamma=0.95, batch_size=256))
     """Learner of the goal-reaching policy (its Q is bounded to [-H, 0])."""
 
     def __post_init__(self) -> None:
@@ -117,7 +119,8 @@ class EvalConfig:
     every_episodes: int = 5
     """Training episodes between quick evaluations."""
     screen_episodes: int = 5
-    """Episodes of the quick evaluation; a full evaluation follows only if it passes."""
+    """Episodes of the quick evaluation. It stops at the first episode below the solved
+    return; a full evaluation follows only if all of them pass."""
     episodes: int = 100
     """Episodes of the full (final) evaluation."""
     stop_when_solved: bool = True

@@ -6,7 +6,10 @@ command layer only parses options and prints.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from importlib import metadata
@@ -123,17 +126,14 @@ def train(
         sinks.insert(0, McapRecorder(train_log, overwrite=overwrite))
     sink = FanOut(*sinks)
     trainer = HACGeneral(cfg, agent, env, eval_env, teacher, sink, clock=time.perf_counter)
-    interrupted = False
     try:
         sink.emit(run_started(cfg, "train"))
-        try:
+        with _stop_on_sigint(trainer):
             trainer.train()
-        except KeyboardInterrupt:
-            interrupted = True
-            trainer.progress.stop_reason = "interrupted"
         save_checkpoint(ckpt, cfg, agent, trainer.progress)
     finally:
         sink.close()
+    interrupted = trainer.progress.stop_reason == "interrupted"
     result = None
     if final_eval and not interrupted:
         result = evaluate_checkpoint(ckpt, eval_log, episodes=cfg.eval.episodes, overwrite=True,
@@ -143,6 +143,23 @@ def train(
         eval_log=eval_log if (record and result is not None) else None, final_eval=result,
         wall_s=time.perf_counter() - t0, interrupted=interrupted,
     )
+
+
+@contextlib.contextmanager
+def _stop_on_sigint(trainer: HACGeneral):
+    """Ctrl-C asks the trainer to stop before its next env step, so nothing is cut mid-write."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def request_stop(signum, frame):
+        trainer.stop_requested = True
+
+    previous = signal.signal(signal.SIGINT, request_stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def evaluate_checkpoint(

@@ -140,3 +140,19 @@ def test_same_seed_trains_the_same(trained, tmp_path):
             assert np.array_equal(x.action, y.action) and x.reward == y.reward
         else:
             assert x.critic_loss == y.critic_loss
+
+
+def test_explain_prints_a_plan_without_the_env(trained):
+    import json
+
+    from hacaudit_cli.main import app
+    from typer.testing import CliRunner
+
+    _, outcome = trained
+    r = CliRunner().invoke(app, ["explain", str(outcome.checkpoint), "--state", "-0.5,0.0", "--goals", "4", "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert 1 <= len(doc["goals"]) <= 4
+    assert all(len(g["state"]) == 2 for g in doc["goals"])
+    r = CliRunner().invoke(app, ["explain", str(outcome.checkpoint), "--state", "-0.5"])
+    assert r.exit_code == 2 and "observations have 2" in r.output

@@ -31,8 +31,13 @@ def evaluate(
     sink: EventSink | None = None,
     plans: bool = False,
     on_episode=None,
+    stop_below: float | None = None,
 ) -> EvalResult:
-    """Run ``episodes`` deterministic episodes; with a sink, record every step (and plans)."""
+    """Run ``episodes`` deterministic episodes; with a sink, record every step (and plans).
+
+    With ``stop_below``, stop after the first episode whose return is below it
+    (a cheap screen: the result then covers fewer episodes).
+    """
     dims, thr = agent.goal.dims, agent.goal.thresholds
     H = cfg.hac.H
     returns, reach_rates = [], []
@@ -94,10 +99,12 @@ def evaluate(
             sink.emit(summary)
         if on_episode is not None:
             on_episode(summary)
+        if stop_below is not None and ep_ret < stop_below:
+            break
     rets = np.array(returns)
     return EvalResult(
         step=t_global,
-        episodes=episodes,
+        episodes=len(rets),
         mean_return=float(rets.mean()),
         std_return=float(rets.std()),
         mean_reach_rate=float(np.mean(reach_rates)),

@@ -98,6 +98,8 @@ class HACGeneral:
         p = self.progress
         while not self._out_of_budget():
             self._episode()
+            if self.stop_requested:
+                continue
             self._update()
             if p.episodes % self.cfg.eval.every_episodes == 0 and self._evaluate_and_maybe_stop():
                 break
@@ -118,6 +120,10 @@ class HACGeneral:
             return True
         return False
 
+    def _must_stop_now(self) -> bool:
+        """Checked before every env step: the step budget is spent or a stop was requested."""
+        return self.stop_requested or self.progress.env_steps >= self.cfg.max_env_steps
+
     # ---- one episode -------------------------------------------------------------
 
     def _episode(self) -> None:
@@ -128,7 +134,7 @@ class HACGeneral:
         done = terminated = truncated = False
         goal_index = 0
         while not done:
-            if p.env_steps >= self.cfg.max_env_steps:
+            if self._must_stop_now():
                 truncated = True
                 break
             use_teacher = self.teacher is not None and self.rng.random() < self.teacher_prob
@@ -196,7 +202,7 @@ class HACGeneral:
         collected = 0.0
         terminated = truncated = False
         for _ in range(hac.H):
-            if self.progress.env_steps >= self.cfg.max_env_steps:
+            if self._must_stop_now():
                 truncated = True
                 break
             if not test and self.random_prob > 0 and rng.random() < self.random_prob:
@@ -225,7 +231,7 @@ class HACGeneral:
         states, actions, rewards, events = [state], [], [], []
         terminated = truncated = False
         for _ in range(n):
-            if self.progress.env_steps >= self.cfg.max_env_steps:
+            if self._must_stop_now():
                 truncated = True
                 break
             a = agent.norm_env_action(self.teacher(state))
@@ -335,9 +341,10 @@ class HACGeneral:
         cfg, p = self.cfg, self.progress
         solved_at = cfg.env.solved_return
         screen = evaluate(self.agent, self.eval_env, cfg, episodes=cfg.eval.screen_episodes,
-                          train_steps=p.env_steps)
+                          train_steps=p.env_steps, stop_below=solved_at)
         self.sink.emit(dataclasses.replace(screen, step=p.env_steps))  # the learning curve
-        if not cfg.eval.stop_when_solved or not _passes(screen, solved_at, cfg.eval.min_reach_rate):
+        if (not cfg.eval.stop_when_solved or screen.episodes < cfg.eval.screen_episodes
+                or not _passes(screen, solved_at, cfg.eval.min_reach_rate)):
             return False
         full = evaluate(self.agent, self.eval_env, cfg, episodes=cfg.eval.episodes, train_steps=p.env_steps)
         full = dataclasses.replace(full, step=p.env_steps)  # stamped on the training clock

@@ -1,0 +1,52 @@
+"""A plan from a given state, straight from a checkpoint: the paper's central promise."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hacaudit.checkpoint import load_checkpoint
+from hacaudit.config import TrainConfig
+from hacaudit.errors import ConfigError
+from hacaudit.events import PlanStop
+
+
+@dataclass(frozen=True)
+class Explanation:
+    state: list[float]
+    goal_states: list[list[float]]
+    goal_rewards: list[float]
+    stop: str  #: why the plan ended
+
+
+def parse_state(text: str) -> np.ndarray:
+    """``"-0.5, 0.0"`` -> array; a ConfigError naming the bad part otherwise."""
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v]
+    except ValueError:
+        raise ConfigError(f"--state must be comma-separated numbers, not {text!r}") from None
+    if not values or not np.all(np.isfinite(values)):
+        raise ConfigError(f"--state must be finite numbers, not {text!r}")
+    return np.array(values)
+
+
+def explain_state(
+    checkpoint: Path, state: np.ndarray, max_goals: int, stop_when_stable: bool = True
+) -> tuple[Explanation, TrainConfig]:
+    """Load the agent of ``checkpoint`` and plan from ``state``. No env step is taken."""
+    from hacaudit.agent.hierarchy import HierarchicalAgent
+
+    if max_goals <= 0:
+        raise ConfigError("--goals must be positive")
+    cfg, ckpt = load_checkpoint(checkpoint)
+    shapes = ckpt["shapes"]
+    if len(state) != len(shapes["obs_low"]):
+        raise ConfigError(f"--state has {len(state)} values; {cfg.env.env_id} observations have {len(shapes['obs_low'])}")
+    agent = HierarchicalAgent(cfg.env, cfg.hac, np.array(shapes["obs_low"]), np.array(shapes["obs_high"]),
+                              np.array(shapes["act_low"]), np.array(shapes["act_high"]), np.random.default_rng(0))
+    agent.load_state_dict(ckpt["agent"])
+    plan = agent.plan(state, max_goals, stop_when_stable)
+    stop = "stopped: the goals stabilised (Appendix E)" if plan.stop == PlanStop.STABILISED else "stopped: goal limit"
+    return Explanation(state.tolist(), plan.goal_states.tolist(), plan.goal_rewards.tolist(), stop), cfg
