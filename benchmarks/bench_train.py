@@ -32,6 +32,8 @@ def train_one(seed: int, args, root: Path) -> dict:
         sys.executable, "-m", "hacaudit_cli.main", "train", "--env", args.env, "--teacher", args.teacher,
         "--seed", str(seed), "--steps", str(args.steps), "--out", str(out), "--quiet", "--overwrite",
     ]
+    for item in args.set:
+        cmd += ["--set", item]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -60,9 +62,11 @@ def main() -> None:
     ap.add_argument("--max-wall", type=float, default=60.0, help="wall-time target per run (s)")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once (at most one per core)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench_train"))
+    ap.add_argument("--set", action="append", default=[], help="config setting passed to hacaudit train")
     args = ap.parse_args()
 
-    print(f"hacaudit train --env {args.env} --teacher {args.teacher} --steps {args.steps}; "
+    sets = "".join(f" --set {x}" for x in args.set)
+    print(f"hacaudit train --env {args.env} --teacher {args.teacher} --steps {args.steps}{sets}; "
           f"seeds {args.seeds}, {args.jobs} at a time on {os.cpu_count()} cores; "
           f"load before {os.getloadavg()[0]:.2f}")
     with ThreadPoolExecutor(args.jobs) as pool:

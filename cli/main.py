@@ -62,6 +62,7 @@ def train(
     no_log: bool = typer.Option(False, "--no-log", help="Do not record train.mcap / eval.mcap."),
     overwrite: bool = typer.Option(False, help="Replace existing outputs in the run folder."),
     threads: int = typer.Option(1, help="torch threads (one per process is fastest on small CPUs)."),
+    settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
 ) -> None:
     """Train HAC-General with Teacher; write train.mcap, checkpoint.pt and eval.mcap.
@@ -71,7 +72,7 @@ def train(
 
     def body():
         from hacaudit import run
-        from hacaudit.config import EvalConfig, TrainConfig
+        from hacaudit.config import TrainConfig, with_settings
         from hacaudit.envs.spec import builtin_spec
 
         cfg = TrainConfig(env=builtin_spec(env), teacher=teacher, seed=seed, torch_threads=threads)
@@ -84,8 +85,7 @@ def train(
             changes["eval"] = dataclasses.replace(cfg.eval, episodes=eval_episodes)
         if changes:
             cfg = dataclasses.replace(cfg, **changes)
-        if not isinstance(cfg.eval, EvalConfig):
-            raise ConfigError("bad eval settings")
+        cfg = with_settings(cfg, settings)
         folder = out_dir or run.new_run_dir(Path("runs"), cfg)
         watchers = () if quiet else (_progress(cfg.max_env_steps, "train"),)
         outcome = run.train(cfg, folder, record=not no_log, overwrite=overwrite, final_eval=False,

@@ -70,7 +70,7 @@ class HACConfig:
     """The teacher acts for randint(teacher_min_frac * H, H) steps."""
     subgoal_test_prob: float = 0.3
     """Probability that a goal is tested: the bottom level acts without noise."""
-    subgoal_penalty: float = -20.0
+    subgoal_penalty: float = -50.0
     """Top-level reward (scaled units) stored for a tested goal that was missed."""
     reduce_fraction: float = 0.5
     """reduceReward(r) = r - reduce_fraction * |r|."""
@@ -182,6 +182,33 @@ class TrainConfig:
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
         return from_dict(cls, json.loads(text))
+
+
+def with_settings(cfg: TrainConfig, settings: list[str]) -> TrainConfig:
+    """``cfg`` with ``key.path=value`` settings applied (values parsed as JSON, else strings).
+
+    >>> with_settings(TrainConfig(), ["hac.H=10", "teacher=none"]).hac.H
+    10
+    """
+    data = to_dict(cfg)
+    for item in settings:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"setting {item!r} must look like key.path=value")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                raise ConfigError(f"unknown config key {key!r}")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ConfigError(f"unknown config key {key!r}")
+        node[parts[-1]] = value
+    return from_dict(TrainConfig, data)
 
 
 def _positive(obj: Any, *names: str) -> None:

@@ -56,3 +56,18 @@ def test_env_spec_checks_lengths():
 def test_configs_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         TrainConfig().seed = 1  # type: ignore[misc]
+
+
+def test_settings_override_nested_fields():
+    from hacaudit.config import with_settings
+
+    cfg = with_settings(TrainConfig(), ["hac.H=10", "hac.top.hidden=[32,32]", "teacher=none"])
+    assert cfg.hac.H == 10 and cfg.hac.top.hidden == (32, 32) and cfg.teacher == "none"
+
+
+@pytest.mark.parametrize("bad, match", [("hac.horizon=3", "hac.horizon"), ("hac.H=x", "hac.H"), ("noequals", "key.path=value")])
+def test_bad_settings_name_the_problem(bad, match):
+    from hacaudit.config import with_settings
+
+    with pytest.raises(ConfigError, match=match):
+        with_settings(TrainConfig(), [bad])
