@@ -70,7 +70,7 @@ class HACConfig:
     """The teacher acts for randint(teacher_min_frac * H, H) steps."""
     subgoal_test_prob: float = 0.3
     """Probability that a goal is tested: the bottom level acts without noise."""
-    subgoal_penalty: float = -50.0
+    subgoal_penalty: float = -100.0
     """Top-level reward (scaled units) stored for a tested goal that was missed."""
     reduce_fraction: float = 0.5
     """reduceReward(r) = r - reduce_fraction * |r|."""
