@@ -18,9 +18,11 @@ Timed, in this process, each once after a warm-up read of the file (page cache):
 * report: :func:`hacaudit.audit.audit_log` on the same file (the whole report,
   plan reliability and stability included).
 
-Peak memory: ``audit_log`` is run again in a fresh subprocess and its
-``resource.getrusage(RUSAGE_SELF).ru_maxrss`` is printed (includes the interpreter,
-numpy and protobuf). Targets: ratio <= 1.5, peak RSS < 300 MB.
+Peak memory: ``audit_log`` is first run in a fresh subprocess, which prints its
+``resource.getrusage(RUSAGE_SELF).ru_maxrss`` (and ``VmHWM`` from /proc, which exec
+resets) — the interpreter, numpy and protobuf included. It runs before the timings
+because Linux hands a parent's peak RSS down to a child's ``ru_maxrss``, and the bare
+mcap decode makes this process large. Targets: ratio <= 1.5, peak RSS < 300 MB.
 """
 
 from __future__ import annotations
@@ -141,8 +143,27 @@ from hacaudit.audit import audit_log
 t0 = time.perf_counter()
 r = audit_log(sys.argv[1])
 dt = time.perf_counter() - t0
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, dt, r.meta.episodes)
+hwm = 0
+try:
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            hwm = int(line.split()[1])
+except OSError:
+    pass
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, hwm, dt, r.meta.episodes)
 """
+
+
+def peak_rss(path: Path) -> tuple[float, float, float]:
+    """(ru_maxrss MB, VmHWM MB or 0, seconds) of ``audit_log`` in a fresh interpreter.
+
+    Run while this process is still small: Linux carries a parent's peak RSS over
+    fork + exec into the child's ``ru_maxrss``, so it is measured first.
+    """
+    res = subprocess.run([sys.executable, "-c", _RSS_SNIPPET, str(path)], capture_output=True,
+                         text=True, check=True)
+    rss_kb, hwm_kb, dt, _ = res.stdout.split()
+    return int(rss_kb) / 1024, int(hwm_kb) / 1024, float(dt)
 
 
 def main() -> None:
@@ -160,6 +181,8 @@ def main() -> None:
     print(f"log: {path}: {args.steps:,} env steps, plans every {PLAN_EVERY} steps, "
           f"{path.stat().st_size / 1e6:.1f} MB")
 
+    rss_mb, hwm_mb, dt_sub = peak_rss(path)
+
     from hacaudit.audit import audit_log
 
     path.read_bytes()  # warm the page cache
@@ -173,12 +196,9 @@ def main() -> None:
     print(f"report (hacaudit.audit.audit_log):                {t_report:6.2f} s  "
           f"({report.meta.episodes:,} episodes, {report.reliability.plans:,} plans)")
     print(f"ratio report / bare decode: {t_report / t_bare:.2f}x (target <= 1.5x)")
-
-    res = subprocess.run([sys.executable, "-c", _RSS_SNIPPET, str(path)], capture_output=True,
-                         text=True, check=True)
-    rss_kb, dt, _ = res.stdout.split()
-    print(f"peak RSS of report in a fresh process: {int(rss_kb) / 1024:.0f} MB (target < 300 MB; "
-          f"that run took {float(dt):.2f} s)")
+    hwm = f", VmHWM {hwm_mb:.0f} MB" if hwm_mb else ""
+    print(f"peak RSS of report in a fresh process: ru_maxrss {rss_mb:.0f} MB{hwm} "
+          f"(target < 300 MB; that run took {dt_sub:.2f} s)")
 
 
 if __name__ == "__main__":

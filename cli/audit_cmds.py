@@ -1,9 +1,191 @@
-"""Audit commands (report, check, ...): registered on the main app by ``register``."""
+"""Audit commands (report, check, compare): registered on the main app by ``register``.
+
+Thin wrappers over :mod:`hacaudit.audit`: read the log(s), render, pick the exit code.
+The helpers of :mod:`hacaudit_cli.main` are imported when a command runs, not at
+import time, because ``main`` imports this module while it is being set up.
+"""
 
 from __future__ import annotations
+
+import enum
+import json
+import sys
+from pathlib import Path
 
 import typer
 
 
+class Format(str, enum.Enum):
+    text = "text"
+    json = "json"
+    markdown = "markdown"
+
+
+
+
+def _main():
+    from hacaudit_cli import main
+
+    return main
+
+
+def _say_truncated(report) -> None:
+    m = report.meta
+    if m.truncated:
+        _main().err.print(
+            f"warning: {m.path} is truncated (a killed run?): using its {m.episodes} complete "
+            f"episodes, {m.incomplete_episodes} incomplete left out", soft_wrap=True)
+
+
+def _print_sections(sections, fmt: Format, title: str, data) -> None:
+    from hacaudit.audit.render import to_markdown, to_rich
+
+    if fmt is Format.json:
+        sys.stdout.write(json.dumps(data, allow_nan=False) + "\n")
+    elif fmt is Format.markdown:
+        sys.stdout.write(to_markdown(sections, title) + "\n")
+    else:
+        out = _main().out
+        out.print(title, style="bold")
+        for r in to_rich(sections):
+            out.print(r)
+
+
+def report_cmd(
+    log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/1) or markdown (CI job summary)."),
+    plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
+) -> None:
+    """Report how far the agent's goals and plans can be trusted, from the log alone.
+
+    Goal-reach rate (Appendix C), desired-reward satisfaction, plan
+    reliability (Appendix D.1), plan stability, sensitivity (from /probe,
+    when present), plan length (Appendix E), hindsight and teacher
+    statistics, returns and their trend. A truncated log gives the report
+    of its complete episodes (said on stderr and in the JSON).
+
+    Exit codes: 0 ok, 2 usage error (or --plots without matplotlib),
+    3 unreadable log (missing, not MCAP, not a hacaudit log, unknown schema
+    version).
+    """
+    m = _main()
+
+    def body():
+        from hacaudit.audit import audit_log, to_json_dict
+        from hacaudit.audit.plots import matplotlib_available, write_plots
+        from hacaudit.audit.render import report_sections
+
+        if plots is not None and not matplotlib_available():
+            m.fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
+                   "(or the 'plots' extra of hacaudit)", m.EXIT_USAGE)
+        report = audit_log(log)
+        _say_truncated(report)
+        _print_sections(report_sections(report), fmt, f"hacaudit report: {log}",
+                        to_json_dict(report) if fmt is Format.json else None)
+        if plots is not None:
+            try:
+                paths = write_plots(report, plots)
+            except OSError as e:
+                m.fail(f"cannot write figures to {plots}: {e.strerror or e}", m.EXIT_USAGE)
+            m.err.print(f"wrote {len(paths)} figures to {plots}")
+
+    m.guarded(body)
+
+
+def check_cmd(
+    log: Path = typer.Argument(..., help="The log to gate, usually an eval.mcap."),
+    min_reach_rate: float = typer.Option(..., "--min-reach-rate", help="Pass only if the lower confidence bound of the mean per-episode reach rate is at least this (0 to 1)."),
+    confidence: float = typer.Option(0.95, help="Confidence level of the bounds (one-sided)."),
+    baseline: Path | None = typer.Option(None, "--baseline", help="A report (report --format json) or a log to compare with; needs --max-drop."),
+    max_drop: float | None = typer.Option(None, "--max-drop", help="Fail if the reach rate is, with --confidence, more than this below the baseline's."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
+) -> None:
+    """CI gate on the goal-reach rate, decided on confidence bounds over episodes.
+
+    Passes when the one-sided Student-t lower bound (at --confidence) of
+    the mean per-episode reach rate is at least --min-reach-rate (needs 2+
+    episodes). With --baseline, also fails when the one-sided Welch-t lower
+    bound of the drop below the baseline's mean exceeds --max-drop. Prints
+    a one-line PASS/FAIL reason, then the figures.
+
+    Exit codes: 0 pass, 1 check failed, 2 usage error, 3 unreadable log or baseline.
+    """
+    m = _main()
+
+    def body():
+        from hacaudit.audit import audit_log, check, load_baseline
+        from hacaudit.audit.render import check_markdown
+
+        if not 0.0 <= min_reach_rate <= 1.0:
+            m.fail(f"--min-reach-rate must be between 0 and 1, got {min_reach_rate:g}", m.EXIT_USAGE)
+        if not 0.0 < confidence < 1.0:
+            m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
+        if (baseline is None) != (max_drop is None):
+            m.fail("--baseline and --max-drop go together", m.EXIT_USAGE)
+        if max_drop is not None and max_drop < 0:
+            m.fail(f"--max-drop must be >= 0, got {max_drop:g}", m.EXIT_USAGE)
+        base = load_baseline(baseline) if baseline is not None else None
+        report = audit_log(log)
+        _say_truncated(report)
+        result = check(report, min_reach_rate, confidence, base, max_drop)
+        if fmt is Format.json:
+            sys.stdout.write(json.dumps({"schema": "hacaudit.check/1", "passed": result.passed,
+                                         "reason": result.reason, "figures": result.figures},
+                                        allow_nan=False) + "\n")
+        elif fmt is Format.markdown:
+            sys.stdout.write(check_markdown(result))
+        else:
+            m.out.print(result.reason, soft_wrap=True, markup=False)
+            m.out.print("  " + "  ".join(f"{k}={_fig(v)}" for k, v in result.figures.items()),
+                        soft_wrap=True, markup=False)
+        if not result.passed:
+            raise typer.Exit(m.EXIT_CHECK_FAILED)
+
+    m.guarded(body)
+
+
+def compare_cmd(
+    a: Path = typer.Argument(..., help="Log A (e.g. the baseline)."),
+    b: Path = typer.Argument(..., help="Log B (e.g. the candidate)."),
+    confidence: float = typer.Option(0.95, help="Confidence level of the two-sided intervals."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
+) -> None:
+    """The headline figures of two logs side by side: B - A, with Welch-t intervals.
+
+    Intervals are given for per-episode figures (reach rate, return,
+    length); pooled figures show the difference only.
+
+    Exit codes: 0 ok, 2 usage error, 3 unreadable log.
+    """
+    m = _main()
+
+    def body():
+        from dataclasses import asdict
+
+        from hacaudit.audit import audit_log, compare
+        from hacaudit.audit.render import comparison_sections
+
+        if not 0.0 < confidence < 1.0:
+            m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
+        ra = audit_log(a)
+        rb = audit_log(b)
+        _say_truncated(ra)
+        _say_truncated(rb)
+        c = compare(ra, rb, confidence)
+        data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt is Format.json else None
+        _print_sections(comparison_sections(c), fmt, f"hacaudit compare: A={a} B={b}", data)
+
+    m.guarded(body)
+
+
+def _fig(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return "n/a" if v is None else str(v)
+
+
 def register(app: typer.Typer) -> None:
     """Add the audit commands to ``app``."""
+    app.command("report")(report_cmd)
+    app.command("check")(check_cmd)
+    app.command("compare")(compare_cmd)

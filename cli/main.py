@@ -12,6 +12,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from hacaudit.errors import ConfigError, HacauditError, LogError, OutputExistsError
 
@@ -32,7 +33,7 @@ out = Console(highlight=False)
 
 
 def fail(message: str, code: int) -> None:
-    err.print(f"[red]error:[/red] {message}", soft_wrap=True)
+    err.print(f"[red]error:[/red] {escape(message)}", soft_wrap=True)
     raise typer.Exit(code)
 
 

@@ -1,0 +1,28 @@
+"""Audit a run from its MCAP log alone: no simulator, no checkpoint.
+
+* :func:`audit_log` reads a log once and returns a :class:`Report` (frozen
+  dataclasses; :func:`to_json_dict` gives its ``hacaudit.report/1`` JSON form).
+* :func:`check` gates a report on a confidence bound of its per-episode reach rate;
+  :func:`compare` puts two reports side by side with Welch intervals.
+* :mod:`hacaudit.audit.metrics` holds the per-episode definitions (plan reliability,
+  stability, ...) as pure functions; :mod:`hacaudit.audit.stats` the statistics.
+"""
+
+from hacaudit.audit.aggregate import PROBE_TOPIC, Auditor, audit_log
+from hacaudit.audit.gate import Baseline, CheckResult, Comparison, check, compare, load_baseline
+from hacaudit.audit.report import REPORT_SCHEMA, Report, to_json_dict
+
+__all__ = [
+    "PROBE_TOPIC",
+    "REPORT_SCHEMA",
+    "Auditor",
+    "Baseline",
+    "CheckResult",
+    "Comparison",
+    "Report",
+    "audit_log",
+    "check",
+    "compare",
+    "load_baseline",
+    "to_json_dict",
+]

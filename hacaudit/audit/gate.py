@@ -1,0 +1,225 @@
+"""The CI gate (``hacaudit check``) and the side-by-side comparison (``hacaudit compare``).
+
+**The gate decides on confidence bounds over episodes, not on raw means**, so that a
+handful of lucky or unlucky episodes does not flip it:
+
+* ``--min-reach-rate X``: the per-episode reach rates are treated as a sample; the
+  one-sided Student-t lower bound of their mean at ``--confidence`` c,
+  ``mean - t(c, n - 1) * s / sqrt(n)`` (clipped to [0, 1]), must be at least X. It
+  needs at least 2 episodes with a goal. The burden is on the run: a run passes only
+  when its reach rate is, with confidence c, at least X.
+* ``--baseline REPORT --max-drop D``: the drop ``mean(baseline) - mean(run)`` fails
+  the gate only when its one-sided Welch-t lower bound at c exceeds D, i.e. when the
+  run is, with confidence c, more than D worse than the baseline. The burden is on
+  the regression: a rerun of the same agent does not fail it by chance. A baseline
+  with fewer than 2 episodes is taken as an exact figure (no variance of its own).
+
+Welch's t is used for the differences in :func:`compare` as well, with two-sided
+intervals.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from hacaudit.audit.report import REPORT_SCHEMA, Report
+from hacaudit.audit.stats import Difference, Distribution, mean_lower_bound, t_quantile, welch
+from hacaudit.errors import LogError
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """The reach-rate figures of a baseline (a JSON report or a log)."""
+
+    source: str
+    n: int
+    mean: float | None
+    std: float | None
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    passed: bool
+    reason: str  #: one line
+    figures: dict[str, float | int | bool | None]
+
+
+@dataclass(frozen=True)
+class CompareRow:
+    name: str
+    a: float | None
+    b: float | None
+    diff: float | None  #: b - a
+    low: float | None  #: confidence interval of the difference (per-episode figures only)
+    high: float | None
+
+
+@dataclass(frozen=True)
+class Comparison:
+    a: str
+    b: str
+    confidence: float
+    rows: tuple[CompareRow, ...]
+
+
+def load_baseline(path: str | os.PathLike[str]) -> Baseline:
+    """Reach-rate figures from a ``hacaudit report --format json`` file or from a log (``.mcap``).
+
+    Raises :class:`~hacaudit.errors.LogError` (one line) for anything unreadable.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise LogError(f"no such baseline: {p}")
+    with open(p, "rb") as f:
+        head = f.read(8)
+    if head.startswith(b"\x89MCAP"):
+        from hacaudit.audit.aggregate import audit_log
+
+        d = audit_log(p).reach.per_episode
+        return Baseline(str(p), d.n, d.mean, d.std)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError, OSError) as e:
+        raise LogError(f"baseline {p} is neither a JSON report nor an MCAP log ({type(e).__name__})") from None
+    if not isinstance(data, dict) or data.get("schema") != REPORT_SCHEMA:
+        found = data.get("schema") if isinstance(data, dict) else None
+        raise LogError(f"baseline {p} is not a {REPORT_SCHEMA} report (schema: {found!r})")
+    try:
+        d = data["reach"]["per_episode"]
+        n, mean, std = int(d["n"]), d["mean"], d["std"]
+        mean = None if mean is None else float(mean)
+        std = None if std is None else float(std)
+    except (KeyError, TypeError, ValueError):
+        raise LogError(f"baseline {p} lacks reach.per_episode (n, mean, std)") from None
+    return Baseline(str(p), n, mean, std)
+
+
+def drop_lower_bound(current: Distribution, baseline: Baseline, confidence: float) -> float | None:
+    """One-sided Welch-t lower bound on ``mean(baseline) - mean(current)``.
+
+    ``None`` when either mean is missing or the run has fewer than 2 episodes.
+    """
+    if current.mean is None or baseline.mean is None or current.n < 2 or current.std is None:
+        return None
+    drop = baseline.mean - current.mean
+    va = current.std**2 / current.n
+    vb = baseline.std**2 / baseline.n if baseline.n >= 2 and baseline.std is not None else 0.0
+    se = math.sqrt(va + vb)
+    if se == 0.0:
+        return drop
+    den = va * va / (current.n - 1) + (vb * vb / (baseline.n - 1) if vb else 0.0)
+    df = (va + vb) ** 2 / den
+    return drop - t_quantile(confidence, df) * se
+
+
+def check(
+    report: Report,
+    min_reach_rate: float,
+    confidence: float = 0.95,
+    baseline: Baseline | None = None,
+    max_drop: float | None = None,
+) -> CheckResult:
+    """Gate a report on its per-episode reach rate (see the module docstring)."""
+    d = report.reach.per_episode
+    pct = f"{confidence:.0%}" if round(confidence * 100) == confidence * 100 else f"{confidence:g}"
+    lb = mean_lower_bound(d.mean, d.std, d.n, confidence) if d.n >= 2 else None
+    lb = None if lb is None else min(1.0, max(0.0, lb))
+    figs: dict[str, float | int | bool | None] = {
+        "episodes": d.n, "mean": d.mean, "std": d.std, "lower_bound": lb,
+        "confidence": confidence, "min_reach_rate": min_reach_rate,
+        "truncated": report.meta.truncated,
+    }
+    if d.n == 0:
+        return CheckResult(False, "FAIL: no complete episode with a goal in the log", figs)
+    if lb is None:
+        return CheckResult(
+            False, f"FAIL: {d.n} episode with goals; a confidence bound needs at least 2", figs
+        )
+    head = f"mean reach rate {d.mean:.3f} over {d.n} episodes, {pct} lower bound {lb:.3f}"
+    if lb < min_reach_rate:
+        return CheckResult(False, f"FAIL: {head} < --min-reach-rate {min_reach_rate:g}", figs)
+    reason = f"PASS: {head} >= --min-reach-rate {min_reach_rate:g}"
+    if baseline is not None and max_drop is not None:
+        drop = None if baseline.mean is None else baseline.mean - d.mean
+        dlb = drop_lower_bound(d, baseline, confidence)
+        figs.update(baseline_mean=baseline.mean, baseline_episodes=baseline.n, drop=drop,
+                    drop_lower_bound=dlb, max_drop=max_drop)
+        if drop is None:
+            return CheckResult(False, "FAIL: the baseline has no reach rate to compare with", figs)
+        if dlb is not None and dlb > max_drop:
+            return CheckResult(
+                False,
+                f"FAIL: reach rate dropped {drop:.3f} below the baseline's {baseline.mean:.3f}; "
+                f"{pct} lower bound on the drop {dlb:.3f} > --max-drop {max_drop:g}",
+                figs,
+            )
+        reason += (f"; drop vs baseline {drop:+.3f} ({pct} lower bound {dlb:.3f} <= "
+                   f"--max-drop {max_drop:g})")
+    return CheckResult(True, reason, figs)
+
+
+def _row(name: str, a: float | None, b: float | None) -> CompareRow:
+    diff = None if a is None or b is None else b - a
+    return CompareRow(name, a, b, diff, None, None)
+
+
+def _welch_row(name: str, a: Distribution, b: Distribution, confidence: float) -> CompareRow:
+    w: Difference = welch(a, b, confidence)
+    return CompareRow(name, a.mean, b.mean, w.diff, w.low, w.high)
+
+
+def _rel(report: Report, k: int) -> float | None:
+    for r in report.reliability.per_k:
+        if r.k == k:
+            return r.share
+    return None
+
+
+def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
+    """The headline figures of two reports, ``b - a``, with Welch intervals where per-episode."""
+
+    def stab1(r: Report) -> float | None:
+        return r.stability.same_goal[0].mean if r.stability.same_goal else None
+
+    def stabilised(r: Report) -> float | None:
+        p = r.plan_length
+        return p.stabilised / p.plans if p.plans else None
+
+    rows = [
+        _welch_row("reach rate (mean per episode)", a.reach.per_episode, b.reach.per_episode,
+                   confidence),
+        _row("reach rate (median per episode)", a.reach.per_episode.median,
+             b.reach.per_episode.median),
+        _row("goals reached (pooled)", a.reach.goals.share, b.reach.goals.share),
+        _row("reward minimum met", a.reward.met.share, b.reward.met.share),
+        _row("reward margin (median)", a.reward.margin.median, b.reward.margin.median),
+        _welch_row("return (mean per episode)", a.episodes.returns, b.episodes.returns, confidence),
+        _welch_row("episode length (mean)", a.episodes.lengths, b.episodes.lengths, confidence),
+    ]
+    rows += [_row(f"plan goal {k} realised", _rel(a, k), _rel(b, k)) for k in (1, 2, 3)]
+    rows += [
+        _row("plan stability, goal 1 (threshold units)", stab1(a), stab1(b)),
+        _row("plan length (mean goals)", a.plan_length.mean, b.plan_length.mean),
+        _row("plans stabilised", stabilised(a), stabilised(b)),
+        _row("goals replaced by hindsight", a.hindsight.replaced.share, b.hindsight.replaced.share),
+        _row("subgoal tests failed", a.hindsight.subgoal_test_failures.share,
+             b.hindsight.subgoal_test_failures.share),
+        _row("teacher share of env steps", a.teacher.teacher.share, b.teacher.teacher.share),
+    ]
+    return Comparison(a.meta.path, b.meta.path, confidence, tuple(rows))
+
+
+__all__ = [
+    "Baseline",
+    "CheckResult",
+    "CompareRow",
+    "Comparison",
+    "check",
+    "compare",
+    "drop_lower_bound",
+    "load_baseline",
+]

@@ -1,0 +1,318 @@
+"""The typed audit report (frozen dataclasses) and its JSON form.
+
+:class:`Report` is what :func:`hacaudit.audit.audit_log` returns. :func:`to_json_dict`
+turns it into plain JSON data with ``"schema": "hacaudit.report/1"`` first; undefined
+figures (a mean of nothing, a share of zero goals) are ``null``. Field names in the
+JSON are the dataclass field names; mappings keyed by an int (plan lengths, levels,
+first breaks) have string keys there.
+
+The schema version changes its number when a field is removed or changes meaning;
+fields may be added within a version.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hacaudit.audit.stats import Distribution, Histogram
+
+#: Version of the JSON report written by ``hacaudit report --format json``.
+REPORT_SCHEMA = "hacaudit.report/1"
+
+
+@dataclass(frozen=True)
+class Share:
+    """``count`` of ``total``; ``share`` is ``None`` when ``total`` is 0."""
+
+    count: int
+    total: int
+    share: float | None
+
+    @staticmethod
+    def of(count: int, total: int) -> Share:
+        return Share(int(count), int(total), count / total if total else None)
+
+
+@dataclass(frozen=True)
+class Trend:
+    """How a per-episode figure moved over the log, in episode order.
+
+    ``tenth`` episodes (10 % of the episodes, rounded up) are averaged at each end;
+    ``slope`` is the least-squares slope per episode.
+    """
+
+    tenth: int
+    first_tenth_mean: float | None
+    last_tenth_mean: float | None
+    slope_per_episode: float | None
+
+
+@dataclass(frozen=True)
+class Meta:
+    """What the log is, and how much of it the report used."""
+
+    path: str
+    env_id: str
+    kind: str  #: "train" or "eval"
+    seed: int
+    schema_version: str
+    goal_dims: tuple[int, ...]
+    thresholds: tuple[float, ...]
+    H: int | None  #: steps per goal, from the run's config (else inferred)
+    H_source: str  #: "config", "inferred" (largest steps_used seen) or "unknown"
+    env_steps: int  #: env steps of the complete episodes
+    episodes: int  #: complete episodes: those whose EpisodeSummary is in the log
+    incomplete_episodes: int  #: episodes with events but no EpisodeSummary: left out
+    truncated: bool  #: the log was cut (killed writer): only complete episodes are used
+    stop_reason: str | None  #: where and why reading stopped early
+
+
+@dataclass(frozen=True)
+class DimMiss:
+    """Goals whose goal state was missed in one goal dim (``|s - g| >= threshold``)."""
+
+    dim: int  #: index into the state
+    missed: Share  #: of all goals with an outcome
+
+
+@dataclass(frozen=True)
+class ReachReport:
+    """Goal-reach rate (Appendix C): share of an episode's goals that were reached."""
+
+    per_episode: Distribution  #: of the per-episode reach rates (episodes with a goal)
+    histogram: Histogram  #: 10 bins of the per-episode rates over [0, 1] (Figure 8)
+    episodes_without_goals: int
+    goals: Share  #: all goals pooled: reached / goals
+    by_proposer: dict[str, Share]  #: "agent" / "teacher": pooled over their goals
+    by_level: dict[int, Share]
+    dims_missed: tuple[DimMiss, ...]
+    trend: Trend
+
+
+@dataclass(frozen=True)
+class RewardReport:
+    """Desired-reward satisfaction: collected reward >= the goal's minimum."""
+
+    met: Share
+    margin: Distribution  #: reward collected - desired minimum, per goal
+
+
+@dataclass(frozen=True)
+class ReliabilityAtK:
+    """Plan goal ``k``: realised / evaluated; censored goals are left out."""
+
+    k: int
+    evaluated: int
+    realised: int
+    censored: int
+    share: float | None
+
+
+@dataclass(frozen=True)
+class ReliabilityReport:
+    """Plan reliability (Appendix D.1); see :func:`hacaudit.audit.metrics.plan_goals_realised`."""
+
+    plans: int  #: plans analysed
+    plans_skipped: int  #: plans of episodes whose steps could not be lined up
+    per_k: tuple[ReliabilityAtK, ...]
+    first_break: dict[int, int]  #: k -> plans whose first failed goal is k
+    held: int  #: plans whose every goal was realised
+    censored: int  #: plans that reached a censored goal before any failure
+    definition: str
+
+
+@dataclass(frozen=True)
+class StabilityAtJ:
+    """Distance (threshold units) between goal ``j`` of a plan and its counterpart in the next."""
+
+    j: int
+    pairs: int
+    mean: float | None
+    beyond: float | None  #: share of pairs at distance >= 1 (outside the thresholds)
+    max: float | None
+
+
+@dataclass(frozen=True)
+class Revisions:
+    """How far a plan's first goal moved from the previous plan's prediction of it."""
+
+    pairs: int
+    mean: float | None
+    beyond: float | None
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Plan stability; see :func:`hacaudit.audit.metrics.consecutive_plan_distances`."""
+
+    same_goal: tuple[StabilityAtJ, ...]  #: same goal in force: goal j vs goal j
+    goal_change: tuple[StabilityAtJ, ...]  #: next goal in force: goal j + 1 vs goal j
+    after_missed_goal: Revisions  #: goal-change pairs whose ended goal was missed
+    after_reached_goal: Revisions  #: goal-change pairs whose ended goal was reached
+    after_state_jump: Revisions  #: compared pairs with a state jump between them
+    steady: Revisions  #: same-goal pairs without a state jump
+    definition: str
+
+
+@dataclass(frozen=True)
+class PlanLengthReport:
+    """Plan lengths under Appendix E's stabilisation heuristic."""
+
+    plans: int
+    stabilised: int  #: stopped because the next goal stayed within the thresholds
+    max_goals: int  #: stopped at the requested number of goals
+    lengths: dict[int, int]  #: goals in the plan -> plans
+    mean: float | None
+
+
+@dataclass(frozen=True)
+class SensitivityReport:
+    """Sensitivity to state perturbations (Appendix D.2), from the ``/probe`` topic."""
+
+    available: bool
+    note: str
+
+
+@dataclass(frozen=True)
+class HindsightReport:
+    """Hindsight actions (missed goals replaced) and subgoal testing."""
+
+    replaced: Share  #: goals replaced by a hindsight action / goals
+    replaced_by_proposer: dict[str, Share]
+    distance: Distribution  #: HindsightAction.distance (threshold units)
+    hindsight_goals: int  #: bottom-level hindsight-goal relabellings
+    subgoal_test_failures: Share  #: SubgoalPenalty / goals proposed as subgoal tests
+
+
+@dataclass(frozen=True)
+class TeacherDecile:
+    """One tenth of the log's step range; an episode counts in the tenth of its midpoint."""
+
+    index: int
+    first_step: int
+    last_step: int
+    teacher: Share  #: teacher steps / env steps
+
+
+@dataclass(frozen=True)
+class TeacherReport:
+    teacher: Share  #: teacher steps / env steps, whole log
+    agent_steps: int
+    random_steps: int
+    deciles: tuple[TeacherDecile, ...]
+
+
+@dataclass(frozen=True)
+class EpisodesReport:
+    """Returns and episode lengths, and their trend over the log."""
+
+    returns: Distribution
+    return_trend: Trend
+    lengths: Distribution
+    length_trend: Trend
+    terminated: int
+    truncated: int
+
+
+@dataclass(frozen=True)
+class EvalSummary:
+    """The ``EvalResult`` events of the log: how many, and the last one."""
+
+    results: int
+    last_mean_return: float | None
+    last_mean_reach_rate: float | None
+    last_solved: bool | None
+    last_train_steps: int | None
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeSeries:
+    """Per-episode values in episode order (not in the JSON; for plots and tests)."""
+
+    reach_rates: np.ndarray  #: episodes with at least one goal only
+    returns: np.ndarray
+    lengths: np.ndarray
+    end_steps: np.ndarray
+
+
+@dataclass(frozen=True)
+class Report:
+    """Everything ``hacaudit report`` says about one log."""
+
+    meta: Meta
+    reach: ReachReport
+    reward: RewardReport
+    reliability: ReliabilityReport
+    stability: StabilityReport
+    plan_length: PlanLengthReport
+    sensitivity: SensitivityReport
+    hindsight: HindsightReport
+    teacher: TeacherReport
+    episodes: EpisodesReport
+    evals: EvalSummary
+    series: EpisodeSeries = field(repr=False, compare=False)
+    schema: str = REPORT_SCHEMA
+
+
+# --------------------------------------------------------------------------- JSON
+
+
+def _plain(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {
+            f.name: _plain(getattr(obj, f.name))
+            for f in dataclasses.fields(obj)
+            if not isinstance(getattr(obj, f.name), EpisodeSeries)
+        }
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_plain(v) for v in obj.tolist()]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
+def to_json_dict(report: Report) -> dict[str, Any]:
+    """The report as JSON data, ``"schema"`` first."""
+    data = _plain(report)
+    schema = data.pop("schema")
+    return {"schema": schema, **data}
+
+
+__all__ = [
+    "REPORT_SCHEMA",
+    "DimMiss",
+    "EpisodeSeries",
+    "EpisodesReport",
+    "EvalSummary",
+    "HindsightReport",
+    "Meta",
+    "PlanLengthReport",
+    "ReachReport",
+    "ReliabilityAtK",
+    "ReliabilityReport",
+    "Report",
+    "Revisions",
+    "RewardReport",
+    "SensitivityReport",
+    "Share",
+    "StabilityAtJ",
+    "StabilityReport",
+    "TeacherDecile",
+    "TeacherReport",
+    "Trend",
+    "to_json_dict",
+]

@@ -1,0 +1,172 @@
+"""Golden tests: the report of hand-made episodes matches figures worked out by hand.
+
+The episodes are in tests/test_audit_synth.py (goal dims: state dims 0 and 2,
+thresholds 1, H = 2). Episode 0 (8 steps) has four goals (reached, missed in dim 2,
+missed in dim 2 after a state jump, reached by a teacher goal) and seven plans;
+episode 1 (4 steps) two reached goals and one plan; episode 2 (2 steps) one goal
+missed in both dims.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from test_audit_synth import golden_episodes, simple_episodes, write_log, write_truncated_log
+
+from hacaudit.audit import REPORT_SCHEMA, audit_log, to_json_dict
+from hacaudit.audit.report import Share
+
+
+@pytest.fixture(scope="module")
+def golden(tmp_path_factory):
+    path = write_log(tmp_path_factory.mktemp("golden") / "eval.mcap", golden_episodes())
+    return audit_log(path)
+
+
+def close(a, b):
+    return a == pytest.approx(b, abs=1e-12)
+
+
+def test_metadata(golden):
+    m = golden.meta
+    assert (m.env_id, m.kind, m.seed, m.goal_dims, m.thresholds) == ("Synthetic-v0", "eval", 7, (0, 2), (1.0, 1.0))
+    assert (m.H, m.H_source) == (2, "config")
+    assert (m.episodes, m.env_steps, m.incomplete_episodes, m.truncated) == (3, 14, 0, False)
+    assert golden.schema == REPORT_SCHEMA
+
+
+def test_reach_rates_quartiles_and_histogram(golden):
+    d = golden.reach.per_episode  # rates 2/4, 2/2, 0/1
+    assert d.n == 3 and close(d.mean, 0.5) and close(d.median, 0.5)
+    assert close(d.q1, 0.25) and close(d.q3, 0.75) and close(d.std, 0.5)
+    assert (d.min, d.max) == (0.0, 1.0)
+    assert golden.reach.histogram.counts == (1, 0, 0, 0, 0, 1, 0, 0, 0, 1)
+    assert golden.reach.goals == Share(4, 7, 4 / 7)
+    np.testing.assert_allclose(golden.series.reach_rates, [0.5, 1.0, 0.0])
+
+
+def test_reach_by_proposer_level_and_dim(golden):
+    r = golden.reach
+    assert r.by_proposer == {"agent": Share(3, 6, 0.5), "teacher": Share(1, 1, 1.0)}
+    assert r.by_level == {1: Share(4, 7, 4 / 7)}
+    assert [(x.dim, x.missed.count, x.missed.total) for x in r.dims_missed] == [(0, 1, 7), (2, 3, 7)]
+    assert (r.trend.tenth, r.trend.first_tenth_mean, r.trend.last_tenth_mean) == (1, 0.5, 0.0)
+
+
+def test_reward_satisfaction(golden):
+    # margins 0.5, -1, 1, 0 | 0.8, 0.8 | -3
+    assert golden.reward.met == Share(5, 7, 5 / 7)
+    assert close(golden.reward.margin.mean, -0.9 / 7)
+    assert close(golden.reward.margin.median, 0.5)
+
+
+def test_plan_reliability_k1_to_k3(golden):
+    rel = golden.reliability
+    assert rel.plans == 8 and rel.plans_skipped == 0
+    got = [(x.k, x.realised, x.evaluated, x.censored) for x in rel.per_k]
+    # k=1: plan at t=3 fails (its goal (3,2) is never visited), plan at t=8 is censored
+    # k=2: plan at t=2 fails ((9,9) not visited by its deadline t=8 = T)
+    # k=3: plan at t=0 realised, plan at t=1 censored (deadline 9 > T = 8)
+    assert got == [(1, 6, 7, 1), (2, 5, 6, 0), (3, 1, 1, 1)]
+    assert close(rel.per_k[0].share, 6 / 7) and close(rel.per_k[1].share, 5 / 6)
+    assert rel.first_break == {1: 1, 2: 1}
+    assert (rel.held, rel.censored) == (4, 2)
+
+
+def test_plan_stability_and_revisions(golden):
+    st = golden.stability
+    same = [(s.j, s.pairs, s.mean, s.beyond, s.max) for s in st.same_goal]
+    # pairs (t0,t1) and (t2,t3): distances j1 [0, 2], j2 [0, 9], j3 [17]
+    assert same == [(1, 2, 1.0, 0.5, 2.0), (2, 2, 4.5, 0.5, 9.0), (3, 1, 17.0, 1.0, 17.0)]
+    change = [(s.j, s.pairs, s.beyond, s.max) for s in st.goal_change]
+    # pairs (t1,t2), (t3,t4), (t4,t6): j1 [1, 0, 0], j2 [11]
+    assert change == [(1, 3, 1 / 3, 1.0), (2, 1, 1.0, 11.0)]
+    assert close(st.goal_change[0].mean, 1 / 3)
+    assert (st.after_reached_goal.pairs, st.after_reached_goal.mean) == (1, 1.0)
+    assert (st.after_missed_goal.pairs, st.after_missed_goal.mean) == (2, 0.0)
+    assert (st.after_state_jump.pairs, st.after_state_jump.mean) == (1, 0.0)
+    assert (st.steady.pairs, st.steady.mean, st.steady.beyond) == (2, 1.0, 0.5)
+
+
+def test_plan_lengths(golden):
+    pl = golden.plan_length
+    assert (pl.plans, pl.stabilised, pl.max_goals, pl.mean) == (8, 6, 2, 2.0)
+    assert pl.lengths == {1: 2, 2: 4, 3: 2}
+
+
+def test_hindsight_subgoal_tests_and_teacher(golden):
+    h = golden.hindsight
+    assert h.replaced == Share(3, 7, 3 / 7)
+    assert h.replaced_by_proposer == {"agent": Share(3, 6, 0.5), "teacher": Share(0, 1, 0.0)}
+    assert close(h.distance.mean, 13 / 3) and h.distance.median == 3.0 and h.distance.max == 8.0
+    assert h.subgoal_test_failures == Share(1, 2, 0.5)
+    t = golden.teacher
+    assert t.teacher == Share(2, 14, 2 / 14) and t.agent_steps == 12
+    # episode midpoints 4, 10, 13 of [0, 14] fall in tenths 3, 8 and 10
+    assert [d.index for d in t.deciles if d.teacher.total] == [2, 7, 9]
+    assert t.deciles[2].teacher == Share(2, 8, 0.25)
+
+
+def test_returns_lengths_and_trend(golden):
+    e = golden.episodes
+    assert close(e.returns.mean, -5.9 / 3) and e.returns.median == -2.0
+    assert close(e.return_trend.slope_per_episode, 0.75)
+    assert (e.return_trend.first_tenth_mean, e.return_trend.last_tenth_mean) == (-3.5, -2.0)
+    assert e.lengths.mean == pytest.approx(14 / 3) and e.length_trend.slope_per_episode == -3.0
+    assert (e.terminated, e.truncated) == (1, 2)
+
+
+def test_sensitivity_says_no_probe_data(golden):
+    assert not golden.sensitivity.available
+    assert "no probe data" in golden.sensitivity.note
+
+
+def test_training_order_gives_the_same_figures(tmp_path, golden):
+    """Training announces teacher windows after their steps and logs hindsight goals."""
+    r = audit_log(write_log(tmp_path / "train.mcap", golden_episodes(), order="train"))
+    assert r.meta.kind == "train"
+    assert r.hindsight.hindsight_goals == 7
+    for name in ("reach", "reward", "reliability", "stability", "plan_length", "teacher", "episodes"):
+        assert getattr(r, name) == getattr(golden, name), name
+
+
+def test_H_is_inferred_when_the_config_lacks_it(tmp_path, golden):
+    r = audit_log(write_log(tmp_path / "noh.mcap", golden_episodes(), H_steps=None))
+    assert (r.meta.H, r.meta.H_source) == (2, "inferred")
+    assert r.reliability == golden.reliability
+
+
+def test_truncated_log_reports_every_complete_episode(tmp_path, golden):
+    partial = golden_episodes()[1]
+    path = write_truncated_log(tmp_path / "cut.mcap", golden_episodes(), partial)
+    r = audit_log(path)
+    assert r.meta.truncated and r.meta.stop_reason
+    assert (r.meta.episodes, r.meta.incomplete_episodes) == (3, 1)
+    assert r.reach == golden.reach and r.reliability == golden.reliability
+
+
+def test_json_is_plain_and_versioned(golden):
+    data = to_json_dict(golden)
+    text = json.dumps(data, allow_nan=False)
+    back = json.loads(text)
+    assert next(iter(back)) == "schema" and back["schema"] == "hacaudit.report/1"
+    assert back["meta"]["truncated"] is False
+    assert back["reach"]["per_episode"]["median"] == 0.5
+    assert back["reliability"]["first_break"] == {"1": 1, "2": 1}
+    assert back["reach"]["by_level"] == {"1": {"count": 4, "total": 7, "share": 4 / 7}}
+    assert "series" not in back
+
+
+def test_empty_log_has_no_figures_but_a_report(tmp_path):
+    r = audit_log(write_log(tmp_path / "empty.mcap", []))
+    assert r.meta.episodes == 0 and r.reach.per_episode.mean is None
+    assert r.reliability.per_k == () and r.plan_length.mean is None
+    json.dumps(to_json_dict(r), allow_nan=False)
+
+
+def test_simple_episodes_rates(tmp_path):
+    r = audit_log(write_log(tmp_path / "s.mcap", simple_episodes([[True, False], [True, True, True, False]])))
+    np.testing.assert_allclose(r.series.reach_rates, [0.5, 0.75])
+    assert r.hindsight.replaced == Share(2, 6, 2 / 6)
