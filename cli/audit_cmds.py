@@ -1,4 +1,4 @@
-"""Audit commands (report, check, compare): registered on the main app by ``register``.
+"""Audit commands (report, check, compare, probe): registered on the main app by ``register``.
 
 Thin wrappers over :mod:`hacaudit.audit`: read the log(s), render, pick the exit code.
 The helpers of :mod:`hacaudit_cli.main` are imported when a command runs, not at
@@ -55,18 +55,23 @@ def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
     fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/1) or markdown (CI job summary)."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
+    probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),
 ) -> None:
     """Report how far the agent's goals and plans can be trusted, from the log alone.
 
     Goal-reach rate (Appendix C), desired-reward satisfaction, plan
-    reliability (Appendix D.1), plan stability, sensitivity (from /probe,
-    when present), plan length (Appendix E), hindsight and teacher
-    statistics, returns and their trend. A truncated log gives the report
-    of its complete episodes (said on stderr and in the JSON).
+    reliability (Appendix D.1), plan stability, sensitivity, plan length
+    (Appendix E), hindsight and teacher statistics, returns and their
+    trend. A truncated log gives the report of its complete episodes (said
+    on stderr and in the JSON).
+
+    Sensitivity (Appendix D.2) comes from the probe log given with --probe,
+    else from the log's own /probe topic, else from the companion
+    RUN.probe.mcap beside the log (written by hacaudit probe), when any.
 
     Exit codes: 0 ok, 2 usage error (or --plots without matplotlib),
-    3 unreadable log (missing, not MCAP, not a hacaudit log, unknown schema
-    version).
+    3 unreadable log or --probe log (missing, not MCAP, not a hacaudit log,
+    unknown schema version, a probe log of another env).
     """
     m = _main()
 
@@ -78,8 +83,10 @@ def report_cmd(
         if plots is not None and not matplotlib_available():
             m.fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
                    "(or the 'plots' extra of hacaudit)", m.EXIT_USAGE)
-        report = audit_log(log)
+        report = audit_log(log, probe=probe, companion=True)
         _say_truncated(report)
+        if report.sensitivity.problem:
+            m.err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)
         _print_sections(report_sections(report), fmt, f"hacaudit report: {log}",
                         to_json_dict(report) if fmt is Format.json else None)
         if plots is not None:
@@ -178,6 +185,64 @@ def compare_cmd(
     m.guarded(body)
 
 
+def probe_cmd(
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
+    log: Path = typer.Argument(..., help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    out_path: Path | None = typer.Option(None, "--out", help="Probe log to write (default: RUN.probe.mcap beside the log, where report finds it)."),
+    samples: int = typer.Option(200, "--samples", help="Logged states to probe, drawn uniformly from the log's env steps."),
+    noise: str = typer.Option("0.25,0.5,1.0", "--noise", help="Noise scales, comma-separated: perturbation std in units of the reach thresholds."),
+    seed: int = typer.Option(0, "--seed", help="Seeds the sampling and the noise: the same seed gives the same probe log."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out file."),
+) -> None:
+    """Probe how much the agent's goals and plans move when a logged state is perturbed.
+
+    The one audit that runs the policy (Appendix D.2), without the env: for
+    --samples states drawn from the log, the goal dims are perturbed by
+    Gaussian noise of std scale x threshold (each --noise scale; the other
+    dims as logged), and the top policy's goal and plan are re-queried.
+    The results are written as /probe events into a companion log, which
+    hacaudit report RUN.mcap then summarises.
+
+    Example: hacaudit probe runs/x/checkpoint.pt runs/x/eval.mcap
+
+    Exit codes: 0 ok, 2 usage error (bad option, output exists, a log and a
+    checkpoint of different envs), 3 unreadable log or checkpoint.
+    """
+    m = _main()
+
+    def body():
+        from hacaudit.audit.aggregate import Sensitivity
+        from hacaudit.audit.probe import companion_path, parse_noise_scales
+        from hacaudit.audit.probe import probe as run_probe
+        from hacaudit.audit.render import Section, sensitivity_section, to_rich
+
+        if samples <= 0:
+            m.fail(f"--samples must be positive, got {samples}", m.EXIT_USAGE)
+        if seed < 0:
+            m.fail(f"--seed must be >= 0, got {seed}", m.EXIT_USAGE)
+        outcome = run_probe(checkpoint, log, out_path, samples=samples,
+                            noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite)
+        if outcome.log_truncated:
+            m.err.print(f"warning: {log} is truncated: sampled from its complete chunks",
+                        soft_wrap=True, markup=False)
+        acc = Sensitivity()
+        for r in outcome.results:
+            acc.add(r)
+        sens = acc.report(str(outcome.path))
+        m.out.print(f"probed {outcome.samples:,} of {outcome.env_steps:,} logged states at noise "
+                    f"scales {', '.join(f'{s:g}' for s in outcome.noise_scales)} (threshold units)",
+                    soft_wrap=True, markup=False)
+        sec = sensitivity_section(sens)
+        for r in to_rich([Section(sec.title, sec.tables)]):
+            m.out.print(r)
+        m.out.print(f"wrote {outcome.path}", soft_wrap=True, markup=False)
+        same = outcome.path.resolve() == companion_path(log).resolve()
+        m.out.print(f"next: hacaudit report {log}" + ("" if same else f" --probe {outcome.path}"),
+                    soft_wrap=True, markup=False)
+
+    m.guarded(body)
+
+
 def _fig(v) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
@@ -189,3 +254,4 @@ def register(app: typer.Typer) -> None:
     app.command("report")(report_cmd)
     app.command("check")(check_cmd)
     app.command("compare")(compare_cmd)
+    app.command("probe")(probe_cmd)

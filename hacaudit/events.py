@@ -26,7 +26,7 @@ import numpy as np
 
 #: Version of the event vocabulary and of ``schemas/hacaudit.proto``. A reader
 #: refuses logs whose major version it does not know.
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 
 
 class Actor(enum.IntEnum):
@@ -218,6 +218,32 @@ class EvalResult:
     train_steps: int = 0  #: training env steps of the evaluated weights
 
 
+@dataclass(frozen=True, slots=True)
+class ProbeResult:
+    """One sensitivity probe (Appendix D.2): a logged state, perturbed, re-queried.
+
+    Written by ``hacaudit probe`` into a companion log (topic ``/probe``). Distances
+    are in units of the reach thresholds: the largest ``|difference| / threshold``
+    over the goal dims.
+    """
+
+    step: int  #: log time: index of the probe sample (its scales share it)
+    source_step: int  #: step of the logged EnvStep whose state was probed
+    episode: int  #: episode of that EnvStep in the probed log
+    noise_scale: float  #: perturbation std, in threshold units
+    state: np.ndarray  #: the logged state
+    perturbed_state: np.ndarray  #: the state probed (goal dims perturbed, others as logged)
+    goal_state: np.ndarray  #: the top policy's goal state from ``state``
+    goal_reward: float  #: its minimum reward
+    perturbed_goal_state: np.ndarray  #: the top policy's goal state from ``perturbed_state``
+    perturbed_goal_reward: float  #: its minimum reward
+    goal_change: float  #: max over goal dims of |goal change| / threshold
+    plan_goals: int  #: plan goals compared (the shorter plan's length)
+    plan_change: float  #: max over the compared plan goals and goal dims, threshold units
+    beyond_threshold: bool  #: ``goal_change >= 1``: the goal moved out of its thresholds
+    perturbation: float  #: max over goal dims of |state change| / threshold
+
+
 Event = Union[
     RunStarted,
     EnvStep,
@@ -230,6 +256,7 @@ Event = Union[
     TrainMetrics,
     EpisodeSummary,
     EvalResult,
+    ProbeResult,
 ]
 
 

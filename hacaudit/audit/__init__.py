@@ -6,6 +6,9 @@
   :func:`compare` puts two reports side by side with Welch intervals.
 * :mod:`hacaudit.audit.metrics` holds the per-episode definitions (plan reliability,
   stability, ...) as pure functions; :mod:`hacaudit.audit.stats` the statistics.
+* :func:`hacaudit.audit.probe.probe` is the one audit that runs the policy (from a
+  checkpoint, without the env): it writes sensitivity probes (Appendix D.2) into a
+  companion log, which the report reads (``audit_log(..., probe=, companion=)``).
 """
 
 from hacaudit.audit.aggregate import PROBE_TOPIC, Auditor, audit_log

@@ -16,10 +16,17 @@ So memory is one episode's events plus 8 bytes per episode and per goal: about
 0.5 MB for a 1,000,000-step log with 20-step goals, whatever the length of the log
 otherwise. Plan reliability and stability are computed per episode, vectorised,
 in blocks of bounded size (:mod:`hacaudit.audit.metrics`).
+
+Sensitivity (Appendix D.2) is summarised by :class:`Sensitivity` from ``/probe``
+messages (:class:`~hacaudit.events.ProbeResult`, written by
+:func:`hacaudit.audit.probe.probe`): in the log itself, or in a probe log read by
+:func:`read_probe_log` (``audit_log(probe=...)``, or the companion ``RUN.probe.mcap``
+with ``companion=True``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -45,6 +52,7 @@ from hacaudit.audit.report import (
     Report,
     Revisions,
     RewardReport,
+    SensitivityAtScale,
     SensitivityReport,
     Share,
     StabilityAtJ,
@@ -54,6 +62,7 @@ from hacaudit.audit.report import (
     Trend,
 )
 from hacaudit.audit.stats import describe, histogram, slope
+from hacaudit.errors import LogError
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -65,13 +74,14 @@ from hacaudit.events import (
     HindsightGoal,
     Plan,
     PlanStop,
+    ProbeResult,
     RunStarted,
     SubgoalPenalty,
 )
 from hacaudit.recording import TOPICS, LogReader
 
-#: Topic of the sensitivity probes (Appendix D.2) that ``hacaudit probe`` is to write.
-PROBE_TOPIC = "/probe"
+#: Topic of the sensitivity probes (Appendix D.2) that ``hacaudit probe`` writes.
+PROBE_TOPIC = TOPICS[ProbeResult]
 
 _ENV = TOPICS[EnvStep]
 _PLAN = TOPICS[Plan]
@@ -98,6 +108,63 @@ STABILITY_DEFINITION = (
     "goal j+1 vs goal j across one goal change; distance = max over goal dims of "
     "|difference| / threshold; a state jump is a step moving more than 1 threshold in some dim"
 )
+SENSITIVITY_DEFINITION = (
+    "hacaudit probe perturbs the goal dims of sampled logged states by Gaussian noise of std "
+    "noise scale x threshold (other dims as logged) and re-queries the top policy; "
+    "goal change = max over goal dims of |goal state change| / threshold; perturbation = the same "
+    "for the state; per unit = goal change / perturbation (probes with perturbation 0 left out); "
+    "plan change = max over the goals of both plans, up to the shorter length, and the goal dims; "
+    "beyond the thresholds = a change >= 1"
+)
+
+
+class Sensitivity:
+    """Running sensitivity figures, per noise scale, of ``ProbeResult`` messages or events.
+
+    Memory: 24 bytes per probe (the per-unit, goal-change and plan-change values, for
+    their medians) plus the set of probed sample indexes.
+    """
+
+    def __init__(self) -> None:
+        self.scales: dict[float, list] = {}  # scale -> [per_unit, goal, plan, goal beyond, plan beyond]
+        self.samples: set[int] = set()
+        self.probes = 0
+
+    def add(self, m: Any) -> None:
+        """Fold one probe (a ``/probe`` protobuf message or a :class:`ProbeResult`)."""
+        acc = self.scales.get(m.noise_scale)
+        if acc is None:
+            acc = self.scales[float(m.noise_scale)] = [array("d"), array("d"), array("d"), 0, 0]
+        self.probes += 1
+        self.samples.add(int(m.step))
+        if m.perturbation > 0:
+            acc[0].append(m.goal_change / m.perturbation)
+        acc[1].append(m.goal_change)
+        acc[2].append(m.plan_change)
+        acc[3] += bool(m.beyond_threshold)
+        acc[4] += bool(m.plan_change >= 1.0)
+
+    def report(self, source: str, *, truncated: bool = False, where: str = "") -> SensitivityReport:
+        """The figures, ``source`` being ``"log"`` or a probe log's path."""
+        if not self.probes:
+            return SensitivityReport(False, f"no probe data (no {PROBE_TOPIC} topic in {where or source})")
+
+        def dist(a: array):
+            return describe(np.frombuffer(a, dtype=np.float64) if a else np.zeros(0))
+
+        per_scale = tuple(
+            SensitivityAtScale(scale, len(acc[1]), dist(acc[0]), dist(acc[1]), dist(acc[2]),
+                               Share.of(acc[3], len(acc[1])), Share.of(acc[4], len(acc[1])))
+            for scale, acc in sorted(self.scales.items())
+        )
+        origin = f"the log's {PROBE_TOPIC} topic" if source == "log" else source
+        note = (f"{self.probes:,} probes of {len(self.samples):,} logged states at "
+                f"{len(per_scale)} noise scale(s), from {origin}")
+        if truncated:
+            note += " (the probe log is truncated: its complete chunks are used)"
+        return SensitivityReport(True, note, source=source, samples=len(self.samples),
+                                 probes=self.probes, per_scale=per_scale,
+                                 definition=SENSITIVITY_DEFINITION)
 
 
 def _proposer_name(v: int) -> str:
@@ -248,7 +315,7 @@ class Auditor:
         # evals
         self.eval_count = 0
         self.last_eval: Any = None
-        self.probe_messages = 0
+        self.sensitivity = Sensitivity()
 
     # ------------------------------------------------------------------ streaming
     def consume(self, messages) -> None:
@@ -295,7 +362,7 @@ class Auditor:
             self.last_eval = m
             return
         if topic == PROBE_TOPIC:
-            self.probe_messages += 1
+            self.sensitivity.add(m)
             return
         buf = self.open.get(m.episode)
         if buf is None:
@@ -501,10 +568,7 @@ class Auditor:
             lengths={int(k): int(v) for k, v in sorted(self.plan_lengths.items())},
             mean=(sum(k * v for k, v in self.plan_lengths.items()) / n_plans) if n_plans else None,
         )
-        if self.probe_messages:
-            sensitivity = SensitivityReport(True, f"{self.probe_messages} probe messages (not summarised yet)")
-        else:
-            sensitivity = SensitivityReport(False, f"no probe data (no {PROBE_TOPIC} topic in the log)")
+        sensitivity = self.sensitivity.report("log", where="the log")
         hindsight = HindsightReport(
             replaced=Share.of(sum(self.replaced_by.values()), self.goals),
             replaced_by_proposer={k: Share.of(self.replaced_by.get(k, 0), v[1])
@@ -570,19 +634,78 @@ def _deciles(ends: np.ndarray, lengths: np.ndarray, teacher: np.ndarray) -> tupl
     )
 
 
-def audit_log(path: str | os.PathLike[str], *, H: int | None = None) -> Report:
+def read_probe_log(path: str | os.PathLike[str], run: RunStarted | None = None) -> SensitivityReport:
+    """The sensitivity figures of the ``/probe`` topic of the log at ``path``.
+
+    With ``run`` (the audited log's ``RunStarted``), a probe log of another env, goal
+    dims or thresholds is refused. Raises :class:`~hacaudit.errors.LogError`.
+    """
+    reader = LogReader(path)
+    meta = reader.metadata
+    if run is not None and (
+        meta.env_id != run.env_id
+        or tuple(meta.goal_dims) != tuple(run.goal_dims)
+        or np.shape(meta.thresholds) != np.shape(run.thresholds)
+        or not np.allclose(meta.thresholds, run.thresholds)
+    ):
+        raise LogError(
+            f"{path} probes {meta.env_id} (goal dims {tuple(meta.goal_dims)}, thresholds "
+            f"{tuple(float(t) for t in meta.thresholds)}), not the audited log's {run.env_id} "
+            f"(goal dims {tuple(run.goal_dims)}, thresholds {tuple(float(t) for t in run.thresholds)})"
+        )
+    acc = Sensitivity()
+    for _topic, m in reader.messages(PROBE_TOPIC):
+        acc.add(m)
+    return acc.report(str(path), truncated=reader.truncated)
+
+
+def audit_log(path: str | os.PathLike[str], *, H: int | None = None,
+              probe: str | os.PathLike[str] | None = None, companion: bool = False) -> Report:
     """Read the log at ``path`` once and return its report.
 
-    Raises :class:`~hacaudit.errors.LogError` for a log that cannot be read. A
-    truncated log gives the report of its complete episodes, with
+    Sensitivity figures come from, in this order: the probe log ``probe`` when given
+    (the log's own ``/probe`` topic is then not read); else the log's own ``/probe``
+    topic; else, with ``companion``, the companion probe log ``RUN.probe.mcap`` beside
+    the log when it exists (one that cannot be used is said in
+    ``report.sensitivity.problem`` instead of failing the report).
+
+    Raises :class:`~hacaudit.errors.LogError` for a log (or a ``probe`` log) that
+    cannot be read. A truncated log gives the report of its complete episodes, with
     ``report.meta.truncated`` set.
     """
+    from hacaudit.audit.probe import companion_path
+
     reader = LogReader(path)
     auditor = Auditor(reader.metadata, H=H, path=str(path), schema_version=reader.schema_version,
                       kind=reader.kind)
-    topics = READ_TOPICS + ((PROBE_TOPIC,) if PROBE_TOPIC in TOPICS.values() else ())
+    topics = READ_TOPICS if probe is not None else READ_TOPICS + (PROBE_TOPIC,)
     auditor.consume(reader.messages(topics))
-    return auditor.finish(truncated=reader.truncated, stop_reason=reader.stop_reason)
+    report = auditor.finish(truncated=reader.truncated, stop_reason=reader.stop_reason)
+    if probe is not None:
+        sens = read_probe_log(probe, reader.metadata)
+    elif report.sensitivity.available or not companion:
+        return report
+    else:
+        cpath = companion_path(path)
+        if not cpath.exists():
+            sens = SensitivityReport(
+                False, f"no probe data (no {PROBE_TOPIC} topic in the log and no {cpath}; "
+                       f"write it with: hacaudit probe CHECKPOINT {path})")
+        else:
+            try:
+                sens = read_probe_log(cpath, reader.metadata)
+            except LogError as e:
+                sens = SensitivityReport(False, f"no probe data (companion probe log not used: {e})",
+                                         problem=str(e))
+    return dataclasses.replace(report, sensitivity=sens)
 
 
-__all__ = ["PROBE_TOPIC", "READ_TOPICS", "Auditor", "audit_log"]
+__all__ = [
+    "PROBE_TOPIC",
+    "READ_TOPICS",
+    "SENSITIVITY_DEFINITION",
+    "Auditor",
+    "Sensitivity",
+    "audit_log",
+    "read_probe_log",
+]

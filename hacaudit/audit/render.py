@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from hacaudit.audit.gate import CheckResult, Comparison
-from hacaudit.audit.report import Report, Revisions, Share, StabilityAtJ
+from hacaudit.audit.report import Report, Revisions, SensitivityReport, Share, StabilityAtJ
 from hacaudit.audit.stats import Distribution
 
 DASH = "—"
@@ -159,7 +159,7 @@ def report_sections(r: Report) -> list[Section]:
         ]))
     out.append(sec)
 
-    out.append(Section("Sensitivity (Appendix D.2)", notes=[r.sensitivity.note]))
+    out.append(sensitivity_section(r.sensitivity))
 
     h, te = r.hindsight, r.teacher
     sec = Section("Hindsight and teacher")
@@ -199,6 +199,23 @@ def report_sections(r: Report) -> list[Section]:
                          f"{'solved' if ev.last_solved else 'not solved'}")
     out.append(sec)
     return out
+
+
+def sensitivity_section(sv: SensitivityReport) -> Section:
+    """Sensitivity figures per noise scale (also printed by ``hacaudit probe``)."""
+    sec = Section("Sensitivity (Appendix D.2)")
+    if sv.per_scale:
+        sec.tables.append(Table(
+            ["noise", "probes", "mean / unit", "median / unit", "goal >= 1 thr.", "plan >= 1 thr."],
+            [[f"{x.noise_scale:g}", f"{x.n:,}", num(x.per_unit.mean), num(x.per_unit.median),
+              share(x.goal_beyond), share(x.plan_beyond)] for x in sv.per_scale],
+            caption="noise: std in threshold units; per unit: goal change / perturbation; "
+                    ">= 1 thr.: moved beyond the thresholds",
+        ))
+    sec.notes.append(sv.note)
+    if sv.definition:
+        sec.notes.append(f"definition: {sv.definition}")
+    return sec
 
 
 def comparison_sections(c: Comparison) -> list[Section]:
@@ -270,6 +287,7 @@ __all__ = [
     "check_markdown",
     "comparison_sections",
     "report_sections",
+    "sensitivity_section",
     "to_markdown",
     "to_rich",
 ]

@@ -171,11 +171,30 @@ class PlanLengthReport:
 
 
 @dataclass(frozen=True)
+class SensitivityAtScale:
+    """The probes of one noise scale (see :data:`hacaudit.audit.aggregate.SENSITIVITY_DEFINITION`)."""
+
+    noise_scale: float  #: perturbation std, in threshold units
+    n: int  #: probes at this scale
+    per_unit: Distribution  #: goal_change / perturbation, over the probes with perturbation > 0
+    goal_change: Distribution  #: goal change, threshold units
+    plan_change: Distribution  #: plan change, threshold units
+    goal_beyond: Share  #: probes whose goal moved out of the thresholds (goal_change >= 1)
+    plan_beyond: Share  #: probes whose plan moved out of the thresholds (plan_change >= 1)
+
+
+@dataclass(frozen=True)
 class SensitivityReport:
-    """Sensitivity to state perturbations (Appendix D.2), from the ``/probe`` topic."""
+    """Sensitivity to state perturbations (Appendix D.2), from ``/probe`` (``hacaudit probe``)."""
 
     available: bool
     note: str
+    source: str | None = None  #: "log" (the log's own /probe topic) or the probe log's path
+    problem: str | None = None  #: why a companion probe log beside the log was not used
+    samples: int = 0  #: distinct probed states
+    probes: int = 0  #: ProbeResult events (samples x noise scales)
+    per_scale: tuple[SensitivityAtScale, ...] = ()
+    definition: str = ""
 
 
 @dataclass(frozen=True)
@@ -307,6 +326,7 @@ __all__ = [
     "Report",
     "Revisions",
     "RewardReport",
+    "SensitivityAtScale",
     "SensitivityReport",
     "Share",
     "StabilityAtJ",

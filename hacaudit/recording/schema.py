@@ -42,6 +42,7 @@ from hacaudit.events import (
     Mode,
     Plan,
     PlanStop,
+    ProbeResult,
     RunStarted,
     SubgoalPenalty,
     TrainMetrics,
@@ -66,6 +67,7 @@ TOPICS: dict[type, str] = {
     TrainMetrics: "/train/metrics",
     EpisodeSummary: "/episode",
     EvalResult: "/eval",
+    ProbeResult: "/probe",
 }
 
 #: Every event class, in schema order.
@@ -158,6 +160,7 @@ _PlanMsg = MESSAGE_CLASSES[Plan]
 _TrainMetricsMsg = MESSAGE_CLASSES[TrainMetrics]
 _EpisodeSummaryMsg = MESSAGE_CLASSES[EpisodeSummary]
 _EvalResultMsg = MESSAGE_CLASSES[EvalResult]
+_ProbeResultMsg = MESSAGE_CLASSES[ProbeResult]
 
 
 def _enc_run_started(e: RunStarted) -> Message:
@@ -322,6 +325,26 @@ def _enc_eval_result(e: EvalResult) -> Message:
     )
 
 
+def _enc_probe_result(e: ProbeResult) -> Message:
+    return _ProbeResultMsg(
+        step=e.step,
+        source_step=e.source_step,
+        episode=e.episode,
+        noise_scale=e.noise_scale,
+        state=_fl(e.state),
+        perturbed_state=_fl(e.perturbed_state),
+        goal_state=_fl(e.goal_state),
+        goal_reward=e.goal_reward,
+        perturbed_goal_state=_fl(e.perturbed_goal_state),
+        perturbed_goal_reward=e.perturbed_goal_reward,
+        goal_change=e.goal_change,
+        plan_goals=e.plan_goals,
+        plan_change=e.plan_change,
+        beyond_threshold=e.beyond_threshold,
+        perturbation=e.perturbation,
+    )
+
+
 #: Event class -> encoder (event -> protobuf message).
 ENCODERS: dict[type, Callable[[Any], Message]] = {
     RunStarted: _enc_run_started,
@@ -335,6 +358,7 @@ ENCODERS: dict[type, Callable[[Any], Message]] = {
     TrainMetrics: _enc_train_metrics,
     EpisodeSummary: _enc_episode_summary,
     EvalResult: _enc_eval_result,
+    ProbeResult: _enc_probe_result,
 }
 
 
@@ -545,6 +569,26 @@ def _dec_eval_result(m: Any) -> EvalResult:
     )
 
 
+def _dec_probe_result(m: Any) -> ProbeResult:
+    return ProbeResult(
+        m.step,
+        m.source_step,
+        m.episode,
+        m.noise_scale,
+        _arr(m.state),
+        _arr(m.perturbed_state),
+        _arr(m.goal_state),
+        m.goal_reward,
+        _arr(m.perturbed_goal_state),
+        m.perturbed_goal_reward,
+        m.goal_change,
+        m.plan_goals,
+        m.plan_change,
+        m.beyond_threshold,
+        m.perturbation,
+    )
+
+
 #: Event class -> decoder (protobuf message -> event).
 DECODERS: dict[type, Callable[[Any], Any]] = {
     RunStarted: _dec_run_started,
@@ -558,6 +602,7 @@ DECODERS: dict[type, Callable[[Any], Any]] = {
     TrainMetrics: _dec_train_metrics,
     EpisodeSummary: _dec_episode_summary,
     EvalResult: _dec_eval_result,
+    ProbeResult: _dec_probe_result,
 }
 
 #: Message name (= MCAP schema name) -> event class.
