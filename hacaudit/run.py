@@ -7,7 +7,6 @@ command layer only parses options and prints.
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 import threading
 import time
@@ -209,8 +208,3 @@ def new_run_dir(root: Path, cfg: TrainConfig) -> Path:
         i += 1
         path = Path(f"{base}-{i}")
     return path
-
-
-def budget_text(cfg: TrainConfig) -> str:
-    wall = "" if math.isinf(cfg.max_wall_s) else f", {cfg.max_wall_s:g} s"
-    return f"{cfg.max_env_steps:,} env steps{wall}"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from hacaudit.config import TrainConfig
+from hacaudit.envs.goals import goal_reached
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -77,7 +78,7 @@ def evaluate(
                 used += 1
                 if terminated or truncated:
                     break
-                if collected >= goal.reward and np.all(np.abs(state[dims] - goal.state) < thr):
+                if goal_reached(state[dims], goal.state, thr, collected, goal.reward):
                     break
             per_dim = np.abs(state[dims] - goal.state) < thr
             reward_met = collected >= goal.reward

@@ -28,7 +28,7 @@ from hacaudit.algo.transitions import (
     window_reached,
 )
 from hacaudit.config import TrainConfig
-from hacaudit.envs.goals import goal_distance
+from hacaudit.envs.goals import goal_distance, goal_reached
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -218,7 +218,7 @@ class HACGeneral:
             collected += r
             if terminated or truncated:
                 break
-            if collected >= goal.reward and np.all(np.abs(state[self.dims] - goal.state) < self.thr):
+            if goal_reached(state[self.dims], goal.state, self.thr, collected, goal.reward):
                 break
         w = Window(np.array(states), np.array(actions), np.array(rewards), terminated)
         return w, goal, test, terminated, truncated
