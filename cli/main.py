@@ -53,44 +53,53 @@ def guarded(fn):
 
 @app.command()
 def train(
-    env: str = typer.Option("MountainCarContinuous-v0", help="Built-in env id."),
-    teacher: str = typer.Option("heuristic", help="heuristic, none, or module:callable."),
-    seed: int = typer.Option(0, help="Seeds the env, the networks and every random choice."),
+    config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
+    env: str | None = typer.Option(None, help="Env id: a built-in one, or any registered gymnasium env with Box spaces (its goal space is then derived). Default: MountainCarContinuous-v0."),
+    teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip (a Stable-Baselines3 model, loaded without unpickling). Default: heuristic."),
+    seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
     steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
     max_wall: float | None = typer.Option(None, help="Training budget in wall-clock seconds."),
     out_dir: Path | None = typer.Option(None, "--out", help="Run folder (default: a new folder under runs/)."),
     eval_episodes: int | None = typer.Option(None, help="Episodes of the final evaluation."),
     no_log: bool = typer.Option(False, "--no-log", help="Do not record train.mcap / eval.mcap."),
     overwrite: bool = typer.Option(False, help="Replace existing outputs in the run folder."),
-    threads: int = typer.Option(1, help="torch threads (one per process is fastest on small CPUs)."),
-    settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable)."),
+    threads: int | None = typer.Option(None, help="torch threads (one per process is fastest on small CPUs). Default: 1."),
+    settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable; applied last)."),
+    tensorboard: Path | None = typer.Option(None, "--tensorboard", help="Also write TensorBoard scalars into this folder (needs: pip install \"hacaudit\\[tensorboard]\")."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
 ) -> None:
     """Train HAC-General with Teacher; write train.mcap, checkpoint.pt and eval.mcap.
 
     Example: hacaudit train --env MountainCarContinuous-v0 --teacher heuristic --seed 0
+
+    Example: hacaudit train --config run.toml --seed 3
     """
 
     def body():
         from hacaudit import run
-        from hacaudit.config import TrainConfig, with_settings
-        from hacaudit.envs.spec import builtin_spec
+        from hacaudit.config import TrainConfig, load_config_file, with_settings
+        from hacaudit.envs.spec import spec_for
 
-        cfg = TrainConfig(env=builtin_spec(env), teacher=teacher, seed=seed, torch_threads=threads)
+        cfg = load_config_file(config) if config is not None else TrainConfig()
         changes = {}
-        if steps is not None:
-            changes["max_env_steps"] = steps
-        if max_wall is not None:
-            changes["max_wall_s"] = max_wall
+        if env is not None:
+            changes["env"] = spec_for(env)
+        for name, value in (("teacher", teacher), ("seed", seed), ("max_env_steps", steps),
+                            ("max_wall_s", max_wall), ("torch_threads", threads)):
+            if value is not None:
+                changes[name] = value
         if eval_episodes is not None:
             changes["eval"] = dataclasses.replace(cfg.eval, episodes=eval_episodes)
         if changes:
             cfg = dataclasses.replace(cfg, **changes)
         cfg = with_settings(cfg, settings)
+        tb = _tensorboard_sink(tensorboard)
         folder = out_dir or run.new_run_dir(Path("runs"), cfg)
         watchers = () if quiet else (_progress(cfg.max_env_steps, "train"),)
+        if tb is not None:
+            watchers = (*watchers, tb)
         outcome = run.train(cfg, folder, record=not no_log, overwrite=overwrite, final_eval=False,
-                            watchers=watchers)
+                            watchers=watchers, warn=_warn)
         p = outcome.progress
         out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
                   f"(stopped: {p.stop_reason})")
@@ -100,6 +109,8 @@ def train(
                 out.print(f"log:        {outcome.train_log}")
             raise typer.Exit(130)
         ev_watch = () if quiet else (_progress(cfg.eval.episodes, "eval", per_episode=True),)
+        if tb is not None:
+            ev_watch = (*ev_watch, _tensorboard_sink(tensorboard))
         eval_log = None if no_log else folder / run.EVAL_LOG
         result = run.evaluate_checkpoint(outcome.checkpoint, eval_log, episodes=cfg.eval.episodes,
                                          overwrite=True, record=not no_log, watchers=ev_watch)
@@ -111,7 +122,59 @@ def train(
         out.print(f"checkpoint: {outcome.checkpoint}")
         if eval_log:
             out.print(f"evaluation: {eval_log}")
+        if tb is not None:
+            out.print(f"tensorboard: {tensorboard}")
         out.print(f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out my_eval.mcap")
+
+    guarded(body)
+
+
+def _warn(message: str) -> None:
+    err.print(f"[yellow]warning:[/yellow] {escape(message)}", soft_wrap=True)
+
+
+def _tensorboard_sink(folder: Path | None):
+    if folder is None:
+        return None
+    from hacaudit.tensorboard import TensorBoardSink
+
+    return TensorBoardSink(folder)
+
+
+config_app = typer.Typer(help="Config files for hacaudit train --config.", no_args_is_help=True)
+app.add_typer(config_app, name="config")
+
+
+@config_app.command("show")
+def config_show(
+    env: str | None = typer.Argument(None, help="A built-in env id, or any registered gymnasium env with Box spaces (default: MountainCarContinuous-v0)."),
+    entry_point: str | None = typer.Option(None, "--entry-point", help="An env made by module:factory instead (ENV is then its name)."),
+    teacher: str | None = typer.Option(None, help="Teacher to put in the file (default: heuristic for built-in envs, else none)."),
+    no_comments: bool = typer.Option(False, "--no-comments", help="Leave out the comment above each key."),
+) -> None:
+    """Print the full configuration of a run of ENV as a TOML file to start from.
+
+    For a built-in env (MountainCarContinuous-v0, LunarLander-v3, Pendulum-v1)
+    this is its built-in configuration. For any other env the goal space is
+    derived, as training would derive it, from the observation space and a short
+    seeded rollout (said on stderr).
+
+    Example: hacaudit config show Pendulum-v1 > pendulum.toml && hacaudit train --config pendulum.toml
+    """
+
+    def body():
+        from hacaudit import run
+        from hacaudit.config import to_toml
+
+        if entry_point:
+            cfg = run.starting_config(env or "", entry_point, teacher, warn=_warn)
+        else:
+            cfg = run.starting_config(env or "MountainCarContinuous-v0", "", teacher, warn=_warn)
+        name = entry_point or cfg.env.env_id
+        header = (f"hacaudit training config for {name}: hacaudit train --config THIS_FILE\n"
+                  "Printed by hacaudit config show. Every key is optional (left out, it keeps its default);\n"
+                  "command-line options override the file.")
+        sys.stdout.write(to_toml(cfg, header=header, comments=not no_comments))
 
     guarded(body)
 
@@ -124,6 +187,7 @@ def eval_cmd(
     overwrite: bool = typer.Option(False, help="Replace an existing --out file."),
     no_plans: bool = typer.Option(False, "--no-plans", help="Do not record a plan at every step."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    rerun_to: str | None = typer.Option(None, "--rerun", help="Also stream it live to Rerun (needs rerun-sdk): spawn (a new viewer), HOST:PORT or rerun+http:// URL (a running viewer), or FILE.rrd."),
 ) -> None:
     """Evaluate a checkpoint deterministically, without the teacher, a plan logged at every step.
 
@@ -134,6 +198,10 @@ def eval_cmd(
         from hacaudit import run
 
         watchers = () if quiet else (_progress(episodes, "eval", per_episode=True),)
+        if rerun_to:
+            from hacaudit_cli.view_cmds import rerun_watcher
+
+            watchers = (*watchers, rerun_watcher(rerun_to, overwrite))
         result = run.evaluate_checkpoint(checkpoint, out_path, episodes=episodes, overwrite=overwrite,
                                          record=out_path is not None, plans=not no_plans, watchers=watchers)
         out.print(f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} "
@@ -185,9 +253,10 @@ def _fmt(values) -> str:
 
 
 def _register_more() -> None:
-    from hacaudit_cli import audit_cmds
+    from hacaudit_cli import audit_cmds, view_cmds
 
     audit_cmds.register(app)
+    view_cmds.register(app)
 
 
 _register_more()

@@ -7,10 +7,13 @@ command layer only parses options and prints.
 from __future__ import annotations
 
 import contextlib
+import re
 import signal
+import sys
 import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 
@@ -32,19 +35,122 @@ CHECKPOINT = "checkpoint.pt"
 
 
 def make_env(cfg: TrainConfig):
-    """The gymnasium env of ``cfg``, or a ConfigError that says why not."""
+    """The gymnasium env of ``cfg``, or a ConfigError that says why not.
+
+    ``cfg.env.entry_point`` ("module:factory"), when set, is called with
+    ``env_kwargs`` instead of ``gymnasium.make(env_id, **env_kwargs)``.
+    """
     import gymnasium as gym
 
-    try:
-        env = gym.make(cfg.env.env_id, **cfg.env.env_kwargs)
-    except gym.error.Error as e:
-        raise ConfigError(f"cannot make env {cfg.env.env_id!r}: {e}") from None
-    if not isinstance(env.observation_space, gym.spaces.Box) or not isinstance(env.action_space, gym.spaces.Box):
-        raise ConfigError(f"env {cfg.env.env_id!r} must have Box observation and action spaces")
-    n_obs = env.observation_space.shape[0]
-    if max(cfg.env.goal_dims) >= n_obs or min(cfg.env.goal_dims) < 0:
-        raise ConfigError(f"goal_dims {cfg.env.goal_dims} do not fit the {n_obs}-dim observation")
+    spec = cfg.env
+    if spec.entry_point:
+        from hacaudit.envs.entry_points import load_object
+
+        factory = load_object(spec.entry_point, "env entry point")
+        if not callable(factory):
+            raise ConfigError(f"env entry point {spec.entry_point!r} is not callable")
+        try:
+            env = factory(**spec.env_kwargs)
+        except Exception as e:  # a user's factory: any failure is a configuration problem
+            first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+            raise ConfigError(
+                f"env entry point {spec.entry_point!r} failed: {type(e).__name__}: {first}"
+            ) from None
+        name = spec.entry_point
+        if not (hasattr(env, "reset") and hasattr(env, "step")):
+            raise ConfigError(f"env entry point {name!r} returned {type(env).__name__}, not an env")
+    else:
+        name = spec.env_id
+        try:
+            env = gym.make(spec.env_id, **spec.env_kwargs)
+        except gym.error.Error as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise ConfigError(f"cannot make env {spec.env_id!r}: {first}") from None
+        except TypeError as e:  # an unknown keyword in env_kwargs
+            raise ConfigError(f"cannot make env {spec.env_id!r} with env_kwargs {spec.env_kwargs}: {e}") from None
+    obs_space = getattr(env, "observation_space", None)
+    act_space = getattr(env, "action_space", None)
+    if not isinstance(obs_space, gym.spaces.Box) or not isinstance(act_space, gym.spaces.Box):
+        raise ConfigError(
+            f"env {name!r} must have Box observation and action spaces, not "
+            f"{type(obs_space).__name__} and {type(act_space).__name__}"
+        )
+    if len(obs_space.shape) != 1 or len(act_space.shape) != 1:
+        raise ConfigError(
+            f"env {name!r} must have 1-D observations and actions, not shapes "
+            f"{obs_space.shape} and {act_space.shape}"
+        )
+    n_obs = obs_space.shape[0]
+    if spec.goal_dims and (max(spec.goal_dims) >= n_obs or min(spec.goal_dims) < 0):
+        raise ConfigError(f"goal_dims {spec.goal_dims} do not fit the {n_obs}-dim observation")
     return env
+
+
+def prepare(cfg: TrainConfig, warn: Callable[[str], None] | None = None):
+    """Env, evaluation env, teacher and the completed config of a training run.
+
+    The teacher is tried once on a first observation, so that a bad one fails
+    here, in one line, rather than in the middle of training. Where the env has
+    no full goal space in ``cfg``, it is derived (:mod:`hacaudit.envs.derive`),
+    ``warn`` is told so in one line, and the returned config holds the result.
+    """
+    from hacaudit.envs.derive import complete_spec
+
+    env = make_env(cfg)
+    teacher = make_teacher(cfg.teacher, cfg.env.env_id, env) if cfg.teacher_enabled else None
+    if teacher is not None:
+        check_teacher(teacher, cfg.teacher, make_env(cfg), cfg.seed)
+    if not cfg.env.complete:
+        d = complete_spec(cfg.env, lambda: make_env(cfg), H=cfg.hac.H, seed=cfg.seed,
+                          teacher=teacher, reduce_fraction=cfg.hac.reduce_fraction)
+        cfg = replace(cfg, env=d.spec)
+        message = d.warning()
+        if message and warn is not None:
+            warn(message)
+    eval_env = make_env(cfg)
+    return cfg, env, eval_env, teacher
+
+
+def check_teacher(teacher, name: str, env, seed: int = 0) -> None:
+    """Call ``teacher`` on one observation of ``env``; a ConfigError if its action does not fit."""
+    obs, _ = env.reset(seed=seed)
+    try:
+        action = np.asarray(teacher(np.asarray(obs, dtype=np.float64)), dtype=np.float64)
+    except Exception as e:  # a user's teacher: any failure is a configuration problem
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise ConfigError(f"teacher {name!r} failed on a first observation: {type(e).__name__}: {first}") from None
+    shape = env.action_space.shape
+    if action.size != int(np.prod(shape)):
+        raise ConfigError(
+            f"teacher {name!r} returned an action of shape {action.shape}; the env's actions have shape {shape}"
+        )
+    if not np.all(np.isfinite(action)):
+        raise ConfigError(f"teacher {name!r} returned a non-finite action {action.tolist()}")
+    close = getattr(env, "close", None)
+    if close is not None:
+        close()
+
+
+def starting_config(env_id: str, entry_point: str = "", teacher: str | None = None,
+                    warn: Callable[[str], None] | None = None) -> TrainConfig:
+    """The configuration a run of this env starts from: the built-in one, else a derived one.
+
+    For an env without a built-in spec the goal space is derived as training
+    would derive it (from the observation space and a seeded rollout), so the
+    result is a complete starting file; its teacher is "none" unless given.
+    """
+    from hacaudit.envs.spec import EnvSpec, spec_for
+
+    spec = EnvSpec(env_id=env_id or entry_point, entry_point=entry_point) if entry_point else spec_for(env_id)
+    builtin = spec.complete
+    cfg = TrainConfig(env=spec, teacher=teacher or ("heuristic" if builtin else "none"))
+    if not builtin:
+        cfg = prepare(cfg, warn)[0]
+    return cfg
+
+
+def _stderr_warning(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
 
 
 def build_agent(cfg: TrainConfig, env) -> HierarchicalAgent:
@@ -91,6 +197,7 @@ class TrainOutcome:
     final_eval: EvalResult | None
     wall_s: float
     interrupted: bool
+    config: TrainConfig | None = None  #: the config trained with (goal space completed)
 
 
 def train(
@@ -101,20 +208,20 @@ def train(
     overwrite: bool = False,
     final_eval: bool = True,
     watchers: tuple[EventSink, ...] = (),
+    warn: Callable[[str], None] | None = _stderr_warning,
 ) -> TrainOutcome:
     """Train into ``out_dir`` (train.mcap, checkpoint.pt, eval.mcap).
 
     Ctrl-C stops training between env steps; the log is finished and a
-    checkpoint saved all the same.
+    checkpoint saved all the same. An env without a full goal space in ``cfg``
+    gets a derived one (said through ``warn``; the log and checkpoint hold it).
     """
     from hacaudit.recording import McapRecorder
 
     torch.set_num_threads(cfg.torch_threads)
     out_dir = Path(out_dir)
     train_log, ckpt, eval_log = out_dir / TRAIN_LOG, out_dir / CHECKPOINT, out_dir / EVAL_LOG
-    env = make_env(cfg)
-    eval_env = make_env(cfg)
-    teacher = make_teacher(cfg.teacher, cfg.env.env_id, env)
+    cfg, env, eval_env, teacher = prepare(cfg, warn)
     check_outputs([train_log, ckpt, eval_log], overwrite)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -140,7 +247,7 @@ def train(
     return TrainOutcome(
         progress=trainer.progress, train_log=train_log if record else None, checkpoint=ckpt,
         eval_log=eval_log if (record and result is not None) else None, final_eval=result,
-        wall_s=time.perf_counter() - t0, interrupted=interrupted,
+        wall_s=time.perf_counter() - t0, interrupted=interrupted, config=cfg,
     )
 
 
@@ -200,7 +307,7 @@ def evaluate_checkpoint(
 def new_run_dir(root: Path, cfg: TrainConfig) -> Path:
     """A fresh folder under ``root`` named after the env, the teacher, the seed and the time."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    env = cfg.env.env_id.split("-")[0].lower()
+    env = re.sub(r"[^a-z0-9_]+", "_", cfg.env.env_id.split("-")[0].lower()).strip("_") or "env"
     teacher = "teacher" if cfg.teacher_enabled else "noteacher"
     base = Path(root) / f"{env}-{teacher}-s{cfg.seed}-{stamp}"
     path, i = base, 1

@@ -52,4 +52,4 @@ def test_bad_teacher_specs_name_the_problem(name, match):
 
 def test_no_heuristic_for_an_unknown_env():
     with pytest.raises(ConfigError, match="no built-in heuristic"):
-        make_teacher("heuristic", "Pendulum-v1", None)
+        make_teacher("heuristic", "BipedalWalker-v3", None)

@@ -21,17 +21,17 @@ class EnvSpec:
     """Goal space and scales of one gymnasium env."""
 
     env_id: str
-    """Registered gymnasium id."""
+    """Registered gymnasium id, or any name for an env made by ``entry_point``."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Keyword arguments for ``gymnasium.make``."""
+    """Keyword arguments for ``gymnasium.make`` (or for the ``entry_point`` factory)."""
     goal_dims: tuple[int, ...] = ()
-    """Observation indices that form a goal state."""
+    """Observation indices that form a goal state (empty: every observation dim)."""
     goal_low: tuple[float, ...] = ()
-    """Lower bound of each goal dim (the top policy's output box)."""
+    """Lower bound of each goal dim, the top policy's output box (empty or inf: derived)."""
     goal_high: tuple[float, ...] = ()
-    """Upper bound of each goal dim."""
+    """Upper bound of each goal dim (empty or inf: derived)."""
     thresholds: tuple[float, ...] = ()
-    """A goal dim is reached when ``|s_i - g_i| < threshold_i``."""
+    """A goal dim is reached when ``|s_i - g_i| < threshold_i`` (empty: 5% of each range)."""
     reward_low: float = -10.0
     """Lowest desired reward a goal may ask for, in env reward units."""
     reward_high: float = 10.0
@@ -42,21 +42,28 @@ class EnvSpec:
     """Mean evaluation return at which the env counts as solved."""
     end_goal: tuple[float, ...] | None = None
     """End-goal state for the original HAC baseline (goal dims only)."""
+    entry_point: str = ""
+    """``module:factory`` that makes the env, called with ``env_kwargs`` instead of
+    ``gymnasium.make`` (empty: ``env_id`` is a registered gymnasium id)."""
 
     def __post_init__(self) -> None:
+        if not self.env_id:
+            raise ConfigError("env.env_id must not be empty")
+        if self.entry_point and ":" not in self.entry_point:
+            raise ConfigError(f"env.entry_point {self.entry_point!r} must look like module:factory")
+        if len(set(self.goal_dims)) != len(self.goal_dims) or any(d < 0 for d in self.goal_dims):
+            raise ConfigError(f"env {self.env_id!r}: goal_dims must be distinct non-negative indices")
         n = len(self.goal_dims)
-        if n == 0:
-            raise ConfigError(f"env {self.env_id!r}: goal_dims is empty")
         for name in ("goal_low", "goal_high", "thresholds"):
-            if len(getattr(self, name)) != n:
-                raise ConfigError(
-                    f"env {self.env_id!r}: {name} has {len(getattr(self, name))} values, "
-                    f"goal_dims has {n}"
-                )
-        if any(lo >= hi for lo, hi in zip(self.goal_low, self.goal_high)):
+            k = len(getattr(self, name))
+            if k and (k != n or n == 0):
+                raise ConfigError(f"env {self.env_id!r}: {name} has {k} values, goal_dims has {n}")
+        if self.goal_low and self.goal_high and any(
+            lo >= hi for lo, hi in zip(self.goal_low, self.goal_high)
+        ):
             raise ConfigError(f"env {self.env_id!r}: every goal_low must be below goal_high")
-        if any(t <= 0 for t in self.thresholds):
-            raise ConfigError(f"env {self.env_id!r}: thresholds must be positive")
+        if any(not t > 0 or math.isinf(t) for t in self.thresholds):
+            raise ConfigError(f"env {self.env_id!r}: thresholds must be positive and finite")
         if self.reward_low >= self.reward_high:
             raise ConfigError(f"env {self.env_id!r}: reward_low must be below reward_high")
         if self.reward_scale <= 0:
@@ -66,8 +73,22 @@ class EnvSpec:
     def n_goal_dims(self) -> int:
         return len(self.goal_dims)
 
+    @property
+    def complete(self) -> bool:
+        """Every goal dim has finite bounds and a threshold (nothing is left to derive)."""
+        n = len(self.goal_dims)
+        return (
+            n > 0 and len(self.goal_low) == len(self.goal_high) == len(self.thresholds) == n
+            and all(math.isfinite(v) for v in self.goal_low + self.goal_high)
+        )
+
     def arrays(self) -> GoalSpace:
         """The goal box as numpy arrays, for the hot path."""
+        if not self.complete:
+            raise ConfigError(
+                f"env {self.env_id!r}: the goal space is incomplete (goal dims, finite bounds and "
+                "thresholds); hacaudit.envs.derive.complete_spec fills it in"
+            )
         return GoalSpace(
             dims=np.asarray(self.goal_dims, dtype=np.int64),
             low=np.asarray(self.goal_low, dtype=np.float64),
@@ -119,7 +140,25 @@ LUNAR_LANDER = EnvSpec(
     end_goal=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
 )
 
-BUILTIN: dict[str, EnvSpec] = {s.env_id: s for s in (MOUNTAIN_CAR, LUNAR_LANDER)}
+# Pendulum: no end goal and no terminal state; every episode is 200 steps. A goal is a
+# full observation (cos, sin, angular velocity): the angle needs both cos and sin, and a
+# swing-up is planned through speeds as much as through angles. Per-step rewards are in
+# [-16.3, 0], so a 20-step window collects at least -326: reward_low = -400 covers H <= 24.
+# No official solved return exists (gymnasium's reward_threshold is None): left inf.
+PENDULUM = EnvSpec(
+    env_id="Pendulum-v1",
+    goal_dims=(0, 1, 2),
+    goal_low=(-1.0, -1.0, -8.0),
+    goal_high=(1.0, 1.0, 8.0),
+    thresholds=(0.15, 0.15, 1.0),
+    reward_low=-400.0,
+    reward_high=0.0,
+    reward_scale=0.1,
+    solved_return=math.inf,
+    end_goal=None,
+)
+
+BUILTIN: dict[str, EnvSpec] = {s.env_id: s for s in (MOUNTAIN_CAR, LUNAR_LANDER, PENDULUM)}
 ALIASES = {"LunarLanderContinuous-v3": "LunarLander-v3"}
 
 
@@ -131,6 +170,14 @@ def builtin_spec(env_id: str) -> EnvSpec:
     except KeyError:
         known = ", ".join(sorted(BUILTIN))
         raise ConfigError(f"unknown env {env_id!r}: built-in envs are {known}") from None
+
+
+def spec_for(env_id: str) -> EnvSpec:
+    """The built-in spec of ``env_id``, else a spec whose goal space is derived when the env is made."""
+    env_id = ALIASES.get(env_id, env_id)
+    if env_id in BUILTIN:
+        return BUILTIN[env_id]
+    return EnvSpec(env_id=env_id)
 
 
 def with_overrides(spec: EnvSpec, **changes: Any) -> EnvSpec:

@@ -2,27 +2,35 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 
 import numpy as np
 
+from hacaudit.envs.entry_points import load_object
 from hacaudit.errors import ConfigError
-from hacaudit.teachers.heuristics import LunarLanderHeuristic, MountainCarPump
+from hacaudit.teachers.heuristics import LunarLanderHeuristic, MountainCarPump, PendulumSwingUp
 
 Teacher = Callable[[np.ndarray], np.ndarray]
 
 _HEURISTICS: dict[str, Callable[[object], Teacher]] = {
     "MountainCarContinuous-v0": lambda env: MountainCarPump(),
     "LunarLander-v3": lambda env: LunarLanderHeuristic(env),
+    "Pendulum-v1": lambda env: PendulumSwingUp(env),
 }
+
+SPECS = "heuristic, none or module:callable (or sb3:PATH.zip)"
 
 
 def make_teacher(name: str, env_id: str, env) -> Teacher | None:
-    """The teacher called ``name`` for ``env``: "none", "heuristic" or "module:callable".
+    """The teacher called ``name`` for ``env``.
 
-    ``module:callable`` names a function taking an observation, or a class or
-    factory that takes no argument and returns such a callable.
+    * ``"none"``: no teacher;
+    * ``"heuristic"``: the env's built-in teacher;
+    * ``"module:callable"``: a function taking an observation, an object with
+      ``__call__(obs)``, or a class (instantiated with no argument) whose
+      instances are such callables;
+    * ``"sb3:PATH.zip"``: a Stable-Baselines3 SAC, TD3/DDPG or PPO/A2C MLP policy,
+      loaded without unpickling (:mod:`hacaudit.teachers.sb3`).
     """
     if name == "none":
         return None
@@ -31,20 +39,26 @@ def make_teacher(name: str, env_id: str, env) -> Teacher | None:
             return _HEURISTICS[env_id](env)
         except KeyError:
             raise ConfigError(
-                f"no built-in heuristic teacher for {env_id!r}; use --teacher none or module:callable"
+                f"no built-in heuristic teacher for {env_id!r}; use --teacher none, module:callable "
+                "or sb3:PATH.zip"
             ) from None
+    if name.startswith("sb3:"):
+        from hacaudit.teachers.sb3 import load_sb3_actor
+
+        path = name[len("sb3:"):]
+        if not path:
+            raise ConfigError("teacher 'sb3:' names no file: use sb3:PATH.zip")
+        if env is None:
+            raise ConfigError(f"teacher {name!r} needs the env's spaces")
+        return load_sb3_actor(path, env.observation_space, env.action_space, spec=name)
     if ":" not in name:
-        raise ConfigError(f"unknown teacher {name!r}: use heuristic, none or module:callable")
-    module_name, _, attr = name.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as e:
-        raise ConfigError(f"teacher {name!r}: cannot import module {module_name!r} ({e})") from None
-    obj = getattr(module, attr, None)
-    if obj is None:
-        raise ConfigError(f"teacher {name!r}: module {module_name!r} has no {attr!r}")
+        raise ConfigError(f"unknown teacher {name!r}: use {SPECS}")
+    obj = load_object(name, "teacher")
     if isinstance(obj, type):
-        obj = obj()
+        try:
+            obj = obj()
+        except Exception as e:  # a user's class
+            raise ConfigError(f"teacher {name!r}: {obj.__name__}() failed: {type(e).__name__}: {e}") from None
     if not callable(obj):
         raise ConfigError(f"teacher {name!r} is not callable")
     return obj

@@ -1,0 +1,84 @@
+"""Pendulum-v1 with the heuristic swing-up teacher: the agent after a fixed budget vs the teacher.
+
+Pendulum has neither an end goal nor a terminal state: every episode is 200
+steps of swinging up and balancing. This trains HAC-General with the built-in
+Pendulum spec and heuristic teacher for a fixed env-step budget (teacher steps
+count; never stopped early: stop_when_solved is off and the solved return is
+inf), then evaluates the agent deterministically, without the teacher, on
+episodes with env seeds seed_offset + i, and runs the teacher alone on the very
+same seeds.
+
+    python benchmarks/bench_pendulum.py                     # 20,000 steps, 100 eval episodes
+    python benchmarks/bench_pendulum.py --steps 50000 --record runs/pendulum
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from hacaudit import run
+from hacaudit.config import TrainConfig, with_settings
+from hacaudit.envs.spec import PENDULUM
+from hacaudit.teachers import make_teacher
+
+
+def teacher_returns(cfg: TrainConfig, episodes: int) -> np.ndarray:
+    env = gym.make(cfg.env.env_id, **cfg.env.env_kwargs)
+    teacher = make_teacher("heuristic", cfg.env.env_id, env)
+    out = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=cfg.eval.seed_offset + i)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(np.asarray(teacher(obs), dtype=np.float32))
+            total += float(r)
+            done = term or trunc
+        out.append(total)
+    return np.array(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=20_000, help="training budget in env steps")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes (agent and teacher)")
+    ap.add_argument("--max-wall", type=float, default=150.0, help="training wall-time cap (s)")
+    ap.add_argument("--record", type=Path, default=None, help="keep train.mcap/eval.mcap in this folder")
+    ap.add_argument("--set", action="append", default=[], help="config setting, e.g. hac.H=25")
+    args = ap.parse_args()
+
+    cfg = TrainConfig(env=PENDULUM, teacher="heuristic", seed=args.seed, max_env_steps=args.steps,
+                      max_wall_s=args.max_wall)
+    cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, episodes=args.episodes,
+                                                            stop_when_solved=False))
+    cfg = with_settings(cfg, args.set)
+    print(f"Pendulum-v1, heuristic teacher, seed {args.seed}, {args.steps:,} env steps, "
+          f"H={cfg.hac.H}, C={cfg.hac.teacher_prob}; {os.cpu_count()} cores, "
+          f"load before {os.getloadavg()[0]:.2f}")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.record or Path(tmp)
+        outcome = run.train(cfg, out, record=args.record is not None, overwrite=True, final_eval=True)
+    wall = time.perf_counter() - t0
+    p, ev = outcome.progress, outcome.final_eval
+    teacher = teacher_returns(cfg, args.episodes)
+    print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
+          f"(stopped: {p.stop_reason}), the final evaluation included; {wall:.1f} s in all")
+    print(f"agent   (deterministic, no teacher), {ev.episodes} episodes: mean return "
+          f"{ev.mean_return:8.1f} ± {ev.std_return:.1f}, goal reach {ev.mean_reach_rate:.1%}")
+    print(f"teacher (heuristic swing-up),        {len(teacher)} episodes: mean return "
+          f"{teacher.mean():8.1f} ± {teacher.std():.1f}")
+    print(f"eval seeds {cfg.eval.seed_offset:,} .. {cfg.eval.seed_offset + args.episodes - 1:,}; "
+          f"load after {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
