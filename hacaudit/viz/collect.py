@@ -1,0 +1,432 @@
+"""Gather a log's events into flat columns (numpy arrays), ready to send as Rerun columns.
+
+This module does not import rerun. :class:`Collector` takes protobuf messages (the fast
+path of :meth:`hacaudit.recording.reader.LogReader.messages`) or typed events (a live
+run): both have the same field names, and the collector reads only plain fields, so
+one code path serves both. :meth:`Collector.take` turns what was gathered into a
+:class:`Columns` of arrays sorted by step, and starts afresh.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hacaudit.errors import ConfigError
+from hacaudit.events import (
+    EnvStep,
+    EpisodeSummary,
+    EvalResult,
+    GoalOutcome,
+    GoalProposed,
+    Plan,
+    SubgoalPenalty,
+)
+from hacaudit.recording.schema import TOPICS
+
+#: Topics the viewer reads; every other topic of a log is skipped unparsed.
+VIEW_TOPICS: tuple[str, ...] = tuple(
+    TOPICS[t] for t in (EnvStep, GoalProposed, GoalOutcome, SubgoalPenalty, Plan,
+                        EpisodeSummary, EvalResult)
+)
+
+
+def parse_episodes(spec: str | None) -> frozenset[int] | None:
+    """Episode numbers of a selection like ``"0-4,9"`` (ranges inclusive); ``None`` = all.
+
+    >>> sorted(parse_episodes("0-2,9"))
+    [0, 1, 2, 9]
+    """
+    if spec is None or not spec.strip():
+        return None
+    out: set[int] = set()
+    for part in spec.split(","):
+        part = part.strip()
+        m = re.fullmatch(r"(\d+)(?:\s*-\s*(\d+))?", part)
+        if not m:
+            raise ConfigError(
+                f"--episodes {spec!r}: {part!r} is not an episode number or a range like 0-4"
+            )
+        lo = int(m.group(1))
+        hi = int(m.group(2)) if m.group(2) is not None else lo
+        if hi < lo:
+            raise ConfigError(f"--episodes {spec!r}: range {part!r} runs backwards")
+        if hi - lo > 10_000_000:
+            raise ConfigError(f"--episodes {spec!r}: range {part!r} is too large")
+        out.update(range(lo, hi + 1))
+    return frozenset(out)
+
+
+@dataclass
+class Columns:
+    """Everything the viewer draws, as arrays. Each table is sorted by step.
+
+    ``steps_*``: one row per :class:`EnvStep`; ``goal_*``: per :class:`GoalProposed`;
+    ``out_*``: per :class:`GoalOutcome`; ``pen_*``: per :class:`SubgoalPenalty`;
+    ``plan_*``: per :class:`Plan` (``plan_goals`` / ``plan_rewards`` hold the goals of
+    all plans back to back, ``plan_len`` how many each has); ``ep_*``: per
+    :class:`EpisodeSummary`; ``evals``: ``(step, mean_return, mean_reach_rate,
+    episodes, solved)`` per :class:`EvalResult`.
+    """
+
+    step: np.ndarray
+    episode: np.ndarray
+    t: np.ndarray
+    state: np.ndarray  # (n, obs dims)
+    next_state: np.ndarray  # (n, obs dims)
+    reward: np.ndarray
+    actor: np.ndarray
+    goal_index: np.ndarray
+    goal_state: np.ndarray  # (n, goal dims): the goal in force
+    goal_reward: np.ndarray
+
+    goal_step: np.ndarray
+    goal_episode: np.ndarray
+    goal_idx: np.ndarray
+    goal_goal: np.ndarray  # (g, goal dims)
+    goal_min_reward: np.ndarray
+    goal_proposer: np.ndarray
+    goal_test: np.ndarray
+
+    out_step: np.ndarray
+    out_episode: np.ndarray
+    out_idx: np.ndarray
+    out_proposer: np.ndarray
+    out_goal: np.ndarray  # (o, goal dims)
+    out_min_reward: np.ndarray
+    out_reached: np.ndarray
+    out_reward_met: np.ndarray
+    out_state: np.ndarray  # (o, goal dims): where the window ended
+    out_collected: np.ndarray
+    out_steps_used: np.ndarray
+
+    pen_step: np.ndarray
+    pen_episode: np.ndarray
+    pen_idx: np.ndarray
+    pen_penalty: np.ndarray
+
+    plan_step: np.ndarray
+    plan_episode: np.ndarray
+    plan_len: np.ndarray
+    plan_goals: np.ndarray  # (sum(plan_len), goal dims)
+    plan_rewards: np.ndarray  # (sum(plan_len),)
+
+    ep_step: np.ndarray
+    ep_episode: np.ndarray
+    ep_return: np.ndarray
+    ep_length: np.ndarray
+    ep_goals: np.ndarray
+    ep_reached: np.ndarray
+    ep_teacher_steps: np.ndarray
+
+    evals: list[tuple[int, float, float, int, bool]]
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.step)
+
+    def episodes(self) -> np.ndarray:
+        """The episode numbers present (in env steps or summaries), sorted."""
+        return np.union1d(np.unique(self.episode), np.unique(self.ep_episode))
+
+    def is_empty(self) -> bool:
+        return not (len(self.step) or len(self.goal_step) or len(self.out_step)
+                    or len(self.plan_step) or len(self.ep_step) or self.evals)
+
+
+def _f(values: list, cols: int | None = None) -> np.ndarray:
+    a = np.asarray(values, dtype=np.float64)
+    if cols is not None:
+        a = a.reshape(-1, cols)
+    return a
+
+
+def _i(values: list) -> np.ndarray:
+    return np.asarray(values, dtype=np.int64)
+
+
+def _b(values: list) -> np.ndarray:
+    return np.asarray(values, dtype=bool)
+
+
+def _flat(values: Any) -> Any:
+    """A plan's goal states: a repeated field (message) or a 2-D array (event)."""
+    return values.ravel() if isinstance(values, np.ndarray) else values
+
+
+class Collector:
+    """Accumulates the viewer's fields of messages or events (see the module docstring).
+
+    :param goal_dims: the log's goal dims (indices into the state).
+    :param episodes: keep only these episodes (``None``: all).
+    """
+
+    def __init__(self, goal_dims: Iterable[int], episodes: frozenset[int] | None = None) -> None:
+        self.goal_dims = tuple(int(d) for d in goal_dims)
+        self.n_goal = len(self.goal_dims)
+        self.selected = episodes
+        self.obs_dims: int | None = None
+        self._handlers = {
+            TOPICS[EnvStep]: self._env_step,
+            TOPICS[GoalProposed]: self._goal_proposed,
+            TOPICS[GoalOutcome]: self._goal_outcome,
+            TOPICS[SubgoalPenalty]: self._penalty,
+            TOPICS[Plan]: self._plan,
+            TOPICS[EpisodeSummary]: self._episode,
+            TOPICS[EvalResult]: self._eval,
+        }
+        self._reset()
+
+    def _reset(self) -> None:
+        self._s: dict[str, list] = {k: [] for k in (
+            "step", "episode", "t", "state", "reward", "actor", "goal_index", "goal_state",
+            "goal_reward")}
+        # next_state is kept only where the next EnvStep does not give it: episode ends.
+        self._ends: dict[int, list] = {}  # row -> next_state
+        self._last: Any = None  # the last EnvStep seen (its next_state closes a cut log)
+        self._g: dict[str, list] = {k: [] for k in (
+            "step", "episode", "idx", "goal", "min_reward", "proposer", "test")}
+        self._o: dict[str, list] = {k: [] for k in (
+            "step", "episode", "idx", "proposer", "goal", "min_reward", "reached", "reward_met",
+            "state", "collected", "steps_used")}
+        self._p: dict[str, list] = {k: [] for k in ("step", "episode", "idx", "penalty")}
+        self._pl: dict[str, list] = {k: [] for k in ("step", "episode", "len", "goals", "rewards")}
+        self._e: dict[str, list] = {k: [] for k in (
+            "step", "episode", "return", "length", "goals", "reached", "teacher")}
+        self._evals: list[tuple[int, float, float, int, bool]] = []
+        self.count = 0
+
+    # ------------------------------------------------------------------ input
+    def add(self, topic: str, m: Any) -> None:
+        """One message (or event) of ``topic``; topics the viewer does not draw are ignored."""
+        h = self._handlers.get(topic)
+        if h is not None:
+            h(m)
+
+    def add_event(self, event: Any) -> None:
+        """One typed event (live runs)."""
+        t = TOPICS.get(type(event))
+        if t is not None:
+            self.add(t, event)
+
+    def _keep(self, episode: int) -> bool:
+        return self.selected is None or episode in self.selected
+
+    def _env_step(self, m: Any) -> None:
+        if self.selected is not None and m.episode not in self.selected:
+            return
+        s = self._s
+        state = m.state
+        if self.obs_dims is None:
+            self.obs_dims = len(state)
+        s["step"].append(m.step)
+        s["episode"].append(m.episode)
+        s["t"].append(m.t)
+        s["state"].extend(state)
+        s["reward"].append(m.reward)
+        s["actor"].append(int(m.actor))
+        s["goal_index"].append(m.goal_index)
+        s["goal_state"].extend(m.goal_state)
+        s["goal_reward"].append(m.goal_reward)
+        if m.terminated or m.truncated:
+            self._ends[len(s["step"]) - 1] = list(m.next_state)
+        self._last = m
+        self.count += 1
+
+    def _goal_proposed(self, m: Any) -> None:
+        if not self._keep(m.episode):
+            return
+        g = self._g
+        g["step"].append(m.step)
+        g["episode"].append(m.episode)
+        g["idx"].append(m.goal_index)
+        g["goal"].extend(m.goal_state)
+        g["min_reward"].append(m.goal_reward)
+        g["proposer"].append(int(m.proposer))
+        g["test"].append(bool(m.subgoal_test))
+
+    def _goal_outcome(self, m: Any) -> None:
+        if not self._keep(m.episode):
+            return
+        o = self._o
+        o["step"].append(m.step)
+        o["episode"].append(m.episode)
+        o["idx"].append(m.goal_index)
+        o["proposer"].append(int(m.proposer))
+        o["goal"].extend(m.goal_state)
+        o["min_reward"].append(m.goal_reward)
+        o["reached"].append(bool(m.reached))
+        o["reward_met"].append(bool(m.reward_met))
+        o["state"].extend(m.state_reached)
+        o["collected"].append(m.reward_collected)
+        o["steps_used"].append(m.steps_used)
+
+    def _penalty(self, m: Any) -> None:
+        if not self._keep(m.episode):
+            return
+        p = self._p
+        p["step"].append(m.step)
+        p["episode"].append(m.episode)
+        p["idx"].append(m.goal_index)
+        p["penalty"].append(m.penalty)
+
+    def _plan(self, m: Any) -> None:
+        if not self._keep(m.episode):
+            return
+        p = self._pl
+        rewards = m.goal_rewards
+        p["step"].append(m.step)
+        p["episode"].append(m.episode)
+        p["len"].append(len(rewards))
+        p["goals"].extend(_flat(m.goal_states))
+        p["rewards"].extend(rewards)
+
+    def _episode(self, m: Any) -> None:
+        if not self._keep(m.episode):
+            return
+        e = self._e
+        e["step"].append(m.step)
+        e["episode"].append(m.episode)
+        e["return"].append(m.episode_return)
+        e["length"].append(m.length)
+        e["goals"].append(m.goals)
+        e["reached"].append(m.goals_reached)
+        e["teacher"].append(m.teacher_steps)
+
+    def _eval(self, m: Any) -> None:
+        self._evals.append((int(m.step), float(m.mean_return), float(m.mean_reach_rate),
+                            int(m.episodes), bool(m.solved)))
+
+    # ------------------------------------------------------------------ output
+    def take(self) -> Columns:
+        """The gathered columns (sorted by step); the collector starts empty again."""
+        n_obs = self.obs_dims or 0
+        ng = self.n_goal
+        s, g, o, p, pl, e = self._s, self._g, self._o, self._p, self._pl, self._e
+        step = _i(s["step"])
+        state = _f(s["state"], n_obs) if n_obs else np.zeros((0, 0))
+        # Rows -> next_state where the next EnvStep does not give it (see _next_states).
+        ends = {int(step[row]): ns for row, ns in self._ends.items()}
+        if self._last is not None:
+            ends.setdefault(int(self._last.step), list(self._last.next_state))
+        cols = Columns(
+            step=step,
+            episode=_i(s["episode"]),
+            t=_i(s["t"]),
+            state=state,
+            next_state=state,  # set below, once the rows are sorted
+            reward=_f(s["reward"]),
+            actor=_i(s["actor"]),
+            goal_index=_i(s["goal_index"]),
+            goal_state=_f(s["goal_state"], ng),
+            goal_reward=_f(s["goal_reward"]),
+            goal_step=_i(g["step"]),
+            goal_episode=_i(g["episode"]),
+            goal_idx=_i(g["idx"]),
+            goal_goal=_f(g["goal"], ng),
+            goal_min_reward=_f(g["min_reward"]),
+            goal_proposer=_i(g["proposer"]),
+            goal_test=_b(g["test"]),
+            out_step=_i(o["step"]),
+            out_episode=_i(o["episode"]),
+            out_idx=_i(o["idx"]),
+            out_proposer=_i(o["proposer"]),
+            out_goal=_f(o["goal"], ng),
+            out_min_reward=_f(o["min_reward"]),
+            out_reached=_b(o["reached"]),
+            out_reward_met=_b(o["reward_met"]),
+            out_state=_f(o["state"], ng),
+            out_collected=_f(o["collected"]),
+            out_steps_used=_i(o["steps_used"]),
+            pen_step=_i(p["step"]),
+            pen_episode=_i(p["episode"]),
+            pen_idx=_i(p["idx"]),
+            pen_penalty=_f(p["penalty"]),
+            plan_step=_i(pl["step"]),
+            plan_episode=_i(pl["episode"]),
+            plan_len=_i(pl["len"]),
+            plan_goals=_f(pl["goals"], ng),
+            plan_rewards=_f(pl["rewards"]),
+            ep_step=_i(e["step"]),
+            ep_episode=_i(e["episode"]),
+            ep_return=_f(e["return"]),
+            ep_length=_i(e["length"]),
+            ep_goals=_i(e["goals"]),
+            ep_reached=_i(e["reached"]),
+            ep_teacher_steps=_i(e["teacher"]),
+            evals=sorted(self._evals),
+        )
+        self._reset()
+        _sort_tables(cols)
+        cols.next_state = _next_states(cols, ends)
+        return cols
+
+
+def _next_states(c: Columns, ends: dict[int, list]) -> np.ndarray:
+    """The state after each env step: the next row's state within an episode, else
+    the logged next_state of an episode's last step (``ends``: step -> next_state)."""
+    state = c.state
+    nxt = state.copy()
+    if len(state) == 0:
+        return nxt
+    follows = (c.episode[1:] == c.episode[:-1]) & (c.step[1:] == c.step[:-1] + 1)
+    nxt[:-1][follows] = state[1:][follows]
+    for row in np.flatnonzero(~np.append(follows, False)):
+        ns = ends.get(int(c.step[row]))
+        if ns is not None:
+            nxt[row] = ns
+    return nxt
+
+
+def _order(step: np.ndarray, episode: np.ndarray) -> np.ndarray | None:
+    """A stable order by (episode, step), or None when the rows are in that order already."""
+    if len(step) < 2:
+        return None
+    if np.all(np.diff(step) >= 0) and np.all(np.diff(episode) >= 0):
+        return None
+    return np.lexsort((step, episode))
+
+
+_TABLES = {
+    "": ("step", "episode", "t", "state", "reward", "actor", "goal_index",
+         "goal_state", "goal_reward"),
+    "goal_": ("goal_step", "goal_episode", "goal_idx", "goal_goal", "goal_min_reward",
+              "goal_proposer", "goal_test"),
+    "out_": ("out_step", "out_episode", "out_idx", "out_proposer", "out_goal", "out_min_reward",
+             "out_reached", "out_reward_met", "out_state", "out_collected", "out_steps_used"),
+    "pen_": ("pen_step", "pen_episode", "pen_idx", "pen_penalty"),
+    "ep_": ("ep_step", "ep_episode", "ep_return", "ep_length", "ep_goals", "ep_reached",
+            "ep_teacher_steps"),
+}
+
+
+def _sort_tables(c: Columns) -> None:
+    """Sort every table by (episode, step), in place (training logs write teacher steps late)."""
+    for prefix, names in _TABLES.items():
+        order = _order(getattr(c, f"{prefix}step"), getattr(c, f"{prefix}episode"))
+        if order is not None:
+            for name in names:
+                setattr(c, name, getattr(c, name)[order])
+    order = _order(c.plan_step, c.plan_episode)
+    if order is not None:
+        starts = np.concatenate([[0], np.cumsum(c.plan_len)[:-1]])
+        rows = ragged_indices(starts[order], c.plan_len[order])
+        c.plan_goals = c.plan_goals[rows]
+        c.plan_rewards = c.plan_rewards[rows]
+        c.plan_step = c.plan_step[order]
+        c.plan_episode = c.plan_episode[order]
+        c.plan_len = c.plan_len[order]
+
+
+def ragged_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(s, s + n) for s, n in zip(starts, lengths)])``, vectorised."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    total = int(lengths.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    offsets = np.cumsum(lengths) - lengths
+    return np.repeat(np.asarray(starts, dtype=np.int64) - offsets, lengths) + np.arange(total)
