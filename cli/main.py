@@ -1,7 +1,8 @@
 """The ``hacaudit`` command: thin typer commands over the hacaudit library.
 
 Exit codes: 0 ok, 1 check failed, 2 usage or configuration error, 3 unreadable
-log or checkpoint. Errors are one line on stderr, never a traceback.
+log or checkpoint, 4 training stopped on a fault (a NaN or infinite value).
+Errors are one line on stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from rich.markup import escape
 
 from hacaudit.errors import ConfigError, HacauditError, LogError, OutputExistsError
 
-EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_UNREADABLE = 0, 1, 2, 3
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_UNREADABLE, EXIT_FAULT = 0, 1, 2, 3, 4
 
 HELP = """Goal-based explanations for deep RL agents.
 
@@ -24,7 +25,8 @@ Train a two-level HAC-General agent with a teacher, record every step, goal and
 plan into MCAP, and audit the agent from its logs.
 
 Exit codes: 0 ok, 1 check failed, 2 usage or configuration error, 3 unreadable log
-or checkpoint.
+or checkpoint, 4 training stopped on a fault (a NaN or infinite value; the checkpoint
+is from before it), 130 interrupted (Ctrl-C; log finished, checkpoint saved).
 """
 
 app = typer.Typer(help=HELP, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False)
@@ -103,6 +105,12 @@ def train(
         p = outcome.progress
         out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
                   f"(stopped: {p.stop_reason})")
+        if outcome.fault:
+            err.print(f"[red]error:[/red] training stopped: {escape(outcome.fault)}", soft_wrap=True)
+            out.print(f"checkpoint (from before the fault): {outcome.checkpoint}")
+            if outcome.train_log:
+                out.print(f"log:        {outcome.train_log}")
+            raise typer.Exit(EXIT_FAULT)
         if outcome.interrupted:
             out.print(f"checkpoint: {outcome.checkpoint}")
             if outcome.train_log:

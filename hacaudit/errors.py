@@ -15,3 +15,7 @@ class LogError(HacauditError):
 
 class OutputExistsError(HacauditError):
     """An output path exists and overwriting was not asked for."""
+
+
+class NonFiniteError(HacauditError):
+    """A NaN or infinite observation, reward or loss stopped training."""

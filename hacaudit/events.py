@@ -244,6 +244,18 @@ class ProbeResult:
     perturbation: float  #: max over goal dims of |state change| / threshold
 
 
+@dataclass(frozen=True, slots=True)
+class RunEnded:
+    """The last message of a training log: why and where training stopped."""
+
+    step: int  #: training env steps done
+    reason: str  #: "solved", "env steps", "wall time", "interrupted" or "non-finite"
+    message: str  #: a sentence for people ("" when there is nothing to add)
+    episodes: int
+    solved_at_step: int  #: env steps at the solving evaluation, -1 if not solved
+    wall_s: float  #: metadata only
+
+
 Event = Union[
     RunStarted,
     EnvStep,
@@ -257,6 +269,7 @@ Event = Union[
     EpisodeSummary,
     EvalResult,
     ProbeResult,
+    RunEnded,
 ]
 
 

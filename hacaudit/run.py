@@ -25,8 +25,8 @@ from hacaudit.algo.evaluate import evaluate
 from hacaudit.algo.hac_general import HACGeneral, TrainProgress
 from hacaudit.checkpoint import load_checkpoint, save_checkpoint
 from hacaudit.config import TrainConfig
-from hacaudit.errors import ConfigError, OutputExistsError
-from hacaudit.events import EvalResult, EventSink, FanOut, RunStarted
+from hacaudit.errors import ConfigError, NonFiniteError, OutputExistsError
+from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded, RunStarted
 from hacaudit.teachers import make_teacher
 
 TRAIN_LOG = "train.mcap"
@@ -198,6 +198,7 @@ class TrainOutcome:
     wall_s: float
     interrupted: bool
     config: TrainConfig | None = None  #: the config trained with (goal space completed)
+    fault: str = ""  #: why training stopped on a fault (non-finite values), else ""
 
 
 def train(
@@ -234,9 +235,17 @@ def train(
     trainer = HACGeneral(cfg, agent, env, eval_env, teacher, sink, clock=time.perf_counter)
     try:
         sink.emit(run_started(cfg, "train"))
+        fault = ""
         with _stop_on_sigint(trainer):
-            trainer.train()
+            try:
+                trainer.train()
+            except NonFiniteError as e:
+                trainer.progress.stop_reason, fault = "non-finite", str(e)
         save_checkpoint(ckpt, cfg, agent, trainer.progress)
+        p = trainer.progress
+        sink.emit(RunEnded(step=p.env_steps, reason=p.stop_reason, message=fault, episodes=p.episodes,
+                           solved_at_step=-1 if p.solved_at_step is None else p.solved_at_step,
+                           wall_s=time.perf_counter() - t0))
     finally:
         sink.close()
     interrupted = trainer.progress.stop_reason == "interrupted"
@@ -247,7 +256,7 @@ def train(
     return TrainOutcome(
         progress=trainer.progress, train_log=train_log if record else None, checkpoint=ckpt,
         eval_log=eval_log if (record and result is not None) else None, final_eval=result,
-        wall_s=time.perf_counter() - t0, interrupted=interrupted, config=cfg,
+        wall_s=time.perf_counter() - t0, interrupted=interrupted, config=cfg, fault=fault,
     )
 
 

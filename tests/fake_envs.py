@@ -81,3 +81,21 @@ def discrete_env() -> gym.Env:
 
 def broken_env(**kwargs):
     raise ValueError("no simulator licence")
+
+
+class BrokenSensor(PointMass):
+    """PointMass whose observation turns NaN at episode step ``nan_at`` (a failing sensor)."""
+
+    def __init__(self, nan_at: int = 30, **kwargs):
+        super().__init__(**kwargs)
+        self.nan_at = nan_at
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        if self.t >= self.nan_at:
+            obs = np.full_like(obs, np.nan)
+        return obs, reward, terminated, truncated, info
+
+
+def make_broken_env(**kwargs) -> BrokenSensor:
+    return BrokenSensor(**kwargs)

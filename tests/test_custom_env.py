@@ -184,3 +184,37 @@ def test_bad_envs_fail_in_one_line_and_write_nothing(tmp_path, env_table, words)
     assert r.exit_code == 2, r.output
     assert one_line_error(r) and words in r.stderr, r.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_a_nan_observation_stops_training_with_a_checkpoint_and_a_record(tmp_path):
+    """A failing sensor: exit 4, one line that says what and where, the log says why."""
+    from hacaudit_cli.main import app
+    from typer.testing import CliRunner
+
+    from hacaudit.checkpoint import load_checkpoint
+    from hacaudit.events import EnvStep, RunEnded
+    from hacaudit.recording import LogReader
+
+    cfg = tmp_path / "broken.toml"
+    cfg.write_text(
+        '[env]\nenv_id = "BrokenSensor"\nentry_point = "fake_envs:make_broken_env"\n'
+        "goal_dims = [0, 1]\ngoal_low = [-2.0, -2.0]\ngoal_high = [2.0, 2.0]\n"
+        "thresholds = [0.2, 0.2]\nreward_low = -10.0\nreward_high = 10.0\n"
+    )
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["train", "--config", str(cfg), "--teacher", "fake_envs:teacher",
+                                 "--steps", "500", "--out", str(out), "-q"])
+    assert r.exit_code == 4, r.output
+    import re
+
+    where = re.search(r"non-finite observation at env step (\d+)", r.output)
+    assert where, r.output
+    assert "Traceback" not in r.output
+    events = list(LogReader(out / "train.mcap").events((EnvStep, RunEnded)))
+    end = events[-1]
+    assert isinstance(end, RunEnded) and end.reason == "non-finite" and f"env step {where[1]}" in end.message
+    steps = [e for e in events if isinstance(e, EnvStep)]
+    assert len(steps) == int(where[1]) == end.step
+    assert all(np.isfinite(e.next_state).all() for e in steps)  # the NaN step was not stored
+    _, state = load_checkpoint(out / "checkpoint.pt")
+    assert state["progress"]["stop_reason"] == "non-finite"

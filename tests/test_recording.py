@@ -33,6 +33,7 @@ from hacaudit.events import (
     Plan,
     PlanStop,
     ProbeResult,
+    RunEnded,
     RunStarted,
     SubgoalPenalty,
     TrainMetrics,
@@ -195,6 +196,8 @@ def one_of_each() -> list:
             terminated=True,
             truncated=False,
         ),
+        RunEnded(step=97, reason="non-finite", message="a NaN at step 96", episodes=7,
+                 solved_at_step=-1, wall_s=12.5),
         # a probe (written by hacaudit probe into a companion log)
         ProbeResult(
             step=19,

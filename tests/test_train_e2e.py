@@ -156,3 +156,31 @@ def test_explain_prints_a_plan_without_the_env(trained):
     assert all(len(g["state"]) == 2 for g in doc["goals"])
     r = CliRunner().invoke(app, ["explain", str(outcome.checkpoint), "--state", "-0.5"])
     assert r.exit_code == 2 and "observations have 2" in r.output
+
+
+def test_a_non_finite_loss_rolls_back_and_stops(tmp_path, monkeypatch):
+    import torch
+
+    from hacaudit.agent.learner import Learner
+    from hacaudit.checkpoint import load_checkpoint
+    from hacaudit.events import RunEnded
+
+    def exploding_train(self, n_updates):
+        with torch.no_grad():
+            for p in self.critic.parameters():
+                p.mul_(float("nan"))  # what a diverged update leaves behind
+        return {"updates": n_updates, "critic_loss": float("nan"), "actor_loss": 0.0,
+                "q_mean": float("nan"), "q_min": float("nan"), "q_max": float("nan")}
+
+    monkeypatch.setattr(Learner, "train", exploding_train)
+    cfg = TrainConfig(seed=0, max_env_steps=3000, eval=EvalConfig(episodes=1, every_episodes=1000))
+    cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, warmup_steps=100))
+    outcome = run.train(cfg, tmp_path / "run", final_eval=False)
+    assert outcome.progress.stop_reason == "non-finite"
+    assert "level" in outcome.fault and "rolled back" in outcome.fault
+    _, state = load_checkpoint(outcome.checkpoint)
+    for level in ("top", "bottom"):
+        for tensor in state["agent"][level]["critic"].values():
+            assert torch.isfinite(tensor).all()
+    end = list(LogReader(outcome.train_log).events(RunEnded))
+    assert len(end) == 1 and end[0].reason == "non-finite"

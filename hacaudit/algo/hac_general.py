@@ -12,6 +12,7 @@ This module does no I/O: everything it does is told to an ``EventSink``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from hacaudit.algo.transitions import (
 )
 from hacaudit.config import TrainConfig
 from hacaudit.envs.goals import goal_distance, goal_reached
+from hacaudit.errors import NonFiniteError
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -164,6 +166,11 @@ class HACGeneral:
         obs, reward, terminated, truncated, _ = self.env.step(action.astype(np.float32))
         next_state = np.asarray(obs, dtype=np.float64)
         reward = float(reward)
+        if not (math.isfinite(reward) and np.isfinite(next_state).all()):
+            raise NonFiniteError(
+                f"the env returned a non-finite {'reward' if not math.isfinite(reward) else 'observation'} "
+                f"at env step {p.env_steps} (episode {p.episodes}); nothing from that step was stored"
+            )
         event = EnvStep(
             step=p.env_steps, episode=p.episodes, t=e["t"], state=state, action=action, reward=reward,
             next_state=next_state, terminated=bool(terminated), truncated=bool(truncated), actor=actor,
@@ -331,8 +338,15 @@ class HACGeneral:
             (1, self.agent.top, math.ceil(hac.top_updates_per_goal * e["goals"])),
             (0, self.agent.bottom, math.ceil(hac.bottom_updates_per_step * e["t"])),
         )
+        before = copy.deepcopy(self.agent.state_dict())  # small nets: about a millisecond
         for level, learner, n in plan:
             m = learner.train(n)
+            if m and not all(math.isfinite(v) for v in m.values()):
+                self.agent.load_state_dict(before)
+                raise NonFiniteError(
+                    f"a non-finite loss or Q value at level {level} after env step {p.env_steps}; "
+                    "the weights were rolled back to before this round of updates"
+                )
             if m:
                 self.sink.emit(TrainMetrics(step=p.env_steps, level=level, **m))
 

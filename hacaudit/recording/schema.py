@@ -43,6 +43,7 @@ from hacaudit.events import (
     Plan,
     PlanStop,
     ProbeResult,
+    RunEnded,
     RunStarted,
     SubgoalPenalty,
     TrainMetrics,
@@ -68,6 +69,7 @@ TOPICS: dict[type, str] = {
     EpisodeSummary: "/episode",
     EvalResult: "/eval",
     ProbeResult: "/probe",
+    RunEnded: "/run/end",
 }
 
 #: Every event class, in schema order.
@@ -161,6 +163,7 @@ _TrainMetricsMsg = MESSAGE_CLASSES[TrainMetrics]
 _EpisodeSummaryMsg = MESSAGE_CLASSES[EpisodeSummary]
 _EvalResultMsg = MESSAGE_CLASSES[EvalResult]
 _ProbeResultMsg = MESSAGE_CLASSES[ProbeResult]
+_RunEndedMsg = MESSAGE_CLASSES[RunEnded]
 
 
 def _enc_run_started(e: RunStarted) -> Message:
@@ -345,6 +348,17 @@ def _enc_probe_result(e: ProbeResult) -> Message:
     )
 
 
+def _enc_run_ended(e: RunEnded) -> Message:
+    return _RunEndedMsg(
+        step=e.step,
+        reason=e.reason,
+        message=e.message,
+        episodes=e.episodes,
+        solved_at_step=e.solved_at_step,
+        wall_s=e.wall_s,
+    )
+
+
 #: Event class -> encoder (event -> protobuf message).
 ENCODERS: dict[type, Callable[[Any], Message]] = {
     RunStarted: _enc_run_started,
@@ -359,6 +373,7 @@ ENCODERS: dict[type, Callable[[Any], Message]] = {
     EpisodeSummary: _enc_episode_summary,
     EvalResult: _enc_eval_result,
     ProbeResult: _enc_probe_result,
+    RunEnded: _enc_run_ended,
 }
 
 
@@ -589,6 +604,10 @@ def _dec_probe_result(m: Any) -> ProbeResult:
     )
 
 
+def _dec_run_ended(m: Any) -> RunEnded:
+    return RunEnded(m.step, m.reason, m.message, m.episodes, m.solved_at_step, m.wall_s)
+
+
 #: Event class -> decoder (protobuf message -> event).
 DECODERS: dict[type, Callable[[Any], Any]] = {
     RunStarted: _dec_run_started,
@@ -603,6 +622,7 @@ DECODERS: dict[type, Callable[[Any], Any]] = {
     EpisodeSummary: _dec_episode_summary,
     EvalResult: _dec_eval_result,
     ProbeResult: _dec_probe_result,
+    RunEnded: _dec_run_ended,
 }
 
 #: Message name (= MCAP schema name) -> event class.
