@@ -48,6 +48,8 @@ class Learner:
         self.updates = 0
         self.policy = NumpyActor(self.actor)
         self._torch_gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
+        self._saved: list[torch.Tensor] | None = None
+        self._saved_updates = 0
 
     def act(self, x: np.ndarray) -> np.ndarray:
         """Deterministic action for one normalised input."""
@@ -102,6 +104,33 @@ class Learner:
             "q_min": q_min,
             "q_max": q_max,
         }
+
+    def _all_tensors(self) -> list[torch.Tensor]:
+        nets = (self.actor, self.critic, self.actor_target, self.critic_target)
+        tensors = [p.detach() for net in nets for p in net.parameters()]
+        for opt in (self.actor_opt, self.critic_opt):
+            for state in opt.state.values():
+                tensors.extend(v for v in state.values() if torch.is_tensor(v))
+        return tensors
+
+    @torch.no_grad()
+    def snapshot(self) -> None:
+        """Remember every weight and optimiser tensor, for :meth:`restore` (cheap: one copy)."""
+        tensors = self._all_tensors()
+        if self._saved is None or len(self._saved) != len(tensors):
+            self._saved = [t.clone() for t in tensors]
+        else:
+            torch._foreach_copy_(self._saved, tensors)
+        self._saved_updates = self.updates
+
+    @torch.no_grad()
+    def restore(self) -> None:
+        """Go back to the last :meth:`snapshot` (after updates that went non-finite)."""
+        if self._saved is None:
+            raise RuntimeError("restore() before snapshot()")
+        torch._foreach_copy_(self._all_tensors(), self._saved)
+        self.updates = self._saved_updates
+        self.policy = NumpyActor(self.actor)
 
     @torch.no_grad()
     def _soft_update(self) -> None:

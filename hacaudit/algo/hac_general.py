@@ -12,7 +12,6 @@ This module does no I/O: everything it does is told to an ``EventSink``.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -338,11 +337,13 @@ class HACGeneral:
             (1, self.agent.top, math.ceil(hac.top_updates_per_goal * e["goals"])),
             (0, self.agent.bottom, math.ceil(hac.bottom_updates_per_step * e["t"])),
         )
-        before = copy.deepcopy(self.agent.state_dict())  # small nets: about a millisecond
+        for _, learner, _ in plan:
+            learner.snapshot()
         for level, learner, n in plan:
             m = learner.train(n)
             if m and not all(math.isfinite(v) for v in m.values()):
-                self.agent.load_state_dict(before)
+                for _, other, _ in plan:
+                    other.restore()
                 raise NonFiniteError(
                     f"a non-finite loss or Q value at level {level} after env step {p.env_steps}; "
                     "the weights were rolled back to before this round of updates"
