@@ -122,8 +122,9 @@ class HACConfig:
 class EvalConfig:
     """When and how the agent is evaluated during and after training."""
 
-    every_episodes: int = 5
-    """Training episodes between quick evaluations."""
+    every_episodes: int = 2
+    """Training episodes between quick evaluations (cheap: a screen stops at its first
+    unsolved episode)."""
     screen_episodes: int = 5
     """Episodes of the quick evaluation. It stops at the first episode below the solved
     return; a full evaluation follows only if all of them pass."""
