@@ -69,7 +69,7 @@ def view_cmd(
                 raise OutputExistsError(f"{save} exists (pass --overwrite to replace it)")
             if not save.parent.exists():
                 m.fail(f"cannot write {save}: folder {save.parent} does not exist", m.EXIT_USAGE)
-        rec = new_recording(reader.metadata, log.name, extra=episodes or "")
+        rec = new_recording(reader.metadata, extra=episodes or "")
         if save is not None:
             rec.save(str(save))
             where = str(save)

@@ -11,7 +11,9 @@ through ``rerun.experimental.ViewerClient``. Needs rerun-sdk and Vulkan on the C
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -41,7 +43,8 @@ def main() -> None:
     viewer = subprocess.Popen(
         [rerun_bin, str(args.rrd.resolve()), "--headless", "--bind", "127.0.0.1",
          "--port", str(port), "--window-size", args.size, "--hide-welcome-screen"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)  # the `rerun` script starts the viewer binary as a child
     try:
         client = None
         for _ in range(100):
@@ -60,7 +63,7 @@ def main() -> None:
         client.save_screenshot(str(args.png.resolve()))
         print(f"wrote {args.png}")
     finally:
-        viewer.terminate()
+        os.killpg(viewer.pid, signal.SIGTERM)  # the script and the viewer it started
         viewer.wait(timeout=20)
 
 

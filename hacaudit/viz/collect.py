@@ -170,7 +170,8 @@ class Collector:
         self.n_goal = len(self.goal_dims)
         self.selected = episodes
         self.obs_dims: int | None = None
-        self._handlers = {
+        #: topic -> the function that takes one message (or event) of that topic
+        self.handlers = {
             TOPICS[EnvStep]: self._env_step,
             TOPICS[GoalProposed]: self._goal_proposed,
             TOPICS[GoalOutcome]: self._goal_outcome,
@@ -203,7 +204,7 @@ class Collector:
     # ------------------------------------------------------------------ input
     def add(self, topic: str, m: Any) -> None:
         """One message (or event) of ``topic``; topics the viewer does not draw are ignored."""
-        h = self._handlers.get(topic)
+        h = self.handlers.get(topic)
         if h is not None:
             h(m)
 

@@ -57,16 +57,18 @@ def recording_id(meta: RunStarted, extra: str = "") -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, key))
 
 
-def new_recording(meta: RunStarted, name: str, extra: str = "") -> Any:
+def new_recording(meta: RunStarted, extra: str = "") -> Any:
     """An ``rr.RecordingStream`` for a run: deterministic id, no wall-clock properties.
+
+    ``extra`` goes into the id (the episode selection), so that viewing other episodes
+    of the same log gives another recording rather than merging into the first.
 
     Nothing global: the stream is not made the default recording. Give it a sink
     (``save``, ``spawn``, ``connect_grpc``, ``serve_grpc``) before sending to it.
     """
     rr = import_rerun()
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(meta, extra),
-                             send_properties=False)
-    return rec
+    return rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(meta, extra),
+                              send_properties=False)
 
 
 def blueprint_for(scene: Scene, span: tuple[int, int] | None = None) -> Any:
@@ -105,7 +107,7 @@ def convert_log(
     reader, scene, why = open_log(path)
     meta = reader.metadata
     collector = Collector(meta.goal_dims, selected)
-    handlers = collector._handlers
+    handlers = collector.handlers
     for topic, m in reader.messages(VIEW_TOPICS):
         handlers[topic](m)
     cols = collector.take()
@@ -117,8 +119,8 @@ def convert_log(
                               f"(the log holds episodes {_span(reader)})")
         missing = sorted(selected - set(present.tolist()))
         if missing and len(missing) < len(selected):
-            warnings.append(f"{len(missing)} selected episodes are not in {path}: "
-                            f"{_short(missing)}")
+            are = "episode is" if len(missing) == 1 else "episodes are"
+            warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
     if reader.truncated:
         complete = len(cols.ep_episode)
         partial = len(set(cols.episode.tolist()) - set(cols.ep_episode.tolist()))

@@ -29,6 +29,7 @@ RUN_INFO = "/run"
 
 #: Entities under each plane's ``world`` (see :class:`hacaudit.viz.scenes.Plane`).
 GOAL = "goal"
+GOAL_LABEL = "goal/label"  #: who proposed the goal and its desired minimum reward
 PLAN = "plan"
 TRAJECTORY = "trajectory"
 OUTCOMES = "outcomes"
@@ -74,8 +75,8 @@ PLOTS = (
                    View("series", "return per episode", RETURN))),
 )
 
-#: Steps shown either side of the time cursor in the per-step plots.
-FOLLOW_STEPS = 400
+#: Steps shown before and after the time cursor in the per-step plots.
+FOLLOW_STEPS = (200, 300)
 
 
 def dims_view(scene: Scene) -> Split:
@@ -108,12 +109,12 @@ def views(node: Node) -> list[View]:
 
 
 # --------------------------------------------------------------------------- to rerun
-def to_blueprint(node: Node, follow_steps: int = FOLLOW_STEPS,
+def to_blueprint(node: Node, follow_steps: tuple[int, int] = FOLLOW_STEPS,
                  span: tuple[int, int] | None = None) -> Any:
     """The ``rerun.blueprint.Blueprint`` of a view tree: views as declared, the time
     panel on the ``step`` timeline and paused, the side panels collapsed.
 
-    ``follow_steps``: the per-step plots show this many steps either side of the cursor;
+    ``follow_steps``: the per-step plots show this many steps before and after the cursor;
     ``span``: the first and last step of the recording, shown whole by the other plots.
     """
     import rerun.blueprint as rrb
@@ -127,7 +128,7 @@ def to_blueprint(node: Node, follow_steps: int = FOLLOW_STEPS,
     )
 
 
-def _build(node: Node, rrb: Any, follow: int, span: tuple[int, int] | None) -> Any:
+def _build(node: Node, rrb: Any, follow: tuple[int, int], span: tuple[int, int] | None) -> Any:
     if isinstance(node, View):
         if node.kind == "2d":
             bounds = None
@@ -139,8 +140,8 @@ def _build(node: Node, rrb: Any, follow: int, span: tuple[int, int] | None) -> A
             axis = None
             if node.follow:
                 axis = rrb.TimeAxis(view_range=rrb.TimeRange(
-                    start=rrb.TimeRangeBoundary.cursor_relative(seq=-follow),
-                    end=rrb.TimeRangeBoundary.cursor_relative(seq=follow)))
+                    start=rrb.TimeRangeBoundary.cursor_relative(seq=-follow[0]),
+                    end=rrb.TimeRangeBoundary.cursor_relative(seq=follow[1])))
             elif span is not None:
                 axis = rrb.TimeAxis(view_range=rrb.TimeRange(
                     start=rrb.TimeRangeBoundary.absolute(seq=span[0]),

@@ -64,7 +64,7 @@ class RerunSink:
             self._warn(why)
         bp = blueprint_for(scene)
         if self.rec is None:
-            self.rec = new_recording(meta, "live", extra="live")
+            self.rec = new_recording(meta, extra="live")
             self._connect(self.rec, bp)
         else:
             self.rec.send_blueprint(bp, make_active=True, make_default=True)

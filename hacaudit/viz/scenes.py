@@ -117,7 +117,7 @@ class Scene:
 _MC_PLANES = (
     Plane(path="/hill", title="hill (car on the hill; goals at their position)", x_col=0,
           y_col=None, half_cols=(0, 0), scale=(1.0, -1.0), x_range=(-1.25, 0.65),
-          y_range=(-1.08, -0.02), agent="car", y_of_x=hill),
+          y_range=(-1.08, 0.06), agent="car", y_of_x=hill),
     Plane(path="/phase", title="phase plane: position × velocity (velocity × 10)", x_col=0,
           y_col=1, half_cols=(0, 1), scale=(1.0, -10.0), x_range=(-1.25, 0.65),
           y_range=(-0.8, 0.8), agent="state", labels=False),

@@ -65,7 +65,12 @@ GUIDE = rgba(90, 90, 90)
 PAD = rgba(245, 200, 20)
 
 
-def plan_colors(n: int) -> np.ndarray:
+#: Plan goals get PLAN_SHADES shades of green (goals beyond get the darkest), the same
+#: in every batch, so a plan's k-th goal has one color throughout a recording.
+PLAN_SHADES = 10
+
+
+def plan_colors(n: int = PLAN_SHADES) -> np.ndarray:
     """Colors of plan goals 1..n: light green, progressively darker."""
     k = np.arange(max(n, 1)) / max(n - 1, 1)
     r = (150 - 130 * k).astype(np.int64)
@@ -97,7 +102,6 @@ class Sender:
         self.goal_dims = list(goal_dims)
         self.thr = np.asarray(thresholds, dtype=np.float64)
         self.rows: dict[str, int] = defaultdict(int)
-        self._reach_line_sent = False
 
     # ------------------------------------------------------------------ helpers
     def _send(self, entity: str, steps: np.ndarray, episodes: np.ndarray | None,
@@ -126,11 +130,13 @@ class Sender:
             # draw order: trajectory < plan < outcomes < goal < state
             self._static(f"{w}/{L.TRAJECTORY}", rr.LineStrips2D.from_fields(
                 colors=[TRAJECTORY], radii=ui(1.0), draw_order=10.0))
-            self._static(f"{w}/{L.PLAN}", rr.Boxes2D.from_fields(
-                half_sizes=[half], radii=ui(1.2), draw_order=20.0))
+            self._static(f"{w}/{L.PLAN}", rr.Boxes2D.from_fields(radii=ui(1.2), draw_order=20.0))
             self._static(f"{w}/{L.OUTCOMES}", rr.Points2D.from_fields(radii=ui(4.0), draw_order=25.0))
             self._static(f"{w}/{L.GOAL}", rr.Boxes2D.from_fields(
                 half_sizes=[half], radii=ui(2.0), draw_order=30.0))
+            if p.labels:
+                self._static(f"{w}/{L.GOAL_LABEL}", rr.Points2D.from_fields(
+                    radii=ui(0.5), draw_order=31.0, show_labels=True))
             self._static(f"{w}/{p.agent}", rr.Points2D.from_fields(radii=ui(7.0), draw_order=40.0))
         if self.scene.name == "mountain_car":
             self._mountain_car_static()
@@ -144,7 +150,7 @@ class Sender:
         ui = rr.Radius.ui_points
         x = np.linspace(MC_X[0], MC_X[1], 200)
         self._static("/hill/world/ground", rr.LineStrips2D(
-            [np.column_stack([x, hill(x)])], colors=[GROUND], radii=ui(2.5)))
+            [np.column_stack([x, hill(x)])], colors=[GROUND], radii=ui(2.5), draw_order=5.0))
         top = float(hill(MC_FLAG_X))
         self._static("/hill/world/flag", rr.LineStrips2D(
             [[[MC_FLAG_X, top], [MC_FLAG_X, top + 0.12]],
@@ -162,7 +168,7 @@ class Sender:
         ui = rr.Radius.ui_points
         y = LL_GROUND_Y
         self._static("/scene/world/ground", rr.LineStrips2D(
-            [[[-1.0, y], [1.0, y]]], colors=[GROUND], radii=ui(2.0),
+            [[[-1.0, y], [1.0, y]]], colors=[GROUND], radii=ui(2.0), draw_order=5.0,
             labels=["ground (drawn flat: the log holds no terrain)"], show_labels=False))
         a, b = LL_PAD_X
         self._static("/scene/world/pad", rr.LineStrips2D(
@@ -215,30 +221,40 @@ class Sender:
         rr = self.rr
         w = p.world
         if c.n_steps:
+            pts = p.xy(sg)
             self._send(f"{w}/{p.agent}", c.step, c.episode, rr.Points2D.columns(
-                positions=p.xy(sg), colors=ACTOR_COLORS[np.clip(c.actor, 0, 2)]))
+                positions=pts, colors=ACTOR_COLORS[np.clip(c.actor, 0, 2)]))
             # the whole episode's path, set at its first step
             first = np.flatnonzero(np.r_[True, c.episode[1:] != c.episode[:-1]])
             ends = np.r_[first[1:], c.n_steps]
-            pts = p.xy(sg)
             last = p.xy(ng[ends - 1])
             strips = [np.vstack([pts[a:b], last[i:i + 1]]) for i, (a, b) in
                       enumerate(zip(first, ends))]
             self._send(f"{w}/{L.TRAJECTORY}", c.step[first], c.episode[first],
                        rr.LineStrips2D.columns(strips=strips))
         if len(c.goal_step):
-            labels = None if not p.labels else [f"{_WHO.get(int(w_), '?')} goal {i}{' (test)' if t else ''}: reward ≥ {r:.2f}"
+            centers = p.xy(c.goal_goal)
+            colors = GOAL_COLORS[np.clip(c.goal_proposer, 0, 2)]
+            self._send(f"{w}/{L.GOAL}", c.goal_step, c.goal_episode, rr.Boxes2D.columns(
+                centers=centers, colors=colors))
+        if len(c.goal_step) and p.labels:
+            # a box's own label does not show under a flipped transform: a point carries it,
+            # at the middle of the rectangle's lower edge
+            labels = [f"{_WHO.get(int(w_), '?')} goal {i}{' (test)' if t else ''}: reward ≥ {r:.2f}"
                       for w_, i, t, r in zip(c.goal_proposer.tolist(), c.goal_idx.tolist(),
                                              c.goal_test.tolist(), c.goal_min_reward.tolist())]
-            self._send(f"{w}/{L.GOAL}", c.goal_step, c.goal_episode, rr.Boxes2D.columns(
-                centers=p.xy(c.goal_goal), colors=GOAL_COLORS[np.clip(c.goal_proposer, 0, 2)],
-                labels=labels))
+            at = centers - np.array([0.0, p.half_size(self.thr)[1]])
+            self._send(f"{w}/{L.GOAL_LABEL}", c.goal_step, c.goal_episode, rr.Points2D.columns(
+                positions=at, colors=colors, labels=labels))
         if len(c.plan_step):
             rank = np.arange(len(c.plan_rewards)) - np.repeat(
                 np.cumsum(c.plan_len) - c.plan_len, c.plan_len)
-            colors = plan_colors(int(c.plan_len.max()) if len(c.plan_len) else 1)[rank]
+            colors = plan_colors()[np.minimum(rank, PLAN_SHADES - 1)]
+            # half_sizes is the boxes' primary component: one per box (a single static
+            # value would make every batch one box)
+            half = np.broadcast_to(p.half_size(self.thr), (len(c.plan_rewards), 2))
             self._send(f"{w}/{L.PLAN}", c.plan_step, c.plan_episode, rr.Boxes2D.columns(
-                centers=p.xy(c.plan_goals), colors=colors).partition(c.plan_len))
+                centers=p.xy(c.plan_goals), half_sizes=half, colors=colors).partition(c.plan_len))
         if len(c.out_step):
             # each row: the outcomes of its episode so far
             new_ep = np.r_[True, c.out_episode[1:] != c.out_episode[:-1]]
