@@ -77,3 +77,41 @@ def test_plan_does_not_touch_the_state_passed_in():
     s = np.array([-0.5, 0.01])
     agent.plan(s, max_goals=5)
     assert s.tolist() == [-0.5, 0.01]
+
+
+def test_a_batch_of_plans_equals_plans_made_one_by_one():
+    agent = make_agent(3)
+    rng = np.random.default_rng(4)
+    states = np.column_stack([rng.uniform(-1.2, 0.5, 40), rng.uniform(-0.07, 0.07, 40)])
+    batch = agent.plan_batch(states, max_goals=6)
+    for s, b in zip(states, batch):
+        one = agent.plan(s, max_goals=6)
+        assert one.stop == b.stop
+        assert np.allclose(one.goal_states, b.goal_states) and np.allclose(one.goal_rewards, b.goal_rewards)
+
+
+class TowardsHalf:
+    """A top policy whose goal is halfway from the state to x = 0.5: plans stop at different depths."""
+
+    def __init__(self, agent):
+        self.agent = agent
+
+    def act(self, x):
+        x = np.atleast_2d(x)
+        s = self.agent.obs_centre + x * self.agent.obs_half
+        g = np.column_stack([(s[:, 0] + 0.5) / 2, np.zeros(len(s))])
+        a = (g - self.agent.goal_centre) / self.agent.goal_half
+        return np.column_stack([a, np.zeros(len(s))])
+
+
+def test_plan_batch_stops_each_row_at_its_own_depth():
+    agent = make_agent()
+    agent.top = TowardsHalf(agent)
+    states = np.array([[0.45, 0.0], [-1.0, 0.0]])
+    near, far = agent.plan_batch(states, max_goals=10)
+    assert near.stop == PlanStop.STABILISED and len(near.goal_rewards) == 1
+    assert far.stop == PlanStop.STABILISED and len(far.goal_rewards) > 3
+    assert np.allclose(far.goal_states[0], [-0.25, 0.0])
+    for s, b in zip(states, (near, far)):
+        one = agent.plan(s, max_goals=10)
+        assert np.allclose(one.goal_states, b.goal_states)

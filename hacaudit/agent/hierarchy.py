@@ -18,7 +18,6 @@ import numpy as np
 
 from hacaudit.agent.learner import Learner
 from hacaudit.config import HACConfig
-from hacaudit.envs.goals import goal_distance
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.events import PlanStop
 
@@ -140,8 +139,8 @@ class HierarchicalAgent:
         """The top policy's goal from ``state`` (with Gaussian noise in normalised units)."""
         a = self.top.act(self.top_input(state))
         if noise > 0 and rng is not None:
-            a = a + rng.normal(0.0, noise, size=a.shape)
-        return self.goal_from_action(a)
+            a = np.clip(a + rng.normal(0.0, noise, size=a.shape), -1.0, 1.0)
+        return Goal(self.goal_centre + a[:-1] * self.goal_half, self.reward_centre + float(a[-1]) * self.reward_half)
 
     def act(
         self,
@@ -166,19 +165,49 @@ class HierarchicalAgent:
         the reach thresholds of the state it was asked from: the agent means to
         stay where it is.
         """
-        s = np.array(state, dtype=np.float64)
-        states, rewards = [], []
-        stop = PlanStop.MAX_GOALS
-        thr = self.goal.thresholds
-        for _ in range(max_goals):
-            g = self.propose(s)
-            states.append(g.state)
-            rewards.append(g.reward)
-            if stop_when_stable and goal_distance(g.state, s[self.dims], thr) < 1.0:
-                stop = PlanStop.STABILISED
+        return self.plan_batch(np.asarray(state, dtype=np.float64)[None, :], max_goals, stop_when_stable)[0]
+
+    def plan_batch(self, states: np.ndarray, max_goals: int, stop_when_stable: bool = True) -> list[PlanResult]:
+        """:meth:`plan` from each row of ``states`` at once: one policy call per plan depth.
+
+        An evaluation logs a plan at every step; planning a whole episode's states
+        together costs about as much as planning one of them alone.
+        """
+        # The loop runs in the actor's normalised units: a goal action maps onto the
+        # goal dims of the normalised state by ``a * scale + shift``, and a
+        # normalised difference onto threshold units by ``* to_thr``.
+        d = self.dims
+        scale = self.goal_half / self.obs_half[d]
+        shift = (self.goal_centre - self.obs_centre[d]) / self.obs_half[d]
+        to_thr = self.obs_half[d] / self.goal.thresholds
+        x = self.top_input(np.asarray(states, dtype=np.float64).reshape(-1, self.top_in))
+        n = len(x)
+        acts = np.zeros((max_goals, n, self.top_out))
+        lengths = np.full(n, max_goals)
+        stable = np.zeros(n, dtype=bool)
+        rows = np.arange(n)  # the plans still growing
+        for k in range(max_goals):
+            if len(rows) == 0:
                 break
-            s[self.dims] = g.state
-        return PlanResult(np.array(states), np.array(rewards), stop)
+            xr = x[rows]
+            a = np.broadcast_to(self.top.act(xr), (len(rows), self.top_out))
+            acts[k, rows] = a
+            xg = a[:, :-1] * scale + shift
+            if stop_when_stable:
+                done = (np.abs(xg - xr[:, d]) * to_thr).max(axis=1) < 1.0
+                lengths[rows[done]] = k + 1
+                stable[rows[done]] = True
+                rows, xg = rows[~done], xg[~done]
+            x[np.ix_(rows, d)] = xg
+        out = []
+        for i in range(n):
+            a = acts[: lengths[i], i]
+            out.append(PlanResult(
+                self.goal_centre + a[:, :-1] * self.goal_half,
+                self.reward_centre + a[:, -1] * self.reward_half,
+                PlanStop.STABILISED if stable[i] else PlanStop.MAX_GOALS,
+            ))
+        return out
 
     # ---- persistence ------------------------------------------------------
 

@@ -43,6 +43,10 @@ def evaluate(
     H = cfg.hac.H
     returns, reach_rates = [], []
     t_global = 0
+    # An episode's events are held until it ends, so that its plans (one per step)
+    # can be made in one batch and slotted in before their steps. The log is
+    # flushed at each episode end anyway: a crash loses at most this episode.
+    episode_events = _EpisodeBuffer(agent, cfg, sink, plans)
     for ep in range(episodes):
         obs, _ = env.reset(seed=cfg.eval.seed_offset + ep)
         state = np.asarray(obs, dtype=np.float64)
@@ -51,22 +55,20 @@ def evaluate(
         while not (terminated or truncated):
             goal = agent.propose(state)
             if sink is not None:
-                sink.emit(GoalProposed(step=t_global, episode=ep, goal_index=goals, level=1, state=state,
+                episode_events.emit(GoalProposed(step=t_global, episode=ep, goal_index=goals, level=1, state=state,
                                        goal_state=goal.state, goal_reward=goal.reward,
                                        proposer=Actor.AGENT, subgoal_test=False))
             collected, used = 0.0, 0
             for _ in range(H):
-                if sink is not None and plans:
-                    pl = agent.plan(state, cfg.plan.max_goals, cfg.plan.stop_when_stable)
-                    sink.emit(Plan(step=t_global, episode=ep, mode=Mode.EVAL, state=state,
-                                   goal_states=pl.goal_states, goal_rewards=pl.goal_rewards, stop=pl.stop))
+                if sink is not None:
+                    episode_events.plan_here(t_global, ep, state)
                 a = agent.act(state, goal, goal.reward - collected)
                 action = agent.env_action(a)
                 obs, r, terminated, truncated, _ = env.step(action.astype(np.float32))
                 nxt = np.asarray(obs, dtype=np.float64)
                 r = float(r)
                 if sink is not None:
-                    sink.emit(EnvStep(step=t_global, episode=ep, t=t, state=state, action=action, reward=r,
+                    episode_events.emit(EnvStep(step=t_global, episode=ep, t=t, state=state, action=action, reward=r,
                                       next_state=nxt, terminated=bool(terminated), truncated=bool(truncated),
                                       actor=Actor.AGENT, goal_index=goals, goal_state=goal.state,
                                       goal_reward=goal.reward))
@@ -84,7 +86,7 @@ def evaluate(
             reward_met = collected >= goal.reward
             reached = bool(per_dim.all() and reward_met)
             if sink is not None:
-                sink.emit(GoalOutcome(step=t_global, episode=ep, goal_index=goals, level=1,
+                episode_events.emit(GoalOutcome(step=t_global, episode=ep, goal_index=goals, level=1,
                                       proposer=Actor.AGENT, goal_state=goal.state, goal_reward=goal.reward,
                                       reached=reached, reached_dims=per_dim, reward_met=bool(reward_met),
                                       state_reached=state[dims].copy(), reward_collected=collected,
@@ -97,7 +99,8 @@ def evaluate(
                                  goals=goals, goals_reached=reached_n, agent_steps=t, teacher_steps=0,
                                  random_steps=0, terminated=bool(terminated), truncated=bool(truncated))
         if sink is not None:
-            sink.emit(summary)
+            episode_events.emit(summary)
+            episode_events.release()
         if on_episode is not None:
             on_episode(summary)
         if stop_below is not None and ep_ret < stop_below:
@@ -113,3 +116,35 @@ def evaluate(
         returns=rets,
         train_steps=train_steps,
     )
+
+
+class _EpisodeBuffer:
+    """Holds one episode's events; on release, makes its plans in one batch and emits all in order."""
+
+    def __init__(self, agent, cfg: TrainConfig, sink: EventSink | None, plans: bool):
+        self.agent, self.cfg, self.sink, self.plans = agent, cfg, sink, plans
+        self.events: list = []  # events, and (step, episode, state) tuples where a plan goes
+        self.plan_states: list[np.ndarray] = []
+
+    def emit(self, event) -> None:
+        self.events.append(event)
+
+    def plan_here(self, step: int, episode: int, state: np.ndarray) -> None:
+        if self.plans:
+            self.events.append((step, episode, state))
+            self.plan_states.append(state)
+
+    def release(self) -> None:
+        made = iter(())
+        if self.plan_states:
+            made = iter(self.agent.plan_batch(np.array(self.plan_states), self.cfg.plan.max_goals,
+                                              self.cfg.plan.stop_when_stable))
+        for item in self.events:
+            if isinstance(item, tuple):
+                step, episode, state = item
+                pl = next(made)
+                item = Plan(step=step, episode=episode, mode=Mode.EVAL, state=state,
+                            goal_states=pl.goal_states, goal_rewards=pl.goal_rewards, stop=pl.stop)
+            self.sink.emit(item)
+        self.events.clear()
+        self.plan_states.clear()
