@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from rollouts import episode_return
 
 from hacaudit import run
 from hacaudit.config import TrainConfig
@@ -12,16 +13,6 @@ from hacaudit.envs.derive import complete_spec
 from hacaudit.envs.spec import PENDULUM, EnvSpec, builtin_spec, spec_for
 from hacaudit.errors import ConfigError
 from hacaudit.teachers import make_teacher
-
-
-def episode_return(env, teacher, seed):
-    obs, _ = env.reset(seed=seed)
-    total, done = 0.0, False
-    while not done:
-        obs, r, term, trunc, _ = env.step(np.asarray(teacher(obs), dtype=np.float32))
-        total += r
-        done = term or trunc
-    return total
 
 
 def test_pendulum_is_built_in_with_a_swing_up_teacher():

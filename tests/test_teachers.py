@@ -1,32 +1,23 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from rollouts import episode_return
 
 from hacaudit.errors import ConfigError
 from hacaudit.teachers import make_teacher
 
 
-def run_episode(env, teacher, seed):
-    obs, _ = env.reset(seed=seed)
-    total, done = 0.0, False
-    while not done:
-        obs, r, term, trunc, _ = env.step(np.asarray(teacher(obs), dtype=np.float32))
-        total += r
-        done = term or trunc
-    return total
-
-
 def test_mountain_car_pump_solves_the_env():
     env = gym.make("MountainCarContinuous-v0")
     teacher = make_teacher("heuristic", "MountainCarContinuous-v0", env)
-    returns = [run_episode(env, teacher, s) for s in range(5)]
+    returns = [episode_return(env, teacher, s) for s in range(5)]
     assert min(returns) > 90
 
 
 def test_lunar_lander_heuristic_lands():
     env = gym.make("LunarLander-v3", continuous=True)
     teacher = make_teacher("heuristic", "LunarLander-v3", env)
-    returns = [run_episode(env, teacher, s) for s in range(3)]
+    returns = [episode_return(env, teacher, s) for s in range(3)]
     assert np.mean(returns) > 200
 
 
