@@ -1,12 +1,13 @@
 """Recording layer: hacaudit events to and from MCAP logs (protobuf messages).
 
-* :class:`McapRecorder` is the :class:`~hacaudit.events.EventSink` that writes a log.
+* :class:`McapRecorder` is the :class:`~hacaudit.events.EventSink` that writes a log;
+  :class:`PipedRecorder` runs one in a child process, so training only encodes.
 * :class:`LogReader` / :func:`iter_events` read it back into the same event classes.
 * :data:`STEP_NS`: MCAP log time per env step (1 ms): ``log_time = step * STEP_NS``.
 """
 
 from hacaudit.recording.reader import LogReader, iter_events
 from hacaudit.recording.schema import TOPICS
-from hacaudit.recording.writer import STEP_NS, McapRecorder
+from hacaudit.recording.writer import STEP_NS, McapRecorder, PipedRecorder
 
-__all__ = ["STEP_NS", "TOPICS", "LogReader", "McapRecorder", "iter_events"]
+__all__ = ["STEP_NS", "TOPICS", "LogReader", "McapRecorder", "PipedRecorder", "iter_events"]

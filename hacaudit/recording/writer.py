@@ -150,6 +150,19 @@ class McapRecorder:
         if ch[3]:
             self.flush()
 
+    def emit_encoded(self, cls: type, step: int, data: bytes) -> None:
+        """Append one event already encoded by ``ENCODERS[cls]`` (see :class:`PipedRecorder`)."""
+        ch = self._channels.get(cls)
+        if ch is None:
+            if self._run_channel is None or cls is RunStarted:
+                raise ValueError("RunStarted must be emitted as an event, before any encoded one")
+            ch = self._register(cls)
+        t = step * STEP_NS
+        self._writer.add_message(ch[0], t, data, t, ch[1])
+        ch[1] += 1
+        if ch[3]:
+            self.flush()
+
     def close(self) -> None:
         """Finish the file (summary, indexes, footer) and close it. Idempotent."""
         if self._closed:
@@ -201,6 +214,9 @@ class McapRecorder:
             )
         elif self._run_channel is None:
             raise ValueError(f"the first event of a log must be RunStarted, got {cls.__name__}")
+        return self._register(cls)
+
+    def _register(self, cls: type) -> list[Any]:
         schema_id = self._writer.register_schema(
             name=MESSAGE_NAMES[cls], encoding=SCHEMA_ENCODING, data=schema_data()
         )
@@ -216,4 +232,133 @@ class McapRecorder:
         return ch
 
 
-__all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "end_chunk"]
+class PipedRecorder:
+    """:class:`McapRecorder` in a child process: the trainer only encodes.
+
+    The parent encodes each event (protobuf) and hands the child a batch at every
+    point where the log is flushed (each episode end and evaluation); the child
+    writes and flushes the MCAP file. Writing costs the trainer about a third of
+    what it costs in-process, and the log survives the trainer: if the parent is
+    killed, the child finishes writing what it was sent and closes the file
+    properly. The child ignores SIGINT, so Ctrl-C reaches only the trainer, which
+    then finishes the log through :meth:`close`.
+    """
+
+    _BATCH = 10_000  # events held at most before a batch goes out (very long episodes)
+
+    def __init__(self, path: str | os.PathLike[str], *, overwrite: bool = False, **kwargs: Any):
+        import multiprocessing
+
+        self.path = Path(path)
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child_conn = ctx.Pipe()
+        self._proc = ctx.Process(target=_write_in_child,
+                                 args=(child_conn, self._conn, self.path, overwrite, kwargs),
+                                 daemon=True, name="hacaudit-recorder")
+        self._proc.start()
+        child_conn.close()
+        status = self._conn.recv()
+        if status[0] != "ok":
+            self._proc.join()
+            raise _rebuild_error(status)
+        self._batch: list[Any] = []
+        self._encoders = ENCODERS
+        self._closed = False
+
+    def emit(self, event: Event) -> None:
+        cls = type(event)
+        if cls is RunStarted:
+            self._batch.append(event)
+        else:
+            self._batch.append((cls, event.step, self._encoders[cls](event).SerializeToString()))
+        if cls in _FLUSH_AFTER or len(self._batch) >= self._BATCH:
+            self._send()
+
+    def _send(self) -> None:
+        if self._batch:
+            try:
+                self._conn.send(self._batch)
+            except (BrokenPipeError, EOFError, OSError):
+                self._closed = True
+                self._proc.join()
+                raise OSError(f"the recorder of {self.path} stopped (exit code {self._proc.exitcode})") from None
+            self._batch = []
+
+    def close(self) -> None:
+        """Send what is left, let the child finish the file, and wait for it. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._batch:
+                self._conn.send(self._batch)
+            self._conn.send(None)
+            status = self._conn.recv()
+        except (BrokenPipeError, EOFError, OSError):
+            status = ("error", "OSError", f"the recorder of {self.path} stopped")
+        self._proc.join()
+        self._conn.close()
+        if status[0] != "closed":
+            raise _rebuild_error(status)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> PipedRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict) -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The fork copied the parent's end of the pipe: close it here, or the child
+    # would never see end-of-file when the parent dies.
+    parent_end.close()
+    try:
+        rec = McapRecorder(path, overwrite=overwrite, **kwargs)
+    except Exception as e:  # reported to the parent, raised there
+        conn.send(("error", type(e).__name__, str(e)))
+        return
+    conn.send(("ok",))
+    status: tuple = ("closed",)
+    try:
+        while True:
+            try:
+                batch = conn.recv()
+            except EOFError:  # the parent is gone: finish the file with what arrived
+                break
+            if batch is None:
+                break
+            for item in batch:
+                if isinstance(item, tuple):
+                    rec.emit_encoded(*item)
+                else:
+                    rec.emit(item)
+    except Exception as e:
+        status = ("error", type(e).__name__, str(e))
+    finally:
+        try:
+            rec.close()
+        except Exception as e:
+            status = ("error", type(e).__name__, str(e))
+        try:
+            conn.send(status)
+        except (BrokenPipeError, OSError):
+            pass
+
+
+def _rebuild_error(status: tuple) -> Exception:
+    _, name, message = status
+    if name == "OutputExistsError":
+        return OutputExistsError(message)
+    if name in ("ValueError", "TypeError"):
+        return {"ValueError": ValueError, "TypeError": TypeError}[name](message)
+    return OSError(f"{name}: {message}")
+
+
+__all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "PipedRecorder", "end_chunk"]
