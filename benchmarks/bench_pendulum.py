@@ -8,7 +8,7 @@ inf), then evaluates the agent deterministically, without the teacher, on
 episodes with env seeds seed_offset + i, and runs the teacher alone on the very
 same seeds.
 
-    python benchmarks/bench_pendulum.py                     # 20,000 steps, 100 eval episodes
+    python benchmarks/bench_pendulum.py                     # 60,000 steps, 100 eval episodes
     python benchmarks/bench_pendulum.py --steps 50000 --record runs/pendulum
 """
 
@@ -47,7 +47,7 @@ def teacher_returns(cfg: TrainConfig, episodes: int) -> np.ndarray:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=20_000, help="training budget in env steps")
+    ap.add_argument("--steps", type=int, default=60_000, help="training budget in env steps")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes (agent and teacher)")
     ap.add_argument("--max-wall", type=float, default=150.0, help="training wall-time cap (s)")
