@@ -217,7 +217,7 @@ def train(
     checkpoint saved all the same. An env without a full goal space in ``cfg``
     gets a derived one (said through ``warn``; the log and checkpoint hold it).
     """
-    from hacaudit.recording import PipedRecorder
+    from hacaudit.recording import open_recorder
 
     torch.set_num_threads(cfg.torch_threads)
     out_dir = Path(out_dir)
@@ -230,7 +230,7 @@ def train(
     agent = build_agent(cfg, env)
     sinks: list[EventSink] = list(watchers)
     if record:
-        sinks.insert(0, PipedRecorder(train_log, overwrite=overwrite))
+        sinks.insert(0, open_recorder(train_log, overwrite=overwrite))
     sink = FanOut(*sinks)
     trainer = HACGeneral(cfg, agent, env, eval_env, teacher, sink, clock=time.perf_counter)
     try:
@@ -288,7 +288,7 @@ def evaluate_checkpoint(
     watchers: tuple[EventSink, ...] = (),
 ) -> EvalResult:
     """Deterministic evaluation of a checkpoint, recorded with a plan at every step."""
-    from hacaudit.recording import PipedRecorder
+    from hacaudit.recording import open_recorder
 
     if episodes <= 0:
         raise ConfigError("episodes must be positive")
@@ -301,7 +301,7 @@ def evaluate_checkpoint(
     agent.load_state_dict(state["agent"])
     sinks: list[EventSink] = list(watchers)
     if record and out is not None:
-        sinks.insert(0, PipedRecorder(Path(out), overwrite=overwrite))
+        sinks.insert(0, open_recorder(Path(out), overwrite=overwrite))
     sink = FanOut(*sinks)
     try:
         sink.emit(run_started(cfg, "eval"))

@@ -8,6 +8,6 @@
 
 from hacaudit.recording.reader import LogReader, iter_events
 from hacaudit.recording.schema import TOPICS
-from hacaudit.recording.writer import STEP_NS, McapRecorder, PipedRecorder
+from hacaudit.recording.writer import STEP_NS, McapRecorder, PipedRecorder, open_recorder
 
-__all__ = ["STEP_NS", "TOPICS", "LogReader", "McapRecorder", "PipedRecorder", "iter_events"]
+__all__ = ["STEP_NS", "TOPICS", "LogReader", "McapRecorder", "PipedRecorder", "iter_events", "open_recorder"]

@@ -312,6 +312,15 @@ class PipedRecorder:
         self.close()
 
 
+def open_recorder(path: str | os.PathLike[str], *, overwrite: bool = False) -> PipedRecorder | McapRecorder:
+    """The recorder for a run: :class:`PipedRecorder` where processes can fork, else in-process."""
+    import multiprocessing
+
+    if "fork" in multiprocessing.get_all_start_methods():
+        return PipedRecorder(path, overwrite=overwrite)
+    return McapRecorder(path, overwrite=overwrite)
+
+
 def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict) -> None:
     import signal
 
@@ -361,4 +370,4 @@ def _rebuild_error(status: tuple) -> Exception:
     return OSError(f"{name}: {message}")
 
 
-__all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "PipedRecorder", "end_chunk"]
+__all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "PipedRecorder", "end_chunk", "open_recorder"]
