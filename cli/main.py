@@ -1,8 +1,9 @@
 """The ``hacaudit`` command: thin typer commands over the hacaudit library.
 
 Exit codes: 0 ok, 1 check failed, 2 usage or configuration error, 3 unreadable
-log or checkpoint, 4 training stopped on a fault (a NaN or infinite value).
-Errors are one line on stderr, never a traceback.
+log or checkpoint, 4 training stopped on a fault (a NaN or infinite value), 5 an
+output could not be written (disk full, no permission). Errors are one line on
+stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -15,9 +16,9 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from hacaudit.errors import ConfigError, HacauditError, LogError, OutputExistsError
+from hacaudit.errors import ConfigError, HacauditError, LogError, OutputExistsError, RecordingError
 
-EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_UNREADABLE, EXIT_FAULT = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_UNREADABLE, EXIT_FAULT, EXIT_WRITE_FAILED = 0, 1, 2, 3, 4, 5
 
 HELP = """Goal-based explanations for deep RL agents.
 
@@ -26,7 +27,8 @@ plan into MCAP, and audit the agent from its logs.
 
 Exit codes: 0 ok, 1 check failed, 2 usage or configuration error, 3 unreadable log
 or checkpoint, 4 training stopped on a fault (a NaN or infinite value; the checkpoint
-is from before it), 130 interrupted (Ctrl-C; log finished, checkpoint saved).
+is from before it), 5 an output could not be written (disk full, no permission; what
+was written is kept), 130 interrupted (Ctrl-C; log finished, checkpoint saved).
 """
 
 app = typer.Typer(help=HELP, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False)
@@ -49,6 +51,8 @@ def guarded(fn):
         fail(str(e), EXIT_USAGE)
     except (LogError, CheckpointError) as e:
         fail(str(e), EXIT_UNREADABLE)
+    except RecordingError as e:
+        fail(str(e), EXIT_WRITE_FAILED)
     except HacauditError as e:
         fail(str(e), EXIT_USAGE)
 
@@ -69,12 +73,15 @@ def train(
     settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable; applied last)."),
     tensorboard: Path | None = typer.Option(None, "--tensorboard", help="Also write TensorBoard scalars into this folder (needs: pip install \"hacaudit\\[tensorboard]\")."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
+    resume: Path | None = typer.Option(None, "--resume", help="Continue the killed or interrupted run in this folder from its last resume.pt, with its own config (no other option but --quiet and --tensorboard)."),
 ) -> None:
     """Train HAC-General with Teacher; write train.mcap, checkpoint.pt and eval.mcap.
 
     Example: hacaudit train --env MountainCarContinuous-v0 --teacher heuristic --seed 0
 
     Example: hacaudit train --config run.toml --seed 3
+
+    Example: hacaudit train --resume runs/x   (after a crash or Ctrl-C)
     """
 
     def body():
@@ -82,29 +89,51 @@ def train(
         from hacaudit.config import TrainConfig, load_config_file, with_settings
         from hacaudit.envs.spec import spec_for
 
-        cfg = load_config_file(config) if config is not None else TrainConfig()
-        changes = {}
-        if env is not None:
-            changes["env"] = spec_for(env)
-        for name, value in (("teacher", teacher), ("seed", seed), ("max_env_steps", steps),
-                            ("max_wall_s", max_wall), ("torch_threads", threads)):
-            if value is not None:
-                changes[name] = value
-        if eval_episodes is not None:
-            changes["eval"] = dataclasses.replace(cfg.eval, episodes=eval_episodes)
-        if changes:
-            cfg = dataclasses.replace(cfg, **changes)
-        cfg = with_settings(cfg, settings)
+        if resume is not None:
+            given = [name for name, v in (
+                ("--config", config), ("--env", env), ("--teacher", teacher), ("--seed", seed),
+                ("--steps", steps), ("--max-wall", max_wall), ("--out", out_dir),
+                ("--eval-episodes", eval_episodes), ("--threads", threads), ("--set", settings or None),
+            ) if v is not None] + [f for f, on in (("--no-log", no_log), ("--overwrite", overwrite)) if on]
+            if given:
+                raise ConfigError(f"--resume continues a run with the config it was started with; "
+                                  f"leave out {', '.join(given)}")
+            if not resume.is_dir():
+                raise ConfigError(f"--resume {resume}: not a run folder")
+            cfg, _ = run.load_resume_state(resume / run.RESUME_STATE)
+            folder, record = resume, True
+        else:
+            cfg = load_config_file(config) if config is not None else TrainConfig()
+            changes = {}
+            if env is not None:
+                changes["env"] = spec_for(env)
+            for name, value in (("teacher", teacher), ("seed", seed), ("max_env_steps", steps),
+                                ("max_wall_s", max_wall), ("torch_threads", threads)):
+                if value is not None:
+                    changes[name] = value
+            if eval_episodes is not None:
+                changes["eval"] = dataclasses.replace(cfg.eval, episodes=eval_episodes)
+            if changes:
+                cfg = dataclasses.replace(cfg, **changes)
+            cfg = with_settings(cfg, settings)
+            folder = out_dir or run.new_run_dir(Path("runs"), cfg)
+            record = not no_log
         tb = _tensorboard_sink(tensorboard)
-        folder = out_dir or run.new_run_dir(Path("runs"), cfg)
         watchers = () if quiet else (_progress(cfg.max_env_steps, "train"),)
         if tb is not None:
             watchers = (*watchers, tb)
-        outcome = run.train(cfg, folder, record=not no_log, overwrite=overwrite, final_eval=False,
-                            watchers=watchers, warn=_warn)
+        if resume is not None:
+            outcome = run.resume(folder, final_eval=False, watchers=watchers, warn=_warn)
+        else:
+            outcome = run.train(cfg, folder, record=record, overwrite=overwrite, final_eval=False,
+                                watchers=watchers, warn=_warn)
         p = outcome.progress
-        out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
-                  f"(stopped: {p.stop_reason})")
+        if outcome.trained:
+            out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
+                      f"(stopped: {p.stop_reason})")
+        else:
+            out.print(f"training had ended ({p.stop_reason}) at {p.env_steps:,} env steps; "
+                      "running its final evaluation")
         if outcome.fault:
             err.print(f"[red]error:[/red] training stopped: {escape(outcome.fault)}", soft_wrap=True)
             out.print(f"checkpoint (from before the fault): {outcome.checkpoint}")

@@ -13,7 +13,7 @@ from pathlib import Path
 import torch
 
 from hacaudit.config import TrainConfig
-from hacaudit.errors import HacauditError
+from hacaudit.errors import HacauditError, RecordingError
 
 FORMAT = "hacaudit-checkpoint"
 VERSION = 1
@@ -43,8 +43,12 @@ def save_checkpoint(path: Path, cfg: TrainConfig, agent, progress) -> None:
         "progress": {k: v for k, v in prog.items() if v is not None},
     }
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    try:
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise RecordingError(f"writing the checkpoint {path} failed: {e.strerror or e}") from None
 
 
 def load_checkpoint(path: Path) -> tuple[TrainConfig, dict]:

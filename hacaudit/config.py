@@ -173,11 +173,16 @@ class TrainConfig:
     """Training budget in wall-clock seconds."""
     torch_threads: int = 1
     """torch threads of the training process."""
+    resume_every_episodes: int = 10
+    """Training episodes between the resume states written to resume.pt, from which
+    ``hacaudit train --resume`` continues a killed run exactly (0 = never)."""
 
     def __post_init__(self) -> None:
         _positive(self, "max_env_steps", "torch_threads")
         if self.max_wall_s <= 0:
             raise ConfigError("max_wall_s must be positive")
+        if self.resume_every_episodes < 0:
+            raise ConfigError("resume_every_episodes must be 0 (never) or positive")
 
     @property
     def teacher_enabled(self) -> bool:

@@ -19,3 +19,10 @@ class OutputExistsError(HacauditError):
 
 class NonFiniteError(HacauditError):
     """A NaN or infinite observation, reward or loss stopped training."""
+
+
+class RecordingError(HacauditError, OSError):
+    """An output (log, checkpoint, resume state) could not be written: disk full, no permission.
+
+    What was written before the failure is kept and finished as far as the disk allows.
+    """

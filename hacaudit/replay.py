@@ -75,3 +75,17 @@ class ReplayBuffer:
             "discount": self.discount[: self.size].copy(),
             "next": self._next,
         }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back what :meth:`state_dict` returned (arrays may be numpy arrays or tensors)."""
+        n = len(state["reward"])
+        if n > self.capacity:
+            raise ValueError(f"{n} stored transitions do not fit a buffer of {self.capacity}")
+        for name in ("obs", "action", "reward", "next_obs", "discount"):
+            values = np.asarray(state[name], dtype=np.float32)
+            target = getattr(self, name)
+            if values.shape[1:] != target.shape[1:]:
+                raise ValueError(f"buffer field {name!r} has shape {values.shape[1:]}, expected {target.shape[1:]}")
+            target[:n] = values
+        self.size = n
+        self._next = int(state["next"]) % self.capacity

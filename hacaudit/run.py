@@ -7,6 +7,7 @@ command layer only parses options and prints.
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import signal
 import sys
@@ -25,8 +26,15 @@ from hacaudit.algo.evaluate import evaluate
 from hacaudit.algo.hac_general import HACGeneral, TrainProgress
 from hacaudit.checkpoint import load_checkpoint, save_checkpoint
 from hacaudit.config import TrainConfig
-from hacaudit.errors import ConfigError, NonFiniteError, OutputExistsError
+from hacaudit.errors import ConfigError, LogError, NonFiniteError, OutputExistsError, RecordingError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded, RunStarted
+from hacaudit.resume import (
+    RESUME_STATE,
+    load_resume_state,
+    restore,
+    resume_state,
+    save_resume_state,
+)
 from hacaudit.teachers import make_teacher
 
 TRAIN_LOG = "train.mcap"
@@ -199,6 +207,7 @@ class TrainOutcome:
     interrupted: bool
     config: TrainConfig | None = None  #: the config trained with (goal space completed)
     fault: str = ""  #: why training stopped on a fault (non-finite values), else ""
+    trained: bool = True  #: False for a resumed run whose training had already ended
 
 
 def train(
@@ -211,11 +220,13 @@ def train(
     watchers: tuple[EventSink, ...] = (),
     warn: Callable[[str], None] | None = _stderr_warning,
 ) -> TrainOutcome:
-    """Train into ``out_dir`` (train.mcap, checkpoint.pt, eval.mcap).
+    """Train into ``out_dir`` (train.mcap, checkpoint.pt, resume.pt, eval.mcap).
 
     Ctrl-C stops training between env steps; the log is finished and a
     checkpoint saved all the same. An env without a full goal space in ``cfg``
     gets a derived one (said through ``warn``; the log and checkpoint hold it).
+    Every ``cfg.resume_every_episodes`` episodes a resume state is saved, from
+    which :func:`resume` continues the run if it is killed.
     """
     from hacaudit.recording import open_recorder
 
@@ -223,38 +234,178 @@ def train(
     out_dir = Path(out_dir)
     train_log, ckpt, eval_log = out_dir / TRAIN_LOG, out_dir / CHECKPOINT, out_dir / EVAL_LOG
     cfg, env, eval_env, teacher = prepare(cfg, warn)
-    check_outputs([train_log, ckpt, eval_log], overwrite)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    check_outputs([train_log, ckpt, eval_log, out_dir / RESUME_STATE], overwrite)
+    _make_folder(out_dir)
+    (out_dir / RESUME_STATE).unlink(missing_ok=True)  # only with overwrite: a stale one must not be resumed
 
     t0 = time.perf_counter()
     agent = build_agent(cfg, env)
-    sinks: list[EventSink] = list(watchers)
-    if record:
-        sinks.insert(0, open_recorder(train_log, overwrite=overwrite))
-    sink = FanOut(*sinks)
-    trainer = HACGeneral(cfg, agent, env, eval_env, teacher, sink, clock=time.perf_counter)
+    recorder = open_recorder(train_log, overwrite=overwrite) if record else None
+    trainer = HACGeneral(cfg, agent, env, eval_env, teacher, FanOut(recorder, *watchers), clock=time.perf_counter)
+    trainer.sink.emit(run_started(cfg, "train"))
+    return _train_to_end(cfg, trainer, recorder, out_dir, t0, final_eval=final_eval, watchers=watchers)
+
+
+def resume(
+    run_dir: Path,
+    *,
+    final_eval: bool = True,
+    watchers: tuple[EventSink, ...] = (),
+    warn: Callable[[str], None] | None = _stderr_warning,
+) -> TrainOutcome:
+    """Continue the killed or interrupted run in ``run_dir`` from its last resume state.
+
+    The first ``log_events`` events of train.mcap (those from before the resume
+    state) are kept, in a new file that then takes the old one's place
+    atomically; training goes on from there, writing what an uninterrupted run
+    would have written. A metadata record ``hacaudit.resumed`` in the log says
+    where the run was resumed.
+    """
+    from hacaudit.recording import LogReader, open_recorder
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"{run_dir} is not a run folder")
+    cfg, state = load_resume_state(run_dir / RESUME_STATE)
+    torch.set_num_threads(cfg.torch_threads)
+    train_log = run_dir / TRAIN_LOG
+    n_events = int(state["log_events"])
+    ended = _run_ended(train_log) if n_events >= 0 else None
+    if ended is not None:
+        return _finish_ended_run(run_dir, ended, final_eval, watchers)
+    cfg, env, eval_env, teacher = prepare(cfg, warn)
+
+    t0 = time.perf_counter()
+    agent = build_agent(cfg, env)
+    trainer = HACGeneral(cfg, agent, env, eval_env, teacher, FanOut(*watchers), clock=time.perf_counter)
+    restore(trainer, state)
+    recorder = None
+    if n_events >= 0:
+        kept = list(_first_events(LogReader(train_log), n_events))
+        if len(kept) < n_events:
+            raise LogError(f"{train_log} holds {len(kept)} events, fewer than the {n_events} "
+                           "its resume state was saved after: it cannot be continued")
+        fresh = train_log.with_name(train_log.name + ".resuming")
+        recorder = open_recorder(fresh, overwrite=True)
+        try:
+            for event in kept:
+                recorder.emit(event)
+            recorder.add_metadata("hacaudit.resumed", {
+                "at_step": trainer.progress.env_steps, "at_episode": trainer.progress.episodes,
+                "events_kept": n_events, "wall_time_unix": time.time()})
+            recorder.sync()
+        except BaseException:
+            recorder.close()
+            fresh.unlink(missing_ok=True)
+            raise
+        os.replace(fresh, train_log)  # the writer's open file follows the rename
+    trainer.sink = FanOut(recorder, *watchers)
+    return _train_to_end(cfg, trainer, recorder, run_dir, t0, final_eval=final_eval, watchers=watchers)
+
+
+def _run_ended(train_log: Path) -> RunEnded | None:
+    """How the run of ``train_log`` ended; None if it was killed or interrupted (resumable).
+
+    A LogError if the log is missing, unreadable or not a training log.
+    """
+    from hacaudit.recording import LogReader
+
+    if not train_log.is_file():
+        raise LogError(f"{train_log} is missing: there is no log to continue")
+    reader = LogReader(train_log)
+    if reader.kind != "train":
+        raise LogError(f"{train_log} is a {reader.kind or 'non-training'} log, not a training log")
+    ended = next(iter(reader.events(RunEnded)), None)
+    if ended is None or ended.reason == "interrupted":
+        return None
+    if ended.reason == "non-finite":
+        raise ConfigError(f"the run in {train_log.parent} stopped on a fault at env step {ended.step:,} "
+                          f"({ended.message}); resuming would meet it again")
+    return ended
+
+
+def _finish_ended_run(run_dir: Path, ended: RunEnded, final_eval: bool,
+                      watchers: tuple[EventSink, ...]) -> TrainOutcome:
+    """A run whose training ended but whose final evaluation was cut off: evaluate only."""
+    from hacaudit.algo.hac_general import TrainProgress
+    from hacaudit.recording import LogReader
+
+    eval_log = run_dir / EVAL_LOG
+    if eval_log.is_file():
+        with contextlib.suppress(LogError):
+            reader = LogReader(eval_log)
+            if not reader.truncated and next(iter(reader.events(EvalResult)), None) is not None:
+                raise ConfigError(f"the run in {run_dir} already ended ({ended.reason}) at env step "
+                                  f"{ended.step:,} and was evaluated: there is nothing to resume")
+    t0 = time.perf_counter()
+    cfg, state = load_checkpoint(run_dir / CHECKPOINT)
+    prog = state["progress"]
+    progress = TrainProgress(env_steps=int(prog["env_steps"]), episodes=int(prog["episodes"]),
+                             solved_at_step=prog.get("solved_at_step"), stop_reason=str(prog["stop_reason"]))
+    result = None
+    if final_eval:
+        result = evaluate_checkpoint(run_dir / CHECKPOINT, eval_log, episodes=cfg.eval.episodes,
+                                     overwrite=True, watchers=watchers)
+    return TrainOutcome(progress=progress, train_log=run_dir / TRAIN_LOG, checkpoint=run_dir / CHECKPOINT,
+                        eval_log=eval_log if result is not None else None, final_eval=result,
+                        wall_s=time.perf_counter() - t0, interrupted=False, config=cfg, trained=False)
+
+
+def _first_events(reader, n: int):
+    for i, event in enumerate(reader.events()):
+        if i >= n:
+            return
+        yield event
+
+
+def _make_folder(path: Path) -> None:
     try:
-        sink.emit(run_started(cfg, "train"))
-        fault = ""
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RecordingError(f"cannot create the run folder {path}: {e.strerror or e}") from None
+
+
+def _train_to_end(cfg: TrainConfig, trainer: HACGeneral, recorder, out_dir: Path, t0: float, *,
+                  final_eval: bool, watchers: tuple[EventSink, ...]) -> TrainOutcome:
+    """Train, save the checkpoint, close the log with RunEnded, then evaluate (if asked)."""
+    record = recorder is not None
+    ckpt = out_dir / CHECKPOINT
+    every = cfg.resume_every_episodes
+
+    def save_resume(tr: HACGeneral) -> None:
+        if every and tr.progress.episodes % every == 0:
+            n_events = recorder.sync() if record else -1
+            save_resume_state(out_dir / RESUME_STATE, resume_state(cfg, tr, n_events))
+
+    trainer.on_boundary = save_resume
+    sink = trainer.sink
+    fault = ""
+    try:
         with _stop_on_sigint(trainer):
             try:
                 trainer.train()
             except NonFiniteError as e:
                 trainer.progress.stop_reason, fault = "non-finite", str(e)
-        save_checkpoint(ckpt, cfg, agent, trainer.progress)
+            except RecordingError:
+                # The log could not be written (disk full...): keep the weights if the disk allows.
+                with contextlib.suppress(RecordingError):
+                    save_checkpoint(ckpt, cfg, trainer.agent, trainer.progress)
+                raise
+        save_checkpoint(ckpt, cfg, trainer.agent, trainer.progress)
         p = trainer.progress
         sink.emit(RunEnded(step=p.env_steps, reason=p.stop_reason, message=fault, episodes=p.episodes,
                            solved_at_step=-1 if p.solved_at_step is None else p.solved_at_step,
-                           wall_s=time.perf_counter() - t0))
+                           wall_s=trainer.wall_s))
     finally:
         sink.close()
     interrupted = trainer.progress.stop_reason == "interrupted"
     result = None
+    eval_log = out_dir / EVAL_LOG
     if final_eval and not interrupted:
         result = evaluate_checkpoint(ckpt, eval_log, episodes=cfg.eval.episodes, overwrite=True,
                                      record=record, watchers=watchers)
     return TrainOutcome(
-        progress=trainer.progress, train_log=train_log if record else None, checkpoint=ckpt,
+        progress=trainer.progress, train_log=out_dir / TRAIN_LOG if record else None, checkpoint=ckpt,
         eval_log=eval_log if (record and result is not None) else None, final_eval=result,
         wall_s=time.perf_counter() - t0, interrupted=interrupted, config=cfg, fault=fault,
     )

@@ -136,6 +136,13 @@ class Learner:
     def _soft_update(self) -> None:
         torch._foreach_lerp_(self._target, self._online, self.cfg.tau)
 
+    def generator_state(self) -> torch.Tensor:
+        """State of the target-smoothing noise generator (for an exact resume)."""
+        return self._torch_gen.get_state()
+
+    def set_generator_state(self, state: torch.Tensor) -> None:
+        self._torch_gen.set_state(state)
+
     def state_dict(self) -> dict:
         """Networks and optimisers: tensors and plain data only (weights_only loadable)."""
         return {

@@ -70,6 +70,7 @@ class HACGeneral:
         teacher,
         sink: EventSink,
         clock=None,
+        on_boundary=None,
     ):
         self.cfg = cfg
         self.hac = cfg.hac
@@ -91,6 +92,47 @@ class HACGeneral:
         self.teacher_prob = self.hac.teacher_prob if self.teacher is not None else 0.0
         self._start_wall = clock() if clock else 0.0
         self.stop_requested = False
+        #: Called with the trainer between episodes, after learning and evaluation: the
+        #: points where the whole training state can be saved and resumed exactly.
+        self.on_boundary = on_boundary
+
+    @property
+    def wall_s(self) -> float:
+        """Training wall time so far, across resumes (what ``max_wall_s`` limits)."""
+        return self.clock() - self._start_wall if self.clock else 0.0
+
+    def state_dict(self) -> dict:
+        """What the trainer adds to the agent's state for an exact resume: counters and
+        every random generator (the algorithm's, the env seeds', the replay sampling's and
+        the learners' noise generators)."""
+        p = self.progress
+        return {
+            "progress": {"env_steps": p.env_steps, "episodes": p.episodes,
+                         "solved_at_step": -1 if p.solved_at_step is None else p.solved_at_step},
+            "wall_s": self.wall_s,
+            "rng": self.rng.bit_generator.state,
+            "env_rng": self.env_rng.bit_generator.state,
+            "replay_rng": {"top": self.agent.top.buffer.rng.bit_generator.state,
+                           "bottom": self.agent.bottom.buffer.rng.bit_generator.state},
+            "learner_rng": {"top": self.agent.top.generator_state(),
+                            "bottom": self.agent.bottom.generator_state()},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Undo :meth:`state_dict` (the agent's weights and buffers are loaded separately)."""
+        prog = state["progress"]
+        self.progress = TrainProgress(
+            env_steps=int(prog["env_steps"]), episodes=int(prog["episodes"]),
+            solved_at_step=None if int(prog["solved_at_step"]) < 0 else int(prog["solved_at_step"]),
+        )
+        if self.clock:
+            self._start_wall = self.clock() - float(state["wall_s"])
+        self.rng.bit_generator.state = state["rng"]
+        self.env_rng.bit_generator.state = state["env_rng"]
+        self.agent.top.buffer.rng.bit_generator.state = state["replay_rng"]["top"]
+        self.agent.bottom.buffer.rng.bit_generator.state = state["replay_rng"]["bottom"]
+        self.agent.top.set_generator_state(state["learner_rng"]["top"])
+        self.agent.bottom.set_generator_state(state["learner_rng"]["bottom"])
 
     # ---- the outer loop ------------------------------------------------------
 
@@ -104,6 +146,8 @@ class HACGeneral:
             self._update()
             if p.episodes % self.cfg.eval.every_episodes == 0 and self._evaluate_and_maybe_stop():
                 break
+            if self.on_boundary is not None:
+                self.on_boundary(self)
         if not p.stop_reason:
             p.stop_reason = "budget"
         return p

@@ -26,7 +26,7 @@ import struct
 import zlib
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import zstandard
 from google.protobuf.message import DecodeError
@@ -55,6 +55,10 @@ except ImportError:  # lz4 is optional: hacaudit writes zstd by default
 #: Schema major versions this reader decodes.
 KNOWN_MAJOR_VERSIONS = frozenset({int(SCHEMA_VERSION.split(".")[0])})
 
+#: Largest decompressed chunk the reader accepts. hacaudit writes 1 MiB chunks; the
+#: limit keeps a damaged size field from costing unbounded memory.
+MAX_CHUNK_BYTES = 256 * 2**20
+
 _MAGIC = b"\x89MCAP0\r\n"
 # Footer record: opcode 0x02, u64 length 20, summary_start u64, summary_offset_start u64, crc u32.
 _FOOTER_TAIL_SIZE = 1 + 8 + 20 + len(_MAGIC)
@@ -69,6 +73,7 @@ _BROKEN_RECORD_ERRORS: tuple[type[BaseException], ...] = (
     OverflowError,
     zstandard.ZstdError,
     RuntimeError,  # lz4.frame on damaged data
+    MemoryError,  # a damaged length that still fits the file but not in memory
 )
 
 _OP_MESSAGE = int(Opcode.MESSAGE)
@@ -86,6 +91,29 @@ _MESSAGE_DATA_OFFSET = 2 + 4 + 8 + 8
 
 class _BrokenChunk(ValueError):
     """A chunk whose data does not decompress to its recorded size or CRC."""
+
+
+class _BoundedFile:
+    """A binary file whose reads never ask for more than the bytes left in it.
+
+    A damaged or hostile file can declare any record or field length (up to 2**64);
+    ``file.read(n)`` allocates ``n`` bytes before it reads, so one such length would
+    cost unbounded memory (or a MemoryError). Clamped, the read comes back short,
+    which mcap reports as a cut record, and memory stays within the file's size.
+    """
+
+    def __init__(self, f: IO[bytes], size: int) -> None:
+        self._f = f
+        self._size = size
+
+    def read(self, n: int = -1) -> bytes:
+        left = self._size - self._f.tell()
+        if n is None or n < 0 or n > left:
+            n = max(left, 0)
+        return self._f.read(n)
+
+    def tell(self) -> int:
+        return self._f.tell()
 
 
 class _LinearReader(StreamReader):
@@ -279,7 +307,8 @@ class LogReader:
         """
         zstd = zstandard.ZstdDecompressor()
         with open(self.path, "rb") as f:
-            records = _LinearReader(f, validate_crcs=True, emit_chunks=True).records
+            size = os.fstat(f.fileno()).st_size
+            records = _LinearReader(_BoundedFile(f, size), validate_crcs=True, emit_chunks=True).records
             good_end = 0
             while True:
                 try:
@@ -300,6 +329,11 @@ class LogReader:
 
     def _chunk_bytes(self, chunk: Chunk, zstd: zstandard.ZstdDecompressor) -> bytes:
         compression = chunk.compression
+        if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+            raise _BrokenChunk(
+                f"a chunk declares {chunk.uncompressed_size:,} bytes, over the reader's limit of "
+                f"{MAX_CHUNK_BYTES:,} (hacaudit writes 1 MiB chunks)"
+            )
         if compression == "zstd":
             buf = zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         elif compression == "":

@@ -34,7 +34,7 @@ from typing import IO, Any
 from mcap.writer import CompressionType, Writer
 
 from hacaudit import __version__
-from hacaudit.errors import OutputExistsError
+from hacaudit.errors import OutputExistsError, RecordingError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, EvalResult, Event, RunStarted
 from hacaudit.recording.schema import (
     ENCODERS,
@@ -116,20 +116,25 @@ class McapRecorder:
             raise OutputExistsError(f"{self.path} is a directory, not a log file")
         if self.path.exists() and not overwrite:
             raise OutputExistsError(f"{self.path} exists (pass overwrite=True to replace it)")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             # "x" makes the no-overwrite check atomic against a concurrent writer.
             self._file: IO[bytes] = open(self.path, "wb" if overwrite else "xb")
         except FileExistsError:
             raise OutputExistsError(
                 f"{self.path} exists (pass overwrite=True to replace it)"
             ) from None
+        except OSError as e:
+            raise RecordingError(f"cannot write {self.path}: {e.strerror or e}") from None
         try:
             self._writer = Writer(
                 self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression]
             )
             self._writer.start(profile="", library=LIBRARY)
             self._file.flush()
+        except OSError as e:
+            self._file.close()
+            raise RecordingError(f"cannot write {self.path}: {e.strerror or e}") from None
         except BaseException:
             self._file.close()
             raise
@@ -137,6 +142,7 @@ class McapRecorder:
         self._channels: dict[type, list[Any]] = {}
         self._run_channel: int | None = None
         self._closed = False
+        self.messages = 0  #: events written so far (RunStarted included)
 
     # ------------------------------------------------------------------ EventSink
     def emit(self, event: Event) -> None:
@@ -145,8 +151,12 @@ class McapRecorder:
         if ch is None:
             ch = self._first_of_type(event)
         t = event.step * STEP_NS
-        self._writer.add_message(ch[0], t, ch[2](event).SerializeToString(), t, ch[1])
+        try:
+            self._writer.add_message(ch[0], t, ch[2](event).SerializeToString(), t, ch[1])
+        except OSError as e:  # a full chunk goes to disk inside add_message
+            raise self._write_failed(e) from None
         ch[1] += 1
+        self.messages += 1
         if ch[3]:
             self.flush()
 
@@ -158,10 +168,23 @@ class McapRecorder:
                 raise ValueError("RunStarted must be emitted as an event, before any encoded one")
             ch = self._register(cls)
         t = step * STEP_NS
-        self._writer.add_message(ch[0], t, data, t, ch[1])
+        try:
+            self._writer.add_message(ch[0], t, data, t, ch[1])
+        except OSError as e:
+            raise self._write_failed(e) from None
         ch[1] += 1
+        self.messages += 1
         if ch[3]:
             self.flush()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Write an MCAP metadata record (e.g. ``hacaudit.resumed``); events are unaffected."""
+        if self._run_channel is None:
+            raise ValueError("metadata comes after RunStarted")
+        try:
+            self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        except OSError as e:
+            raise self._write_failed(e) from None
 
     def close(self) -> None:
         """Finish the file (summary, indexes, footer) and close it. Idempotent."""
@@ -171,15 +194,33 @@ class McapRecorder:
         self._channels.clear()
         try:
             self._writer.finish()
+        except OSError as e:
+            raise self._write_failed(e, "finishing") from None
         finally:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:
+                pass  # the error that matters was raised above
 
     # ------------------------------------------------------------------ extras
     def flush(self) -> None:
         """End the open chunk and flush the file to the OS (done after each episode)."""
         if self._closed:
             raise ValueError(f"recorder for {self.path} is closed")
-        end_chunk(self._writer, self._file)
+        try:
+            end_chunk(self._writer, self._file)
+        except OSError as e:
+            raise self._write_failed(e) from None
+
+    def sync(self) -> int:
+        """Flush, and return how many events the file now holds (for a resume state)."""
+        self.flush()
+        return self.messages
+
+    def _write_failed(self, e: OSError, doing: str = "writing") -> RecordingError:
+        return RecordingError(
+            f"{doing} {self.path} failed: {e.strerror or e}; the log holds every episode flushed before"
+        )
 
     @property
     def closed(self) -> bool:
@@ -264,6 +305,7 @@ class PipedRecorder:
         self._batch: list[Any] = []
         self._encoders = ENCODERS
         self._closed = False
+        self.messages = 0  #: events handed to the child so far (RunStarted included)
 
     def emit(self, event: Event) -> None:
         cls = type(event)
@@ -271,18 +313,54 @@ class PipedRecorder:
             self._batch.append(event)
         else:
             self._batch.append((cls, event.step, self._encoders[cls](event).SerializeToString()))
+        self.messages += 1
         if cls in _FLUSH_AFTER or len(self._batch) >= self._BATCH:
             self._send()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """An MCAP metadata record, written in order with the events."""
+        self._batch.append((_METADATA, name, {str(k): str(v) for k, v in data.items()}))
+        self._send()
+
+    def sync(self) -> int:
+        """Wait until the child has written and flushed every event sent; return their count.
+
+        A resume state saved after ``sync()`` never counts an event the file lacks,
+        even if the whole process group is killed right after.
+        """
+        self._batch.append(_SYNC)
+        self._send()
+        try:
+            reply = self._conn.recv()
+        except (EOFError, OSError):
+            raise self._child_failed() from None
+        if reply[0] != "synced":
+            self._closed = True
+            self._proc.join()
+            raise _rebuild_error(reply)
+        return self.messages
 
     def _send(self) -> None:
         if self._batch:
             try:
                 self._conn.send(self._batch)
             except (BrokenPipeError, EOFError, OSError):
-                self._closed = True
-                self._proc.join()
-                raise OSError(f"the recorder of {self.path} stopped (exit code {self._proc.exitcode})") from None
+                raise self._child_failed() from None
             self._batch = []
+
+    def _child_failed(self) -> Exception:
+        """The child stopped: its own report of why (disk full...) when it left one."""
+        self._closed = True
+        status = None
+        try:
+            if self._conn.poll(5):
+                status = self._conn.recv()
+        except (EOFError, OSError):
+            pass
+        self._proc.join()
+        if status is not None and status[0] == "error":
+            return _rebuild_error(status)
+        return RecordingError(f"the recorder of {self.path} stopped (exit code {self._proc.exitcode})")
 
     def close(self) -> None:
         """Send what is left, let the child finish the file, and wait for it. Idempotent."""
@@ -295,7 +373,14 @@ class PipedRecorder:
             self._conn.send(None)
             status = self._conn.recv()
         except (BrokenPipeError, EOFError, OSError):
-            status = ("error", "OSError", f"the recorder of {self.path} stopped")
+            status = None
+            try:
+                if self._conn.poll(5):
+                    status = self._conn.recv()
+            except (EOFError, OSError):
+                pass
+            if status is None or status[0] != "error":
+                status = ("error", "RecordingError", f"the recorder of {self.path} stopped")
         self._proc.join()
         self._conn.close()
         if status[0] != "closed":
@@ -344,21 +429,33 @@ def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict)
             if batch is None:
                 break
             for item in batch:
-                if isinstance(item, tuple):
-                    rec.emit_encoded(*item)
+                if isinstance(item, str):  # _SYNC
+                    rec.flush()
+                    conn.send(("synced", rec.messages))
+                elif isinstance(item, tuple):
+                    if item[0] == _METADATA:
+                        rec.add_metadata(item[1], item[2])
+                    else:
+                        rec.emit_encoded(*item)
                 else:
                     rec.emit(item)
     except Exception as e:
         status = ("error", type(e).__name__, str(e))
+        try:  # tell the parent now, while it may still be listening
+            conn.send(status)
+        except (BrokenPipeError, OSError):
+            pass
     finally:
         try:
             rec.close()
         except Exception as e:
-            status = ("error", type(e).__name__, str(e))
-        try:
-            conn.send(status)
-        except (BrokenPipeError, OSError):
-            pass
+            if status[0] == "closed":
+                status = ("error", type(e).__name__, str(e))
+        if status[0] == "closed":
+            try:
+                conn.send(status)
+            except (BrokenPipeError, OSError):
+                pass
 
 
 def _rebuild_error(status: tuple) -> Exception:
@@ -367,7 +464,14 @@ def _rebuild_error(status: tuple) -> Exception:
         return OutputExistsError(message)
     if name in ("ValueError", "TypeError"):
         return {"ValueError": ValueError, "TypeError": TypeError}[name](message)
-    return OSError(f"{name}: {message}")
+    if name == "RecordingError":
+        return RecordingError(message)
+    return RecordingError(f"{name}: {message}")
+
+
+# Markers in the parent-to-child batches besides encoded events.
+_SYNC = "sync"
+_METADATA = "metadata"
 
 
 __all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "PipedRecorder", "end_chunk", "open_recorder"]

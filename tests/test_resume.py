@@ -1,0 +1,197 @@
+"""SIGKILL at random moments, then ``hacaudit train --resume``: nothing is lost, and the
+resumed run writes exactly what an uninterrupted run with the same seed writes.
+
+The reference run and the killed runs are ``hacaudit train`` processes with the
+same arguments. After every kill the log must be readable by ``report``, hold
+every episode the last resume state counted, and be a prefix of the reference
+log's event stream; after the last resume the whole stream, and the final
+evaluation, must equal the reference's.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from hacaudit_cli.main import app
+from typer.testing import CliRunner
+
+from hacaudit.events import EpisodeSummary, EvalResult
+from hacaudit.recording import LogReader
+from hacaudit.recording.compare import event_stream, first_difference
+from hacaudit.resume import RESUME_STATE, load_resume_state
+
+ARGS = ["--seed", "0", "--steps", "4000", "--eval-episodes", "3", "--set", "resume_every_episodes=1", "-q"]
+KILLS = 5  # the benchmark benchmarks/bench_kill.py adds 20 more, on a full-length run
+runner = CliRunner()
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "hacaudit_cli.main", *args]
+
+
+def one_line_error(result) -> bool:
+    text = result.output.strip()
+    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("resume") / "reference"
+    r = subprocess.run(cli("train", *ARGS, "--out", str(out)), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def check_killed_log(run: Path, reference: Path) -> None:
+    """What must hold of a run folder right after a SIGKILL."""
+    log = run / "train.mcap"
+    if not log.exists():  # killed before the recorder opened the file: nothing was lost
+        return
+    r = runner.invoke(app, ["report", str(log)])
+    assert r.exit_code == 0, r.output
+    assert "Traceback" not in r.output
+    assert first_difference(event_stream(log), event_stream(reference / "train.mcap"), prefix=True) is None
+    if (run / RESUME_STATE).exists():
+        _, state = load_resume_state(run / RESUME_STATE)
+        episodes = sum(1 for _ in LogReader(log).events(EpisodeSummary))
+        assert episodes >= int(state["trainer"]["progress"]["episodes"])
+
+
+def test_killed_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path):
+    rng = random.Random(20261213)
+    run = tmp_path / "run"
+    first = True
+    killed = 0
+    for _ in range(KILLS):
+        if first or not (run / RESUME_STATE).exists():
+            cmd = cli("train", *ARGS, "--out", str(run), "--overwrite")
+        else:
+            cmd = cli("train", "--resume", str(run), "-q")
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        time.sleep(rng.uniform(1.0, 6.0))
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            killed += 1
+        _, stderr = proc.communicate(timeout=60)
+        assert "Traceback" not in stderr
+        first = first and not (run / "train.mcap").exists()
+        check_killed_log(run, reference)
+    assert killed >= 3, f"only {killed} of {KILLS} runs were still going when their kill came"
+    # Resume until done (a run killed before its first resume state starts over).
+    cmd = (cli("train", "--resume", str(run), "-q") if (run / RESUME_STATE).exists()
+           else cli("train", *ARGS, "--out", str(run), "--overwrite"))
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert first_difference(event_stream(run / "train.mcap"), event_stream(reference / "train.mcap")) is None
+    assert first_difference(event_stream(run / "eval.mcap"), event_stream(reference / "eval.mcap")) is None
+    assert not LogReader(run / "train.mcap").truncated
+
+
+def test_an_interrupted_resume_leaves_the_log_whole(reference, tmp_path):
+    """Killed while it copies the kept events: the old log is untouched, and resuming again works."""
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    _, state = load_resume_state(run / RESUME_STATE)
+    # The reference finished; make it look killed mid-run by cutting the log after its resume state.
+    (run / "eval.mcap").unlink()
+    kept = list(LogReader(run / "train.mcap").events())[: int(state["log_events"])]
+    from hacaudit.recording import McapRecorder
+
+    (run / "train.mcap").unlink()
+    with McapRecorder(run / "train.mcap") as rec:
+        for e in kept:
+            rec.emit(e)
+    before = (run / "train.mcap").read_bytes()
+    proc = subprocess.Popen(cli("train", "--resume", str(run), "-q"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while not (run / "train.mcap.resuming").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait()
+    if (run / "train.mcap.resuming").exists():  # caught in the copy phase
+        assert (run / "train.mcap").read_bytes() == before
+    r = subprocess.run(cli("train", "--resume", str(run), "-q"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert first_difference(event_stream(run / "train.mcap"), event_stream(reference / "train.mcap")) is None
+
+
+def test_resume_refuses_other_options(reference):
+    r = runner.invoke(app, ["train", "--resume", str(reference), "--seed", "3"])
+    assert r.exit_code == 2 and one_line_error(r) and "--seed" in r.output
+
+
+def test_a_finished_and_evaluated_run_has_nothing_to_resume(reference):
+    r = runner.invoke(app, ["train", "--resume", str(reference), "-q"])
+    assert r.exit_code == 2 and one_line_error(r) and "nothing to resume" in r.output
+
+
+def test_a_run_killed_during_its_final_evaluation_is_evaluated(reference, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    data = (run / "eval.mcap").read_bytes()
+    (run / "eval.mcap").write_bytes(data[: len(data) // 2])
+    r = runner.invoke(app, ["train", "--resume", str(run), "-q"])
+    assert r.exit_code == 0, r.output
+    assert "final evaluation" in r.output
+    a = next(LogReader(run / "eval.mcap").events(EvalResult))
+    b = next(LogReader(reference / "eval.mcap").events(EvalResult))
+    assert a.returns.tolist() == b.returns.tolist()
+
+
+def test_a_folder_without_resume_state_exits_3(tmp_path):
+    (tmp_path / "run").mkdir()
+    r = runner.invoke(app, ["train", "--resume", str(tmp_path / "run")])
+    assert r.exit_code == 3 and one_line_error(r) and "resume" in r.output
+
+
+def test_a_log_shorter_than_its_resume_state_is_refused(reference, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    (run / "eval.mcap").unlink()
+    events = list(LogReader(run / "train.mcap").events())
+    from hacaudit.recording import McapRecorder
+
+    (run / "train.mcap").unlink()
+    with McapRecorder(run / "train.mcap") as rec:
+        for e in events[:50]:
+            rec.emit(e)
+    r = runner.invoke(app, ["train", "--resume", str(run), "-q"])
+    assert r.exit_code == 3 and one_line_error(r) and "fewer" in r.output
+
+
+class Payload:
+    def __init__(self, marker: str):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_a_planted_payload_in_the_resume_state_does_not_run(reference, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    marker = tmp_path / "pwned"
+    torch.save({"format": "hacaudit-resume", "version": 1, "x": Payload(str(marker))}, run / RESUME_STATE)
+    r = runner.invoke(app, ["train", "--resume", str(run), "-q"])
+    assert r.exit_code == 3 and one_line_error(r)
+    assert not marker.exists()
+
+
+def test_the_payload_is_live(tmp_path):
+    """Unpickling the payload does create the marker, so the test above means something."""
+    import pickle
+
+    marker = tmp_path / "pwned"
+    pickle.loads(pickle.dumps(Payload(str(marker)))).close()
+    assert marker.exists()
+    os.remove(marker)
