@@ -42,13 +42,37 @@ def save_checkpoint(path: Path, cfg: TrainConfig, agent, progress) -> None:
         },
         "progress": {k: v for k, v in prog.items() if v is not None},
     }
+    atomic_save(path, state, "checkpoint")
+
+
+def atomic_save(path: Path, state: dict, what: str) -> None:
+    """``torch.save`` to a temporary file, then rename: a kill leaves the old file, never half."""
+    path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
         torch.save(state, tmp)
         os.replace(tmp, path)
     except OSError as e:
         tmp.unlink(missing_ok=True)
-        raise RecordingError(f"writing the checkpoint {path} failed: {e.strerror or e}") from None
+        raise RecordingError(f"writing the {what} {path} failed: {e.strerror or e}") from None
+
+
+def safe_load(path: Path, fmt: str, version: int, required: tuple[str, ...], what: str) -> dict:
+    """A ``torch.load(weights_only=True)`` of a hacaudit file, checked for format and version."""
+    path = Path(path)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises many kinds; all mean "not loadable safely"
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise CheckpointError(f"{path} is not a loadable hacaudit {what}: {first}") from None
+    if not isinstance(state, dict) or state.get("format") != fmt:
+        raise CheckpointError(f"{path} is not a hacaudit {what}")
+    if state.get("version") != version:
+        raise CheckpointError(f"{path} has {what} version {state.get('version')}; this hacaudit reads {version}")
+    missing = [k for k in required if k not in state]
+    if missing:
+        raise CheckpointError(f"{path} is an incomplete hacaudit {what} (no {', '.join(missing)})")
+    return state
 
 
 def load_checkpoint(path: Path) -> tuple[TrainConfig, dict]:
@@ -56,16 +80,5 @@ def load_checkpoint(path: Path) -> tuple[TrainConfig, dict]:
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many kinds; all mean "not loadable safely"
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise CheckpointError(f"{path} is not a loadable hacaudit checkpoint: {first}") from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a hacaudit checkpoint")
-    if state.get("version") != VERSION:
-        raise CheckpointError(f"{path} has checkpoint version {state.get('version')}; this hacaudit reads {VERSION}")
-    missing = [k for k in ("config_json", "agent", "shapes", "progress") if k not in state]
-    if missing:
-        raise CheckpointError(f"{path} is an incomplete hacaudit checkpoint (no {', '.join(missing)})")
+    state = safe_load(path, FORMAT, VERSION, ("config_json", "agent", "shapes", "progress"), "checkpoint")
     return TrainConfig.from_json(state["config_json"]), state

@@ -17,14 +17,12 @@ dicts, and is loaded with ``torch.load(weights_only=True)``: it never unpickles 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import torch
 
-from hacaudit.checkpoint import CheckpointError
+from hacaudit.checkpoint import CheckpointError, atomic_save, safe_load
 from hacaudit.config import TrainConfig
-from hacaudit.errors import RecordingError
 
 RESUME_STATE = "resume.pt"
 FORMAT = "hacaudit-resume"
@@ -51,14 +49,7 @@ def resume_state(cfg: TrainConfig, trainer, log_events: int) -> dict:
 
 def save_resume_state(path: Path, state: dict) -> None:
     """Write atomically: a kill leaves the previous resume state, never half of one."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        torch.save(state, tmp)
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise RecordingError(f"writing the resume state {path} failed: {e.strerror or e}") from None
+    atomic_save(path, state, "resume state")
 
 
 def load_resume_state(path: Path) -> tuple[TrainConfig, dict]:
@@ -67,18 +58,8 @@ def load_resume_state(path: Path) -> tuple[TrainConfig, dict]:
     if not path.is_file():
         raise CheckpointError(f"no resume state {path}: the run stopped before its first one was saved, "
                               "or resume_every_episodes was 0")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many kinds; all mean "not loadable safely"
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise CheckpointError(f"{path} is not a loadable hacaudit resume state: {first}") from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a hacaudit resume state")
-    if state.get("version") != VERSION:
-        raise CheckpointError(f"{path} has resume-state version {state.get('version')}; this hacaudit reads {VERSION}")
-    missing = [k for k in ("config_json", "agent", "buffers", "trainer", "log_events") if k not in state]
-    if missing:
-        raise CheckpointError(f"{path} is an incomplete resume state (no {', '.join(missing)})")
+    state = safe_load(path, FORMAT, VERSION, ("config_json", "agent", "buffers", "trainer", "log_events"),
+                      "resume state")
     return TrainConfig.from_json(state["config_json"]), state
 
 

@@ -351,16 +351,21 @@ class PipedRecorder:
     def _child_failed(self) -> Exception:
         """The child stopped: its own report of why (disk full...) when it left one."""
         self._closed = True
-        status = None
+        status = self._last_word()
+        self._proc.join()
+        if status is not None:
+            return _rebuild_error(status)
+        return RecordingError(f"the recorder of {self.path} stopped (exit code {self._proc.exitcode})")
+
+    def _last_word(self) -> tuple | None:
+        """The error status the child sent before it stopped, if it sent one."""
         try:
             if self._conn.poll(5):
                 status = self._conn.recv()
+                return status if status[0] == "error" else None
         except (EOFError, OSError):
             pass
-        self._proc.join()
-        if status is not None and status[0] == "error":
-            return _rebuild_error(status)
-        return RecordingError(f"the recorder of {self.path} stopped (exit code {self._proc.exitcode})")
+        return None
 
     def close(self) -> None:
         """Send what is left, let the child finish the file, and wait for it. Idempotent."""
@@ -373,14 +378,7 @@ class PipedRecorder:
             self._conn.send(None)
             status = self._conn.recv()
         except (BrokenPipeError, EOFError, OSError):
-            status = None
-            try:
-                if self._conn.poll(5):
-                    status = self._conn.recv()
-            except (EOFError, OSError):
-                pass
-            if status is None or status[0] != "error":
-                status = ("error", "RecordingError", f"the recorder of {self.path} stopped")
+            status = self._last_word() or ("error", "RecordingError", f"the recorder of {self.path} stopped")
         self._proc.join()
         self._conn.close()
         if status[0] != "closed":
