@@ -52,9 +52,10 @@ def atomic_save(path: Path, state: dict, what: str) -> None:
     try:
         torch.save(state, tmp)
         os.replace(tmp, path)
-    except OSError as e:
+    except (OSError, RuntimeError) as e:  # torch reports a failed write as a RuntimeError
         tmp.unlink(missing_ok=True)
-        raise RecordingError(f"writing the {what} {path} failed: {e.strerror or e}") from None
+        why = getattr(e, "strerror", None) or "the write was cut short"
+        raise RecordingError(f"writing the {what} {path} failed: {why} (is the disk full?)") from None
 
 
 def safe_load(path: Path, fmt: str, version: int, required: tuple[str, ...], what: str) -> dict:

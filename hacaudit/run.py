@@ -396,8 +396,11 @@ def _train_to_end(cfg: TrainConfig, trainer: HACGeneral, recorder, out_dir: Path
         sink.emit(RunEnded(step=p.env_steps, reason=p.stop_reason, message=fault, episodes=p.episodes,
                            solved_at_step=-1 if p.solved_at_step is None else p.solved_at_step,
                            wall_s=trainer.wall_s))
-    finally:
-        sink.close()
+    except BaseException:
+        with contextlib.suppress(RecordingError):  # the first error is the one to report
+            sink.close()
+        raise
+    sink.close()
     interrupted = trainer.progress.stop_reason == "interrupted"
     result = None
     eval_log = out_dir / EVAL_LOG

@@ -118,6 +118,9 @@ class McapRecorder:
             raise OutputExistsError(f"{self.path} exists (pass overwrite=True to replace it)")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:  # a file where a folder should be, no permission, a full disk
+            raise RecordingError(f"cannot create the folder of {self.path}: {e.strerror or e}") from None
+        try:
             # "x" makes the no-overwrite check atomic against a concurrent writer.
             self._file: IO[bytes] = open(self.path, "wb" if overwrite else "xb")
         except FileExistsError:
