@@ -138,6 +138,11 @@ class EvalConfig:
     seed_offset: int = 1_000_000
     """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
 
+    def __post_init__(self) -> None:
+        _positive(self, "every_episodes", "screen_episodes", "episodes")
+        if not 0.0 <= self.min_reach_rate <= 1.0:
+            raise ConfigError(f"eval.min_reach_rate must be in [0, 1], not {self.min_reach_rate}")
+
 
 @dataclass(frozen=True)
 class PlanConfig:

@@ -130,16 +130,14 @@ def test_evaluation_is_deterministic(trained, tmp_path):
 
 
 def test_same_seed_trains_the_same(trained, tmp_path):
+    """Two runs with one seed write the same decoded event stream (wall-clock fields aside)."""
+    from hacaudit.recording.compare import event_stream, first_difference
+
     cfg, outcome = trained
     again = run.train(cfg, tmp_path / "again", final_eval=False)
-    a = [e for e in events_of(outcome.train_log) if isinstance(e, (EnvStep, TrainMetrics))]
-    b = [e for e in events_of(again.train_log) if isinstance(e, (EnvStep, TrainMetrics))]
-    assert len(a) == len(b)
-    for x, y in zip(a, b):
-        if isinstance(x, EnvStep):
-            assert np.array_equal(x.action, y.action) and x.reward == y.reward
-        else:
-            assert x.critic_loss == y.critic_loss
+    assert first_difference(event_stream(outcome.train_log), event_stream(again.train_log)) is None
+    other = run.train(dataclasses.replace(cfg, seed=cfg.seed + 1), tmp_path / "other", final_eval=False)
+    assert first_difference(event_stream(outcome.train_log), event_stream(other.train_log)) is not None
 
 
 def test_explain_prints_a_plan_without_the_env(trained):
