@@ -195,3 +195,33 @@ def test_the_payload_is_live(tmp_path):
     pickle.loads(pickle.dumps(Payload(str(marker)))).close()
     assert marker.exists()
     os.remove(marker)
+
+
+class CtrlCAfter:
+    """A watcher that sends this process SIGINT when the n-th training episode ends."""
+
+    def __init__(self, n: int):
+        self.n, self.seen = n, 0
+
+    def emit(self, event) -> None:
+        if isinstance(event, EpisodeSummary):
+            self.seen += 1
+            if self.seen == self.n:
+                os.kill(os.getpid(), signal.SIGINT)
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_path):
+    from hacaudit import run as hrun
+    from hacaudit.config import EvalConfig, TrainConfig
+
+    cfg = TrainConfig(seed=0, max_env_steps=4000, eval=EvalConfig(episodes=3), resume_every_episodes=1)
+    out = tmp_path / "run"
+    first = hrun.train(cfg, out, watchers=(CtrlCAfter(7),), warn=None)
+    assert first.interrupted and first.progress.stop_reason == "interrupted"
+    second = hrun.resume(out, warn=None)
+    assert not second.interrupted
+    assert first_difference(event_stream(out / "train.mcap"), event_stream(reference / "train.mcap")) is None
+    assert first_difference(event_stream(out / "eval.mcap"), event_stream(reference / "eval.mcap")) is None
