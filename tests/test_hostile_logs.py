@@ -158,25 +158,23 @@ HUGE = ["rec1-len18446744073709551615", "rec2-len1099511627776", "rec1-len214748
 
 
 def test_huge_lengths_stay_within_bounded_memory(logs, tmp_path):
-    """Lengths of 2**40..2**64 in a record or a chunk: the reader stays under 1 GiB of address space."""
+    """Lengths of 2**31..2**64 in a record or a chunk: ``hacaudit report`` stays under 1 GiB of
+    address space and either reports (flagged as truncated) or exits 3."""
     by_name = dict(hostile.all_mutations(logs["train"], seed=7))
     code = (
-        "import resource, sys\n"
+        "import resource, runpy, sys\n"
         "resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))\n"
-        "from hacaudit.errors import LogError\n"
-        "from hacaudit.recording import LogReader\n"
-        "try:\n"
-        "    r = LogReader(sys.argv[1]); n = sum(1 for _ in r.events()); print('read', n, r.truncated)\n"
-        "except LogError as e:\n"
-        "    print('refused', e)\n"
+        "sys.argv = ['hacaudit', 'report', sys.argv[1], '--format', 'json']\n"
+        "runpy.run_module('hacaudit_cli.main', run_name='__main__')\n"
     )
     for name in HUGE:
         path = tmp_path / f"{name}.mcap"
         path.write_bytes(by_name[name])
         p = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=60)
-        assert p.returncode == 0, f"{name}: {p.stderr[-500:]}"
-        assert p.stdout.startswith(("read", "refused")), p.stdout
-        assert "Traceback" not in p.stderr
+        assert p.returncode in (0, 3), f"{name}: {p.stderr[-500:]}"
+        assert "Traceback" not in p.stderr and "MemoryError" not in p.stderr, p.stderr[-500:]
+        if p.returncode == 0:
+            assert json.loads(p.stdout)["meta"]["truncated"], name
     # The limit is real: a plain 2 GiB allocation fails under it.
     p = subprocess.run([sys.executable, "-c", "import resource\n"
                         "resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))\n"
