@@ -170,7 +170,7 @@ def test_ppo_actor_is_the_clipped_gaussian_mean(tmp_path):
     with torch.no_grad():
         want = np.clip(forward(torch.as_tensor(OBS_SAMPLES * 3, dtype=torch.float32)).numpy(), ACT.low, ACT.high)
     np.testing.assert_allclose([teacher(o) for o in OBS_SAMPLES * 3], want, atol=1e-5)
-    assert teacher.algo == "ppo" and teacher.activation == "Tanh"
+    assert teacher.algo == "ppo" and teacher.activation == "Tanh" and not (tmp_path / "m").exists()
 
 
 def test_a_payload_inside_policy_pth_is_refused_without_running(tmp_path):
