@@ -58,6 +58,7 @@ def train(
     config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
     env: str | None = typer.Option(None, help="Env id: a built-in one, or any registered gymnasium env with Box spaces (its goal space is then derived). Default: MountainCarContinuous-v0."),
     teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip (a Stable-Baselines3 model, loaded without unpickling). Default: heuristic."),
+    algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (default), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher)."),
     seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
     steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
     max_wall: float | None = typer.Option(None, help="Training budget in wall-clock seconds."),
@@ -70,9 +71,11 @@ def train(
     tensorboard: Path | None = typer.Option(None, "--tensorboard", help="Also write TensorBoard scalars into this folder (needs: pip install \"hacaudit\\[tensorboard]\")."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
 ) -> None:
-    """Train HAC-General with Teacher; write train.mcap, checkpoint.pt and eval.mcap.
+    """Train HAC-General with Teacher (or --algo); write train.mcap, checkpoint.pt and eval.mcap.
 
     Example: hacaudit train --env MountainCarContinuous-v0 --teacher heuristic --seed 0
+
+    Example: hacaudit train --algo hac --steps 100000
 
     Example: hacaudit train --config run.toml --seed 3
     """
@@ -86,6 +89,11 @@ def train(
         changes = {}
         if env is not None:
             changes["env"] = spec_for(env)
+        if algo is not None:
+            from hacaudit.algo.names import with_algorithm
+
+            cfg = with_algorithm(dataclasses.replace(cfg, **changes), algo)
+            changes = {}
         for name, value in (("teacher", teacher), ("seed", seed), ("max_env_steps", steps),
                             ("max_wall_s", max_wall), ("torch_threads", threads)):
             if value is not None:
@@ -244,13 +252,15 @@ def explain(
         if as_json:
             print(json.dumps({
                 "env_id": cfg.env.env_id, "state": plan.state, "goal_dims": dims,
-                "goals": [{"state": g, "min_reward": r} for g, r in zip(plan.goal_states, plan.goal_rewards)],
+                # a NaN minimum reward (a state-only goal of the HAC baseline) is null
+                "goals": [{"state": g, "min_reward": None if r != r else r}
+                          for g, r in zip(plan.goal_states, plan.goal_rewards)],
                 "stop": plan.stop,
             }))
             return
         out.print(f"{cfg.env.env_id}: plan from state {_fmt(plan.state)} (goal dims {dims})")
         for i, (g, r) in enumerate(zip(plan.goal_states, plan.goal_rewards), 1):
-            out.print(f"  g{i}: reach {_fmt(g)} collecting at least {r:.2f}")
+            out.print(f"  g{i}: reach {_fmt(g)}" + ("" if r != r else f" collecting at least {r:.2f}"))
         out.print(f"  ({plan.stop})")
 
     guarded(body)

@@ -23,6 +23,8 @@ from typing import Any
 from hacaudit.envs.spec import MOUNTAIN_CAR, EnvSpec
 from hacaudit.errors import ConfigError
 
+ALGOS = ("hac-general", "hac")  #: values of TrainConfig.algo
+
 
 @dataclass(frozen=True)
 class LearnerConfig:
@@ -173,11 +175,26 @@ class TrainConfig:
     """Training budget in wall-clock seconds."""
     torch_threads: int = 1
     """torch threads of the training process."""
+    algo: str = "hac-general"
+    """"hac-general" (goals are a state and a minimum reward; the teacher is its own switch)
+    or "hac" (the original HAC baseline: state-only goals, the top level given env.end_goal,
+    reward -1 per step, env reward ignored; no teacher)."""
 
     def __post_init__(self) -> None:
         _positive(self, "max_env_steps", "torch_threads")
         if self.max_wall_s <= 0:
             raise ConfigError("max_wall_s must be positive")
+        if self.algo not in ALGOS:
+            raise ConfigError(f"algo must be one of {', '.join(ALGOS)}, not {self.algo!r}")
+        if self.algo == "hac":
+            if self.teacher_enabled:
+                raise ConfigError(f"algo 'hac' trains without a teacher; set teacher = \"none\" (not {self.teacher!r})")
+            if self.env.end_goal is None:
+                raise ConfigError(f"algo 'hac' needs an end goal, and env {self.env.env_id!r} has none: "
+                                  "set env.end_goal (goal dims only), e.g. --set env.end_goal=[0.48,0.04]")
+            if self.env.goal_dims and len(self.env.end_goal) != len(self.env.goal_dims):
+                raise ConfigError(f"env.end_goal has {len(self.env.end_goal)} values; "
+                                  f"goal_dims has {len(self.env.goal_dims)}")
 
     @property
     def teacher_enabled(self) -> bool:

@@ -36,7 +36,7 @@ def explain_state(
     checkpoint: Path, state: np.ndarray, max_goals: int, stop_when_stable: bool = True
 ) -> tuple[Explanation, TrainConfig]:
     """Load the agent of ``checkpoint`` and plan from ``state``. No env step is taken."""
-    from hacaudit.agent.hierarchy import HierarchicalAgent
+    from hacaudit.agent.factory import make_agent
 
     if max_goals <= 0:
         raise ConfigError("--goals must be positive")
@@ -44,8 +44,8 @@ def explain_state(
     shapes = ckpt["shapes"]
     if len(state) != len(shapes["obs_low"]):
         raise ConfigError(f"--state has {len(state)} values; {cfg.env.env_id} observations have {len(shapes['obs_low'])}")
-    agent = HierarchicalAgent(cfg.env, cfg.hac, np.array(shapes["obs_low"]), np.array(shapes["obs_high"]),
-                              np.array(shapes["act_low"]), np.array(shapes["act_high"]), np.random.default_rng(0))
+    agent = make_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
+                       np.random.default_rng(0))
     agent.load_state_dict(ckpt["agent"])
     plan = agent.plan(state, max_goals, stop_when_stable)
     stop = "stopped: the goals stabilised (Appendix E)" if plan.stop == PlanStop.STABILISED else "stopped: goal limit"

@@ -20,8 +20,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hacaudit.agent.factory import make_agent
 from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.algo.evaluate import evaluate
+from hacaudit.algo.hac import trainer_for
 from hacaudit.algo.hac_general import HACGeneral, TrainProgress
 from hacaudit.checkpoint import load_checkpoint, save_checkpoint
 from hacaudit.config import TrainConfig
@@ -156,10 +158,8 @@ def _stderr_warning(message: str) -> None:
 def build_agent(cfg: TrainConfig, env) -> HierarchicalAgent:
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(3)[2])
-    return HierarchicalAgent(
-        cfg.env, cfg.hac, env.observation_space.low, env.observation_space.high,
-        env.action_space.low, env.action_space.high, rng,
-    )
+    return make_agent(cfg, env.observation_space.low, env.observation_space.high,
+                      env.action_space.low, env.action_space.high, rng)
 
 
 def package_versions() -> dict[str, str]:
@@ -232,7 +232,7 @@ def train(
     if record:
         sinks.insert(0, open_recorder(train_log, overwrite=overwrite))
     sink = FanOut(*sinks)
-    trainer = HACGeneral(cfg, agent, env, eval_env, teacher, sink, clock=time.perf_counter)
+    trainer = trainer_for(cfg)(cfg, agent, env, eval_env, teacher, sink, clock=time.perf_counter)
     try:
         sink.emit(run_started(cfg, "train"))
         fault = ""
@@ -317,7 +317,7 @@ def new_run_dir(root: Path, cfg: TrainConfig) -> Path:
     """A fresh folder under ``root`` named after the env, the teacher, the seed and the time."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
     env = re.sub(r"[^a-z0-9_]+", "_", cfg.env.env_id.split("-")[0].lower()).strip("_") or "env"
-    teacher = "teacher" if cfg.teacher_enabled else "noteacher"
+    teacher = "hac" if cfg.algo == "hac" else "teacher" if cfg.teacher_enabled else "noteacher"
     base = Path(root) / f"{env}-{teacher}-s{cfg.seed}-{stamp}"
     path, i = base, 1
     while path.exists():

@@ -81,7 +81,11 @@ class HierarchicalAgent:
         self.act_centre = (self.act_high + self.act_low) / 2.0
         self.act_half = (self.act_high - self.act_low) / 2.0
 
-        n_goal = len(gs.dims)
+        self._make_learners(n_obs, len(gs.dims), rng)
+
+    def _make_learners(self, n_obs: int, n_goal: int, rng: np.random.Generator) -> None:
+        """Both levels' learners; a goal is (goal state, minimum reward)."""
+        hac = self.hac
         self.top_in = n_obs
         self.top_out = n_goal + 1
         self.bottom_in = n_obs + n_goal + 1

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from hacaudit.config import TrainConfig
-from hacaudit.envs.goals import goal_reached
+from hacaudit.envs.goals import goal_reached, reward_met
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -83,12 +83,12 @@ def evaluate(
                 if goal_reached(state[dims], goal.state, thr, collected, goal.reward):
                     break
             per_dim = np.abs(state[dims] - goal.state) < thr
-            reward_met = collected >= goal.reward
-            reached = bool(per_dim.all() and reward_met)
+            met = bool(reward_met(collected, goal.reward))
+            reached = bool(per_dim.all() and met)
             if sink is not None:
                 episode_events.emit(GoalOutcome(step=t_global, episode=ep, goal_index=goals, level=1,
                                       proposer=Actor.AGENT, goal_state=goal.state, goal_reward=goal.reward,
-                                      reached=reached, reached_dims=per_dim, reward_met=bool(reward_met),
+                                      reached=reached, reached_dims=per_dim, reward_met=met,
                                       state_reached=state[dims].copy(), reward_collected=collected,
                                       steps_used=used))
             goals += 1

@@ -279,20 +279,7 @@ class HACGeneral:
                         steps_used=w.n)
         )
 
-        # Bottom level: the goal in force, then hindsight goals (Appendix A.2).
-        self._add_bottom(bottom_transitions(w, self.dims, self.thr, goal.state, goal.reward, hac.bottom.gamma))
-        ks = list(self.rng.integers(0, w.n, size=hac.hindsight_goals))
-        if hac.final_hindsight_goal:
-            ks.append(w.n - 1)
-        for k in ks:
-            g_state, g_reward = hindsight_goal(w, int(k), self.dims, hac.reduce_fraction)
-            self._add_bottom(
-                bottom_transitions(w, self.dims, self.thr, g_state, g_reward, hac.bottom.gamma, upto=int(k) + 1)
-            )
-            self.sink.emit(
-                HindsightGoal(step=p.env_steps, episode=p.episodes, goal_index=goal_index, k=int(k),
-                              goal_state=g_state, goal_reward=g_reward, transitions=int(k) + 1)
-            )
+        self._store_bottom(w, goal, goal_index)
 
         # Top level: subgoal testing (A.3), then the hindsight action transition (A.1).
         s0, s1 = agent.top_input(w.states[0]), agent.top_input(w.states[-1])
@@ -315,6 +302,29 @@ class HACGeneral:
             )
         agent.top.buffer.add(s0, agent.action_from_goal(credited.state, credited.reward),
                              window_reward * self.cfg.env.reward_scale, s1, top_discount)
+
+    def _store_bottom(self, w: Window, goal: Goal, goal_index: int) -> None:
+        """Bottom level: the goal in force, then hindsight goals (Appendix A.2).
+
+        A goal without a reward condition (NaN reward: the HAC baseline) is relabelled
+        with goals without one.
+        """
+        hac, p = self.hac, self.progress
+        self._add_bottom(bottom_transitions(w, self.dims, self.thr, goal.state, goal.reward, hac.bottom.gamma))
+        ks = list(self.rng.integers(0, w.n, size=hac.hindsight_goals))
+        if hac.final_hindsight_goal:
+            ks.append(w.n - 1)
+        for k in ks:
+            g_state, g_reward = hindsight_goal(w, int(k), self.dims, hac.reduce_fraction)
+            if math.isnan(goal.reward):
+                g_reward = math.nan
+            self._add_bottom(
+                bottom_transitions(w, self.dims, self.thr, g_state, g_reward, hac.bottom.gamma, upto=int(k) + 1)
+            )
+            self.sink.emit(
+                HindsightGoal(step=p.env_steps, episode=p.episodes, goal_index=goal_index, k=int(k),
+                              goal_state=g_state, goal_reward=g_reward, transitions=int(k) + 1)
+            )
 
     def _add_bottom(self, t) -> None:
         agent = self.agent

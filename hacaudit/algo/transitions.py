@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.envs.goals import reduce_reward
+from hacaudit.envs.goals import reduce_reward, reward_met
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,8 @@ def bottom_transitions(
     """Transitions ``0..upto-1`` of ``w`` relabelled with the goal ``(goal_state, goal_reward)``.
 
     The goal counts as reached after action ``j`` when ``states[j + 1]`` is within
-    the thresholds and ``collected[j + 1] >= goal_reward``; that transition gets
+    the thresholds and ``collected[j + 1] >= goal_reward`` (always, for a NaN goal
+    reward: no reward condition); that transition gets
     reward 0 and discount 0. Every other one gets -1 and bootstraps, except the
     last of a terminated episode.
     """
@@ -73,7 +74,7 @@ def bottom_transitions(
     collected = w.collected
     nxt = w.states[1 : m + 1]
     close = np.all(np.abs(nxt[:, dims] - goal_state) < thresholds, axis=1)
-    reached = close & (collected[1 : m + 1] >= goal_reward)
+    reached = close & reward_met(collected[1 : m + 1], goal_reward)
     rewards = np.where(reached, 0.0, -1.0)
     discounts = np.where(reached, 0.0, gamma)
     if w.terminated and m == w.n:
@@ -109,5 +110,5 @@ def window_reached(
 ) -> tuple[bool, np.ndarray, bool]:
     """Whether the window ended on its goal: ``(reached, per-dim reached, reward met)``."""
     per_dim = np.abs(w.states[-1][dims] - goal_state) < thresholds
-    reward_met = bool(w.collected[-1] >= goal_reward)
-    return bool(per_dim.all() and reward_met), per_dim, reward_met
+    met = bool(reward_met(float(w.collected[-1]), goal_reward))
+    return bool(per_dim.all() and met), per_dim, met

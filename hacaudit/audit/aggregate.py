@@ -289,6 +289,7 @@ class Auditor:
         self.by_level: dict[int, list[int]] = {}
         self.dim_missed = np.zeros(self.d, dtype=np.int64)
         self.reward_met = 0
+        self.reward_goals = 0  # goals with a reward condition (a NaN minimum has none)
         self.margins = array("d")
         # hindsight and subgoal tests
         self.replaced_by: dict[str, int] = {}
@@ -411,8 +412,10 @@ class Auditor:
             bl[1] += 1
             if len(rdims) == self.d:
                 self.dim_missed += ~np.asarray(rdims, dtype=bool)
-            self.reward_met += bool(met)
-            self.margins.append(margin)
+            if margin == margin:  # NaN: a state-only goal (the HAC baseline), no reward condition
+                self.reward_goals += 1
+                self.reward_met += bool(met)
+                self.margins.append(margin)
             if used > self._max_used:
                 self._max_used = int(used)
         n_goals = len(buf.outcomes)
@@ -539,7 +542,7 @@ class Auditor:
                               for dim, c in zip(self.dims, self.dim_missed)),
             trend=_trend(rates),
         )
-        reward = RewardReport(met=Share.of(self.reward_met, self.goals),
+        reward = RewardReport(met=Share.of(self.reward_met, self.reward_goals),
                               margin=describe(np.frombuffer(self.margins, dtype=np.float64)
                                               if self.margins else np.zeros(0)))
         per_k = tuple(

@@ -128,15 +128,13 @@ def reservoir(items: Iterator, k: int, rng: np.random.Generator) -> list[tuple[i
 
 def _load_agent(checkpoint: Path):
     """The checkpoint's config, agent and training progress, rebuilt without the env."""
-    from hacaudit.agent.hierarchy import HierarchicalAgent
+    from hacaudit.agent.factory import make_agent
     from hacaudit.checkpoint import load_checkpoint
 
     cfg, ckpt = load_checkpoint(checkpoint)
     shapes = ckpt["shapes"]
-    agent = HierarchicalAgent(
-        cfg.env, cfg.hac, np.array(shapes["obs_low"]), np.array(shapes["obs_high"]),
-        np.array(shapes["act_low"]), np.array(shapes["act_high"]), np.random.default_rng(0),
-    )
+    agent = make_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
+                       np.random.default_rng(0))
     agent.load_state_dict(ckpt["agent"])
     return cfg, agent
 

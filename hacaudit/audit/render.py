@@ -101,6 +101,8 @@ def report_sections(r: Report) -> list[Section]:
         ["margin (collected - desired), mean", num(r.reward.margin.mean)],
         ["margin, median", num(r.reward.margin.median)],
     ]))
+    if r.reward.met.total == 0 and r.reach.goals.total:
+        rw.notes.append("no goal sets a minimum reward (state-only goals, e.g. the HAC baseline)")
     out.append(rw)
 
     rel = r.reliability

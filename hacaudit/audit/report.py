@@ -96,7 +96,11 @@ class ReachReport:
 
 @dataclass(frozen=True)
 class RewardReport:
-    """Desired-reward satisfaction: collected reward >= the goal's minimum."""
+    """Desired-reward satisfaction: collected reward >= the goal's minimum.
+
+    Only goals with a minimum count: a goal reward of NaN (the state-only goals of
+    the HAC baseline) sets no reward condition, so ``met.total`` is 0 in such a log.
+    """
 
     met: Share
     margin: Distribution  #: reward collected - desired minimum, per goal

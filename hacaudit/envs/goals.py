@@ -27,6 +27,20 @@ def dims_reached(achieved: np.ndarray, goal: np.ndarray, thresholds: np.ndarray)
     return np.abs(achieved - goal) < thresholds
 
 
+def reward_met(reward_collected, goal_reward: float):
+    """Whether the collected reward meets the goal's minimum (elementwise for arrays).
+
+    A goal reward of NaN means *no reward condition* (the goals of the original HAC
+    baseline are states only): it is always met.
+
+    >>> reward_met(1.0, 2.0), reward_met(1.0, float("nan"))
+    (False, True)
+    """
+    if goal_reward != goal_reward:  # NaN
+        return np.ones_like(reward_collected, dtype=bool) if np.ndim(reward_collected) else True
+    return reward_collected >= goal_reward
+
+
 def goal_reached(
     achieved: np.ndarray,
     goal: np.ndarray,
@@ -34,8 +48,8 @@ def goal_reached(
     reward_collected: float,
     goal_reward: float,
 ) -> bool:
-    """Whether the goal (state and minimum reward) was reached."""
-    return bool(reward_collected >= goal_reward and np.all(np.abs(achieved - goal) < thresholds))
+    """Whether the goal (state and minimum reward; NaN: none) was reached."""
+    return bool(reward_met(reward_collected, goal_reward) and np.all(np.abs(achieved - goal) < thresholds))
 
 
 def goal_distance(a: np.ndarray, b: np.ndarray, thresholds: np.ndarray) -> float:
