@@ -271,10 +271,11 @@ def _fmt(values) -> str:
 
 
 def _register_more() -> None:
-    from hacaudit_cli import audit_cmds, view_cmds
+    from hacaudit_cli import audit_cmds, sweep_cmds, view_cmds
 
     audit_cmds.register(app)
     view_cmds.register(app)
+    sweep_cmds.register(app)
 
 
 _register_more()

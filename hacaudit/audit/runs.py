@@ -1,0 +1,155 @@
+"""What a training run's folder says about it, read from its logs alone.
+
+A run folder (as ``hacaudit train`` and ``hacaudit sweep`` write it) holds
+``train.mcap`` and ``eval.mcap``. :func:`summarize_run` reads them into a
+:class:`RunSummary`: the config (hence the algorithm), why training stopped,
+where it was solved, its learning curve (the ``EvalResult`` records of the
+training log) and the final evaluation. Nothing is recomputed from the policy.
+
+A run is **finished** when its training log ends with a ``RunEnded`` record for a
+reason other than an interruption or a fault ("solved", "env steps", "wall time")
+and its evaluation log holds an ``EvalResult``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hacaudit.errors import LogError
+from hacaudit.events import EvalResult, RunEnded
+
+TRAIN_LOG = "train.mcap"
+EVAL_LOG = "eval.mcap"
+FINISHED_REASONS = ("solved", "env steps", "wall time")
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """One evaluation during training: a point of the learning curve."""
+
+    step: int  #: training env steps of the evaluated weights
+    mean_return: float
+    episodes: int
+    mean_reach_rate: float
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """A run as its logs tell it."""
+
+    folder: Path
+    env_id: str
+    algorithm: str  #: hac-general-teacher, hac-general or hac
+    seed: int
+    config_json: str
+    solved_return: float  #: the env's solved threshold, from the logged config
+    ended: RunEnded | None  #: the training log's last record, None if it has none
+    curve: tuple[CurvePoint, ...] = field(default=())  #: one point per evaluated step
+    final: EvalResult | None = None  #: eval.mcap's result, None without one
+
+    @property
+    def finished(self) -> bool:
+        return self.ended is not None and self.ended.reason in FINISHED_REASONS and self.final is not None
+
+    @property
+    def solved(self) -> bool:
+        return self.ended is not None and self.ended.reason == "solved"
+
+    @property
+    def solved_at_step(self) -> int | None:
+        if not self.solved or self.ended is None or self.ended.solved_at_step < 0:
+            return None
+        return self.ended.solved_at_step
+
+
+def learning_curve(evals: list[EvalResult]) -> tuple[CurvePoint, ...]:
+    """One point per training step from a training log's evaluations, in step order.
+
+    A training log holds a quick screen after every few episodes and, when the
+    screen passes, a full evaluation at the same step right after it. The last
+    evaluation at a step (the full one where there is one) is that step's point.
+
+    >>> e = lambda s, r, n: EvalResult(step=s, episodes=n, mean_return=r, std_return=0.0,
+    ...                                mean_reach_rate=1.0, solved=False, train_steps=s)
+    >>> [(p.step, p.mean_return) for p in learning_curve([e(10, 1.0, 5), e(20, 9.0, 5), e(20, 8.0, 100)])]
+    [(10, 1.0), (20, 8.0)]
+    """
+    by_step: dict[int, CurvePoint] = {}
+    for ev in evals:
+        step = int(ev.train_steps or ev.step)
+        by_step[step] = CurvePoint(step, float(ev.mean_return), int(ev.episodes), float(ev.mean_reach_rate))
+    return tuple(by_step[s] for s in sorted(by_step))
+
+
+def summarize_run(folder: Path) -> RunSummary:
+    """The summary of the run in ``folder``; a LogError if its training log is missing or unreadable.
+
+    A missing or unreadable ``eval.mcap`` only leaves ``final`` as None.
+    """
+    from hacaudit.algo.names import algorithm_name
+    from hacaudit.config import TrainConfig
+    from hacaudit.recording import LogReader
+
+    folder = Path(folder)
+    log = LogReader(folder / TRAIN_LOG)
+    meta = log.metadata
+    try:
+        cfg = TrainConfig.from_json(meta.config_json)
+    except Exception as e:  # a log from another version of hacaudit
+        raise LogError(f"{folder / TRAIN_LOG}: its config does not load: {e}") from None
+    evals: list[EvalResult] = []
+    ended = None
+    for ev in log.events([EvalResult, RunEnded]):
+        if isinstance(ev, EvalResult):
+            evals.append(ev)
+        else:
+            ended = ev
+    final = None
+    if (folder / EVAL_LOG).is_file():
+        try:
+            results = [e for e in LogReader(folder / EVAL_LOG).events(EvalResult)]
+            final = results[-1] if results else None
+        except LogError:
+            final = None
+    return RunSummary(
+        folder=folder, env_id=cfg.env.env_id, algorithm=algorithm_name(cfg), seed=cfg.seed,
+        config_json=meta.config_json, solved_return=float(cfg.env.solved_return), ended=ended,
+        curve=learning_curve(evals), final=final,
+    )
+
+
+def same_config(requested_json: str, logged_json: str) -> bool:
+    """Whether a logged config is the requested one.
+
+    Goal-space fields the request leaves empty (derived at training time) are
+    taken from the log, so a derived env still matches its request.
+    """
+    req, got = json.loads(requested_json), json.loads(logged_json)
+    renv, genv = req.get("env", {}), got.get("env", {})
+    for key in ("goal_dims", "goal_low", "goal_high", "thresholds"):
+        if not renv.get(key) and key in genv:
+            renv[key] = genv[key]
+    return req == got
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    """Run folders named by ``paths``: a log in a run folder (its train.mcap, eval.mcap...),
+    a run folder, or any folder below which run folders lie (searched recursively).
+    Sorted, without repeats.
+    """
+    found: set[Path] = set()
+    for p in paths:
+        p = Path(p)
+        if p.is_file():
+            if not (p.parent / TRAIN_LOG).is_file():
+                raise LogError(f"{p} is not in a run folder (no {TRAIN_LOG} beside it)")
+            found.add(p.parent)
+        elif p.is_dir():
+            if (p / TRAIN_LOG).is_file():
+                found.add(p)
+            found.update(t.parent for t in p.rglob(TRAIN_LOG))
+        else:
+            raise LogError(f"no such log or folder: {p}")
+    return sorted(found)

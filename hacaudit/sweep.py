@@ -1,0 +1,212 @@
+"""Sweeps: many training runs (algorithms x seeds), one process each, on a pool or on Ray.
+
+Each run is ``hacaudit train`` in a child process of its own (one torch thread,
+one BLAS thread), writing into its own folder ``OUT/<env>-<algorithm>-s<seed>/``:
+``config.json`` (the exact config asked for), ``train.mcap``, ``checkpoint.pt``,
+``eval.mcap`` and ``train.out`` (what the child printed).
+
+* **local** engine: at most ``jobs`` children at a time, started by a thread pool.
+* **ray** engine: one Ray task per run (``num_cpus=1``), on a local Ray cluster
+  started for the sweep, or on a running cluster at ``address``. The task starts
+  the same child process on whichever node runs it, so the output folder must be
+  on storage every node sees.
+
+A run is skipped when its folder already holds a finished run of the same config
+(:mod:`hacaudit.audit.runs` defines "finished"); a finished run of a different
+config is a conflict, reported and left alone. A run that fails (its process
+exits non-zero) is reported with the last line it printed; the others go on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from hacaudit.algo.names import algorithm_name, with_algorithm
+from hacaudit.audit.runs import same_config, summarize_run
+from hacaudit.config import TrainConfig
+from hacaudit.errors import ConfigError, LogError
+
+ENGINES = ("local", "ray")
+CONFIG_FILE = "config.json"
+OUTPUT_FILE = "train.out"
+
+#: Child processes get one thread for every math library, not only torch.
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """One run of a sweep."""
+
+    name: str  #: the folder name: <env>-<algorithm>-s<seed>
+    algorithm: str
+    seed: int
+    folder: Path
+    config_json: str  #: the full config the run trains with
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What became of one run."""
+
+    name: str
+    status: str  #: "done" (trained now), "skipped" (finished before), "failed" or "conflict"
+    message: str = ""  #: for failed and conflicting runs, one line saying why
+    wall_s: float = 0.0  #: wall time of the child process (0 when skipped)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("done", "skipped")
+
+
+def env_slug(env_id: str) -> str:
+    """A short folder-name form of an env id: ``MountainCarContinuous-v0`` -> ``mountaincarcontinuous``."""
+    return re.sub(r"[^a-z0-9_]+", "_", env_id.split("-")[0].lower()).strip("_") or "env"
+
+
+def plan_runs(base: TrainConfig, algorithms: Sequence[str], seeds: Sequence[int], out: Path) -> list[SweepRun]:
+    """Every (algorithm, seed) run of a sweep, algorithm-major, each config checked now.
+
+    A bad setting raises a ConfigError here, before anything runs.
+    """
+    if not seeds:
+        raise ConfigError("a sweep needs at least one seed")
+    runs = []
+    for name in algorithms:
+        for seed in seeds:
+            cfg = dataclasses.replace(with_algorithm(base, name), seed=seed)
+            folder_name = f"{env_slug(cfg.env.env_id)}-{algorithm_name(cfg)}-s{seed}"
+            runs.append(SweepRun(folder_name, name, seed, Path(out) / folder_name, cfg.to_json()))
+    return runs
+
+
+def run_state(run: SweepRun) -> tuple[str, str]:
+    """``("finished" | "todo" | "conflict", why)`` for a run, from its folder's logs."""
+    if not (run.folder / "train.mcap").is_file():
+        return "todo", "not run yet"
+    try:
+        s = summarize_run(run.folder)
+    except LogError as e:
+        return "todo", f"unreadable log ({e})"
+    if not s.finished:
+        return "todo", "not finished"
+    if not same_config(run.config_json, s.config_json):
+        return "conflict", (f"{run.folder} holds a finished run of another config; "
+                            "use another --out or remove the folder")
+    return "finished", s.ended.reason if s.ended else ""
+
+
+def train_command(folder: Path) -> list[str]:
+    """The child process of one run: ``hacaudit train`` on the folder's config.json."""
+    return [sys.executable, "-m", "hacaudit_cli.main", "train", "--config", str(folder / CONFIG_FILE),
+            "--out", str(folder), "--overwrite", "--quiet"]
+
+
+def execute(run: SweepRun) -> RunResult:
+    """Train one run in a child process, waiting for it. Safe to call in a Ray task."""
+    run.folder.mkdir(parents=True, exist_ok=True)
+    (run.folder / CONFIG_FILE).write_text(run.config_json + "\n", encoding="utf-8")
+    env = {**os.environ, **ONE_THREAD}
+    t0 = time.perf_counter()
+    with open(run.folder / OUTPUT_FILE, "wb") as out:
+        code = subprocess.call(train_command(run.folder), stdout=out, stderr=subprocess.STDOUT, env=env,
+                               stdin=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    if code == 0:
+        return RunResult(run.name, "done", "", wall)
+    return RunResult(run.name, "failed", f"exit {code}: {_last_line(run.folder / OUTPUT_FILE)}", wall)
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = [ln.strip() for ln in path.read_text(encoding="utf-8", errors="replace").splitlines()]
+    except OSError:
+        return "no output"
+    errors = [ln for ln in lines if ln.startswith("error:")]
+    return (errors or [ln for ln in lines if ln] or ["no output"])[-1]
+
+
+def run_sweep(
+    runs: Sequence[SweepRun],
+    *,
+    jobs: int = 1,
+    engine: str = "local",
+    address: str | None = None,
+    on_result: Callable[[RunResult], None] | None = None,
+) -> list[RunResult]:
+    """Run every run that is not finished yet; results in the order of ``runs``."""
+    if engine not in ENGINES:
+        raise ConfigError(f"--engine must be one of {', '.join(ENGINES)}, not {engine!r}")
+    if jobs <= 0:
+        raise ConfigError(f"--jobs must be positive, not {jobs}")
+    if address and engine != "ray":
+        raise ConfigError("--address is for --engine ray")
+    results: dict[str, RunResult] = {}
+
+    def report(r: RunResult) -> None:
+        results[r.name] = r
+        if on_result is not None:
+            on_result(r)
+
+    todo = []
+    for run in runs:
+        state, why = run_state(run)
+        if state == "finished":
+            report(RunResult(run.name, "skipped", why))
+        elif state == "conflict":
+            report(RunResult(run.name, "conflict", why))
+        else:
+            todo.append(run)
+    if todo:
+        if engine == "ray":
+            _run_on_ray(todo, jobs, address, report)
+        else:
+            _run_locally(todo, jobs, report)
+    return [results[r.name] for r in runs]
+
+
+def _run_locally(runs: Sequence[SweepRun], jobs: int, report: Callable[[RunResult], None]) -> None:
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(execute, r): r for r in runs}
+        for f in as_completed(futures):
+            run = futures[f]
+            try:
+                report(f.result())
+            except Exception as e:  # could not even start the child (e.g. a disk full)
+                report(RunResult(run.name, "failed", f"{type(e).__name__}: {e}"))
+
+
+def _run_on_ray(runs: Sequence[SweepRun], jobs: int, address: str | None,
+                report: Callable[[RunResult], None]) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError('--engine ray needs Ray: pip install "hacaudit[ray]"') from None
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if address:
+        ray.init(address=address, log_to_driver=False)
+    else:  # a local cluster for this sweep, sized to --jobs
+        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=0)(execute)
+        pending = {task.remote(r): r for r in runs}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                run = pending.pop(ref)
+                try:
+                    report(ray.get(ref))
+                except Exception as e:  # the task or its worker died
+                    first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+                    report(RunResult(run.name, "failed", f"ray: {first}"))
+    finally:
+        ray.shutdown()
