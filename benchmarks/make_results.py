@@ -1,0 +1,62 @@
+"""Write docs/results.md (and one learning-curve figure per env) from a sweep's logs.
+
+    hacaudit sweep --env MountainCarContinuous-v0 --algo hac-general-teacher,hac-general,hac \\
+        --seeds 5 --steps 100000 --jobs 1 --out runs/mc
+    python benchmarks/make_results.py runs/mc                     # -> docs/results.md, docs/results_*.png
+
+Every number comes from the logs (:mod:`hacaudit.audit.results`); the same logs give
+the same files, byte for byte. Needs matplotlib (pip install "hacaudit[plots]").
+Exit code 2, with one line on stderr, for a folder without runs or an unreadable log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hacaudit.audit.curves import learning_curves, plot_curves
+from hacaudit.audit.results import results_markdown
+from hacaudit.audit.runs import find_runs, summarize_run
+from hacaudit.errors import HacauditError
+from hacaudit.sweep import env_slug
+
+
+def make_results(sweeps: list[Path], out: Path, command: str = "") -> list[Path]:
+    """Write ``out`` and its figures (beside it); returns the files written."""
+    folders = find_runs(sweeps)
+    if not folders:
+        raise HacauditError(f"no run folders (with a train.mcap) in {', '.join(map(str, sweeps))}")
+    summaries = [summarize_run(f) for f in folders]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    written, figures = [], {}
+    for env in learning_curves(summaries):
+        name = f"results_{env_slug(env.env_id)}.png"
+        written.append(plot_curves([env], out.parent / name, title=f"Learning curves: {env.env_id}"))
+        figures[env.env_id] = name
+    out.write_text(results_markdown(summaries, figures, command), encoding="utf-8")
+    return [out, *written]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("sweeps", nargs="+", type=Path, help="a sweep's --out folder(s), or run folders")
+    ap.add_argument("--out", type=Path, default=Path("docs/results.md"), help="the Markdown file to write")
+    args = ap.parse_args(argv)
+    command = "python benchmarks/make_results.py " + " ".join(str(p) for p in args.sweeps)
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print('error: needs matplotlib: pip install "hacaudit[plots]"', file=sys.stderr)
+        return 2
+    try:
+        for path in make_results(args.sweeps, args.out, command):
+            print(f"wrote {path}")
+    except HacauditError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

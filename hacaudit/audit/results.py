@@ -1,0 +1,124 @@
+"""The comparison table of a sweep (the paper's Figure 5 in numbers), as Markdown, from logs alone.
+
+Every figure comes from the runs' logs (:mod:`hacaudit.audit.runs`): the
+``RunEnded`` record of each ``train.mcap`` (why it stopped, where it was solved,
+its training wall time) and the ``EvalResult`` of each ``eval.mcap`` (the final
+deterministic evaluation). The same logs always give the same text.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections.abc import Sequence
+
+from hacaudit.algo.names import ALGORITHMS
+from hacaudit.audit.curves import CARRY_RULE
+from hacaudit.audit.runs import RunSummary
+
+
+def _median_range(values: Sequence[float], fmt: str) -> str:
+    if not values:
+        return "—"
+    med = statistics.median(values)
+    if len(values) == 1:
+        return format(med, fmt)
+    return f"{format(med, fmt)} ({format(min(values), fmt)} – {format(max(values), fmt)})"
+
+
+def _mean_std(values: Sequence[float], fmt: str) -> str:
+    if not values:
+        return "—"
+    if len(values) == 1:
+        return format(values[0], fmt)
+    return f"{format(statistics.fmean(values), fmt)} ± {format(statistics.pstdev(values), fmt)}"
+
+
+def _order(algorithm: str) -> tuple[int, str]:
+    return (ALGORITHMS.index(algorithm) if algorithm in ALGORITHMS else len(ALGORITHMS), algorithm)
+
+
+def _budget(runs: Sequence[RunSummary]) -> str:
+    steps = sorted({json.loads(r.config_json).get("max_env_steps") for r in runs} - {None})
+    return ", ".join(f"{s:,}" for s in steps) or "?"
+
+
+def algorithm_row(algorithm: str, runs: Sequence[RunSummary]) -> list[str]:
+    """One row of the comparison table."""
+    solved = [r for r in runs if r.solved]
+    steps = [float(r.solved_at_step) for r in solved if r.solved_at_step is not None]
+    walls = [float(r.ended.wall_s) for r in solved if r.ended is not None]
+    finals = [r.final for r in runs if r.final is not None]
+    returns = [f.mean_return for f in finals]
+    reach = [f.mean_reach_rate * 100 for f in finals]
+    return [
+        algorithm,
+        f"{len(solved)} / {len(runs)}",
+        _median_range(steps, ",.0f"),
+        _median_range(walls, ".0f"),
+        _mean_std(returns, ".1f"),
+        _mean_std(reach, ".1f") + ("%" if reach else ""),
+    ]
+
+
+def run_row(r: RunSummary) -> list[str]:
+    """One row of the per-run table."""
+    e, f = r.ended, r.final
+    return [
+        r.algorithm, str(r.seed), e.reason if e else "no RunEnded",
+        f"{e.step:,}" if e else "—",
+        f"{r.solved_at_step:,}" if r.solved_at_step is not None else "—",
+        f"{e.wall_s:.0f}" if e else "—",
+        f"{f.mean_return:.2f} ± {f.std_return:.2f}" if f else "—",
+        f"{f.mean_reach_rate:.1%}" if f else "—",
+        str(f.episodes) if f else "—",
+    ]
+
+
+def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
+    right = [i > 0 for i in range(len(headers))]
+    lines = ["| " + " | ".join(headers) + " |",
+             "|" + "|".join("---:" if r else "---" for r in right) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
+    """The results page: per env, the comparison table, the figure, the per-run table."""
+    by_env: dict[str, list[RunSummary]] = {}
+    for s in summaries:
+        by_env.setdefault(s.env_id, []).append(s)
+    out = ["# Results", ""]
+    out += [
+        "Generated from the logs of a sweep" + (f" by `{command}`" if command else "") + "; do not edit by hand.",
+        "Every number is read from the runs' `train.mcap` (`RunEnded`: why training stopped, where it",
+        "was solved, its wall time) and `eval.mcap` (the final deterministic evaluation, without the",
+        "teacher). Re-running the script on the same logs gives the same file.",
+        "",
+        "- **Solved**: training stopped at a full evaluation (100 episodes by default) with a mean",
+        "  return at or above the env's threshold **and** a mean goal-reach rate of at least 95%.",
+        "- **Env steps to solve** count every env step of training, teacher steps included.",
+        "- **Wall time to solve** is the training process's time up to that evaluation (it includes",
+        "  the in-training evaluations, not the final one), measured while other work shared the",
+        "  machine: compare it within a sweep, not across machines.",
+        "- **Final return** and **goal reach**: the final evaluation of each run (of its last",
+        "  weights, solved or not): mean ± std over runs.",
+        f"- **Curves**: mean ± std over runs of the in-training evaluations; {CARRY_RULE}.",
+    ]
+    for env_id in sorted(by_env):
+        runs = sorted(by_env[env_id], key=lambda r: (_order(r.algorithm), r.seed))
+        algos = sorted({r.algorithm for r in runs}, key=_order)
+        threshold = runs[0].solved_return
+        out += ["", f"## {env_id}", "",
+                f"Solved at a mean return of {threshold:g}. Budget per run: {_budget(runs)} env steps.", ""]
+        out += _table(
+            ["algorithm", "runs solved", "env steps to solve, median (range)",
+             "wall s to solve, median (range)", "final return", "goal reach"],
+            [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
+        )
+        if env_id in figures:
+            out += ["", f"![Learning curves on {env_id}]({figures[env_id]})"]
+        out += ["", "Per run:", ""]
+        out += _table(["algorithm", "seed", "stopped", "env steps", "solved at", "wall s",
+                       "final return", "goal reach", "eval episodes"], [run_row(r) for r in runs])
+    return "\n".join(out) + "\n"

@@ -1,0 +1,241 @@
+"""Sweeps (local pool and Ray), learning curves and the results page, on tiny real runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hacaudit_cli.main import app
+from typer.testing import CliRunner
+
+from hacaudit.audit.curves import curves_json, learning_curves, run_values
+from hacaudit.audit.runs import (
+    CurvePoint,
+    RunSummary,
+    find_runs,
+    learning_curve,
+    same_config,
+    summarize_run,
+)
+from hacaudit.config import EvalConfig, TrainConfig
+from hacaudit.errors import ConfigError, LogError
+from hacaudit.events import EvalResult, RunEnded
+from hacaudit.sweep import RunResult, SweepRun, plan_runs, run_state, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+
+# A tiny run: two short episodes of MountainCar (an in-training screen after the
+# second), a 1-episode final evaluation.
+TINY = dataclasses.replace(
+    TrainConfig(max_env_steps=1200, eval=EvalConfig(episodes=1, every_episodes=1, screen_episodes=1)),
+    env=dataclasses.replace(TrainConfig().env, env_kwargs={"max_episode_steps": 300}),
+)
+TINY = dataclasses.replace(TINY, hac=dataclasses.replace(TINY.hac, warmup_steps=200))
+
+
+def invoke(*args):
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_plan_runs_names_folders_and_configs(tmp_path):
+    runs = plan_runs(TINY, ["hac-general-teacher", "hac"], [0, 3], tmp_path)
+    assert [r.name for r in runs] == [
+        "mountaincarcontinuous-hac-general-teacher-s0", "mountaincarcontinuous-hac-general-teacher-s3",
+        "mountaincarcontinuous-hac-s0", "mountaincarcontinuous-hac-s3"]
+    cfgs = [TrainConfig.from_json(r.config_json) for r in runs]
+    assert [(c.algo, c.teacher, c.seed) for c in cfgs] == [
+        ("hac-general", "heuristic", 0), ("hac-general", "heuristic", 3), ("hac", "none", 0), ("hac", "none", 3)]
+    assert all(r.folder.parent == tmp_path for r in runs)
+    with pytest.raises(ConfigError):
+        plan_runs(TINY, ["nope"], [0], tmp_path)
+    with pytest.raises(ConfigError):
+        plan_runs(TINY, ["hac"], [], tmp_path)
+
+
+def test_same_config_fills_in_derived_goal_spaces():
+    req = TrainConfig(env=dataclasses.replace(TrainConfig().env, goal_low=(), goal_high=(), thresholds=()))
+    assert same_config(req.to_json(), TrainConfig().to_json())
+    assert not same_config(TrainConfig(seed=1).to_json(), TrainConfig().to_json())
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    """A real local sweep: two algorithms, one seed; a third run whose teacher cannot load."""
+    out = tmp_path_factory.mktemp("sweep")
+    runs = plan_runs(TINY, ["hac-general-teacher", "hac"], [0], out)
+    bad_cfg = dataclasses.replace(TINY, teacher="no_such_module_xyz:teacher")
+    bad = SweepRun("broken", "hac-general-teacher", 0, out / "broken", bad_cfg.to_json())
+    seen: list[RunResult] = []
+    results = run_sweep([*runs, bad], jobs=2, on_result=seen.append)
+    return out, runs, bad, results, seen
+
+
+def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
+    out, runs, bad, results, seen = sweep_dir
+    assert [r.status for r in results] == ["done", "done", "failed"]
+    assert sorted(r.name for r in seen) == sorted(r.name for r in results)
+    assert results[2].message.startswith("exit 2: error:") and "no_such_module_xyz" in results[2].message
+    for r in runs:
+        s = summarize_run(r.folder)
+        assert s.finished and s.ended.reason == "env steps" and s.final.episodes == 1
+        assert s.curve, "the in-training screens are the learning curve"
+        assert json.loads((r.folder / "config.json").read_text()) == json.loads(r.config_json)
+    assert [run_state(r)[0] for r in runs] == ["finished", "finished"]
+    assert run_state(bad)[0] == "todo"
+
+
+def test_rerunning_skips_finished_runs_and_refuses_other_configs(sweep_dir):
+    out, runs, *_ = sweep_dir
+    before = [(r.folder / "train.mcap").stat().st_mtime_ns for r in runs]
+    again = run_sweep(runs, jobs=1)
+    assert [r.status for r in again] == ["skipped", "skipped"]
+    assert [(r.folder / "train.mcap").stat().st_mtime_ns for r in runs] == before
+    other = dataclasses.replace(runs[0], config_json=dataclasses.replace(TINY, max_env_steps=999).to_json())
+    assert run_sweep([other])[0].status == "conflict"
+
+
+def test_an_interrupted_run_is_not_finished(tmp_path):
+    from hacaudit import run as hrun
+    from hacaudit.recording import open_recorder
+
+    folder = tmp_path / "r"
+    folder.mkdir()
+    rec = open_recorder(folder / "train.mcap")
+    rec.emit(hrun.run_started(TINY, "train"))
+    rec.emit(RunEnded(step=10, reason="interrupted", message="", episodes=0, solved_at_step=-1, wall_s=1.0))
+    rec.close()
+    s = summarize_run(folder)
+    assert s.ended.reason == "interrupted" and not s.finished
+    assert run_state(SweepRun("r", "hac-general-teacher", 0, folder, TINY.to_json()))[0] == "todo"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray (the dev extra installs it)")
+def test_the_ray_engine_runs_on_a_local_ray_cluster(tmp_path, monkeypatch):
+    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+    runs = plan_runs(TINY, ["hac"], [0, 1], tmp_path)
+    broken = SweepRun("broken", "hac", 0, tmp_path / "broken",
+                      dataclasses.replace(TINY, teacher="none", max_env_steps=1200).to_json().replace(
+                          '"torch_threads": 1', '"torch_threads": 0'))
+    results = run_sweep([*runs, broken], jobs=2, engine="ray")
+    assert [r.status for r in results] == ["done", "done", "failed"]
+    assert "torch_threads must be positive" in results[2].message
+    assert all(summarize_run(r.folder).finished for r in runs)
+    assert [r.status for r in run_sweep(runs, jobs=2, engine="ray")] == ["skipped", "skipped"]
+
+
+def test_sweep_cli_summary_and_bad_input(sweep_dir, tmp_path):
+    out, runs, *_ = sweep_dir
+    r = invoke("sweep", "--algo", "hac", "--seeds", "1", "--steps", TINY.max_env_steps, "--eval-episodes", 1,
+               "--set", "hac.warmup_steps=200", "--set", "eval.every_episodes=1", "--set", "eval.screen_episodes=1",
+               "--set", 'env.env_kwargs={"max_episode_steps": 300}', "--out", out, "--format", "json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert [row["status"] for row in doc["runs"]] == ["skipped"] and doc["runs"][0]["algorithm"] == "hac"
+    assert doc["runs"][0]["env_steps"] == TINY.max_env_steps
+    for args, text in [
+        (("--algo", "ppo"), "unknown algorithm 'ppo'"),
+        (("--seeds", "0"), "--seeds must be positive"),
+        (("--jobs", "0"), "--jobs must be positive"),
+        (("--address", "auto"), "--address is for --engine ray"),
+        (("--set", "hac.nope=1"), "unknown config key"),
+        (("--env", "NoSuchEnv-v9"), "NoSuchEnv-v9"),
+    ]:
+        r = invoke("sweep", *args, "--out", tmp_path / "never")
+        assert r.exit_code == 2, (args, r.output)
+        assert text in r.output and r.output.strip().count("\n") == 0, r.output
+    assert not (tmp_path / "never").exists()
+
+
+# ---- curves -------------------------------------------------------------------------
+
+
+def _summary(algo, seed, points, end, solved):
+    ended = RunEnded(step=end, reason="solved" if solved else "env steps", message="", episodes=1,
+                     solved_at_step=end if solved else -1, wall_s=1.0)
+    return RunSummary(folder=Path(f"{algo}-{seed}"), env_id="E-v0", algorithm=algo, seed=seed, config_json="{}",
+                      solved_return=90.0, ended=ended,
+                      curve=tuple(CurvePoint(s, r, 5, 1.0) for s, r in points))
+
+
+def test_the_last_evaluation_at_a_step_is_its_point():
+    def ev(step, ret, n):
+        return EvalResult(step=step, episodes=n, mean_return=ret, std_return=0.0, mean_reach_rate=0.5,
+                          solved=False, train_steps=step)
+
+    pts = learning_curve([ev(20, 9.0, 5), ev(10, 1.0, 5), ev(20, 8.0, 100)])
+    assert [(p.step, p.mean_return, p.episodes) for p in pts] == [(10, 1.0, 5), (20, 8.0, 100)]
+
+
+def test_solved_runs_carry_forward_and_unsolved_runs_end():
+    solved = _summary("hac", 0, [(10, 50.0), (20, 95.0)], 20, True)
+    unsolved = _summary("hac", 1, [(10, 10.0), (30, 20.0)], 40, False)
+    grid = np.array([0, 10, 20, 30, 40, 50])
+    assert run_values(solved, grid).tolist()[1:] == [50.0, 95.0, 95.0, 95.0, 95.0]
+    v = run_values(unsolved, grid)
+    assert v[1:5].tolist() == [10.0, 10.0, 20.0, 20.0] and math.isnan(v[0]) and math.isnan(v[5])
+    (env,) = learning_curves([solved, unsolved], points=6)
+    (c,) = env.curves
+    assert c.steps.tolist() == [0, 8, 16, 24, 32, 40]
+    assert c.n.tolist() == [0, 0, 2, 2, 2, 2]
+    assert np.allclose(c.mean[2:], [30.0, 52.5, 57.5, 57.5])  # (50+10)/2, (95+10)/2, (95+20)/2 twice
+    assert np.allclose(c.std[2:], [20.0, 42.5, 37.5, 37.5])
+    doc = curves_json([env])
+    assert doc["envs"][0]["algorithms"][0]["mean"][0] is None
+    json.dumps(doc, allow_nan=False)
+
+
+def test_algorithms_keep_the_papers_order():
+    runs = [_summary(a, 0, [(10, 1.0)], 10, False) for a in ("hac", "hac-general", "hac-general-teacher")]
+    assert [c.algorithm for c in learning_curves(runs)[0].curves] == ["hac-general-teacher", "hac-general", "hac"]
+
+
+def test_curves_cli(sweep_dir, tmp_path):
+    pytest.importorskip("matplotlib")
+    out, runs, *_ = sweep_dir
+    png = tmp_path / "fig.png"
+    r = invoke("curves", *[p.folder / "train.mcap" for p in runs], "--out", png, "--format", "json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    algos = [a["algorithm"] for a in doc["envs"][0]["algorithms"]]
+    assert algos == ["hac-general-teacher", "hac"] and doc["envs"][0]["solved_return"] == 90.0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = invoke("curves", out)  # a sweep folder: the failed run without a log is left out
+    assert r.exit_code == 0 and "hac: 1 runs, 0 solved" in r.output
+    r = invoke("curves", tmp_path / "none")
+    assert r.exit_code == 3 and r.output.strip().count("\n") == 0
+    (tmp_path / "empty").mkdir()
+    assert invoke("curves", tmp_path / "empty").exit_code == 3
+    assert invoke("curves", out, "--points", "1").exit_code == 2
+    with pytest.raises(LogError):
+        find_runs([png])
+
+
+# ---- results page -------------------------------------------------------------------
+
+
+def test_results_page_is_the_same_byte_for_byte(sweep_dir, tmp_path):
+    pytest.importorskip("matplotlib")
+    out, *_ = sweep_dir
+    script = ROOT / "benchmarks" / "make_results.py"
+    files = []
+    for name in ("a", "b"):
+        r = subprocess.run([sys.executable, str(script), str(out), "--out", str(tmp_path / name / "results.md")],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        files.append(sorted((tmp_path / name).iterdir()))
+    assert [p.name for p in files[0]] == ["results.md", "results_mountaincarcontinuous.png"]
+    for a, b in zip(*files):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    md = files[0][0].read_text()
+    assert "| hac-general-teacher | 0 / 1 |" in md and "| hac | 0 / 1 |" in md
+    assert f"Budget per run: {TINY.max_env_steps:,} env steps" in md
+    r = subprocess.run([sys.executable, str(script), str(tmp_path / "nothing")], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
