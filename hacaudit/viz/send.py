@@ -240,7 +240,9 @@ class Sender:
         if len(c.goal_step) and p.labels:
             # a box's own label does not show under a flipped transform: a point carries it,
             # at the middle of the rectangle's lower edge
-            labels = [f"{_WHO.get(int(w_), '?')} goal {i}{' (test)' if t else ''}: reward ≥ {r:.2f}"
+            # a NaN minimum reward: a state-only goal (the HAC baseline), no reward to show
+            labels = [f"{_WHO.get(int(w_), '?')} goal {i}{' (test)' if t else ''}"
+                      + (f": reward ≥ {r:.2f}" if r == r else "")
                       for w_, i, t, r in zip(c.goal_proposer.tolist(), c.goal_idx.tolist(),
                                              c.goal_test.tolist(), c.goal_min_reward.tolist())]
             at = centers - np.array([0.0, p.half_size(self.thr)[1]])
@@ -334,7 +336,8 @@ class Sender:
                     c.out_min_reward.tolist(), c.out_steps_used.tolist(), off.tolist()):
                 head = f"episode {e} goal {i} ({_WHO.get(who, '?')})"
                 if ok:
-                    msgs.append(f"{head} reached in {n} steps: reward {col:.2f} ≥ {want:.2f}")
+                    msgs.append(f"{head} reached in {n} steps"
+                                + (f": reward {col:.2f} ≥ {want:.2f}" if want == want else ""))
                 else:
                     why = []
                     if d >= 1.0:
