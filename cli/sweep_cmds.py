@@ -162,8 +162,10 @@ def _print_table(rows: list[dict]) -> None:
                   _fmt(r.get("env_steps"), ","),
                   _fmt(r.get("solved_at_step"), ","), _fmt(r.get("train_wall_s"), ".1f"),
                   _fmt(r.get("final_return"), ".2f"), _fmt(r.get("final_reach"), ".1%"))
-    out = _main().out
-    out.print(t, width=max(out.width, 120))
+    from rich.console import Console
+
+    # at least 120 columns, so that a pipe or a log file gets whole numbers
+    Console(width=max(_main().out.width, 120), highlight=False).print(t)
 
 
 def curves_cmd(

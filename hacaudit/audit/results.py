@@ -76,7 +76,7 @@ def run_row(r: RunSummary) -> list[str]:
 
 
 def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
-    right = [i > 0 for i in range(len(headers))]
+    right = [h not in ("algorithm", "stopped") for h in headers]
     lines = ["| " + " | ".join(headers) + " |",
              "|" + "|".join("---:" if r else "---" for r in right) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
