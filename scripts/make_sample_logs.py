@@ -70,10 +70,14 @@ def describe(folder: Path) -> str:
     prog = state["progress"]
     result = [e for e in LogReader(folder / "eval.mcap").events(EvalResult)][-1]
     files = ", ".join(f"`{f.name}` ({f.stat().st_size / 1e6:.1f} MB)" for f in sorted(folder.iterdir()))
+    weak = ""
+    if result.mean_return < cfg.env.solved_return:
+        weak = (f" Below the solved return ({cfg.env.solved_return:g}): the built-in defaults do not solve "
+                "this env in their budget yet; regenerate once they do.")
     return (f"- `{folder.name}/`: {cfg.env.env_id}, {algorithm_name(cfg)}, seed {cfg.seed}, trained "
             f"{int(prog['env_steps']):,} of {cfg.max_env_steps:,} env steps (stopped: {prog.get('stop_reason', '?')}). "
             f"Evaluation without the teacher over {result.episodes} episodes: mean return "
-            f"{result.mean_return:.2f}, goal reach {result.mean_reach_rate:.1%}. Files: {files}.")
+            f"{result.mean_return:.2f}, goal reach {result.mean_reach_rate:.1%}.{weak} Files: {files}.")
 
 
 README = """# Sample logs
@@ -98,11 +102,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lunar-steps", type=int, default=None,
                     help="LunarLander training budget (default: the built-in config's)")
     ap.add_argument("--out", type=Path, default=OUT, help="folder to write (default: sample_logs/)")
+    ap.add_argument("--readme-only", action="store_true", help="only rewrite sample_logs/README.md from the files")
     args = ap.parse_args(argv)
     if args.lunar_steps is not None and args.lunar_steps <= 0:
         print("error: --lunar-steps must be positive", file=sys.stderr)
         return 2
     made = []
+    if args.readme_only:
+        args.only = "none"
     if args.only in (None, "mountaincar"):
         made.append(make(MOUNTAIN_CAR, args.out, keep_train_log=True))
     if args.only in (None, "lunarlander"):

@@ -198,3 +198,13 @@ def test_train_refuses_an_unknown_algorithm_in_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train", "--algo", "hac", "--env", "Pendulum-v1", "--out", str(tmp_path / "y")])
     assert r.exit_code == 2 and "end goal" in r.output
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_the_user_can_give_the_end_goal():
+    from hacaudit.config import with_settings
+
+    cfg = with_settings(with_algorithm(TrainConfig(), "hac"), ["env.end_goal=[0.3, 0.0]"])
+    agent = run.build_agent(cfg, run.make_env(cfg))
+    assert agent.end_goal.tolist() == [0.3, 0.0]
+    s = np.array([-0.5, 0.0])
+    assert np.allclose(agent.top_input(s)[2:], (np.array([0.3, 0.0]) - s) / agent.goal_half)
