@@ -41,7 +41,7 @@ def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
 
     rows = []
     for folder in folders:
-        row = {"run": folder.name, "status": statuses.get(folder.name, "")}
+        row: dict[str, object] = {"run": folder.name, "status": statuses.get(folder.name, "")}
         try:
             s = summarize_run(folder)
         except LogError:

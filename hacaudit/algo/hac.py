@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hacaudit.agent.end_goal import NO_REWARD, EndGoalAgent
 from hacaudit.agent.hierarchy import Goal
 from hacaudit.algo.hac_general import HACGeneral
 from hacaudit.algo.transitions import Window, window_reached
@@ -78,7 +79,9 @@ def hindsight_indices(n: int, i: int, k: int, final: bool, rng: np.random.Genera
 class HAC(HACGeneral):
     """Trainer of an :class:`~hacaudit.agent.end_goal.EndGoalAgent` with the original HAC."""
 
-    def __init__(self, cfg: TrainConfig, agent, env, eval_env, teacher, sink, clock=None):
+    agent: EndGoalAgent
+
+    def __init__(self, cfg: TrainConfig, agent: EndGoalAgent, env, eval_env, teacher, sink, clock=None):
         super().__init__(cfg, agent, env, eval_env, None, sink, clock)
         self.end_goal = agent.end_goal
         self.penalty = -float(cfg.hac.H)
@@ -111,21 +114,21 @@ class HAC(HACGeneral):
         s0, s1 = w.states[0], w.states[-1]
         x0, x1 = agent.top_input(s0), agent.top_input(s1)
         if test and not reached:
-            agent.top.buffer.add(x0, agent.action_from_goal(goal.state), self.penalty, x1, 0.0)
+            agent.top.buffer.add(x0, agent.action_from_goal(goal.state, NO_REWARD), self.penalty, x1, 0.0)
             self.sink.emit(
                 SubgoalPenalty(step=p.env_steps, episode=p.episodes, goal_index=goal_index,
                                goal_state=goal.state, goal_reward=goal.reward, penalty=self.penalty)
             )
         credited = goal
         if not reached:
-            credited = agent.clip_goal(achieved)
+            credited = agent.clip_goal(achieved, NO_REWARD)
             self.sink.emit(
                 HindsightAction(step=p.env_steps, episode=p.episodes, goal_index=goal_index,
                                 original_state=goal.state, original_reward=goal.reward,
                                 hindsight_state=credited.state, hindsight_reward=credited.reward,
                                 distance=goal_distance(goal.state, credited.state, self.thr))
             )
-        action = agent.action_from_goal(credited.state)
+        action = agent.action_from_goal(credited.state, NO_REWARD)
         r, discount = top_reward(achieved, self.end_goal, self.thr, hac.top.gamma)
         agent.top.buffer.add(x0, action, r, x1, discount)
         self._top_steps.append(TopStep(s0, action, s1))

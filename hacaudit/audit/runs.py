@@ -100,16 +100,16 @@ def summarize_run(folder: Path) -> RunSummary:
     except Exception as e:  # a log from another version of hacaudit
         raise LogError(f"{folder / TRAIN_LOG}: its config does not load: {e}") from None
     evals: list[EvalResult] = []
-    ended = None
+    ended: RunEnded | None = None
     for ev in log.events([EvalResult, RunEnded]):
         if isinstance(ev, EvalResult):
             evals.append(ev)
-        else:
+        elif isinstance(ev, RunEnded):
             ended = ev
-    final = None
+    final: EvalResult | None = None
     if (folder / EVAL_LOG).is_file():
         try:
-            results = [e for e in LogReader(folder / EVAL_LOG).events(EvalResult)]
+            results = [e for e in LogReader(folder / EVAL_LOG).events(EvalResult) if isinstance(e, EvalResult)]
             final = results[-1] if results else None
         except LogError:
             final = None
