@@ -239,3 +239,11 @@ def test_results_page_is_the_same_byte_for_byte(sweep_dir, tmp_path):
     assert f"Budget per run: {TINY.max_env_steps:,} env steps" in md
     r = subprocess.run([sys.executable, str(script), str(tmp_path / "nothing")], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1
+
+
+def test_sweep_cli_exits_1_when_a_run_fails(tmp_path):
+    r = invoke("sweep", "--algo", "hac-general-teacher", "--seeds", "1", "--steps", "500",
+               "--set", "teacher=no_such_module_xyz:teacher", "--out", tmp_path)
+    assert r.exit_code == 1, r.output
+    assert "mountaincarcontinuous-hac-general-teacher-s0: failed (" in r.output
+    assert "0 of 1 runs finished; failed: mountaincarcontinuous-hac-general-teacher-s0" in r.output
