@@ -225,3 +225,17 @@ def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_pa
     assert not second.interrupted
     assert first_difference(event_stream(out / "train.mcap"), event_stream(reference / "train.mcap")) is None
     assert first_difference(event_stream(out / "eval.mcap"), event_stream(reference / "eval.mcap")) is None
+
+
+def test_the_hac_baseline_resumes_too(tmp_path):
+    from hacaudit import run as hrun
+    from hacaudit.config import EvalConfig, TrainConfig
+
+    cfg = TrainConfig(algo="hac", teacher="none", seed=1, max_env_steps=2500, eval=EvalConfig(episodes=2),
+                      resume_every_episodes=1)
+    hrun.train(cfg, tmp_path / "reference", warn=None)
+    out = tmp_path / "run"
+    assert hrun.train(cfg, out, watchers=(CtrlCAfter(2),), warn=None).interrupted
+    hrun.resume(out, warn=None)
+    for name in ("train.mcap", "eval.mcap"):
+        assert first_difference(event_stream(out / name), event_stream(tmp_path / "reference" / name)) is None
