@@ -1,19 +1,26 @@
-"""Train MountainCar over several seeds with ``hacaudit train`` and print what the logs say.
+"""Train an env over several seeds with ``hacaudit train`` and print what the logs say.
 
-Each seed is a separate ``hacaudit train`` process with one torch thread. The
-figures come from the logs it writes: steps and time to solve from train.mcap,
-and the final 100-episode evaluation (return and goal reach) from eval.mcap.
+Each seed is a separate ``hacaudit train`` process with one torch thread, on the
+env's built-in config (its per-env defaults included). The figures come from the
+logs it writes: steps and time to solve from train.mcap, and the final 100-episode
+evaluation (return and goal reach) from eval.mcap. A run counts as solved when
+that evaluation reaches the env's solved return and the run's ``eval.min_reach_rate``
+(both read from the log's config), within the wall-time target.
 
-    python benchmarks/bench_train.py                       # teacher, seeds 0-4
+    python benchmarks/bench_train.py                       # MountainCar, teacher, seeds 0-4
     python benchmarks/bench_train.py --teacher none --steps 150000 --jobs 2
+    python benchmarks/bench_train.py --env LunarLander-v3 --max-wall 2700 --budget-wall 2700
 
-Targets (issue 2): with the teacher, 5 of 5 seeds reach a mean return >= 90
-and a mean goal reach >= 95%, each within 60 s wall and 30,000 env steps.
+Targets (issue 2): MountainCar with the teacher, 5 of 5 seeds reach a mean return
+>= 90 and a mean goal reach >= 95%, each within 60 s wall and 30,000 env steps.
+Issue 5: LunarLander with the teacher, 5 of 5 seeds reach a mean return >= 200 and a
+mean goal reach >= 85%, each within 45 minutes wall.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -22,7 +29,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from hacaudit.events import EpisodeSummary, EvalResult
+from hacaudit.events import EpisodeSummary, EvalResult, RunStarted
 from hacaudit.recording import LogReader
 
 
@@ -30,8 +37,12 @@ def train_one(seed: int, args, root: Path) -> dict:
     out = root / f"seed{seed}"
     cmd = [
         sys.executable, "-m", "hacaudit_cli.main", "train", "--env", args.env, "--teacher", args.teacher,
-        "--seed", str(seed), "--steps", str(args.steps), "--out", str(out), "--quiet", "--overwrite",
+        "--seed", str(seed), "--out", str(out), "--quiet", "--overwrite",
     ]
+    if args.steps is not None:
+        cmd += ["--steps", str(args.steps)]
+    if args.budget_wall is not None:
+        cmd += ["--max-wall", str(args.budget_wall)]
     for item in args.set:
         cmd += ["--set", item]
     t0 = time.perf_counter()
@@ -41,15 +52,20 @@ def train_one(seed: int, args, root: Path) -> dict:
         return {"seed": seed, "error": proc.stderr.strip().splitlines()[-1:] or ["?"]}
     steps = 0
     solved_at = None
-    for e in LogReader(out / "train.mcap").events((EpisodeSummary, EvalResult)):
-        if isinstance(e, EpisodeSummary):
+    cfg = None
+    for e in LogReader(out / "train.mcap").events((RunStarted, EpisodeSummary, EvalResult)):
+        if isinstance(e, RunStarted):
+            cfg = json.loads(e.config_json)
+        elif isinstance(e, EpisodeSummary):
             steps = max(steps, e.step)
-        elif e.episodes >= 100 and e.solved and e.mean_reach_rate >= 0.95 and solved_at is None:
+        elif (e.episodes >= 100 and e.solved and e.mean_reach_rate >= cfg["eval"]["min_reach_rate"]
+              and solved_at is None):
             solved_at = e.step
     final = next(LogReader(out / "eval.mcap").events(EvalResult))
     return {
         "seed": seed, "wall": wall, "steps": steps, "solved_at": solved_at,
         "ret": final.mean_return, "reach": final.mean_reach_rate,
+        "solved_return": float(cfg["env"]["solved_return"]), "min_reach": cfg["eval"]["min_reach_rate"],
     }
 
 
@@ -58,15 +74,20 @@ def main() -> None:
     ap.add_argument("--env", default="MountainCarContinuous-v0")
     ap.add_argument("--teacher", default="heuristic")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    ap.add_argument("--steps", type=int, default=30_000, help="env-step budget per run")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="env-step budget per run (default: the env's built-in one; MountainCar 30,000)")
     ap.add_argument("--max-wall", type=float, default=60.0, help="wall-time target per run (s)")
+    ap.add_argument("--budget-wall", type=float, default=None,
+                    help="also stop each run's training after this many seconds (default: no limit)")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once (at most one per core)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench_train"))
     ap.add_argument("--set", action="append", default=[], help="config setting passed to hacaudit train")
     args = ap.parse_args()
 
     sets = "".join(f" --set {x}" for x in args.set)
-    print(f"hacaudit train --env {args.env} --teacher {args.teacher} --steps {args.steps}{sets}; "
+    steps = f" --steps {args.steps}" if args.steps is not None else ""
+    budget = f" --max-wall {args.budget_wall:g}" if args.budget_wall is not None else ""
+    print(f"hacaudit train --env {args.env} --teacher {args.teacher}{steps}{budget}{sets}; "
           f"seeds {args.seeds}, {args.jobs} at a time on {os.cpu_count()} cores; "
           f"load before {os.getloadavg()[0]:.2f}")
     with ThreadPoolExecutor(args.jobs) as pool:
@@ -77,8 +98,8 @@ def main() -> None:
         if "error" in r:
             print(f"{r['seed']:>4} failed: {r['error'][0]}")
             continue
-        good = (r["solved_at"] is not None and r["wall"] <= args.max_wall and r["ret"] >= 90
-                and r["reach"] >= 0.95)
+        good = (r["solved_at"] is not None and r["wall"] <= args.max_wall and r["ret"] >= r["solved_return"]
+                and r["reach"] >= r["min_reach"])
         ok += good
         solved = f"{r['solved_at']:,}" if r["solved_at"] is not None else "-"
         print(f"{r['seed']:>4} {r['wall']:7.1f} {r['steps']:9,} {solved:>9} {r['ret']:11.2f} "
@@ -89,7 +110,9 @@ def main() -> None:
               f"median env steps {statistics.median(r['steps'] for r in done):,.0f}, "
               f"mean eval return {statistics.mean(r['ret'] for r in done):.2f}, "
               f"mean goal reach {statistics.mean(r['reach'] for r in done):.1%}")
-    print(f"solved (return >= 90, reach >= 95%, within {args.steps:,} steps and {args.max_wall:g} s): "
+    bar = next((r for r in rows if "error" not in r), None)
+    what = (f"return >= {bar['solved_return']:g}, reach >= {bar['min_reach']:.0%}, " if bar else "")
+    print(f"solved ({what}within the step budget and {args.max_wall:g} s): "
           f"{ok} of {len(rows)}; load after {os.getloadavg()[0]:.2f}")
 
 

@@ -79,13 +79,16 @@ def train(
 
     def body():
         from hacaudit import run
-        from hacaudit.config import TrainConfig, load_config_file, with_settings
+        from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
         from hacaudit.envs.spec import spec_for
 
-        cfg = load_config_file(config) if config is not None else TrainConfig()
         changes = {}
-        if env is not None:
-            changes["env"] = spec_for(env)
+        if config is not None:
+            cfg = load_config_file(config)
+            if env is not None:
+                changes["env"] = spec_for(env)
+        else:  # the built-in config of the env, its per-env defaults included
+            cfg = config_for_env(spec_for(env)) if env is not None else TrainConfig()
         for name, value in (("teacher", teacher), ("seed", seed), ("max_env_steps", steps),
                             ("max_wall_s", max_wall), ("torch_threads", threads)):
             if value is not None:

@@ -53,11 +53,20 @@ class LearnerConfig:
     preact_penalty: float = 0.0
     """Weight of the squared pre-tanh actor output in the actor loss. Keeps the actor out
     of tanh saturation, where its gradient vanishes and it stays stuck in a box corner."""
+    bc_weight: float = 0.0
+    """Behaviour cloning of the teacher: with a weight > 0 the level also keeps the
+    transitions of the teacher's windows in a second buffer, and its actor loss becomes
+    -Q / mean|Q| + bc_weight * (mean squared distance to the teacher's action there), as
+    in TD3+BC. At the bottom level the teacher's actions are cloned (under the goals its
+    windows reached), at the top level the goals it reached. 0 (the default, and the
+    paper): the teacher's steps are ordinary transitions."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("td3", "ddpg"):
             raise ConfigError(f"learner algo must be 'td3' or 'ddpg', not {self.algo!r}")
         _positive(self, "lr_actor", "lr_critic", "tau", "batch_size", "policy_delay", "buffer_size")
+        if not (self.bc_weight >= 0 and math.isfinite(self.bc_weight)):
+            raise ConfigError(f"bc_weight must be finite and not negative, not {self.bc_weight}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"gamma must be in [0, 1], not {self.gamma}")
         if not self.hidden or any(h <= 0 for h in self.hidden):
@@ -98,6 +107,18 @@ class HACConfig:
     """Top-level gradient steps per top-level decision, run at the end of each episode."""
     warmup_steps: int = 1000
     """Env steps before the first gradient step."""
+    bottom_terminal_reward: float = -1.0
+    """Bottom-level reward of a step that ends the episode without reaching the goal (its
+    discount is 0). -1 counts it as one missed step, which is right where the episode ends
+    at the target (MountainCar's flag); where it ends in a crash (LunarLander), -H makes a
+    crash the worst outcome instead of a way out of the -1 per step."""
+    state_half_width: tuple[float, ...] = ()
+    """Networks see each observation dim as (s - centre) / half_width. Empty: half the
+    observation space's range (where bounded). Give one value per observation dim where
+    that range is much wider than the states met (LunarLander's velocities: +-10)."""
+    goal_offset_thresholds: float = 0.0
+    """The bottom level sees goal - state in units of this many reach thresholds per goal
+    dim (10: a goal is reached below 0.1 in every dim). 0: in half-widths of the goal box."""
     top: LearnerConfig = field(
         default_factory=lambda: LearnerConfig(gamma=0.98, batch_size=256, preact_penalty=1.0)
     )
@@ -112,10 +133,12 @@ class HACConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"{name} must be in [0, 1], not {v}")
-        for name in ("bottom_noise", "top_noise", "bottom_updates_per_step",
+        for name in ("bottom_noise", "top_noise", "bottom_updates_per_step", "goal_offset_thresholds",
                      "top_updates_per_goal", "warmup_steps", "hindsight_goals", "reduce_fraction"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} must not be negative, not {getattr(self, name)}")
+        if any(not (w > 0 and math.isfinite(w)) for w in self.state_half_width):
+            raise ConfigError("state_half_width must list positive, finite widths")
 
 
 @dataclass(frozen=True)
@@ -189,6 +212,68 @@ class TrainConfig:
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
         return from_dict(cls, json.loads(text))
+
+
+# ---- per-env defaults -------------------------------------------------------------
+
+ENV_DEFAULTS: dict[str, dict[str, Any]] = {
+    # LunarLander (benchmarks/bench_train.py --env LunarLander-v3): the paper's teacher
+    # probability and subgoal penalty (FACTS.md), and what learning needed on top of them:
+    # - bottom_terminal_reward: a crash ends the episode; at -1 it was the bottom level's
+    #   cheapest way out of -1 per step, and it learnt to crash within ~100 steps.
+    # - state_half_width / goal_offset_thresholds: the observation box is +-10 for the
+    #   velocities (seen: +-1), and goal offsets in goal-box units put a y threshold at 0.02.
+    # - bc_weight at both levels: cloning the teacher's actions and the goals it reached.
+    #   Without it, no agent goal was reached in 200k steps. At the top level 5: at 1 the
+    #   Q term pulled the goals' desired reward well above what 10 steps collect.
+    # - 2x256 networks (the paper's size): with 2x64 the goals' y and vy were too coarse
+    #   for 85% reach on some seeds.
+    # - H = 10, not the paper's 40: goals 10 steps ahead are predicted within the thresholds
+    #   (40 steps ahead: reach 0% in training); the teacher then acts for 8-10 steps.
+    # - min_reach_rate 0.85: the issue's bar (the paper's agent: 74% mean; its shipped
+    #   checkpoint on LunarLander-v3: 61%).
+    "LunarLander-v3": {
+        "max_env_steps": 1_000_000,
+        "hac": {
+            "H": 10,
+            "teacher_prob": 0.5,
+            "subgoal_penalty": -10.0,
+            "top_updates_per_goal": 2.0,
+            "bottom_terminal_reward": -10.0,
+            "state_half_width": [1.0, 1.0, 2.0, 2.0, 1.0, 2.0, 0.5, 0.5],
+            "goal_offset_thresholds": 10.0,
+            "top": {"bc_weight": 5.0, "hidden": [256, 256]},
+            "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
+        },
+        "eval": {"min_reach_rate": 0.85},
+    },
+}
+"""Settings that differ from the TrainConfig defaults for a built-in env, as nested tables
+of config keys (like a config file's). They apply wherever a run of that env starts from
+its built-in config: ``hacaudit train --env ID``, ``hacaudit config show ID`` and a config
+file whose ``[env]`` names the built-in ID; whatever the file or ``--set`` says wins."""
+
+
+def config_for_env(spec: EnvSpec) -> TrainConfig:
+    """The starting config of a run of ``spec``: TrainConfig's defaults with ``env=spec``, then,
+    for a built-in env (a registered id, no entry point), its :data:`ENV_DEFAULTS`.
+
+    >>> from hacaudit.envs.spec import LUNAR_LANDER
+    >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR) == TrainConfig()
+    (40, True)
+    """
+    base = to_dict(TrainConfig())
+    base["env"] = to_dict(spec)
+    return from_dict(TrainConfig, _with_env_defaults(base))
+
+
+def _with_env_defaults(base: dict) -> dict:
+    """``base`` (a config as data) with the ENV_DEFAULTS of its env merged in, if it has any."""
+    env = base.get("env") or {}
+    if env.get("entry_point"):
+        return base
+    over = ENV_DEFAULTS.get(env.get("env_id", ""))
+    return _merge(base, over) if over else base
 
 
 def with_settings(cfg: TrainConfig, settings: list[str]) -> TrainConfig:
@@ -311,7 +396,8 @@ def config_from_data(data: Any) -> TrainConfig:
     ``[env] env_id = "LunarLander-v3"`` alone is the built-in LunarLander), else
     from an empty goal space that is derived when the env is made. When
     ``goal_dims`` picks some of a built-in spec's dims, that spec's bounds and
-    thresholds of those dims are kept. Tables merge key by key, ``env_kwargs``
+    thresholds of those dims are kept. A built-in env's :data:`ENV_DEFAULTS` apply
+    under the data (the file's own keys win). Tables merge key by key, ``env_kwargs``
     included. Unknown keys and wrong types raise a ConfigError naming the key.
     """
     if not isinstance(data, dict):
@@ -320,6 +406,7 @@ def config_from_data(data: Any) -> TrainConfig:
     env = data.get("env")
     if isinstance(env, dict):
         base["env"] = _env_base(env)
+        base = _with_env_defaults(base)
     return from_dict(TrainConfig, _merge(base, data))
 
 

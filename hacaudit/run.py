@@ -24,7 +24,7 @@ from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.algo.evaluate import evaluate
 from hacaudit.algo.hac_general import HACGeneral, TrainProgress
 from hacaudit.checkpoint import load_checkpoint, save_checkpoint
-from hacaudit.config import TrainConfig
+from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.errors import ConfigError, NonFiniteError, OutputExistsError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded, RunStarted
 from hacaudit.teachers import make_teacher
@@ -143,7 +143,7 @@ def starting_config(env_id: str, entry_point: str = "", teacher: str | None = No
 
     spec = EnvSpec(env_id=env_id or entry_point, entry_point=entry_point) if entry_point else spec_for(env_id)
     builtin = spec.complete
-    cfg = TrainConfig(env=spec, teacher=teacher or ("heuristic" if builtin else "none"))
+    cfg = replace(config_for_env(spec), teacher=teacher or ("heuristic" if builtin else "none"))
     if not builtin:
         cfg = prepare(cfg, warn)[0]
     return cfg

@@ -9,7 +9,7 @@ from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
 from hacaudit.checkpoint import load_checkpoint
-from hacaudit.config import TrainConfig, config_from_data, load_config_file, to_toml
+from hacaudit.config import TrainConfig, config_for_env, config_from_data, load_config_file, to_toml
 from hacaudit.envs.spec import BUILTIN, LUNAR_LANDER, PENDULUM
 
 try:
@@ -37,10 +37,10 @@ def test_config_show_round_trips(env_id, tmp_path):
     r = invoke("config", "show", env_id)
     assert r.exit_code == 0, r.output
     assert r.stdout.startswith("# hacaudit training config for")
-    assert config_from_data(tomllib.loads(r.stdout)) == TrainConfig(env=BUILTIN[env_id])
+    assert config_from_data(tomllib.loads(r.stdout)) == config_for_env(BUILTIN[env_id])
     path = tmp_path / "run.toml"
     path.write_text(r.stdout)
-    assert load_config_file(path) == TrainConfig(env=BUILTIN[env_id])
+    assert load_config_file(path) == config_for_env(BUILTIN[env_id])
 
 
 def test_config_show_without_an_env_is_the_default_run():
@@ -53,7 +53,7 @@ def test_config_show_without_an_env_is_the_default_run():
 @pytest.mark.parametrize("env_id", sorted(EXAMPLES))
 def test_the_examples_are_the_built_in_configs(env_id):
     path = ROOT / "examples" / EXAMPLES[env_id]
-    assert load_config_file(path) == TrainConfig(env=BUILTIN[env_id]), (
+    assert load_config_file(path) == config_for_env(BUILTIN[env_id]), (
         f"regenerate: hacaudit config show {env_id} > examples/{EXAMPLES[env_id]}")
 
 
@@ -81,7 +81,7 @@ def test_a_file_needs_only_what_differs():
 
 def test_a_subset_of_built_in_goal_dims_keeps_their_bounds():
     cfg = config_from_data({"env": {"env_id": "LunarLander-v3", "goal_dims": [0, 1, 4]}})
-    assert cfg.env.goal_low == (-2.0, -5.0, -5.0) and cfg.env.thresholds == (0.2, 0.1, 0.3)
+    assert cfg.env.goal_low == (-1.0, -0.2, -1.5) and cfg.env.thresholds == (0.2, 0.1, 0.3)
     assert cfg.env.end_goal == (0.0, 0.0, 0.0)
     cfg = config_from_data({"env": {"env_id": "Pendulum-v1", "goal_dims": [0, 1], "thresholds": [0.1, 0.1]}})
     assert cfg.env.goal_high == (1.0, 1.0) and cfg.env.thresholds == (0.1, 0.1)

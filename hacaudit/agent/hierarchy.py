@@ -19,6 +19,7 @@ import numpy as np
 from hacaudit.agent.learner import Learner
 from hacaudit.config import HACConfig
 from hacaudit.envs.spec import EnvSpec
+from hacaudit.errors import ConfigError
 from hacaudit.events import PlanStop
 
 
@@ -75,7 +76,16 @@ class HierarchicalAgent:
         fb_high = np.ones(n_obs)
         fb_low[gs.dims], fb_high[gs.dims] = gs.low, gs.high
         self.obs_centre, self.obs_half = _finite_box(self.obs_low, self.obs_high, fb_low, fb_high)
+        if hac.state_half_width:
+            if len(hac.state_half_width) != n_obs:
+                raise ConfigError(
+                    f"hac.state_half_width has {len(hac.state_half_width)} values, the observation has {n_obs} dims"
+                )
+            self.obs_half = np.asarray(hac.state_half_width, dtype=np.float64)
         self.goal_centre, self.goal_half = _finite_box(gs.low, gs.high, gs.low, gs.high)
+        # The bottom level's unit of goal - state: the goal box, or k reach thresholds.
+        k = hac.goal_offset_thresholds
+        self.offset_unit = k * gs.thresholds if k > 0 else self.goal_half
         self.reward_centre = (gs.reward_high + gs.reward_low) / 2.0
         self.reward_half = (gs.reward_high - gs.reward_low) / 2.0
         self.act_centre = (self.act_high + self.act_low) / 2.0
@@ -98,13 +108,13 @@ class HierarchicalAgent:
 
     def bottom_input(self, state: np.ndarray, goal_state: np.ndarray, remaining: float) -> np.ndarray:
         """Normalised state, goal offset from the state's goal dims, reward still to collect."""
-        offset = (goal_state - state[self.dims]) / self.goal_half
+        offset = (goal_state - state[self.dims]) / self.offset_unit
         rem = remaining / self.reward_half
         return np.concatenate([(state - self.obs_centre) / self.obs_half, offset, [rem]])
 
     def bottom_inputs(self, states: np.ndarray, goal_state: np.ndarray, remaining: np.ndarray) -> np.ndarray:
         """:meth:`bottom_input` for a batch of states sharing one goal state."""
-        offset = (goal_state[None, :] - states[:, self.dims]) / self.goal_half
+        offset = (goal_state[None, :] - states[:, self.dims]) / self.offset_unit
         rem = (remaining / self.reward_half)[:, None]
         return np.concatenate([(states - self.obs_centre) / self.obs_half, offset, rem], axis=1)
 

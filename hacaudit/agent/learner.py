@@ -45,6 +45,8 @@ class Learner:
         self._online = [*self.actor.parameters(), *self.critic.parameters()]
         self._target = [*self.actor_target.parameters(), *self.critic_target.parameters()]
         self.buffer = ReplayBuffer(cfg.buffer_size, obs_dim, action_dim, rng)
+        # The teacher's transitions again, for behaviour cloning (LearnerConfig.bc_weight).
+        self.demos = ReplayBuffer(cfg.buffer_size, obs_dim, action_dim, rng) if cfg.bc_weight > 0 else None
         self.updates = 0
         self.policy = NumpyActor(self.actor)
         self._torch_gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
@@ -86,7 +88,13 @@ class Learner:
             self.updates += 1
             if self.updates % delay == 0:
                 pi, pre = self.actor.forward_preact(obs)
-                a_loss = -self.critic(obs, pi)[0].mean()
+                q_pi = self.critic(obs, pi)[0]
+                if self.demos is not None and len(self.demos) >= cfg.batch_size:
+                    d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
+                    bc = (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
+                    a_loss = -q_pi.mean() / q_pi.abs().mean().detach().clamp_min(1e-6) + cfg.bc_weight * bc
+                else:
+                    a_loss = -q_pi.mean()
                 if cfg.preact_penalty > 0:
                     a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
                 self.actor_opt.zero_grad(set_to_none=True)

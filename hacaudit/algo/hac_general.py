@@ -280,14 +280,17 @@ class HACGeneral:
         )
 
         # Bottom level: the goal in force, then hindsight goals (Appendix A.2).
-        self._add_bottom(bottom_transitions(w, self.dims, self.thr, goal.state, goal.reward, hac.bottom.gamma))
+        demo = proposer == Actor.TEACHER
+        self._add_bottom(bottom_transitions(w, self.dims, self.thr, goal.state, goal.reward, hac.bottom.gamma,
+                                            terminal_reward=hac.bottom_terminal_reward), demo)
         ks = list(self.rng.integers(0, w.n, size=hac.hindsight_goals))
         if hac.final_hindsight_goal:
             ks.append(w.n - 1)
         for k in ks:
             g_state, g_reward = hindsight_goal(w, int(k), self.dims, hac.reduce_fraction)
             self._add_bottom(
-                bottom_transitions(w, self.dims, self.thr, g_state, g_reward, hac.bottom.gamma, upto=int(k) + 1)
+                bottom_transitions(w, self.dims, self.thr, g_state, g_reward, hac.bottom.gamma, upto=int(k) + 1,
+                                   terminal_reward=hac.bottom_terminal_reward), demo
             )
             self.sink.emit(
                 HindsightGoal(step=p.env_steps, episode=p.episodes, goal_index=goal_index, k=int(k),
@@ -313,18 +316,25 @@ class HACGeneral:
                                 hindsight_state=credited.state, hindsight_reward=credited.reward,
                                 distance=goal_distance(goal.state, credited.state, self.thr))
             )
-        agent.top.buffer.add(s0, agent.action_from_goal(credited.state, credited.reward),
-                             window_reward * self.cfg.env.reward_scale, s1, top_discount)
+        top_t = (s0, agent.action_from_goal(credited.state, credited.reward),
+                 window_reward * self.cfg.env.reward_scale, s1, top_discount)
+        agent.top.buffer.add(*top_t)
+        if demo and agent.top.demos is not None:  # the teacher's goal, for cloning
+            agent.top.demos.add(*top_t)
 
-    def _add_bottom(self, t) -> None:
+    def _add_bottom(self, t, demo: bool = False) -> None:
+        """Store bottom-level transitions; ``demo``: the teacher's, kept for cloning too."""
         agent = self.agent
-        agent.bottom.buffer.add_batch(
+        batch = (
             agent.bottom_inputs(t.states, t.goal_state, t.remaining),
             t.actions,
             t.rewards,
             agent.bottom_inputs(t.next_states, t.goal_state, t.next_remaining),
             t.discounts,
         )
+        agent.bottom.buffer.add_batch(*batch)
+        if demo and agent.bottom.demos is not None:
+            agent.bottom.demos.add_batch(*batch)
 
     # ---- learning and evaluation ------------------------------------------------------
 

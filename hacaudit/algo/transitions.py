@@ -61,13 +61,17 @@ def bottom_transitions(
     goal_reward: float,
     gamma: float,
     upto: int | None = None,
+    terminal_reward: float = -1.0,
 ) -> BottomTransitions:
     """Transitions ``0..upto-1`` of ``w`` relabelled with the goal ``(goal_state, goal_reward)``.
 
     The goal counts as reached after action ``j`` when ``states[j + 1]`` is within
     the thresholds and ``collected[j + 1] >= goal_reward``; that transition gets
     reward 0 and discount 0. Every other one gets -1 and bootstraps, except the
-    last of a terminated episode.
+    last of a terminated episode: it gets discount 0 and, if it missed the goal,
+    ``terminal_reward`` (-1 counts the end as one missed step; -H as missing the
+    goal for good, so that ending the episode early, e.g. by crashing, is no
+    shortcut out of the -1 per step).
     """
     m = w.n if upto is None else upto
     collected = w.collected
@@ -78,6 +82,8 @@ def bottom_transitions(
     discounts = np.where(reached, 0.0, gamma)
     if w.terminated and m == w.n:
         discounts[-1] = 0.0
+        if not reached[-1]:
+            rewards[-1] = terminal_reward
     return BottomTransitions(
         states=w.states[:m],
         remaining=goal_reward - collected[:m],

@@ -126,15 +126,24 @@ MOUNTAIN_CAR = EnvSpec(
     end_goal=(0.48, 0.04),
 )
 
+# LunarLander: the paper's thresholds, but a goal box around the states a flight visits
+# (x beyond +-1 ends the episode; the heuristic teacher's states lie well inside, and 99% of
+# a learning agent's). The paper's box, [-2,-5,-3,-3,-5,-5,0,0]..[2,5,3,3,5,5,1,1], is 3-6x
+# wider in y and the velocities: a goal's y then has to be given to 1/50 of its range, which
+# the top level does not learn (measured: y and vy were the dims its goals missed most).
 LUNAR_LANDER = EnvSpec(
     env_id="LunarLander-v3",
     env_kwargs={"continuous": True},
     goal_dims=(0, 1, 2, 3, 4, 5, 6, 7),
-    goal_low=(-2.0, -5.0, -3.0, -3.0, -5.0, -5.0, 0.0, 0.0),
-    goal_high=(2.0, 5.0, 3.0, 3.0, 5.0, 5.0, 1.0, 1.0),
+    goal_low=(-1.0, -0.2, -2.0, -2.0, -1.5, -2.0, 0.0, 0.0),
+    goal_high=(1.0, 1.6, 2.0, 1.0, 1.5, 2.0, 1.0, 1.0),
     thresholds=(0.2, 0.1, 0.2, 0.1, 0.3, 0.5, 1.0, 1.0),
-    reward_low=-1000.0,
-    reward_high=200.0,
+    # Desired rewards for goals of H = 10 steps (config.ENV_DEFAULTS): the teacher's windows
+    # collect -19..+36 (5-95%: -14..+36), a crash about -100 and a landing +100, so goals
+    # ask for -200..+100. The paper's [-1000, 200] (for H = 40) left the top level asking
+    # for up to +200 in 10 steps, and 27% of its goals missed on the reward alone.
+    reward_low=-200.0,
+    reward_high=100.0,
     reward_scale=0.01,
     solved_return=200.0,
     end_goal=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
