@@ -224,7 +224,8 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     # - state_half_width / goal_offset_thresholds: the observation box is +-10 for the
     #   velocities (seen: +-1), and goal offsets in goal-box units put a y threshold at 0.02.
     # - bc_weight at both levels: cloning the teacher's actions and the goals it reached.
-    #   Without it, no agent goal was reached in 200k steps. At the top level 5: at 1 the
+    #   Without it (H = 40), no agent goal was reached in 40k steps; with cloning at the
+    #   bottom level only, none in 87k. At the top level 5: at 1 the
     #   Q term pulled the goals' desired reward well above what 10 steps collect.
     # - 2x256 networks (the paper's size): with 2x64 the goals' y and vy were too coarse
     #   for 85% reach on some seeds.
