@@ -89,7 +89,7 @@ def train(
 
     def body():
         from hacaudit import run
-        from hacaudit.config import TrainConfig, load_config_file, with_settings
+        from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
         from hacaudit.envs.spec import spec_for
 
         if resume is not None:
@@ -107,10 +107,13 @@ def train(
             cfg, _ = run.load_resume_state(resume / run.RESUME_STATE)
             folder, record = resume, True
         else:
-            cfg = load_config_file(config) if config is not None else TrainConfig()
             changes = {}
-            if env is not None:
-                changes["env"] = spec_for(env)
+            if config is not None:
+                cfg = load_config_file(config)
+                if env is not None:
+                    changes["env"] = spec_for(env)
+            else:  # the built-in config of the env, its per-env defaults included
+                cfg = config_for_env(spec_for(env)) if env is not None else TrainConfig()
             if algo is not None:
                 from hacaudit.algo.names import with_algorithm
 

@@ -37,14 +37,24 @@ def resume_state(cfg: TrainConfig, trainer, log_events: int) -> dict:
         "version": VERSION,
         "config_json": cfg.to_json(),
         "agent": agent.state_dict(),
-        "buffers": {
-            name: {k: torch.from_numpy(v) if not isinstance(v, int) else v
-                   for k, v in learner.buffer.state_dict().items()}
-            for name, learner in (("top", agent.top), ("bottom", agent.bottom))
-        },
+        "buffers": {name: _tensors(buf.state_dict()) for name, buf in _buffers(agent).items()},
         "trainer": trainer.state_dict(),
         "log_events": int(log_events),
     }
+
+
+def _buffers(agent) -> dict:
+    """Every replay buffer of the agent by name: both levels', and their demonstration buffers."""
+    out = {}
+    for level, learner in (("top", agent.top), ("bottom", agent.bottom)):
+        out[level] = learner.buffer
+        if getattr(learner, "demos", None) is not None:
+            out[f"{level}_demos"] = learner.demos
+    return out
+
+
+def _tensors(state: dict) -> dict:
+    return {k: v if isinstance(v, int) else torch.from_numpy(v) for k, v in state.items()}
 
 
 def save_resume_state(path: Path, state: dict) -> None:
@@ -68,8 +78,11 @@ def restore(trainer, state: dict) -> None:
     agent = trainer.agent
     try:
         agent.load_state_dict(state["agent"])
-        agent.top.buffer.load_state_dict(state["buffers"]["top"])
-        agent.bottom.buffer.load_state_dict(state["buffers"]["bottom"])
+        buffers = _buffers(agent)
+        if set(buffers) != set(state["buffers"]):
+            raise ValueError(f"the state holds buffers {sorted(state['buffers'])}, the run has {sorted(buffers)}")
+        for name, buf in buffers.items():
+            buf.load_state_dict(state["buffers"][name])
         trainer.load_state_dict(state["trainer"])
     except (KeyError, ValueError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"the resume state does not fit this run: {type(e).__name__}: {e}") from None

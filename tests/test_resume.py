@@ -239,3 +239,24 @@ def test_the_hac_baseline_resumes_too(tmp_path):
     hrun.resume(out, warn=None)
     for name in ("train.mcap", "eval.mcap"):
         assert first_difference(event_stream(out / name), event_stream(tmp_path / "reference" / name)) is None
+
+
+def test_demonstration_buffers_resume_too(tmp_path):
+    """With behaviour cloning on (LunarLander's defaults), the teacher's buffers are saved and restored."""
+    import dataclasses
+
+    from hacaudit import run as hrun
+    from hacaudit.config import EvalConfig, TrainConfig
+
+    cfg = TrainConfig(seed=3, max_env_steps=2500, eval=EvalConfig(episodes=2), resume_every_episodes=1)
+    hac = dataclasses.replace(cfg.hac, top=dataclasses.replace(cfg.hac.top, bc_weight=1.0),
+                              bottom=dataclasses.replace(cfg.hac.bottom, bc_weight=1.0))
+    cfg = dataclasses.replace(cfg, hac=hac)
+    hrun.train(cfg, tmp_path / "reference", warn=None)
+    out = tmp_path / "run"
+    assert hrun.train(cfg, out, watchers=(CtrlCAfter(3),), warn=None).interrupted
+    _, state = load_resume_state(out / RESUME_STATE)
+    assert {"top_demos", "bottom_demos"} <= set(state["buffers"])
+    hrun.resume(out, warn=None)
+    for name in ("train.mcap", "eval.mcap"):
+        assert first_difference(event_stream(out / name), event_stream(tmp_path / "reference" / name)) is None

@@ -323,7 +323,8 @@ class HACGeneral:
                         steps_used=w.n)
         )
 
-        self._store_bottom(w, goal, goal_index)
+        demo = proposer == Actor.TEACHER
+        self._store_bottom(w, goal, goal_index, demo)
 
         # Top level: subgoal testing (A.3), then the hindsight action transition (A.1).
         s0, s1 = agent.top_input(w.states[0]), agent.top_input(w.states[-1])
@@ -344,17 +345,21 @@ class HACGeneral:
                                 hindsight_state=credited.state, hindsight_reward=credited.reward,
                                 distance=goal_distance(goal.state, credited.state, self.thr))
             )
-        agent.top.buffer.add(s0, agent.action_from_goal(credited.state, credited.reward),
-                             window_reward * self.cfg.env.reward_scale, s1, top_discount)
+        top_t = (s0, agent.action_from_goal(credited.state, credited.reward),
+                 window_reward * self.cfg.env.reward_scale, s1, top_discount)
+        agent.top.buffer.add(*top_t)
+        if demo and agent.top.demos is not None:  # the teacher's goal, for cloning
+            agent.top.demos.add(*top_t)
 
-    def _store_bottom(self, w: Window, goal: Goal, goal_index: int) -> None:
+    def _store_bottom(self, w: Window, goal: Goal, goal_index: int, demo: bool = False) -> None:
         """Bottom level: the goal in force, then hindsight goals (Appendix A.2).
 
         A goal without a reward condition (NaN reward: the HAC baseline) is relabelled
-        with goals without one.
+        with goals without one. ``demo``: the window was the teacher's (kept for cloning too).
         """
         hac, p = self.hac, self.progress
-        self._add_bottom(bottom_transitions(w, self.dims, self.thr, goal.state, goal.reward, hac.bottom.gamma))
+        self._add_bottom(bottom_transitions(w, self.dims, self.thr, goal.state, goal.reward, hac.bottom.gamma,
+                                            terminal_reward=hac.bottom_terminal_reward), demo)
         ks = list(self.rng.integers(0, w.n, size=hac.hindsight_goals))
         if hac.final_hindsight_goal:
             ks.append(w.n - 1)
@@ -363,22 +368,27 @@ class HACGeneral:
             if math.isnan(goal.reward):
                 g_reward = math.nan
             self._add_bottom(
-                bottom_transitions(w, self.dims, self.thr, g_state, g_reward, hac.bottom.gamma, upto=int(k) + 1)
+                bottom_transitions(w, self.dims, self.thr, g_state, g_reward, hac.bottom.gamma, upto=int(k) + 1,
+                                   terminal_reward=hac.bottom_terminal_reward), demo
             )
             self.sink.emit(
                 HindsightGoal(step=p.env_steps, episode=p.episodes, goal_index=goal_index, k=int(k),
                               goal_state=g_state, goal_reward=g_reward, transitions=int(k) + 1)
             )
 
-    def _add_bottom(self, t) -> None:
+    def _add_bottom(self, t, demo: bool = False) -> None:
+        """Store bottom-level transitions; ``demo``: the teacher's, kept for cloning too."""
         agent = self.agent
-        agent.bottom.buffer.add_batch(
+        batch = (
             agent.bottom_inputs(t.states, t.goal_state, t.remaining),
             t.actions,
             t.rewards,
             agent.bottom_inputs(t.next_states, t.goal_state, t.next_remaining),
             t.discounts,
         )
+        agent.bottom.buffer.add_batch(*batch)
+        if demo and agent.bottom.demos is not None:
+            agent.bottom.demos.add_batch(*batch)
 
     # ---- learning and evaluation ------------------------------------------------------
 
