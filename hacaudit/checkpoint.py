@@ -1,7 +1,10 @@
-"""Checkpoints: state dicts and the config, loadable with ``torch.load(weights_only=True)``.
+"""Checkpoints: the networks and the config, loadable with ``torch.load(weights_only=True)``.
 
-A checkpoint holds only tensors, numbers, strings, lists and dicts, so loading
-one never unpickles code.
+A checkpoint holds what acting, planning and evaluating need: both levels' actors
+and critics, the config and the spaces' bounds. The optimisers, target networks
+and replay buffers, which only training needs, are in the run's resume state
+(:mod:`hacaudit.resume`). A checkpoint holds only tensors, numbers, strings, lists
+and dicts, so loading one never unpickles code.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ def save_checkpoint(path: Path, cfg: TrainConfig, agent, progress) -> None:
         "format": FORMAT,
         "version": VERSION,
         "config_json": cfg.to_json(),
-        "agent": agent.state_dict(),
+        "agent": agent.state_dict(training=False),  # resume.pt holds the optimisers and targets
         # the spaces' bounds, so the agent can be rebuilt without its env (hacaudit explain)
         "shapes": {
             "obs_low": agent.obs_low.tolist(),

@@ -225,8 +225,9 @@ class HierarchicalAgent:
 
     # ---- persistence ------------------------------------------------------
 
-    def state_dict(self) -> dict:
-        return {"top": self.top.state_dict(), "bottom": self.bottom.state_dict()}
+    def state_dict(self, training: bool = True) -> dict:
+        """Both levels' :meth:`Learner.state_dict`."""
+        return {"top": self.top.state_dict(training), "bottom": self.bottom.state_dict(training)}
 
     def load_state_dict(self, state: dict) -> None:
         self.top.load_state_dict(state["top"])

@@ -151,24 +151,28 @@ class Learner:
     def set_generator_state(self, state: torch.Tensor) -> None:
         self._torch_gen.set_state(state)
 
-    def state_dict(self) -> dict:
-        """Networks and optimisers: tensors and plain data only (weights_only loadable)."""
-        return {
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(),
-            "critic_target": self.critic_target.state_dict(),
-            "actor_opt": self.actor_opt.state_dict(),
-            "critic_opt": self.critic_opt.state_dict(),
-            "updates": self.updates,
-        }
+    def state_dict(self, training: bool = True) -> dict:
+        """Networks (and, for ``training``, targets and optimisers): tensors and plain data only.
+
+        Without ``training`` it is what acting, planning and evaluating need, a quarter
+        of the size: checkpoint.pt holds that; resume.pt holds the full state.
+        """
+        state = {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(), "updates": self.updates}
+        if training:
+            state.update(
+                actor_target=self.actor_target.state_dict(), critic_target=self.critic_target.state_dict(),
+                actor_opt=self.actor_opt.state_dict(), critic_opt=self.critic_opt.state_dict(),
+            )
+        return state
 
     def load_state_dict(self, state: dict) -> None:
+        """Load either kind of :meth:`state_dict`; without targets they start as the online networks."""
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
-        self.actor_target.load_state_dict(state["actor_target"])
-        self.critic_target.load_state_dict(state["critic_target"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.actor_target.load_state_dict(state.get("actor_target", state["actor"]))
+        self.critic_target.load_state_dict(state.get("critic_target", state["critic"]))
+        if "actor_opt" in state:
+            self.actor_opt.load_state_dict(state["actor_opt"])
+            self.critic_opt.load_state_dict(state["critic_opt"])
         self.updates = int(state["updates"])
         self.policy = NumpyActor(self.actor)
