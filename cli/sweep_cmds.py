@@ -94,7 +94,7 @@ def sweep_cmd(
 
         from hacaudit import run, sweep
         from hacaudit.algo.names import parse_algorithms
-        from hacaudit.config import TrainConfig, load_config_file, with_settings
+        from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
         from hacaudit.envs.spec import spec_for
         from hacaudit.errors import ConfigError
 
@@ -105,8 +105,11 @@ def sweep_cmd(
         if address and engine is not Engine.ray:
             raise ConfigError("--address is for --engine ray")
         names = parse_algorithms(algo)
-        cfg = load_config_file(config) if config is not None else TrainConfig()
-        changes: dict = {"env": spec_for(env)} if (config is None or env != "MountainCarContinuous-v0") else {}
+        if config is not None:
+            cfg = load_config_file(config)
+            changes: dict = {"env": spec_for(env)} if env != "MountainCarContinuous-v0" else {}
+        else:  # the built-in config of the env, its per-env defaults included (as hacaudit train --env)
+            cfg, changes = config_for_env(spec_for(env)), {}
         if steps is not None:
             changes["max_env_steps"] = steps
         if max_wall is not None:

@@ -281,3 +281,20 @@ def test_an_interrupted_run_is_resumed_not_restarted(tmp_path):
     run_sweep([ref])
     for name in ("train.mcap", "eval.mcap"):
         assert first_difference(event_stream(runs[0].folder / name), event_stream(ref.folder / name)) is None
+
+
+def test_a_sweep_of_a_built_in_env_uses_its_per_env_defaults(tmp_path, monkeypatch):
+    """hacaudit sweep --env LunarLander-v3 trains what hacaudit train --env LunarLander-v3 trains."""
+    import hacaudit.sweep as sweep_module
+    from hacaudit.config import config_for_env
+    from hacaudit.envs.spec import spec_for
+
+    planned = []
+    monkeypatch.setattr(sweep_module, "run_sweep", lambda runs, **kw: planned.extend(runs) or [])
+    invoke("sweep", "--env", "LunarLander-v3", "--algo", "hac-general-teacher", "--seeds", "1",
+           "--steps", "1000", "--out", tmp_path / "s")
+    assert planned, "the sweep planned no run"
+    want = config_for_env(spec_for("LunarLander-v3"))
+    got = TrainConfig.from_json(planned[0].config_json)
+    assert got.hac == want.hac and got.env == want.env and got.eval == want.eval
+    assert got.max_env_steps == 1000

@@ -83,6 +83,12 @@ def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
     return lines
 
 
+def _reach_bar(runs: Sequence[RunSummary]) -> str:
+    """The runs' goal-reach bar (``eval.min_reach_rate`` of their logged configs)."""
+    bars = sorted({json.loads(r.config_json).get("eval", {}).get("min_reach_rate", 0.95) for r in runs})
+    return " / ".join(f"{b:.0%}" for b in bars)
+
+
 def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
     """The results page: per env, the comparison table, the figure, the per-run table."""
     by_env: dict[str, list[RunSummary]] = {}
@@ -96,7 +102,8 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         "teacher). Re-running the script on the same logs gives the same file.",
         "",
         "- **Solved**: training stopped at a full evaluation (100 episodes by default) with a mean",
-        "  return at or above the env's threshold **and** a mean goal-reach rate of at least 95%.",
+        "  return at or above the env's threshold **and** a mean goal-reach rate at or above the",
+        "  run's `eval.min_reach_rate` (given per env below; 95% unless the env's defaults differ).",
         "- **Env steps to solve** count every env step of training, teacher steps included.",
         "- **Wall time to solve** is the training process's time up to that evaluation (it includes",
         "  the in-training evaluations, not the final one), measured while other work shared the",
@@ -110,7 +117,8 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         algos = sorted({r.algorithm for r in runs}, key=_order)
         threshold = runs[0].solved_return
         out += ["", f"## {env_id}", "",
-                f"Solved at a mean return of {threshold:g}. Budget per run: {_budget(runs)} env steps.", ""]
+                f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}. "
+                f"Budget per run: {_budget(runs)} env steps.", ""]
         out += _table(
             ["algorithm", "runs solved", "env steps to solve, median (range)",
              "wall s to solve, median (range)", "final return", "goal reach"],
