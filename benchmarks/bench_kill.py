@@ -3,6 +3,7 @@ that was never killed.
 
     python benchmarks/bench_kill.py                  # 20 kills, MountainCar seed 1, default config
     python benchmarks/bench_kill.py --kills 40 --seed 3 --min-delay 1 --max-delay 10
+    python benchmarks/bench_kill.py --env LunarLander-v3 --seed 0 --kills 5 --set resume_every_episodes=2
 
 First an uninterrupted ``hacaudit train --seed S`` is run. Then the same command
 is started and killed after a random delay; each next process is
@@ -64,6 +65,7 @@ def verify_after_kill(run: Path, reference: Path) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kills", type=int, default=20)
+    ap.add_argument("--env", default="MountainCarContinuous-v0", help="a built-in env (its per-env defaults apply)")
     ap.add_argument("--seed", type=int, default=1, help="training seed")
     ap.add_argument("--rng", type=int, default=0, help="seed of the kill delays")
     ap.add_argument("--min-delay", type=float, default=2.0)
@@ -72,7 +74,7 @@ def main() -> None:
     args = ap.parse_args()
     rng = random.Random(args.rng)
     extra = [x for s in args.set for x in ("--set", s)]
-    train_args = ["--seed", str(args.seed), *extra, "-q"]
+    train_args = ["--env", args.env, "--seed", str(args.seed), *extra, "-q"]
 
     with tempfile.TemporaryDirectory() as tmp:
         reference, run = Path(tmp) / "reference", Path(tmp) / "run"
