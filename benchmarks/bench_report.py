@@ -62,6 +62,17 @@ THR = np.array([0.05, 0.05])
 CACHE = Path(__file__).resolve().parents[1] / "runs" / "bench_report"
 
 
+def cached_log(steps: int, rewrite: bool = False) -> Path:
+    """The synthetic log of ``steps`` steps under :data:`CACHE`, written first if missing (or ``rewrite``)."""
+    path = CACHE / f"eval_{steps}.mcap"
+    if rewrite or not path.exists():
+        CACHE.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        write_log(path, steps)
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s")
+    return path
+
+
 def write_log(path: Path, steps: int, seed: int = 0) -> None:
     """An eval-like synthetic log of ``steps`` env steps (see the module docstring)."""
     rng = np.random.default_rng(seed)
@@ -172,12 +183,7 @@ def main() -> None:
     ap.add_argument("--rewrite", action="store_true", help="write the log again even if cached")
     args = ap.parse_args()
 
-    path = CACHE / f"eval_{args.steps}.mcap"
-    if args.rewrite or not path.exists():
-        CACHE.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        write_log(path, args.steps)
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s")
+    path = cached_log(args.steps, args.rewrite)
     print(f"log: {path}: {args.steps:,} env steps, plans every {PLAN_EVERY} steps, "
           f"{path.stat().st_size / 1e6:.1f} MB")
 

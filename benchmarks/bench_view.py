@@ -38,7 +38,7 @@ try:
 except ImportError:  # run from a checkout that is not pip-installed
     sys.path.insert(0, str(HERE.parent))
 
-from bench_report import CACHE, bare_decode, write_log  # noqa: E402
+from bench_report import CACHE, bare_decode, cached_log  # noqa: E402
 
 import hacaudit.viz.convert as convert  # noqa: E402
 from hacaudit.recording import LogReader  # noqa: E402
@@ -67,12 +67,7 @@ def main() -> None:
     if args.picture:
         convert.scene_for = lambda env_id, goal_dims: (MOUNTAIN_CAR, None)
 
-    path = CACHE / f"eval_{args.steps}.mcap"
-    if args.rewrite or not path.exists():
-        CACHE.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        write_log(path, args.steps)
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s")
+    path = cached_log(args.steps, args.rewrite)
     print(f"log: {path}: {args.steps:,} env steps, {path.stat().st_size / 1e6:.1f} MB"
           + (" (drawn as MountainCar)" if args.picture else ""))
 

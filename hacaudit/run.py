@@ -7,6 +7,7 @@ command layer only parses options and prints.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import re
 import signal
@@ -281,7 +282,7 @@ def resume(
     restore(trainer, state)
     recorder = None
     if n_events >= 0:
-        kept = list(_first_events(LogReader(train_log), n_events))
+        kept = list(itertools.islice(LogReader(train_log).events(), n_events))
         if len(kept) < n_events:
             raise LogError(f"{train_log} holds {len(kept)} events, fewer than the {n_events} "
                            "its resume state was saved after: it cannot be continued")
@@ -349,13 +350,6 @@ def _finish_ended_run(run_dir: Path, ended: RunEnded, final_eval: bool,
     return TrainOutcome(progress=progress, train_log=run_dir / TRAIN_LOG, checkpoint=run_dir / CHECKPOINT,
                         eval_log=eval_log if result is not None else None, final_eval=result,
                         wall_s=time.perf_counter() - t0, interrupted=False, config=cfg, trained=False)
-
-
-def _first_events(reader, n: int):
-    for i, event in enumerate(reader.events()):
-        if i >= n:
-            return
-        yield event
 
 
 def _make_folder(path: Path) -> None:

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hacaudit_cli.main import app
+from cli_helpers import invoke, one_line_error
 from mcap.writer import Writer
 from test_audit_synth import golden_episodes, simple_episodes, write_log, write_truncated_log
 from typer.testing import CliRunner
@@ -16,15 +16,6 @@ from typer.testing import CliRunner
 from hacaudit.audit.stats import t_quantile
 
 runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def one_line_error(result):
-    text = result.stderr.strip()
-    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import torch
+from cli_helpers import one_line_error_in_output as one_line_error
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
@@ -12,11 +13,6 @@ runner = CliRunner()
 
 def invoke(*args):
     return runner.invoke(app, list(args))
-
-
-def one_line_error(result):
-    text = result.output.strip()
-    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
 
 
 def test_help_lists_commands_and_exit_codes():

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from hacaudit_cli.main import app
+from cli_helpers import invoke, one_line_error
 from typer.testing import CliRunner
 
 from hacaudit.checkpoint import load_checkpoint
@@ -21,15 +21,6 @@ runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = {"MountainCarContinuous-v0": "mountaincar.toml", "LunarLander-v3": "lunarlander.toml",
             "Pendulum-v1": "pendulum.toml"}
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def one_line_error(result):
-    text = result.stderr.strip()
-    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
 
 
 @pytest.mark.parametrize("env_id", sorted(BUILTIN))

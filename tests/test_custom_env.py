@@ -12,6 +12,7 @@ import json
 
 import numpy as np
 import pytest
+from cli_helpers import invoke, one_line_error
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
@@ -46,15 +47,6 @@ every_episodes = 1000
 [plan]
 every_train_steps = 50
 """
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def one_line_error(result):
-    text = result.stderr.strip()
-    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
 
 
 @pytest.fixture(scope="module")

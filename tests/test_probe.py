@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hacaudit_cli.main import app
+from cli_helpers import invoke, one_line_error
 from test_audit_synth import golden_episodes
 from test_audit_synth import run_started as synth_run_started
 from test_audit_synth import write_log as write_synth_log
@@ -29,15 +29,6 @@ from hacaudit.explain import explain_state
 from hacaudit.recording import LogReader, McapRecorder
 
 runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def one_line_error(result):
-    text = result.stderr.strip()
-    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
 
 
 def make_run(folder: Path, cfg: TrainConfig) -> tuple[Path, Path]:

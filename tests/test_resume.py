@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from cli_helpers import one_line_error_in_output as one_line_error
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
@@ -36,11 +37,6 @@ runner = CliRunner()
 
 def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "hacaudit_cli.main", *args]
-
-
-def one_line_error(result) -> bool:
-    text = result.output.strip()
-    return text.startswith("error:") and "\n" not in text and "Traceback" not in text
 
 
 @pytest.fixture(scope="module")

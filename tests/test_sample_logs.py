@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hacaudit_cli.main import app
-from typer.testing import CliRunner
+from cli_helpers import invoke
 
 from hacaudit import run
 from hacaudit.config import TrainConfig
@@ -18,10 +17,6 @@ from hacaudit.recording import LogReader
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 MC, LL = SAMPLES / "mountaincar", SAMPLES / "lunarlander"
-
-
-def invoke(*args):
-    return CliRunner().invoke(app, [str(a) for a in args])
 
 
 def test_the_samples_are_there_and_small():

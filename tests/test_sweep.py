@@ -12,8 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hacaudit_cli.main import app
-from typer.testing import CliRunner
+from cli_helpers import invoke
 
 from hacaudit.audit.curves import curves_json, learning_curves, run_values
 from hacaudit.audit.runs import (
@@ -39,10 +38,6 @@ TINY = dataclasses.replace(
     env=dataclasses.replace(TrainConfig().env, env_kwargs={"max_episode_steps": 300}),
 )
 TINY = dataclasses.replace(TINY, hac=dataclasses.replace(TINY.hac, warmup_steps=200))
-
-
-def invoke(*args):
-    return CliRunner().invoke(app, [str(a) for a in args])
 
 
 def test_plan_runs_names_folders_and_configs(tmp_path):

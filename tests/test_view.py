@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hacaudit_cli.main import app
+from cli_helpers import invoke
 from typer.testing import CliRunner
 
 from hacaudit import run
@@ -434,10 +434,6 @@ def test_lunar_lander_scene(tmp_path):
 
 
 # --------------------------------------------------------------------------- the command
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
-
-
 def test_view_command_saves_and_warns_in_one_line(tmp_path):
     log = write_run(tmp_path / "np.mcap", plans=False)
     out = tmp_path / "np.rrd"
