@@ -3,13 +3,12 @@
 Logs are written by hand with McapRecorder (as in test_audit_synth.py), so every
 expected value is known; recordings are saved to .rrd files and read back with
 ``rerun.chunk.RrdReader``. The screenshot test renders a recording with the real
-viewer, headless, on the CPU (Vulkan lavapipe); it fails, never skips, without it.
+viewer, headless, on the CPU (Vulkan lavapipe); without it, it is skipped with the command
+that installs it (``tests/system_deps.py``), and fails under ``CI=true``.
 """
 
 from __future__ import annotations
 
-import ctypes.util
-import glob
 import json
 import os
 import shutil
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import invoke
+from system_deps import require_vulkan
 from typer.testing import CliRunner
 
 from hacaudit import run
@@ -53,7 +53,7 @@ runner = CliRunner()
 MC = "MountainCarContinuous-v0"
 LL = "LunarLander-v3"
 H = 5
-APT = "apt-get install -y mesa-vulkan-drivers libvulkan1"
+APT = "bash scripts/install_test_deps.sh"
 
 
 # --------------------------------------------------------------------------- synthetic logs
@@ -499,21 +499,8 @@ def test_conversion_is_deterministic(mc, tmp_path):
 
 
 # --------------------------------------------------------------------------- screenshot
-def vulkan_on_cpu() -> str | None:
-    """Why the viewer cannot render here, or None."""
-    if ctypes.util.find_library("vulkan") is None:
-        return "no Vulkan loader (libvulkan.so.1)"
-    icds = glob.glob("/usr/share/vulkan/icd.d/lvp_icd*.json") + glob.glob(
-        "/etc/vulkan/icd.d/lvp_icd*.json")
-    if not icds:
-        return "no Vulkan CPU driver (lavapipe, lvp_icd*.json)"
-    return None
-
-
 def test_headless_screenshot_of_a_recording(mc, tmp_path):
-    why = vulkan_on_cpu()
-    if why:
-        pytest.fail(f"the viewer needs Vulkan on the CPU: {why}. Install it: {APT}")
+    require_vulkan()
     _, rrd_path, _, _ = mc
     shot = tmp_path / "shot.png"
     r = run_rerun(str(rrd_path), "--headless", "--bind", "127.0.0.1", "--window-size", "1200x700",
