@@ -140,6 +140,10 @@ def train(
             outcome = run.train(cfg, folder, record=record, overwrite=overwrite, final_eval=False,
                                 watchers=watchers, warn=_warn)
         p = outcome.progress
+        if outcome.complete:
+            out.print(f"nothing to resume: the run in {folder} ended ({p.stop_reason}) at "
+                      f"{p.env_steps:,} env steps and was evaluated ({outcome.eval_log})", soft_wrap=True)
+            return
         if outcome.trained:
             out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
                       f"(stopped: {p.stop_reason})")

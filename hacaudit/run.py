@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hacaudit import numerics
 from hacaudit.agent.factory import make_agent
 from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.algo.evaluate import evaluate
@@ -178,6 +179,8 @@ def package_versions() -> dict[str, str]:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = "unknown"
+    out["numerics"] = numerics.describe()
+    out["cpu"] = numerics.cpu_model()
     return out
 
 
@@ -209,6 +212,7 @@ class TrainOutcome:
     config: TrainConfig | None = None  #: the config trained with (goal space completed)
     fault: str = ""  #: why training stopped on a fault (non-finite values), else ""
     trained: bool = True  #: False for a resumed run whose training had already ended
+    complete: bool = False  #: a resumed run that had ended and been evaluated: nothing was done
 
 
 def train(
@@ -332,17 +336,20 @@ def _finish_ended_run(run_dir: Path, ended: RunEnded, final_eval: bool,
     from hacaudit.recording import LogReader
 
     eval_log = run_dir / EVAL_LOG
-    if eval_log.is_file():
-        with contextlib.suppress(LogError):
-            reader = LogReader(eval_log)
-            if not reader.truncated and next(iter(reader.events(EvalResult)), None) is not None:
-                raise ConfigError(f"the run in {run_dir} already ended ({ended.reason}) at env step "
-                                  f"{ended.step:,} and was evaluated: there is nothing to resume")
     t0 = time.perf_counter()
     cfg, state = load_checkpoint(run_dir / CHECKPOINT)
     prog = state["progress"]
     progress = TrainProgress(env_steps=int(prog["env_steps"]), episodes=int(prog["episodes"]),
                              solved_at_step=prog.get("solved_at_step"), stop_reason=str(prog["stop_reason"]))
+    if eval_log.is_file():
+        with contextlib.suppress(LogError):
+            reader = LogReader(eval_log)
+            done = next(iter(reader.events(EvalResult)), None) if not reader.truncated else None
+            if done is not None:  # resuming a finished run is a no-op, so that "resume until done" ends
+                return TrainOutcome(progress=progress, train_log=run_dir / TRAIN_LOG,
+                                    checkpoint=run_dir / CHECKPOINT, eval_log=eval_log, final_eval=done,
+                                    wall_s=0.0, interrupted=False, config=cfg, trained=False,
+                                    complete=True)
     result = None
     if final_eval:
         result = evaluate_checkpoint(run_dir / CHECKPOINT, eval_log, episodes=cfg.eval.episodes,

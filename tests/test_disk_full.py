@@ -34,7 +34,7 @@ def limited(nbytes: int):
 def test_a_full_disk_stops_training_with_exit_5_and_a_readable_log(tmp_path, limit):
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "hacaudit_cli.main", "train", "--steps", "30000", "--out", str(out), "-q"],
-                       preexec_fn=limited(limit), capture_output=True, text=True, timeout=300)
+                       preexec_fn=limited(limit), capture_output=True, text=True, timeout=1200)
     assert r.returncode == 5, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and "Traceback" not in r.stderr

@@ -27,8 +27,12 @@ from hacaudit.errors import LogError
 from hacaudit.recording import LogReader, McapRecorder
 
 runner = CliRunner()
-TIME_LIMIT_S = 20.0  # per command on one file; the intact logs take well under a second
+#: A hostile file may cost a command at most this many times the CPU time that the same
+#: command takes on the intact logs, measured first in the same run (so the bound follows
+#: the machine's speed; CPU time, not wall time, so other load does not count).
+CPU_FACTOR = 20.0
 COUNTS: dict[str, int] = {}
+BUDGET: dict[str, float] = {}  # command -> CPU seconds allowed on one file
 
 
 @pytest.fixture(scope="module")
@@ -39,11 +43,34 @@ def logs(tmp_path_factory) -> dict[str, bytes]:
     return {"train": (out / "train.mcap").read_bytes(), "eval": (out / "eval.mcap").read_bytes()}
 
 
+@pytest.fixture(scope="module", autouse=True)
+def cpu_budget(logs, tmp_path_factory) -> None:
+    """Each command's CPU time on the intact logs (the larger, best of two), times CPU_FACTOR."""
+    folder = tmp_path_factory.mktemp("intact")
+    for kind, data in logs.items():
+        path = folder / f"{kind}.mcap"
+        path.write_bytes(data)
+        for cmd, args in commands(path).items():
+            best = min(cpu_seconds(args)[1] for _ in range(2))
+            BUDGET[cmd] = max(BUDGET.get(cmd, 0.0), best * CPU_FACTOR)
+
+
+def commands(path: Path) -> dict[str, list[str]]:
+    return {"report": ["report", str(path), "--format", "json"],
+            "check": ["check", str(path), "--min-reach-rate", "0.1", "--format", "json"],
+            "view": ["view", str(path), "--save", str(path.with_suffix(".rrd")), "--overwrite"]}
+
+
+def cpu_seconds(args: list[str]):
+    t0 = time.process_time()
+    r = runner.invoke(app, args)
+    return r, time.process_time() - t0
+
+
 def invoke(*args: str):
-    t0 = time.perf_counter()
-    r = runner.invoke(app, list(args))
-    elapsed = time.perf_counter() - t0
-    assert elapsed < TIME_LIMIT_S, f"{args} took {elapsed:.1f} s"
+    r, cpu = cpu_seconds(list(args))
+    assert cpu <= BUDGET[args[0]], (f"{args} took {cpu:.2f} s of CPU, over {CPU_FACTOR:g} times the "
+                                    f"intact logs' ({BUDGET[args[0]] / CPU_FACTOR:.3f} s)")
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert "Traceback" not in r.output
     return r
@@ -69,7 +96,8 @@ def check_file(path: Path, intact: dict | None, view: bool) -> str:
         read_ok = True
     except LogError:
         read_ok = False
-    r = invoke("report", str(path), "--format", "json")
+    cmds = commands(path)
+    r = invoke(*cmds["report"])
     assert r.exit_code in (0, 3), r.output
     if r.exit_code == 3:
         assert one_line_error(r.stderr if r.stderr_bytes else r.output), r.output
@@ -83,11 +111,11 @@ def check_file(path: Path, intact: dict | None, view: bool) -> str:
             # Not flagged: then it must be exactly the intact log's report.
             assert intact is not None and summary(doc, path) == intact, "an unflagged report differs from the intact log's"
             outcome = "intact"
-    c = invoke("check", str(path), "--min-reach-rate", "0.1", "--format", "json")
+    c = invoke(*cmds["check"])
     assert c.exit_code in (0, 1, 3), c.output
     assert (c.exit_code == 3) == (outcome == "refused")
     if view:
-        v = invoke("view", str(path), "--save", str(path.with_suffix(".rrd")), "--overwrite")
+        v = invoke(*cmds["view"])
         assert v.exit_code in (0, 3), v.output
         assert (v.exit_code == 3) == (outcome == "refused")
 
@@ -170,7 +198,7 @@ def test_huge_lengths_stay_within_bounded_memory(logs, tmp_path):
     for name in HUGE:
         path = tmp_path / f"{name}.mcap"
         path.write_bytes(by_name[name])
-        p = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=60)
+        p = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True)
         assert p.returncode in (0, 3), f"{name}: {p.stderr[-500:]}"
         assert "Traceback" not in p.stderr and "MemoryError" not in p.stderr, p.stderr[-500:]
         if p.returncode == 0:
@@ -178,5 +206,5 @@ def test_huge_lengths_stay_within_bounded_memory(logs, tmp_path):
     # The limit is real: a plain 2 GiB allocation fails under it.
     p = subprocess.run([sys.executable, "-c", "import resource\n"
                         "resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))\n"
-                        "b = bytearray(2 << 30)"], capture_output=True, text=True, timeout=60)
+                        "b = bytearray(2 << 30)"], capture_output=True, text=True)
     assert p.returncode != 0 and "MemoryError" in p.stderr

@@ -3,7 +3,8 @@
 import signal
 import subprocess
 import sys
-import time
+
+from progress import episodes_in, wait_for
 
 from hacaudit.checkpoint import load_checkpoint
 from hacaudit.events import EnvStep, EpisodeSummary
@@ -17,15 +18,10 @@ def test_sigint_finishes_log_and_saves_checkpoint(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     log = out / "train.mcap"
-    deadline = time.monotonic() + 60
-    # wait until at least one episode is on disk
-    while time.monotonic() < deadline:
-        if log.exists() and log.stat().st_size > 50_000:
-            break
-        time.sleep(0.2)
-    time.sleep(1.0)
+    # Interrupt once two episodes are on disk (the third is in progress), whatever the speed.
+    assert wait_for(proc, lambda: episodes_in(log) >= 2), proc.stderr.read()[-2000:]
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate()
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     reader = LogReader(log)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_recording import one_of_each
 
-from hacaudit.errors import OutputExistsError
+from hacaudit.errors import LogError, OutputExistsError
 from hacaudit.events import EpisodeSummary, RunStarted
 from hacaudit.recording import LogReader, McapRecorder, PipedRecorder
 
@@ -65,16 +65,18 @@ def test_the_log_is_finished_when_the_trainer_is_killed(tmp_path):
             rec.emit(summary)
         os.kill(os.getpid(), signal.SIGKILL)
     """)
-    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
     assert r.returncode == -9
-    for _ in range(100):  # the child may still be finishing
+    # The recorder's child may still be finishing the log: wait until it is whole. The guard
+    # is a hang detector only (the child takes well under a second).
+    guard = time.monotonic() + 600
+    while time.monotonic() < guard:
         try:
-            reader = LogReader(path)
-            if not reader.truncated:
+            if not LogReader(path).truncated:
                 break
-        except Exception:
+        except LogError:
             pass
-        time.sleep(0.1)
+        time.sleep(0.01)
     reader = LogReader(path)
     assert not reader.truncated
     kinds = [type(e) for e in reader.events()]

@@ -10,19 +10,20 @@ evaluation, must equal the reference's.
 
 from __future__ import annotations
 
+import functools
 import os
 import random
 import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import torch
 from cli_helpers import one_line_error_in_output as one_line_error
 from hacaudit_cli.main import app
+from progress import episodes_in, wait_for
 from typer.testing import CliRunner
 
 from hacaudit.events import EpisodeSummary, EvalResult
@@ -30,7 +31,10 @@ from hacaudit.recording import LogReader
 from hacaudit.recording.compare import event_stream, first_difference
 from hacaudit.resume import RESUME_STATE, load_resume_state
 
-ARGS = ["--seed", "0", "--steps", "4000", "--eval-episodes", "3", "--set", "resume_every_episodes=1", "-q"]
+# The budget can be changed to try the test at other machine speeds: a 4x smaller budget is
+# like a 4x faster machine (the kills are placed by progress, never by time).
+STEPS = os.environ.get("HACAUDIT_KILL_TEST_STEPS", "4000")
+ARGS = ["--seed", "0", "--steps", STEPS, "--eval-episodes", "3", "--set", "resume_every_episodes=1", "-q"]
 KILLS = 5  # the benchmark benchmarks/bench_kill.py adds 20 more, on a full-length run
 runner = CliRunner()
 
@@ -42,9 +46,25 @@ def cli(*args: str) -> list[str]:
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("resume") / "reference"
-    r = subprocess.run(cli("train", *ARGS, "--out", str(out)), capture_output=True, text=True, timeout=300)
+    r = subprocess.run(cli("train", *ARGS, "--out", str(out)), capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     return out
+
+
+def reached(run: Path, phase: str, n: int) -> bool:
+    if phase == "eval":
+        return (run / "eval.mcap").exists()
+    return episodes_in(run / "train.mcap") >= n
+
+
+def kill_points(reference: Path, rng: random.Random) -> list[tuple[str, int]]:
+    """Where each kill comes, by progress: after the training log holds n episodes, with at
+    least 3 training episodes and the final evaluation still to go, so the process is always
+    still running; and one kill once the final evaluation has started."""
+    total = episodes_in(reference / "train.mcap")
+    assert total >= 4, f"the reference run has only {total} episodes: raise HACAUDIT_KILL_TEST_STEPS"
+    ns = sorted(rng.randint(0, total - 3) for _ in range(KILLS - 1))
+    return [("train", n) for n in ns] + [("eval", 0)]
 
 
 def check_killed_log(run: Path, reference: Path) -> None:
@@ -65,31 +85,29 @@ def check_killed_log(run: Path, reference: Path) -> None:
 def test_killed_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path):
     rng = random.Random(20261213)
     run = tmp_path / "run"
-    first = True
-    killed = 0
-    for _ in range(KILLS):
-        if first or not (run / RESUME_STATE).exists():
-            cmd = cli("train", *ARGS, "--out", str(run), "--overwrite")
-        else:
+    for phase, n in kill_points(reference, rng):
+        if (run / RESUME_STATE).exists():
             cmd = cli("train", "--resume", str(run), "-q")
+        else:  # killed before its first resume state: starts over
+            cmd = cli("train", *ARGS, "--out", str(run), "--overwrite")
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        time.sleep(rng.uniform(1.0, 6.0))
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL)
-            killed += 1
-        _, stderr = proc.communicate(timeout=60)
+        alive = wait_for(proc, functools.partial(reached, run, phase, n))
+        assert alive, f"the run ended before its kill ({phase}, {n} episodes): {proc.stderr.read()[-2000:]}"
+        proc.send_signal(signal.SIGKILL)
+        _, stderr = proc.communicate()
         assert "Traceback" not in stderr
-        first = first and not (run / "train.mcap").exists()
         check_killed_log(run, reference)
-    assert killed >= 3, f"only {killed} of {KILLS} runs were still going when their kill came"
     # Resume until done (a run killed before its first resume state starts over).
     cmd = (cli("train", "--resume", str(run), "-q") if (run / RESUME_STATE).exists()
            else cli("train", *ARGS, "--out", str(run), "--overwrite"))
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert first_difference(event_stream(run / "train.mcap"), event_stream(reference / "train.mcap")) is None
     assert first_difference(event_stream(run / "eval.mcap"), event_stream(reference / "eval.mcap")) is None
     assert not LogReader(run / "train.mcap").truncated
+    # and resuming once more is a no-op
+    r = subprocess.run(cli("train", "--resume", str(run), "-q"), capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("nothing to resume"), r.stdout + r.stderr
 
 
 def test_an_interrupted_resume_leaves_the_log_whole(reference, tmp_path):
@@ -109,14 +127,12 @@ def test_an_interrupted_resume_leaves_the_log_whole(reference, tmp_path):
     before = (run / "train.mcap").read_bytes()
     proc = subprocess.Popen(cli("train", "--resume", str(run), "-q"), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
-    while not (run / "train.mcap.resuming").exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
+    wait_for(proc, (run / "train.mcap.resuming").exists)
     proc.kill()
     proc.wait()
     if (run / "train.mcap.resuming").exists():  # caught in the copy phase
         assert (run / "train.mcap").read_bytes() == before
-    r = subprocess.run(cli("train", "--resume", str(run), "-q"), capture_output=True, text=True, timeout=300)
+    r = subprocess.run(cli("train", "--resume", str(run), "-q"), capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert first_difference(event_stream(run / "train.mcap"), event_stream(reference / "train.mcap")) is None
 
@@ -126,9 +142,14 @@ def test_resume_refuses_other_options(reference):
     assert r.exit_code == 2 and one_line_error(r) and "--seed" in r.output
 
 
-def test_a_finished_and_evaluated_run_has_nothing_to_resume(reference):
+def test_resuming_a_finished_and_evaluated_run_is_a_no_op(reference):
+    """A script that resumes until done must not fail on its last call: exit 0, one line."""
+    before = {p.name: p.read_bytes() for p in reference.iterdir() if p.is_file()}
     r = runner.invoke(app, ["train", "--resume", str(reference), "-q"])
-    assert r.exit_code == 2 and one_line_error(r) and "nothing to resume" in r.output
+    assert r.exit_code == 0, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nothing to resume"), r.output
+    assert {p.name: p.read_bytes() for p in reference.iterdir() if p.is_file()} == before
 
 
 def test_a_run_killed_during_its_final_evaluation_is_evaluated(reference, tmp_path):

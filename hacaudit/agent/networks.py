@@ -6,6 +6,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from hacaudit.numerics import matmul
+
 
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...]) -> nn.Sequential:
     layers: list[nn.Module] = []
@@ -78,7 +80,7 @@ class NumpyActor:
         h = x
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            h = h @ w + b
+            h = matmul(h, w) + b
             if i < last:
                 np.maximum(h, 0.0, out=h)
         return np.tanh(h)

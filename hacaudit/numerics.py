@@ -1,0 +1,71 @@
+"""Numerics that give the same bits on any x86-64 CPU with AVX2.
+
+A CPU model changes results in the last bits in three places, and hacaudit pins each:
+
+* **numpy inference** (the agent acts and plans with numpy copies of its actors):
+  ``x @ w`` calls OpenBLAS, whose kernel (and so its summation order) is picked for
+  the CPU at run time. :func:`matmul` uses ``np.einsum`` without BLAS instead: its
+  order is fixed by the numpy build, not by the CPU. (Measured: re-evaluating a
+  LunarLander checkpoint with OpenBLAS's SkylakeX kernel gave another action at
+  step 7 than with its Haswell or Zen kernel; with :func:`matmul`, all agree.)
+* **torch's MKL** (training): its code path is picked for the CPU too. ``MKL_CBWR``
+  (MKL's conditional numerical reproducibility) fixes it to the AVX2 path.
+* **torch's own kernels**: ``ATEN_CPU_CAPABILITY`` fixes ATen's vectorised kernels to
+  their AVX2 build, whatever wider vectors the CPU has.
+
+numpy's elementwise functions (``tanh``) have one implementation for AVX2 and
+AVX-512 CPUs and another for older ones; hence the promise covers CPUs with AVX2
+(x86-64-v3: Intel since Haswell, AMD since Excavator and every Zen). One torch
+thread per process is part of it (``torch.set_num_threads(1)``, as hacaudit sets).
+
+:func:`pin` sets the two variables unless the user set them, and must run before
+torch first calls MKL: ``import hacaudit`` does it. ``HACAUDIT_NUMERICS=native``
+leaves them alone and acts with BLAS: the CPU's fastest paths, the same bits on the
+same machine only.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+PINNED = {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2"}
+OPT_OUT = "HACAUDIT_NUMERICS"
+NATIVE = os.environ.get(OPT_OUT, "").lower() == "native"
+
+
+def pin() -> None:
+    """Fix MKL's and ATen's code paths to AVX2, unless opted out or already set."""
+    if NATIVE:
+        return
+    for key, value in PINNED.items():
+        os.environ.setdefault(key, value)
+
+
+def describe() -> str:
+    """The numerical settings in force, in one line, for a log's metadata."""
+    if NATIVE:
+        return f"{OPT_OUT}=native (BLAS; MKL and ATen as the CPU picks)"
+    return " ".join(f"{key}={os.environ.get(key, '')}" for key in PINNED) + " (einsum inference)"
+
+
+def cpu_model() -> str:
+    """The CPU's model name, as Linux reports it ("unknown" elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"
+
+
+def _fixed_order_matmul(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    return np.einsum("...k,km->...m", x, w)
+
+
+#: ``x @ w`` for a 2-D ``w``: without BLAS, in an order that does not depend on the CPU;
+#: BLAS's own under ``HACAUDIT_NUMERICS=native``.
+matmul = np.matmul if NATIVE else _fixed_order_matmul
