@@ -28,10 +28,14 @@ ALGOS = ("hac-general", "hac")  #: values of TrainConfig.algo
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """An off-policy deterministic actor-critic (TD3 or DDPG) at one level."""
+    """An off-policy actor-critic (TD3, DDPG or SAC) at one level."""
 
     algo: str = "td3"
-    """"td3" (twin critics, delayed actor, target smoothing) or "ddpg"."""
+    """"td3" (twin critics, delayed actor, target smoothing), "ddpg", or "sac" (a squashed
+    Gaussian policy with twin critics and a fixed entropy temperature, as the paper's own
+    code used; it explores by sampling its policy, so the hac.*_noise settings do not apply)."""
+    sac_alpha: float = 0.01
+    """SAC: the entropy temperature, fixed (the paper's code: 0.01)."""
     hidden: tuple[int, ...] = (64, 64)
     """Hidden layer widths of actor and critic."""
     lr_actor: float = 1e-3
@@ -64,8 +68,10 @@ class LearnerConfig:
     paper): the teacher's steps are ordinary transitions."""
 
     def __post_init__(self) -> None:
-        if self.algo not in ("td3", "ddpg"):
-            raise ConfigError(f"learner algo must be 'td3' or 'ddpg', not {self.algo!r}")
+        if self.algo not in ("td3", "ddpg", "sac"):
+            raise ConfigError(f"learner algo must be 'td3', 'ddpg' or 'sac', not {self.algo!r}")
+        if not (self.sac_alpha >= 0 and math.isfinite(self.sac_alpha)):
+            raise ConfigError(f"sac_alpha must be finite and not negative, not {self.sac_alpha}")
         _positive(self, "lr_actor", "lr_critic", "tau", "batch_size", "policy_delay", "buffer_size")
         if not (self.bc_weight >= 0 and math.isfinite(self.bc_weight)):
             raise ConfigError(f"bc_weight must be finite and not negative, not {self.bc_weight}")

@@ -94,9 +94,8 @@ class EndGoalAgent(HierarchicalAgent):
     # ---- acting -----------------------------------------------------------
 
     def propose(self, state: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None) -> Goal:
-        a = self.top.act(self.top_input(state))
-        if noise > 0 and rng is not None:
-            a = np.clip(a + rng.normal(0.0, noise, size=a.shape), -1.0, 1.0)
+        x = self.top_input(state)
+        a = self.top.explore(x, noise, rng) if noise > 0 and rng is not None else self.top.act(x)
         return Goal(self.goal_centre + a * self.goal_half, NO_REWARD)
 
     def plan_batch(self, states: np.ndarray, max_goals: int, stop_when_stable: bool = True) -> list[PlanResult]:

@@ -150,10 +150,10 @@ class HierarchicalAgent:
     # ---- acting -----------------------------------------------------------
 
     def propose(self, state: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None) -> Goal:
-        """The top policy's goal from ``state`` (with Gaussian noise in normalised units)."""
-        a = self.top.act(self.top_input(state))
-        if noise > 0 and rng is not None:
-            a = np.clip(a + rng.normal(0.0, noise, size=a.shape), -1.0, 1.0)
+        """The top policy's goal from ``state``; exploring (see :meth:`Learner.explore`) when
+        ``noise`` > 0 and an ``rng`` is given."""
+        x = self.top_input(state)
+        a = self.top.explore(x, noise, rng) if noise > 0 and rng is not None else self.top.act(x)
         return Goal(self.goal_centre + a[:-1] * self.goal_half, self.reward_centre + float(a[-1]) * self.reward_half)
 
     def act(
@@ -165,10 +165,8 @@ class HierarchicalAgent:
         rng: np.random.Generator | None = None,
     ) -> np.ndarray:
         """The bottom policy's normalised action (in [-1, 1])."""
-        a = self.bottom.act(self.bottom_input(state, goal.state, remaining))
-        if noise > 0 and rng is not None:
-            a = np.clip(a + rng.normal(0.0, noise, size=a.shape), -1.0, 1.0)
-        return a
+        x = self.bottom_input(state, goal.state, remaining)
+        return self.bottom.explore(x, noise, rng) if noise > 0 and rng is not None else self.bottom.act(x)
 
     def plan(self, state: np.ndarray, max_goals: int, stop_when_stable: bool = True) -> PlanResult:
         """The agent's intended future from ``state``, without touching the env.

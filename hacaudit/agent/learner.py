@@ -1,4 +1,4 @@
-"""TD3 / DDPG on normalised inputs and actions: the learner at each level.
+"""TD3, DDPG or SAC on normalised inputs and actions: the learner at each level.
 
 The learner only does arithmetic: it samples its buffer, takes gradient steps
 and returns a metrics dict. It knows nothing about goals or logs.
@@ -11,13 +11,18 @@ import copy
 import numpy as np
 import torch
 
-from hacaudit.agent.networks import Actor, Critic, NumpyActor
+from hacaudit.agent.networks import Actor, Critic, GaussianActor, NumpyActor
 from hacaudit.config import LearnerConfig
 from hacaudit.replay import ReplayBuffer
 
 
 class Learner:
     """Actor, twin critic, targets and optimisers of one level.
+
+    ``cfg.algo``: "td3" and "ddpg" learn a deterministic actor and explore with
+    Gaussian noise on its action; "sac" learns a squashed Gaussian policy with a fixed
+    entropy temperature (``cfg.sac_alpha``, as in the paper's code) and explores by
+    sampling it.
 
     ``q_low`` / ``q_high`` clip the bootstrapped target (the bottom level's Q
     lies in [-H, 0] by construction; clipping keeps early estimates sane).
@@ -35,8 +40,8 @@ class Learner:
         self.cfg = cfg
         self.action_dim = action_dim
         self.q_low, self.q_high = q_low, q_high
-        n_heads = 2 if cfg.algo == "td3" else 1
-        self.actor = Actor(obs_dim, action_dim, cfg.hidden)
+        n_heads = 1 if cfg.algo == "ddpg" else 2
+        self.actor = (GaussianActor if cfg.algo == "sac" else Actor)(obs_dim, action_dim, cfg.hidden)
         self.critic = Critic(obs_dim, action_dim, cfg.hidden, n_heads=n_heads)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -57,24 +62,27 @@ class Learner:
         """Deterministic action for one normalised input."""
         return self.policy(x)
 
+    def explore(self, x: np.ndarray, noise: float, rng: np.random.Generator) -> np.ndarray:
+        """An exploring action: SAC samples its policy; TD3 and DDPG add Gaussian noise of
+        std ``noise`` to the deterministic action. Either way in [-1, 1]."""
+        if self.cfg.algo == "sac":
+            return self.policy.sample(x, rng)
+        a = self.policy(x)
+        return np.clip(a + rng.normal(0.0, noise, size=a.shape), -1.0, 1.0)
+
     def train(self, n_updates: int) -> dict[str, float]:
         """``n_updates`` gradient steps; returns mean losses and Q statistics."""
         if n_updates <= 0 or len(self.buffer) < self.cfg.batch_size:
             return {}
         cfg = self.cfg
-        delay = cfg.policy_delay if cfg.algo == "td3" else 1
+        delay = cfg.policy_delay if cfg.algo == "td3" else 1  # DDPG and SAC: every step
         closs = aloss = 0.0
         n_actor = 0
         q_sum, q_min, q_max = 0.0, np.inf, -np.inf
         for _ in range(n_updates):
             obs, act, rew, nobs, disc = (torch.from_numpy(x) for x in self.buffer.sample(cfg.batch_size))
             with torch.no_grad():
-                nact = self.actor_target(nobs)
-                if cfg.algo == "td3" and cfg.target_noise > 0:
-                    noise = torch.randn(nact.shape, generator=self._torch_gen) * cfg.target_noise
-                    nact = (nact + noise.clamp(-cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1, 1)
-                q_next = self.critic_target(nobs, nact).min(dim=0).values
-                target = (rew + disc * q_next).clamp(self.q_low, self.q_high)
+                target = (rew + disc * self._next_value(nobs)).clamp(self.q_low, self.q_high)
             qs = self.critic(obs, act)
             loss = (qs - target).pow(2).mean(dim=1).sum()
             self.critic_opt.zero_grad(set_to_none=True)
@@ -87,8 +95,12 @@ class Learner:
             q_max = max(q_max, float(q0.max()))
             self.updates += 1
             if self.updates % delay == 0:
-                pi, pre = self.actor.forward_preact(obs)
-                q_pi = self.critic(obs, pi)[0]
+                if cfg.algo == "sac":  # maximise min Q - alpha log pi over the policy's own samples
+                    pi, logp, pre = self.actor.sample(obs, self._torch_gen)
+                    q_pi = self.critic(obs, pi).min(dim=0).values - cfg.sac_alpha * logp
+                else:
+                    pi, pre = self.actor.forward_preact(obs)
+                    q_pi = self.critic(obs, pi)[0]
                 if self.demos is not None and len(self.demos) >= cfg.batch_size:
                     d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
                     bc = (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
@@ -112,6 +124,20 @@ class Learner:
             "q_min": q_min,
             "q_max": q_max,
         }
+
+    def _next_value(self, nobs: torch.Tensor) -> torch.Tensor:
+        """The bootstrapped value of the next inputs: min over the target critics of
+        TD3's smoothed target action, DDPG's target action, or (SAC) an action of the
+        current policy, less alpha times its log-density."""
+        cfg = self.cfg
+        if cfg.algo == "sac":
+            nact, nlogp, _ = self.actor.sample(nobs, self._torch_gen)
+            return self.critic_target(nobs, nact).min(dim=0).values - cfg.sac_alpha * nlogp
+        nact = self.actor_target(nobs)
+        if cfg.algo == "td3" and cfg.target_noise > 0:
+            noise = torch.randn(nact.shape, generator=self._torch_gen) * cfg.target_noise
+            nact = (nact + noise.clamp(-cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1, 1)
+        return self.critic_target(nobs, nact).min(dim=0).values
 
     def _all_tensors(self) -> list[torch.Tensor]:
         nets = (self.actor, self.critic, self.actor_target, self.critic_target)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from torch import nn
@@ -35,6 +37,42 @@ class Actor(nn.Module):
         return torch.tanh(u), u
 
 
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  #: SAC's log std is clamped to this range
+_HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
+
+
+class GaussianActor(nn.Module):
+    """SAC's squashed Gaussian policy: tanh(mean + std * eps); deterministically tanh(mean).
+
+    One MLP gives the mean and the log std of each action dimension (in that order).
+    """
+
+    def __init__(self, in_dim: int, action_dim: int, hidden: tuple[int, ...]):
+        super().__init__()
+        self.action_dim = action_dim
+        self.net = mlp(in_dim, 2 * action_dim, hidden)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net(x)[..., : self.action_dim])
+
+    def forward_preact(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(deterministic action, pre-tanh mean)."""
+        u = self.net(x)[..., : self.action_dim]
+        return torch.tanh(u), u
+
+    def sample(self, x: torch.Tensor, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(action, its log-density, pre-tanh mean), reparameterised: the gradient flows
+        through the action."""
+        out = self.net(x)
+        mean, log_std = out[..., : self.action_dim], out[..., self.action_dim:].clamp(LOG_STD_MIN, LOG_STD_MAX)
+        eps = torch.randn(mean.shape, generator=gen)
+        u = mean + log_std.exp() * eps
+        # log N(u; mean, std) minus log|d tanh(u)/du| = log(1 - tanh(u)^2), written stably
+        log_jac = 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))
+        logp = (-0.5 * eps.pow(2) - log_std - _HALF_LOG_2PI - log_jac).sum(dim=-1)
+        return torch.tanh(u), logp, mean
+
+
 class Critic(nn.Module):
     """``n_heads`` independent Q(x, a) networks evaluated together.
 
@@ -65,22 +103,39 @@ class Critic(nn.Module):
 
 
 class NumpyActor:
-    """A frozen numpy copy of an :class:`Actor`.
+    """A frozen numpy copy of an :class:`Actor` or a :class:`GaussianActor`.
 
     One-state inference in numpy is several times faster than in torch, and the
-    agent queries its policies once per env step and K times per plan.
+    agent queries its policies once per env step and K times per plan. The matmuls
+    are :func:`hacaudit.numerics.matmul` (the same bits on any CPU with AVX2).
     """
 
-    def __init__(self, actor: Actor):
+    def __init__(self, actor: Actor | GaussianActor):
         linears = [m for m in actor.net if isinstance(m, nn.Linear)]
         self.weights = [m.weight.detach().numpy().astype(np.float64).T.copy() for m in linears]
         self.biases = [m.bias.detach().numpy().astype(np.float64).copy() for m in linears]
+        #: a GaussianActor's action size (its last layer also gives the log std); else None
+        self.gaussian = actor.action_dim if isinstance(actor, GaussianActor) else None
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def _out(self, x: np.ndarray) -> np.ndarray:
         h = x
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             h = matmul(h, w) + b
             if i < last:
                 np.maximum(h, 0.0, out=h)
-        return np.tanh(h)
+        return h
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """The deterministic action(s)."""
+        h = self._out(x)
+        return np.tanh(h if self.gaussian is None else h[..., : self.gaussian])
+
+    def sample(self, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """A GaussianActor's random action: tanh(mean + std * eps), eps drawn from ``rng``."""
+        if self.gaussian is None:
+            raise TypeError("a deterministic actor has no action distribution to sample")
+        h = self._out(x)
+        n = self.gaussian
+        std = np.exp(np.clip(h[..., n:], LOG_STD_MIN, LOG_STD_MAX))
+        return np.tanh(h[..., :n] + std * rng.standard_normal(std.shape))
