@@ -108,7 +108,7 @@ def prepare(cfg: TrainConfig, warn: Callable[[str], None] | None = None):
     from hacaudit.envs.derive import complete_spec
 
     env = make_env(cfg)
-    teacher = make_teacher(cfg.teacher, cfg.env.env_id, env) if cfg.teacher_enabled else None
+    teacher = make_teacher(cfg.teacher, cfg.env.env_id, env, warn) if cfg.teacher_enabled else None
     if teacher is not None:
         check_teacher(teacher, cfg.teacher, make_env(cfg), cfg.seed)
     if not cfg.env.complete:

@@ -38,7 +38,10 @@ def make_env(env_id: str, discrete: bool = False):
     return gym.make(env_id)
 
 
-# name, algo, env id, kwargs of the algorithm, policy_kwargs, train steps, discrete LunarLander
+# name, algo, env id, kwargs of the algorithm, policy_kwargs, train steps. PPO and A2C start with
+# orthogonal weights whose action layer has gain 0.01, so that their actions are nearly 0 and
+# would hardly depend on the activation or squashing; ortho_init=False gives most of them the
+# plain PyTorch initialisation instead.
 MODELS = [
     ("sac_pendulum_64-64", "SAC", PEND, {}, {"net_arch": [64, 64]}, 300),
     ("sac_pendulum_empty", "SAC", PEND, {}, {"net_arch": []}, 0),
@@ -54,15 +57,23 @@ MODELS = [
     ("ddpg_pendulum_elu_32", "DDPG", PEND, {}, {"net_arch": [32], "activation_fn": nn.ELU}, 300),
     ("ddpg_lunarlander_leakyrelu_24", "DDPG", LL, {}, {"net_arch": [24], "activation_fn": nn.LeakyReLU}, 0),
     ("ppo_pendulum_default", "PPO", PEND, {}, {}, 256),
-    ("ppo_mountaincar_relu_32-32", "PPO", MC, {}, {"net_arch": [32, 32], "activation_fn": nn.ReLU}, 0),
-    ("ppo_lunarlander_empty", "PPO", LL, {}, {"net_arch": []}, 0),
-    ("ppo_pendulum_sde", "PPO", PEND, {"use_sde": True}, {"net_arch": [32]}, 256),
-    ("ppo_lunarlander_sde_squash", "PPO", LL, {"use_sde": True}, {"net_arch": [32], "squash_output": True}, 0),
-    ("ppo_mountaincar_dict_silu", "PPO", MC, {}, {"net_arch": {"pi": [32], "vf": [16]},
+    ("ppo_mountaincar_relu_32-32", "PPO", MC, {}, {"ortho_init": False, "net_arch": [32, 32], "activation_fn": nn.ReLU}, 0),
+    ("ppo_lunarlander_empty", "PPO", LL, {}, {"ortho_init": False, "net_arch": []}, 0),
+    ("ppo_pendulum_sde", "PPO", PEND, {"use_sde": True}, {"ortho_init": False, "net_arch": [32]}, 256),
+    ("ppo_lunarlander_sde_squash", "PPO", LL, {"use_sde": True}, {"net_arch": [32], "squash_output": True, "ortho_init": False}, 0),
+    ("ppo_mountaincar_dict_silu", "PPO", MC, {}, {"ortho_init": False, "net_arch": {"pi": [32], "vf": [16]},
                                                    "activation_fn": nn.SiLU}, 0),
     ("a2c_pendulum_default", "A2C", PEND, {}, {}, 200),
-    ("a2c_mountaincar_elu_16", "A2C", MC, {}, {"net_arch": [16], "activation_fn": nn.ELU}, 0),
-    ("a2c_lunarlander_sde_gelu", "A2C", LL, {"use_sde": True}, {"net_arch": [32], "activation_fn": nn.GELU}, 0),
+    ("a2c_mountaincar_elu_16", "A2C", MC, {}, {"ortho_init": False, "net_arch": [16], "activation_fn": nn.ELU}, 0),
+    ("a2c_lunarlander_sde_gelu", "A2C", LL, {"use_sde": True}, {"ortho_init": False, "net_arch": [32], "activation_fn": nn.GELU}, 0),
+    ("sac_pendulum_sde_clip005_32", "SAC", PEND, {"use_sde": True}, {"net_arch": [32], "clip_mean": 0.05}, 300),
+    ("sac_lunarlander_sde_64-64", "SAC", LL, {"use_sde": True}, {"net_arch": [64, 64]}, 300),
+    ("sac_mountaincar_sigmoid_8", "SAC", MC, {}, {"net_arch": [8], "activation_fn": nn.Sigmoid}, 0),
+    ("td3_lunarlander_8-8-8", "TD3", LL, {}, {"net_arch": [8, 8, 8]}, 0),
+    ("ddpg_mountaincar_empty", "DDPG", MC, {}, {"net_arch": []}, 0),
+    ("ppo_lunarlander_64-64", "PPO", LL, {}, {"net_arch": [64, 64]}, 256),
+    ("ppo_mountaincar_selu_8", "PPO", MC, {}, {"ortho_init": False, "net_arch": [8], "activation_fn": nn.SELU}, 0),
+    ("a2c_pendulum_sde_softplus", "A2C", PEND, {"use_sde": True}, {"ortho_init": False, "net_arch": [16], "activation_fn": nn.Softplus}, 0),
 ]
 VECNORMALIZE = [
     ("ppo_pendulum_vecnormalize", "PPO", PEND, {}, {"net_arch": [32]}, 512),
@@ -85,7 +96,8 @@ SMALL = {  # keep rollouts and replay buffers tiny: the files stay small and fas
 
 
 def observations(env, seed: int) -> np.ndarray:
-    """Half from a seeded random rollout, half drawn around it (wider than the rollout's range)."""
+    """Half from a seeded random rollout, half drawn around it, at least +-2 on every value (SB3 does
+    not clip observations, and inputs that small, such as MountainCar's, would hardly test the layers)."""
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
     seen = [obs]
@@ -96,7 +108,7 @@ def observations(env, seed: int) -> np.ndarray:
         if term or trunc:
             obs, _ = env.reset(seed=seed + len(seen))
     seen = np.asarray(seen, dtype=np.float32)
-    centre, spread = seen.mean(axis=0), seen.std(axis=0) * 3 + 0.1
+    centre, spread = seen.mean(axis=0), np.maximum(seen.std(axis=0) * 3, 2.0)
     wide = centre + spread * rng.uniform(-1, 1, size=(N_OBS - len(seen), seen.shape[1]))
     return np.concatenate([seen, wide.astype(np.float32)])
 

@@ -21,7 +21,7 @@ _HEURISTICS: dict[str, Callable[[object], Teacher]] = {
 SPECS = "heuristic, none or module:callable (or sb3:PATH.zip)"
 
 
-def make_teacher(name: str, env_id: str, env) -> Teacher | None:
+def make_teacher(name: str, env_id: str, env, warn: Callable[[str], None] | None = None) -> Teacher | None:
     """The teacher called ``name`` for ``env``.
 
     * ``"none"``: no teacher;
@@ -29,8 +29,10 @@ def make_teacher(name: str, env_id: str, env) -> Teacher | None:
     * ``"module:callable"``: a function taking an observation, an object with
       ``__call__(obs)``, or a class (instantiated with no argument) whose
       instances are such callables;
-    * ``"sb3:PATH.zip"``: a Stable-Baselines3 SAC, TD3/DDPG or PPO/A2C MLP policy,
-      loaded without unpickling (:mod:`hacaudit.teachers.sb3`).
+    * ``"sb3:PATH.zip"`` (or ``"sb3:PATH.zip?vecnormalize=STATS.pkl"``): a
+      Stable-Baselines3 SAC, TD3/DDPG or PPO/A2C MLP policy, loaded without
+      running code from the files (:mod:`hacaudit.teachers.sb3`); ``warn`` hears
+      its one-line warnings.
     """
     if name == "none":
         return None
@@ -43,14 +45,14 @@ def make_teacher(name: str, env_id: str, env) -> Teacher | None:
                 "or sb3:PATH.zip"
             ) from None
     if name.startswith("sb3:"):
-        from hacaudit.teachers.sb3 import load_sb3_actor
+        from hacaudit.teachers.sb3 import load_sb3_teacher
 
         path = name[len("sb3:"):]
         if not path:
             raise ConfigError("teacher 'sb3:' names no file: use sb3:PATH.zip")
         if env is None:
             raise ConfigError(f"teacher {name!r} needs the env's spaces")
-        return load_sb3_actor(path, env.observation_space, env.action_space, spec=name)
+        return load_sb3_teacher(path, env.observation_space, env.action_space, warn=warn)
     if ":" not in name:
         raise ConfigError(f"unknown teacher {name!r}: use {SPECS}")
     obj = load_object(name, "teacher")

@@ -1,34 +1,75 @@
-"""Stable-Baselines3 policies as teachers, loaded without unpickling anything.
+"""Stable-Baselines3 policies as teachers, loaded without running code from the file.
 
 ``SAC.load`` / ``PPO.load`` unpickle several fields of the saved model and so run
-whatever code a planted payload carries. This module never does: it opens the
-``.zip`` with :mod:`zipfile`, loads ``policy.pth`` (the policy's state dict) with
-``torch.load(weights_only=True)``, reads the ``data`` JSON file as plain JSON
-(its base64 ``:serialized:`` fields are left alone), and rebuilds the
-deterministic actor from the state-dict keys in numpy. No other member of the
-archive is read, and stable-baselines3 itself is not needed.
+whatever code a planted payload carries. This module never does. It opens the
+``.zip`` with :mod:`zipfile` and reads two members:
 
-Supported: MLP policies (``MlpPolicy``, the flatten features extractor) of
+* ``data``, as plain JSON. SB3 writes each field it cannot put in JSON as base64
+  cloudpickle (``:serialized:``, left alone here) *beside* plain copies of its
+  attributes, and those plain fields say what the policy is:
+  ``policy_class.__module__`` and the class name in ``policy_class.__init__``,
+  the action and observation spaces (``:type:``, ``_shape``, ``low``, ``high``,
+  ``n``), ``use_sde``, and ``policy_kwargs`` (``net_arch``, ``activation_fn``,
+  ``squash_output``, ``clip_mean``).
+* ``policy.pth``, the policy's state dict, with ``torch.load(weights_only=True)``.
 
-* SAC: ``actor.latent_pi.{i}``, ``actor.mu`` (or ``actor.mu.0`` with gSDE);
-  action = tanh(mu), rescaled to the action box;
-* TD3 and DDPG: ``actor.mu.{i}``, tanh output, rescaled to the action box;
-* PPO and A2C: ``mlp_extractor.shared_net.{i}`` (old versions),
-  ``mlp_extractor.policy_net.{i}``, ``action_net``; action = the Gaussian mean,
-  clipped to the action box (tanh and rescaled with ``squash_output``).
+The deterministic actor is then rebuilt in numpy, as ``model.predict(obs,
+deterministic=True)`` computes it:
 
-The activation comes from ``policy_kwargs.activation_fn`` in ``data`` (SB3 writes
-its class name there in clear), else the algorithm's default (ReLU for SAC and
-TD3, Tanh for PPO and A2C). Observation normalisation by a ``VecNormalize``
-wrapper is not part of the model file and is not applied.
+* SAC (``stable_baselines3.sac.policies``): ``actor.latent_pi`` (empty with
+  ``net_arch=[]``), then ``actor.mu``; with gSDE and ``clip_mean > 0`` (2.0 by
+  default) ``actor.mu.0`` followed by a clip to +-clip_mean. Action = tanh,
+  rescaled to the action box.
+* TD3 and DDPG (``stable_baselines3.td3.policies``): the ``actor.mu`` chain,
+  tanh, rescaled to the action box.
+* PPO and A2C (``stable_baselines3.common.policies``, ``ActorCriticPolicy``):
+  ``mlp_extractor.policy_net``, then ``action_net``; the Gaussian mean (also
+  with gSDE), clipped to the action box, or with ``squash_output`` tanh and
+  rescaled.
+
+The activation is ``policy_kwargs.activation_fn`` (a ``torch.nn`` class name),
+else SB3's default (ReLU for SAC and TD3, Tanh for PPO and A2C). Only policies
+with a Box action space are teachers: a DQN, or a PPO/A2C policy over a
+Discrete, MultiDiscrete or MultiBinary space, is refused, whatever its size.
+The model's action box must be the env's.
+
+**Observation normalisation.** A model trained under ``VecNormalize`` acts on
+normalised observations, and the statistics are not in the ``.zip``: SB3 saves
+them apart (``VecNormalize.save``, a pickle of the whole wrapper). Give them as
+``sb3:MODEL.zip?vecnormalize=STATS.pkl``. That pickle is read by a restricted
+unpickler that imports nothing and calls nothing but numpy's array and dtype
+reconstruction: the VecNormalize and RunningMeanStd objects (and the gymnasium
+spaces and numpy random generators the wrapper carries) become inert records
+of their pickled state, any other global in the file refuses it, and only
+``obs_rms.mean``, ``obs_rms.var``, ``epsilon``, ``clip_obs`` and ``norm_obs``
+are used. Without the statistics, a model whose ``data`` shows signs of
+``VecNormalize`` (a PPO/A2C ``_last_original_obs``, or a last observation
+outside the observation box) loads with one warning line saying so.
+
+Every way the archive can be damaged (a cut file, a broken central directory, a
+bad CRC, an undecompressable member, a member that is a directory, missing
+members, ``data`` that is not a JSON object, weights of the wrong shape or
+type) raises :class:`~hacaudit.errors.ConfigError` with one line.
+stable-baselines3 itself is not needed.
 """
 
 from __future__ import annotations
 
+import base64
+import binascii
+import importlib
 import io
 import json
+import lzma
+import math
+import pickle
 import re
+import stat
+import struct
+import warnings
 import zipfile
+import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,15 +77,47 @@ import numpy as np
 
 from hacaudit.errors import ConfigError
 
-_ACTIVATIONS = {
+# What zipfile, zlib, lzma and bz2 raise on a damaged archive: BadZipFile (also for
+# a bad CRC, found when a member is read to its end), zlib.error and LZMAError from
+# the decompressors, EOFError for a member cut short, OSError from bz2 and seeks,
+# ValueError/struct.error/OverflowError from nonsense offsets and sizes,
+# NotImplementedError for an unknown compression method, RuntimeError for an
+# encrypted member, KeyError for a name in the directory that the archive lacks.
+_ARCHIVE_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, lzma.LZMAError, EOFError, OSError,
+                   ValueError, struct.error, OverflowError, NotImplementedError, RuntimeError, KeyError,
+                   IndexError, MemoryError)
+# What a hostile or damaged pickle makes the restricted unpickler raise.
+_PICKLE_ERRORS = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError,
+                  struct.error, RecursionError, MemoryError, OverflowError)
+_MAX_MEMBER = 256 * 2**20  # bytes a member may declare; an MLP policy is far smaller
+_MAX_STATS = 16 * 2**20
+
+
+def _erf(x):
+    return np.frompyfunc(math.erf, 1, 1)(x).astype(np.float64)
+
+
+_ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "ReLU": lambda x: np.maximum(x, 0.0),
     "Tanh": np.tanh,
     "ELU": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
     "LeakyReLU": lambda x: np.where(x > 0, x, 0.01 * x),
     "SiLU": lambda x: x / (1.0 + np.exp(-x)),
+    "GELU": lambda x: 0.5 * x * (1.0 + _erf(x / math.sqrt(2.0))),
+    "SELU": lambda x: 1.0507009873554805 * np.where(x > 0, x, 1.6732632423543772 * np.expm1(np.minimum(x, 0.0))),
+    "Softplus": lambda x: np.where(x > 20.0, x, np.log1p(np.exp(np.minimum(x, 20.0)))),
     "Sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
     "Identity": lambda x: x,
 }
+
+# policy_class.__module__ -> the family of policy, and the MLP classes of that module
+_FAMILIES = {
+    "stable_baselines3.sac.policies": ("sac", {"SACPolicy", "MlpPolicy"}),
+    "stable_baselines3.td3.policies": ("td3", {"TD3Policy", "MlpPolicy"}),
+    "stable_baselines3.common.policies": ("ppo", {"ActorCriticPolicy"}),
+    "stable_baselines3.dqn.policies": ("dqn", {"DQNPolicy", "MlpPolicy"}),
+}
+_DEFAULT_ACTIVATION = {"sac": "ReLU", "td3": "ReLU", "ppo": "Tanh"}
 
 
 @dataclass
@@ -59,10 +132,15 @@ class SB3Actor:
     clip_mean: float  #: SAC with gSDE: the mean is clipped to +-clip_mean first (0: no clip)
     act_low: np.ndarray
     act_high: np.ndarray
+    obs_mean: np.ndarray | None = None  #: VecNormalize statistics, when given
+    obs_scale: np.ndarray | None = None  #: sqrt(var + epsilon)
+    clip_obs: float = np.inf
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         act = _ACTIVATIONS[self.activation]
         x = np.asarray(obs, dtype=np.float64).reshape(-1)
+        if self.obs_mean is not None:
+            x = np.clip((x - self.obs_mean) / self.obs_scale, -self.clip_obs, self.clip_obs)
         for w, b in self.hidden:
             x = act(w @ x + b)
         w, b = self.head
@@ -83,51 +161,237 @@ class SB3Actor:
         return int(self.head[0].shape[0])
 
 
-def load_sb3_actor(path: str | Path, observation_space, action_space, spec: str = "") -> SB3Actor:
-    """The actor of the SB3 model at ``path``, checked against the env's spaces."""
+def load_sb3_teacher(text: str, observation_space, action_space,
+                     warn: Callable[[str], None] | None = None) -> SB3Actor:
+    """The teacher ``sb3:TEXT``: ``PATH.zip``, or ``PATH.zip?vecnormalize=STATS.pkl``."""
+    name = f"sb3:{text}"
+    path, stats = text, None
+    if "?" in text and not Path(text).is_file():
+        path, _, query = text.rpartition("?")
+        key, eq, value = query.partition("=")
+        if key != "vecnormalize" or not eq or not value:
+            raise ConfigError(f"teacher {name!r}: unknown option {query!r} (the one option is ?vecnormalize=STATS.pkl)")
+        stats = value
+    return load_sb3_actor(path, observation_space, action_space, spec=name, vecnormalize=stats, warn=warn)
+
+
+def load_sb3_actor(path: str | Path, observation_space, action_space, spec: str = "",
+                   vecnormalize: str | Path | None = None,
+                   warn: Callable[[str], None] | None = None) -> SB3Actor:
+    """The actor of the SB3 model at ``path``, checked against the env's spaces.
+
+    ``vecnormalize``: the file ``VecNormalize.save`` wrote during its training,
+    read with a restricted unpickler. Every problem is a one-line ConfigError.
+    """
     name = spec or f"sb3:{path}"
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"teacher {name!r}: no such file {str(path)!r}")
-    if not zipfile.is_zipfile(path):
-        raise ConfigError(f"teacher {name!r}: {str(path)!r} is not a zip archive (SB3 saves models as .zip)")
-    with zipfile.ZipFile(path) as zf:
-        members = set(zf.namelist())
-        if "policy.pth" not in members:
-            raise ConfigError(f"teacher {name!r}: the archive has no policy.pth, so it is not an SB3 model")
-        state = _load_weights(zf.read("policy.pth"), name)
-        data = _read_data(zf.read("data")) if "data" in members else {}
-    actor = _build(state, data, name, action_space)
+    blobs = _read_archive(Path(path), name)
+    data = _read_data(blobs["data"], name)
+    desc = _describe(data, name)
+    state = _load_weights(blobs["policy.pth"], name)
+    actor = _build(state, desc, name)
     n_obs = int(np.prod(observation_space.shape))
+    if desc.obs_shape is not None and int(np.prod(desc.obs_shape)) != n_obs:
+        raise ConfigError(f"teacher {name!r}: the policy was trained on observations of shape "
+                          f"{tuple(desc.obs_shape)}, the env's have {n_obs} values")
     if actor.obs_dim != n_obs:
         raise ConfigError(f"teacher {name!r}: the policy takes {actor.obs_dim} observation values, the env has {n_obs}")
+    if int(np.prod(desc.act_shape)) != actor.act_dim:
+        raise ConfigError(f"teacher {name!r}: policy.pth outputs {actor.act_dim} action values, its data says "
+                          f"action shape {tuple(desc.act_shape)}")
     n_act = int(np.prod(action_space.shape))
     if actor.act_dim != n_act:
         raise ConfigError(f"teacher {name!r}: the policy outputs {actor.act_dim} action values, the env takes {n_act}")
+    _use_action_box(actor, desc, action_space, name)
+    if vecnormalize is not None:
+        _apply_statistics(actor, load_vecnormalize(vecnormalize, name), n_obs, name)
+    elif warn is not None and (hint := _normalisation_hint(data, desc)):
+        warn(f"teacher {name!r}: {hint}, so it was probably trained under VecNormalize, whose statistics are "
+             f"not in the .zip: it acts on raw observations here; give them with sb3:PATH.zip?vecnormalize=STATS.pkl")
     return actor
+
+
+# --- the archive ------------------------------------------------------------------------------
+
+
+def _read_archive(path: Path, name: str) -> dict[str, bytes]:
+    """The ``data`` and ``policy.pth`` members of the zip, every damage a ConfigError."""
+    where = str(path)
+    try:
+        if not path.is_file():
+            raise ConfigError(f"teacher {name!r}: no such file {where!r}")
+        if not zipfile.is_zipfile(path):
+            raise ConfigError(f"teacher {name!r}: {where!r} is not a zip archive (SB3 saves models as .zip)")
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            if infos and min(i.header_offset for i in infos) != 0:
+                # the last directory in a cut file can be that of policy.pth, itself a zip, found inside
+                raise ConfigError(f"teacher {name!r}: {where!r} is a damaged zip archive: its directory covers "
+                                  f"only a part of the file (cut short, or an archive inside another)")
+            out = {}
+            for member in ("data", "policy.pth"):
+                found = [i for i in infos if i.filename == member]
+                if not found:
+                    dirs = [i for i in infos if i.filename.rstrip("/") == member]
+                    what = "as a directory" if dirs else "at all"
+                    raise ConfigError(f"teacher {name!r}: the archive has no {member} file ({what}), "
+                                      f"so it is not an SB3 model")
+                if len(found) > 1:
+                    raise ConfigError(f"teacher {name!r}: the archive holds {member} {len(found)} times")
+                out[member] = _read_member(zf, found[0], name)
+            return out
+    except ConfigError:
+        raise
+    except _ARCHIVE_ERRORS as e:
+        raise ConfigError(f"teacher {name!r}: {where!r} is a damaged zip archive: {_first_line(e)}") from None
+
+
+def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> bytes:
+    kind = stat.S_IFMT(info.external_attr >> 16)
+    if info.is_dir() or (kind and kind != stat.S_IFREG):
+        raise ConfigError(f"teacher {name!r}: {info.filename} in the archive is not a plain file")
+    if info.flag_bits & 0x1:
+        raise ConfigError(f"teacher {name!r}: {info.filename} in the archive is encrypted")
+    if info.file_size > _MAX_MEMBER:
+        raise ConfigError(f"teacher {name!r}: {info.filename} in the archive claims {info.file_size} bytes")
+    return zf.read(info)  # checks the CRC: a BadZipFile on a mismatch
+
+
+def _read_data(blob: bytes, name: str) -> dict:
+    """The ``data`` file as plain JSON; its cloudpickled fields stay base64 text."""
+    try:
+        data = json.loads(blob.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise ConfigError(f"teacher {name!r}: the archive's data file is not JSON: {_first_line(e)}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"teacher {name!r}: the archive's data file is not a JSON object (SB3 writes one)")
+    return data
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__
+
+
+# --- what data says ---------------------------------------------------------------------------
+
+
+@dataclass
+class _Description:
+    family: str  #: "sac", "td3" or "ppo"
+    use_sde: bool
+    kwargs: dict
+    act_shape: tuple[int, ...]
+    act_low: np.ndarray | None
+    act_high: np.ndarray | None
+    obs_shape: tuple[int, ...] | None
+    obs_low: np.ndarray | None
+    obs_high: np.ndarray | None
+
+
+def _describe(data: dict, name: str) -> _Description:
+    pc = data.get("policy_class")
+    module = pc.get("__module__") if isinstance(pc, dict) else None
+    if not isinstance(module, str):
+        raise ConfigError(f"teacher {name!r}: the archive's data names no policy class, so it is not an SB3 model")
+    cls = _class_name(pc)
+    family, mlp = _FAMILIES.get(module, (None, set()))
+    if family is None or (cls is not None and cls not in mlp):
+        raise ConfigError(f"teacher {name!r}: the policy is {module}.{cls or '?'}; supported are SB3's MLP "
+                          f"policies of SAC, TD3/DDPG and PPO/A2C")
+    act = data.get("action_space")
+    kind = _space_kind(act)
+    if kind != "Box":
+        if kind is None:
+            raise ConfigError(f"teacher {name!r}: the archive's data has no readable action_space")
+        n = act.get("n") if kind == "Discrete" else act.get("nvec", act.get("n"))
+        size = f"({n})" if isinstance(n, (int, str, list)) else ""
+        raise ConfigError(f"teacher {name!r}: the policy chooses among discrete actions (its data names a "
+                          f"{kind}{size} action space); a teacher must give the env's continuous Box actions")
+    act_shape = _shape(act.get("_shape"))
+    if act_shape is None:
+        raise ConfigError(f"teacher {name!r}: the archive's action_space has no readable _shape")
+    obs = data.get("observation_space")
+    obs_kind = _space_kind(obs)
+    if obs_kind not in (None, "Box"):
+        raise ConfigError(f"teacher {name!r}: the policy observes a {obs_kind} space; an MLP teacher needs a Box")
+    obs_shape = _shape(obs.get("_shape")) if obs_kind else None
+    use_sde = data.get("use_sde", False)
+    if not isinstance(use_sde, bool):
+        raise ConfigError(f"teacher {name!r}: the archive's data has use_sde = {use_sde!r}, not true or false")
+    kwargs = data.get("policy_kwargs", {})
+    if not isinstance(kwargs, dict):
+        raise ConfigError(f"teacher {name!r}: the archive's policy_kwargs is not an object")
+    extractor = kwargs.get("features_extractor_class")
+    if extractor is not None and "FlattenExtractor" not in str(extractor):
+        raise ConfigError(f"teacher {name!r}: only MLP policies are supported (features extractor {extractor})")
+    obs_low, obs_high = (_bound(obs, "observation_space", k, obs_shape, name) if obs_kind else None
+                         for k in ("low", "high"))
+    return _Description(family, use_sde, kwargs, act_shape, _bound(act, "action_space", "low", act_shape, name),
+                        _bound(act, "action_space", "high", act_shape, name), obs_shape, obs_low, obs_high)
+
+
+def _class_name(pc: dict) -> str | None:
+    """The class name in ``__init__``'s text, ``"<function SACPolicy.__init__ at 0x...>"``."""
+    m = re.match(r"<function (\w+)\.__init__ at ", str(pc.get("__init__", "")))
+    return m.group(1) if m else None
+
+
+def _space_kind(space) -> str | None:
+    """``"Box"``, ``"Discrete"``, ...: the class in ``:type:``, ``"<class 'gymnasium.spaces.box.Box'>"``."""
+    if not isinstance(space, dict):
+        return None
+    m = re.fullmatch(r"<class '(?:gymnasium|gym)\.spaces\.\w+\.(\w+)'>", str(space.get(":type:", "")))
+    return m.group(1) if m else None
+
+
+def _shape(value) -> tuple[int, ...] | None:
+    if isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value):
+        return tuple(value)
+    return None
+
+
+def _bound(space: dict, what: str, key: str, shape, name: str) -> np.ndarray | None:
+    """A space's bound, written by SB3 as numpy's text ("[-1. -1. -8.]") or as a list; None if absent."""
+    value = space.get(key)
+    if shape is None or value is None:
+        return None
+    try:
+        if isinstance(value, str):
+            tokens = value.replace("[", " ").replace("]", " ").split()
+            arr = np.array([float(t) for t in tokens], dtype=np.float64)
+        else:
+            arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (ValueError, TypeError, OverflowError):
+        arr = None
+    if arr is None or arr.size != int(np.prod(shape)):
+        raise ConfigError(f"teacher {name!r}: the archive's {what}.{key} {str(value)[:60]!r} is not "
+                          f"{int(np.prod(shape))} numbers")
+    return arr
+
+
+# --- the weights ------------------------------------------------------------------------------
 
 
 def _load_weights(blob: bytes, name: str) -> dict[str, np.ndarray]:
     import torch
 
     try:
-        state = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many kinds; all mean "not loadable safely"
-        text = str(e).strip()
-        first = text.splitlines()[0] if text else type(e).__name__
-        raise ConfigError(f"teacher {name!r}: policy.pth does not load as weights only: {first}") from None
-    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        with warnings.catch_warnings():  # a deprecation warning would be a second line on stderr
+            warnings.simplefilter("ignore")
+            state = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+    except Exception as e:  # torch's unpickler and zip reader raise many kinds; all mean "not loadable safely"
+        raise ConfigError(f"teacher {name!r}: policy.pth does not load as weights only: {_first_line(e)}") from None
+    if not isinstance(state, dict):
         raise ConfigError(f"teacher {name!r}: policy.pth is not a state dict of tensors")
-    return {str(k): v.detach().to(torch.float64).numpy() for k, v in state.items()}
-
-
-def _read_data(blob: bytes) -> dict:
-    """The ``data`` file as plain JSON; its cloudpickled fields stay base64 text."""
-    try:
-        data = json.loads(blob.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        return {}
-    return data if isinstance(data, dict) else {}
+    out = {}
+    for k, v in state.items():
+        if not isinstance(k, str) or not isinstance(v, torch.Tensor):
+            raise ConfigError(f"teacher {name!r}: policy.pth is not a state dict of tensors")
+        if v.layout != torch.strided or v.is_quantized or not v.dtype.is_floating_point:
+            raise ConfigError(f"teacher {name!r}: policy.pth holds {k} as a {v.dtype} {v.layout} tensor, "
+                              f"not plain floats")
+        out[k] = v.detach().to(torch.float64).numpy()
+    return out
 
 
 def _chain(state: dict[str, np.ndarray], prefix: str) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -139,69 +403,249 @@ def _chain(state: dict[str, np.ndarray], prefix: str) -> list[tuple[np.ndarray, 
 
 def _linear(state, prefix):
     w = state[f"{prefix}.weight"]
-    return w, state.get(f"{prefix}.bias", np.zeros(w.shape[0]))
+    return w, state.get(f"{prefix}.bias", np.zeros(w.shape[:1]))
 
 
-def _build(state: dict[str, np.ndarray], data: dict, name: str, action_space) -> SB3Actor:
+def _build(state: dict[str, np.ndarray], desc: _Description, name: str) -> SB3Actor:
     extractor = [k for k in state if "features_extractor" in k]
     if extractor:
-        raise ConfigError(
-            f"teacher {name!r}: only MLP policies are supported (the policy has a trained features "
-            f"extractor: {extractor[0]})"
-        )
-    kwargs = data.get("policy_kwargs") if isinstance(data.get("policy_kwargs"), dict) else {}
-    if any(k.startswith("actor.latent_pi.") for k in state):
-        algo, default_act, squash = "sac", "ReLU", True
+        raise ConfigError(f"teacher {name!r}: only MLP policies are supported (the policy has a trained features "
+                          f"extractor: {extractor[0]})")
+    kwargs, family = desc.kwargs, desc.family
+    clip_mean, squash = 0.0, True
+    if family == "sac":
         hidden = _chain(state, "actor.latent_pi")
-        if "actor.mu.weight" in state:
-            head, clip_mean = _linear(state, "actor.mu"), 0.0
-        elif "actor.mu.0.weight" in state:  # gSDE: mu followed by a Hardtanh
-            head = _linear(state, "actor.mu.0")
-            value = kwargs.get("clip_mean", 2.0)
-            clip_mean = float(value) if isinstance(value, (int, float)) else 2.0
-        else:
-            raise ConfigError(f"teacher {name!r}: SAC policy without actor.mu weights")
-    elif "actor.mu.0.weight" in state:
-        algo, default_act, squash, clip_mean = "td3", "ReLU", True, 0.0
+        if desc.use_sde:
+            clip_mean = kwargs.get("clip_mean", 2.0)
+            if isinstance(clip_mean, bool) or not isinstance(clip_mean, (int, float)) or not clip_mean >= 0:
+                raise ConfigError(f"teacher {name!r}: policy_kwargs.clip_mean = {clip_mean!r} is not a number >= 0")
+        mu = "actor.mu.0" if clip_mean > 0 else "actor.mu"  # gSDE: the mean layer, then a Hardtanh
+        _expect(state, f"{mu}.weight", "SAC", name)
+        head = _linear(state, mu)
+    elif family == "td3":
+        _expect(state, "actor.mu.0.weight", "TD3/DDPG", name)
         layers = _chain(state, "actor.mu")
         hidden, head = layers[:-1], layers[-1]
-    elif "action_net.weight" in state:
-        algo, default_act, clip_mean = "ppo", "Tanh", 0.0
-        squash = bool(kwargs.get("squash_output", False) is True)
+    else:
+        _expect(state, "action_net.weight", "PPO/A2C", name)
+        squash = kwargs.get("squash_output", False)
+        if not isinstance(squash, bool):
+            raise ConfigError(f"teacher {name!r}: policy_kwargs.squash_output = {squash!r} is not true or false")
         hidden = _chain(state, "mlp_extractor.shared_net") + _chain(state, "mlp_extractor.policy_net")
         head = _linear(state, "action_net")
-    else:
-        some = ", ".join(sorted(state)[:4])
-        raise ConfigError(
-            f"teacher {name!r}: not a SAC, TD3/DDPG or PPO/A2C MLP policy (state-dict keys: {some}...)"
-        )
-    activation = _activation(kwargs.get("activation_fn"), default_act, name)
+    activation = _activation(kwargs.get("activation_fn"), _DEFAULT_ACTIVATION[family], name)
     _check_shapes(hidden, head, name)
-    low = np.asarray(action_space.low, dtype=np.float64).reshape(-1)
-    high = np.asarray(action_space.high, dtype=np.float64).reshape(-1)
-    if squash and not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
-        raise ConfigError(f"teacher {name!r}: a squashed ({algo}) policy needs a bounded action space")
-    return SB3Actor(algo, hidden, head, activation, squash, clip_mean, low, high)
+    _check_net_arch(kwargs.get("net_arch"), hidden, name)
+    if squash and (desc.act_low is None or desc.act_high is None or
+                   not (np.all(np.isfinite(desc.act_low)) and np.all(np.isfinite(desc.act_high)))):
+        raise ConfigError(f"teacher {name!r}: a squashed ({family}) policy needs a bounded action box in its data")
+    return SB3Actor(family, hidden, head, activation, squash, float(clip_mean),
+                    np.full(head[0].shape[:1], -np.inf), np.full(head[0].shape[:1], np.inf))
+
+
+def _expect(state, key: str, what: str, name: str) -> None:
+    if key not in state:
+        raise ConfigError(f"teacher {name!r}: policy.pth lacks {key}, which the {what} policy its data names has")
 
 
 def _check_shapes(hidden, head, name: str) -> None:
     layers = hidden + [head]
+    for w, b in layers:
+        if w.ndim != 2 or b.shape != w.shape[:1]:
+            raise ConfigError(f"teacher {name!r}: a layer has weight {w.shape} and bias {b.shape}")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+            raise ConfigError(f"teacher {name!r}: policy.pth holds non-finite weights")
     for (w0, _), (w1, _) in zip(layers, layers[1:]):
         if w1.shape[1] != w0.shape[0]:
             raise ConfigError(f"teacher {name!r}: layer shapes do not chain ({w0.shape} then {w1.shape})")
-    for w, b in layers:
-        if w.ndim != 2 or b.shape != (w.shape[0],):
-            raise ConfigError(f"teacher {name!r}: a layer has weight {w.shape} and bias {b.shape}")
+
+
+def _check_net_arch(net_arch, hidden, name: str) -> None:
+    """The hidden sizes against ``net_arch`` (a list, or a dict with ``pi``), where data gives it."""
+    pi = net_arch.get("pi") if isinstance(net_arch, dict) else net_arch
+    if not (isinstance(pi, list) and all(isinstance(n, int) for n in pi)):
+        return  # absent (SB3's default) or an old layout: the shapes were checked above
+    sizes = [int(w.shape[0]) for w, _ in hidden]
+    if sizes != pi:
+        raise ConfigError(f"teacher {name!r}: policy.pth has hidden layers {sizes}, its data says net_arch {pi}")
 
 
 def _activation(value, default: str, name: str) -> str:
     """The activation's class name from ``policy_kwargs.activation_fn`` ("<class 'torch.nn....ReLU'>")."""
     if value is None:
         return default
-    text = value if isinstance(value, str) else str(value)
-    m = re.search(r"([A-Za-z0-9_]+)'?>?\s*$", text.strip())
-    found = m.group(1) if m else text
-    if found not in _ACTIVATIONS:
+    m = re.fullmatch(r"<class 'torch\.nn\.(?:modules\.\w+\.)?(\w+)'>", str(value).strip())
+    if not m or m.group(1) not in _ACTIVATIONS:
         known = ", ".join(sorted(_ACTIVATIONS))
-        raise ConfigError(f"teacher {name!r}: activation {text!r} is not supported (known: {known})")
-    return found
+        raise ConfigError(f"teacher {name!r}: activation {str(value)[:80]!r} is not supported (known: {known})")
+    return m.group(1)
+
+
+def _use_action_box(actor: SB3Actor, desc: _Description, action_space, name: str) -> None:
+    """The model's action box (it rescales or clips to it), which must be the env's."""
+    low = np.asarray(action_space.low, dtype=np.float64).reshape(-1)
+    high = np.asarray(action_space.high, dtype=np.float64).reshape(-1)
+    if desc.act_low is not None and desc.act_high is not None:
+        if not (np.allclose(desc.act_low, low, rtol=1e-6, atol=1e-6, equal_nan=True)
+                and np.allclose(desc.act_high, high, rtol=1e-6, atol=1e-6, equal_nan=True)):
+            raise ConfigError(f"teacher {name!r}: the policy acts in the box {desc.act_low.tolist()} .. "
+                              f"{desc.act_high.tolist()}, the env's is {low.tolist()} .. {high.tolist()}")
+        low, high = desc.act_low, desc.act_high
+    actor.act_low, actor.act_high = low, high
+
+
+# --- VecNormalize statistics ------------------------------------------------------------------
+
+
+class _Record:
+    """A pickled object of an allowed class, as its pickled arguments and state; nothing of it runs."""
+
+    kind = ""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.state = args, None
+
+    def __setstate__(self, state):
+        self.state = state
+
+
+_RECORDS: dict[str, type] = {}
+
+
+def _record_type(kind: str) -> type:
+    if kind not in _RECORDS:
+        _RECORDS[kind] = type(f"_Record_{kind}", (_Record,), {"kind": kind})
+    return _RECORDS[kind]
+
+
+def _numpy_function(module: str, attr: str):
+    for candidate in (module, module.replace("numpy.core", "numpy._core"), module.replace("numpy._core", "numpy.core")):
+        try:
+            return getattr(importlib.import_module(candidate), attr)
+        except (ImportError, AttributeError):
+            continue
+    raise pickle.UnpicklingError(f"numpy has no {module}.{attr}")
+
+
+# The globals a numpy array pickles with: these alone are real.
+_NUMPY_GLOBALS = {("numpy", "dtype"), ("numpy", "ndarray")} | {
+    (f"numpy.{core}.{mod}", attr) for core in ("core", "_core")
+    for mod, attr in (("multiarray", "_reconstruct"), ("multiarray", "scalar"), ("numeric", "_frombuffer"))}
+# The classes a VecNormalize file holds besides arrays: they become inert records.
+_RECORD_GLOBALS = {
+    ("stable_baselines3.common.vec_env.vec_normalize", "VecNormalize"): "VecNormalize",
+    ("stable_baselines3.common.running_mean_std", "RunningMeanStd"): "RunningMeanStd",
+    **{(f"{gym}.spaces.box", "Box"): "Box" for gym in ("gymnasium", "gym")},
+    **{("numpy.random._pickle", f): "rng" for f in ("__generator_ctor", "__bit_generator_ctor",
+                                                     "__randomstate_ctor")},
+    **{(f"numpy.random._{m.lower()}", m): "rng" for m in ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")},
+    ("numpy.random.bit_generator", "SeedSequence"): "rng",
+    ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence"): "rng",
+}
+
+
+class _Refused(pickle.UnpicklingError):
+    pass
+
+
+class _RestrictedUnpickler(pickle.Unpickler):
+    """Only numpy's array reconstruction is real; allowed classes become records; anything else refuses."""
+
+    def __init__(self, file, records: bool):
+        super().__init__(file)
+        self.records = records
+
+    def find_class(self, module, name):
+        if (module, name) in _NUMPY_GLOBALS:
+            return _numpy_function(module, name)
+        if self.records and (module, name) in _RECORD_GLOBALS:
+            return _record_type(_RECORD_GLOBALS[(module, name)])
+        raise _Refused(f"it refers to {module}.{name}, which is not allowed here")
+
+    def persistent_load(self, pid):
+        raise _Refused("it holds a persistent reference")
+
+
+def _restricted_loads(blob: bytes, records: bool):
+    return _RestrictedUnpickler(io.BytesIO(blob), records).load()
+
+
+@dataclass
+class VecNormalizeStats:
+    """The observation statistics of a VecNormalize file."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    epsilon: float
+    clip_obs: float
+    norm_obs: bool
+
+
+def load_vecnormalize(path: str | Path, name: str = "") -> VecNormalizeStats:
+    """The observation statistics in the file ``VecNormalize.save`` writes, without running its code."""
+    where = str(path)
+    label = f"teacher {name!r}: vecnormalize file {where!r}" if name else f"vecnormalize file {where!r}"
+    try:
+        blob = Path(path).read_bytes() if Path(path).stat().st_size <= _MAX_STATS else None
+    except OSError as e:
+        raise ConfigError(f"{label} cannot be read: {e.strerror or _first_line(e)}") from None
+    if blob is None:
+        raise ConfigError(f"{label} is larger than {_MAX_STATS} bytes")
+    try:
+        obj = _restricted_loads(blob, records=True)
+    except _Refused as e:
+        raise ConfigError(f"{label} is refused: {e}") from None
+    except _PICKLE_ERRORS as e:
+        raise ConfigError(f"{label} is not a VecNormalize pickle: {_first_line(e)}") from None
+    if not isinstance(obj, _Record) or obj.kind != "VecNormalize" or not isinstance(obj.state, dict):
+        raise ConfigError(f"{label} does not hold a VecNormalize object")
+    st = obj.state
+    rms = st.get("obs_rms")
+    if not (isinstance(rms, _Record) and rms.kind == "RunningMeanStd" and isinstance(rms.state, dict)):
+        raise ConfigError(f"{label} has no obs_rms statistics (a Dict observation space is not supported)")
+    mean, var = rms.state.get("mean"), rms.state.get("var")
+    eps, clip, norm = st.get("epsilon", 1e-8), st.get("clip_obs", 10.0), st.get("norm_obs", True)
+    floats = all(isinstance(a, np.ndarray) and a.dtype.kind == "f" for a in (mean, var))
+    if not floats or mean.shape != var.shape or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var))) \
+            or np.any(var < 0):
+        raise ConfigError(f"{label}: obs_rms.mean and var are not finite float arrays of one shape (var >= 0)")
+    if not all(isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) for v in (eps, clip)) \
+            or not (eps >= 0 and clip > 0) or not isinstance(norm, (bool, np.bool_)):
+        raise ConfigError(f"{label}: epsilon {eps!r}, clip_obs {clip!r} or norm_obs {norm!r} is impossible")
+    return VecNormalizeStats(mean.astype(np.float64).reshape(-1), var.astype(np.float64).reshape(-1),
+                             float(eps), float(clip), bool(norm))
+
+
+def _apply_statistics(actor: SB3Actor, stats: VecNormalizeStats, n_obs: int, name: str) -> None:
+    if stats.mean.size != n_obs:
+        raise ConfigError(f"teacher {name!r}: the VecNormalize statistics are for {stats.mean.size} observation "
+                          f"values, the env has {n_obs}")
+    if stats.norm_obs:
+        actor.obs_mean, actor.obs_scale = stats.mean, np.sqrt(stats.var + stats.epsilon)
+        actor.clip_obs = stats.clip_obs
+
+
+def _normalisation_hint(data: dict, desc: _Description) -> str | None:
+    """What in ``data`` suggests the model was trained on normalised observations, if anything.
+
+    PPO and A2C set ``_last_original_obs`` only under VecNormalize. SAC and TD3
+    always set it, so for them the last observation is decoded (numpy arrays
+    only) and compared with the observation box: normalised values fall outside.
+    """
+    original = data.get("_last_original_obs")
+    if desc.family == "ppo" and isinstance(original, dict) and original.get(":serialized:"):
+        return "its data keeps the last original (unnormalised) observation"
+    last = data.get("_last_obs")
+    if desc.obs_low is None or desc.obs_high is None or not isinstance(last, dict):
+        return None
+    try:
+        obs = _restricted_loads(base64.b64decode(str(last.get(":serialized:", "")), validate=True), records=False)
+    except (binascii.Error, *_PICKLE_ERRORS):
+        return None
+    if not (isinstance(obs, np.ndarray) and obs.dtype.kind == "f" and obs.size
+            and obs.size % desc.obs_low.size == 0):
+        return None
+    obs = obs.astype(np.float64).reshape(-1, desc.obs_low.size)
+    span = np.where(np.isfinite(desc.obs_high - desc.obs_low), desc.obs_high - desc.obs_low, np.inf)
+    outside = (obs < desc.obs_low - 1e-3 * span) | (obs > desc.obs_high + 1e-3 * span)
+    return "its last observation lies outside the observation box" if outside.any() else None
