@@ -443,3 +443,14 @@ def test_mutated_zips_on_the_command_line_exit_2_with_one_line_and_write_nothing
         assert not out.exists(), spec
     assert sorted(p.name for p in (tmp_path / "in").iterdir()) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in"]
+
+
+def test_a_real_sb3_teacher_trains_and_warns_in_one_line_without_its_statistics(tmp_path):
+    """Through the CLI: the VecNormalize model without its statistics trains, with one warning line."""
+    name = "ppo_pendulum_vecnormalize"
+    r = invoke("train", "--env", "Pendulum-v1", "--teacher", f"sb3:{zip_of(name)}", "--steps", 200,
+               "--eval-episodes", 1, "--out", tmp_path / "run", "-q")
+    assert r.exit_code == 0, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning:") and "?vecnormalize=STATS.pkl" in lines[0]
+    assert (tmp_path / "run" / "checkpoint.pt").is_file()
