@@ -61,7 +61,7 @@ def guarded(fn):
 def train(
     config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
     env: str | None = typer.Option(None, help="Env id: a built-in one, or any registered gymnasium env with Box spaces (its goal space is then derived). Default: MountainCarContinuous-v0."),
-    teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip (a Stable-Baselines3 model, loaded without unpickling). Default: heuristic."),
+    teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip[?vecnormalize=STATS.pkl] (a Stable-Baselines3 model, loaded without running code from it). Default: heuristic."),
     algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (default), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher)."),
     seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
     steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),

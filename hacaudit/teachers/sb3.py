@@ -218,7 +218,8 @@ def _read_archive(path: Path, name: str) -> dict[str, bytes]:
     where = str(path)
     try:
         if not path.is_file():
-            raise ConfigError(f"teacher {name!r}: no such file {where!r}")
+            what = "is not a file" if path.exists() else "does not exist"
+            raise ConfigError(f"teacher {name!r}: no such file {where!r} (it {what})")
         if not zipfile.is_zipfile(path):
             raise ConfigError(f"teacher {name!r}: {where!r} is not a zip archive (SB3 saves models as .zip)")
         with zipfile.ZipFile(path) as zf:
