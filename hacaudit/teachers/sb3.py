@@ -220,6 +220,10 @@ def _read_archive(path: Path, name: str) -> dict[str, bytes]:
         if not path.is_file():
             what = "is not a file" if path.exists() else "does not exist"
             raise ConfigError(f"teacher {name!r}: no such file {where!r} (it {what})")
+        try:
+            path.open("rb").close()
+        except OSError as e:  # is_zipfile would call an unreadable file "not a zip"
+            raise ConfigError(f"teacher {name!r}: {where!r} cannot be read: {e.strerror or _first_line(e)}") from None
         if not zipfile.is_zipfile(path):
             raise ConfigError(f"teacher {name!r}: {where!r} is not a zip archive (SB3 saves models as .zip)")
         with zipfile.ZipFile(path) as zf:
@@ -520,7 +524,7 @@ def _record_type(kind: str) -> type:
 
 
 def _numpy_function(module: str, attr: str):
-    for candidate in (module, module.replace("numpy.core", "numpy._core"), module.replace("numpy._core", "numpy.core")):
+    for candidate in (module.replace("numpy.core", "numpy._core"), module.replace("numpy._core", "numpy.core")):
         try:
             return getattr(importlib.import_module(candidate), attr)
         except (ImportError, AttributeError):
