@@ -28,7 +28,8 @@ from cli_helpers import invoke, one_line_error
 
 from hacaudit.errors import ConfigError
 from hacaudit.teachers import make_teacher
-from hacaudit.teachers.sb3 import _ACTIVATIONS, load_sb3_actor, load_vecnormalize
+from hacaudit.teachers.sb3 import _ACTIVATIONS, load_sb3_actor
+from hacaudit.teachers.vecnormalize import load_vecnormalize
 
 DATA = Path(__file__).parent / "data" / "sb3"
 MANIFEST = json.loads((DATA / "manifest.json").read_text())

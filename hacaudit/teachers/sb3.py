@@ -36,15 +36,18 @@ The model's action box must be the env's.
 **Observation normalisation.** A model trained under ``VecNormalize`` acts on
 normalised observations, and the statistics are not in the ``.zip``: SB3 saves
 them apart (``VecNormalize.save``, a pickle of the whole wrapper). Give them as
-``sb3:MODEL.zip?vecnormalize=STATS.pkl``. That pickle is read by a restricted
-unpickler that imports nothing and calls nothing but numpy's array and dtype
-reconstruction: the VecNormalize and RunningMeanStd objects (and the gymnasium
-spaces and numpy random generators the wrapper carries) become inert records
-of their pickled state, any other global in the file refuses it, and only
-``obs_rms.mean``, ``obs_rms.var``, ``epsilon``, ``clip_obs`` and ``norm_obs``
-are used. Without the statistics, a model whose ``data`` shows signs of
-``VecNormalize`` (a PPO/A2C ``_last_original_obs``, or a last observation
-outside the observation box) loads with one warning line saying so.
+``sb3:MODEL.zip?vecnormalize=STATS.pkl``. That pickle is read by the restricted
+unpickler of :mod:`hacaudit.teachers.vecnormalize`, which calls nothing but
+numpy's array and dtype reconstruction: the VecNormalize and RunningMeanStd
+objects (and the gymnasium spaces and numpy random generators the wrapper
+carries) become inert records of their pickled state, any other global in the
+file refuses it, and only ``obs_rms.mean``, ``obs_rms.var``, ``epsilon``,
+``clip_obs`` and ``norm_obs`` are used. Observations are then normalised as
+VecNormalize does: ``clip((obs - mean) / sqrt(var + epsilon), +-clip_obs)``.
+Without the statistics, a model whose ``data`` shows signs of ``VecNormalize``
+(a PPO/A2C ``_last_original_obs``, or a last observation, decoded by the same
+unpickler with numpy arrays alone allowed, outside the observation box) loads
+with one warning line saying so.
 
 Every way the archive can be damaged (a cut file, a broken central directory, a
 bad CRC, an undecompressable member, a member that is a directory, missing
@@ -57,12 +60,10 @@ from __future__ import annotations
 
 import base64
 import binascii
-import importlib
 import io
 import json
 import lzma
 import math
-import pickle
 import re
 import stat
 import struct
@@ -76,6 +77,13 @@ from pathlib import Path
 import numpy as np
 
 from hacaudit.errors import ConfigError
+from hacaudit.teachers.vecnormalize import (
+    PICKLE_ERRORS,
+    VecNormalizeStats,
+    first_line,
+    load_vecnormalize,
+    restricted_loads,
+)
 
 # What zipfile, zlib, lzma and bz2 raise on a damaged archive: BadZipFile (also for
 # a bad CRC, found when a member is read to its end), zlib.error and LZMAError from
@@ -86,11 +94,7 @@ from hacaudit.errors import ConfigError
 _ARCHIVE_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, lzma.LZMAError, EOFError, OSError,
                    ValueError, struct.error, OverflowError, NotImplementedError, RuntimeError, KeyError,
                    IndexError, MemoryError)
-# What a hostile or damaged pickle makes the restricted unpickler raise.
-_PICKLE_ERRORS = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError,
-                  struct.error, RecursionError, MemoryError, OverflowError)
 _MAX_MEMBER = 256 * 2**20  # bytes a member may declare; an MLP policy is far smaller
-_MAX_STATS = 16 * 2**20
 
 
 def _erf(x):
@@ -223,7 +227,7 @@ def _read_archive(path: Path, name: str) -> dict[str, bytes]:
         try:
             path.open("rb").close()
         except OSError as e:  # is_zipfile would call an unreadable file "not a zip"
-            raise ConfigError(f"teacher {name!r}: {where!r} cannot be read: {e.strerror or _first_line(e)}") from None
+            raise ConfigError(f"teacher {name!r}: {where!r} cannot be read: {e.strerror or first_line(e)}") from None
         if not zipfile.is_zipfile(path):
             raise ConfigError(f"teacher {name!r}: {where!r} is not a zip archive (SB3 saves models as .zip)")
         with zipfile.ZipFile(path) as zf:
@@ -247,7 +251,7 @@ def _read_archive(path: Path, name: str) -> dict[str, bytes]:
     except ConfigError:
         raise
     except _ARCHIVE_ERRORS as e:
-        raise ConfigError(f"teacher {name!r}: {where!r} is a damaged zip archive: {_first_line(e)}") from None
+        raise ConfigError(f"teacher {name!r}: {where!r} is a damaged zip archive: {first_line(e)}") from None
 
 
 def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> bytes:
@@ -266,15 +270,10 @@ def _read_data(blob: bytes, name: str) -> dict:
     try:
         data = json.loads(blob.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
-        raise ConfigError(f"teacher {name!r}: the archive's data file is not JSON: {_first_line(e)}") from None
+        raise ConfigError(f"teacher {name!r}: the archive's data file is not JSON: {first_line(e)}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"teacher {name!r}: the archive's data file is not a JSON object (SB3 writes one)")
     return data
-
-
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return text.splitlines()[0] if text else type(e).__name__
 
 
 # --- what data says ---------------------------------------------------------------------------
@@ -385,7 +384,7 @@ def _load_weights(blob: bytes, name: str) -> dict[str, np.ndarray]:
             warnings.simplefilter("ignore")
             state = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
     except Exception as e:  # torch's unpickler and zip reader raise many kinds; all mean "not loadable safely"
-        raise ConfigError(f"teacher {name!r}: policy.pth does not load as weights only: {_first_line(e)}") from None
+        raise ConfigError(f"teacher {name!r}: policy.pth does not load as weights only: {first_line(e)}") from None
     if not isinstance(state, dict):
         raise ConfigError(f"teacher {name!r}: policy.pth is not a state dict of tensors")
     out = {}
@@ -502,125 +501,6 @@ def _use_action_box(actor: SB3Actor, desc: _Description, action_space, name: str
 # --- VecNormalize statistics ------------------------------------------------------------------
 
 
-class _Record:
-    """A pickled object of an allowed class, as its pickled arguments and state; nothing of it runs."""
-
-    kind = ""
-
-    def __init__(self, *args, **kwargs):
-        self.args, self.state = args, None
-
-    def __setstate__(self, state):
-        self.state = state
-
-
-_RECORDS: dict[str, type] = {}
-
-
-def _record_type(kind: str) -> type:
-    if kind not in _RECORDS:
-        _RECORDS[kind] = type(f"_Record_{kind}", (_Record,), {"kind": kind})
-    return _RECORDS[kind]
-
-
-def _numpy_function(module: str, attr: str):
-    for candidate in (module.replace("numpy.core", "numpy._core"), module.replace("numpy._core", "numpy.core")):
-        try:
-            return getattr(importlib.import_module(candidate), attr)
-        except (ImportError, AttributeError):
-            continue
-    raise pickle.UnpicklingError(f"numpy has no {module}.{attr}")
-
-
-# The globals a numpy array pickles with: these alone are real.
-_NUMPY_GLOBALS = {("numpy", "dtype"), ("numpy", "ndarray")} | {
-    (f"numpy.{core}.{mod}", attr) for core in ("core", "_core")
-    for mod, attr in (("multiarray", "_reconstruct"), ("multiarray", "scalar"), ("numeric", "_frombuffer"))}
-# The classes a VecNormalize file holds besides arrays: they become inert records.
-_RECORD_GLOBALS = {
-    ("stable_baselines3.common.vec_env.vec_normalize", "VecNormalize"): "VecNormalize",
-    ("stable_baselines3.common.running_mean_std", "RunningMeanStd"): "RunningMeanStd",
-    **{(f"{gym}.spaces.box", "Box"): "Box" for gym in ("gymnasium", "gym")},
-    **{("numpy.random._pickle", f): "rng" for f in ("__generator_ctor", "__bit_generator_ctor",
-                                                     "__randomstate_ctor")},
-    **{(f"numpy.random._{m.lower()}", m): "rng" for m in ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")},
-    ("numpy.random.bit_generator", "SeedSequence"): "rng",
-    ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence"): "rng",
-}
-
-
-class _Refused(pickle.UnpicklingError):
-    pass
-
-
-class _RestrictedUnpickler(pickle.Unpickler):
-    """Only numpy's array reconstruction is real; allowed classes become records; anything else refuses."""
-
-    def __init__(self, file, records: bool):
-        super().__init__(file)
-        self.records = records
-
-    def find_class(self, module, name):
-        if (module, name) in _NUMPY_GLOBALS:
-            return _numpy_function(module, name)
-        if self.records and (module, name) in _RECORD_GLOBALS:
-            return _record_type(_RECORD_GLOBALS[(module, name)])
-        raise _Refused(f"it refers to {module}.{name}, which is not allowed here")
-
-    def persistent_load(self, pid):
-        raise _Refused("it holds a persistent reference")
-
-
-def _restricted_loads(blob: bytes, records: bool):
-    return _RestrictedUnpickler(io.BytesIO(blob), records).load()
-
-
-@dataclass
-class VecNormalizeStats:
-    """The observation statistics of a VecNormalize file."""
-
-    mean: np.ndarray
-    var: np.ndarray
-    epsilon: float
-    clip_obs: float
-    norm_obs: bool
-
-
-def load_vecnormalize(path: str | Path, name: str = "") -> VecNormalizeStats:
-    """The observation statistics in the file ``VecNormalize.save`` writes, without running its code."""
-    where = str(path)
-    label = f"teacher {name!r}: vecnormalize file {where!r}" if name else f"vecnormalize file {where!r}"
-    try:
-        blob = Path(path).read_bytes() if Path(path).stat().st_size <= _MAX_STATS else None
-    except OSError as e:
-        raise ConfigError(f"{label} cannot be read: {e.strerror or _first_line(e)}") from None
-    if blob is None:
-        raise ConfigError(f"{label} is larger than {_MAX_STATS} bytes")
-    try:
-        obj = _restricted_loads(blob, records=True)
-    except _Refused as e:
-        raise ConfigError(f"{label} is refused: {e}") from None
-    except _PICKLE_ERRORS as e:
-        raise ConfigError(f"{label} is not a VecNormalize pickle: {_first_line(e)}") from None
-    if not isinstance(obj, _Record) or obj.kind != "VecNormalize" or not isinstance(obj.state, dict):
-        raise ConfigError(f"{label} does not hold a VecNormalize object")
-    st = obj.state
-    rms = st.get("obs_rms")
-    if not (isinstance(rms, _Record) and rms.kind == "RunningMeanStd" and isinstance(rms.state, dict)):
-        raise ConfigError(f"{label} has no obs_rms statistics (a Dict observation space is not supported)")
-    mean, var = rms.state.get("mean"), rms.state.get("var")
-    eps, clip, norm = st.get("epsilon", 1e-8), st.get("clip_obs", 10.0), st.get("norm_obs", True)
-    floats = all(isinstance(a, np.ndarray) and a.dtype.kind == "f" for a in (mean, var))
-    if not floats or mean.shape != var.shape or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var))) \
-            or np.any(var < 0):
-        raise ConfigError(f"{label}: obs_rms.mean and var are not finite float arrays of one shape (var >= 0)")
-    if not all(isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) for v in (eps, clip)) \
-            or not (eps >= 0 and clip > 0) or not isinstance(norm, (bool, np.bool_)):
-        raise ConfigError(f"{label}: epsilon {eps!r}, clip_obs {clip!r} or norm_obs {norm!r} is impossible")
-    return VecNormalizeStats(mean.astype(np.float64).reshape(-1), var.astype(np.float64).reshape(-1),
-                             float(eps), float(clip), bool(norm))
-
-
 def _apply_statistics(actor: SB3Actor, stats: VecNormalizeStats, n_obs: int, name: str) -> None:
     if stats.mean.size != n_obs:
         raise ConfigError(f"teacher {name!r}: the VecNormalize statistics are for {stats.mean.size} observation "
@@ -644,8 +524,8 @@ def _normalisation_hint(data: dict, desc: _Description) -> str | None:
     if desc.obs_low is None or desc.obs_high is None or not isinstance(last, dict):
         return None
     try:
-        obs = _restricted_loads(base64.b64decode(str(last.get(":serialized:", "")), validate=True), records=False)
-    except (binascii.Error, *_PICKLE_ERRORS):
+        obs = restricted_loads(base64.b64decode(str(last.get(":serialized:", "")), validate=True), records=False)
+    except (binascii.Error, *PICKLE_ERRORS):
         return None
     if not (isinstance(obs, np.ndarray) and obs.dtype.kind == "f" and obs.size
             and obs.size % desc.obs_low.size == 0):
