@@ -455,3 +455,16 @@ def test_a_real_sb3_teacher_trains_and_warns_in_one_line_without_its_statistics(
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("warning:") and "?vecnormalize=STATS.pkl" in lines[0]
     assert (tmp_path / "run" / "checkpoint.pt").is_file()
+    spec = f"sb3:{zip_of(name)}?vecnormalize={DATA / FILES[name]['vecnormalize']}"
+    r = invoke("train", "--env", "Pendulum-v1", "--teacher", spec, "--steps", 200, "--eval-episodes", 1,
+               "--out", tmp_path / "run2", "-q")
+    assert r.exit_code == 0 and r.stderr.strip() == "", r.output
+
+
+def test_arrays_pickled_by_numpy_1_resolve_to_numpys_own_functions():
+    """A statistics file written under numpy 1.x names numpy.core, which numpy 2 calls numpy._core."""
+    from hacaudit.teachers.vecnormalize import _numpy_function
+
+    core = np._core.multiarray if hasattr(np, "_core") else np.core.multiarray
+    for module in ("numpy.core.multiarray", "numpy._core.multiarray"):
+        assert _numpy_function(module, "_reconstruct") is core._reconstruct
