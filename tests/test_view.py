@@ -13,8 +13,10 @@ import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -499,15 +501,49 @@ def test_conversion_is_deterministic(mc, tmp_path):
 
 
 # --------------------------------------------------------------------------- screenshot
+def headless_screenshot(rrd: Path, size: str) -> bytes:
+    """A PNG of the real viewer, headless on loopback, showing ``rrd`` once it has loaded.
+
+    The viewer is driven through its control API: the test waits until the viewer answers,
+    then until the recording has arrived and its views are laid out, and only then asks for
+    the screenshot; so a slow or loaded machine only makes the waits longer.
+    """
+    from rerun.experimental import ViewerClient
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    p = subprocess.Popen([rerun_bin(), "--headless", "--bind", "127.0.0.1", "--port", str(port),
+                          "--window-size", size, "--hide-welcome-screen"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        client = None
+        while client is None:
+            assert p.poll() is None, f"rerun --headless exited ({APT}): {p.stderr.read()[-3000:]}"
+            try:
+                client = ViewerClient(f"rerun+http://127.0.0.1:{port}/proxy")
+                client.get_state()
+            except Exception:  # not listening yet
+                client = None
+                time.sleep(0.05)
+        client.open(str(rrd))
+        while True:
+            state = client.get_state()
+            if not state.loading and state.recordings and all(r.timelines for r in state.recordings) \
+                    and state.views:
+                break
+            time.sleep(0.05)
+        return client.take_screenshot()
+    finally:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+
+
 def test_headless_screenshot_of_a_recording(mc, tmp_path):
     require_vulkan()
     _, rrd_path, _, _ = mc
     shot = tmp_path / "shot.png"
-    r = run_rerun(str(rrd_path), "--headless", "--bind", "127.0.0.1", "--window-size", "1200x700",
-                  "--screenshot-to", str(shot), timeout=180)
-    assert r.returncode == 0 and shot.exists(), (
-        f"rerun --headless failed (rc {r.returncode}); with Vulkan on the CPU ({APT}):\n"
-        + r.stderr[-3000:])
+    shot.write_bytes(headless_screenshot(rrd_path, "1200x700"))
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     from PIL import Image
 

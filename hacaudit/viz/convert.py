@@ -57,6 +57,9 @@ def recording_id(meta: RunStarted, extra: str = "") -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, key))
 
 
+BATCHER_TICK_S = 1e7  #: longer than any run: the batcher never flushes on time
+
+
 def new_recording(meta: RunStarted, extra: str = "") -> Any:
     """An ``rr.RecordingStream`` for a run: deterministic id, no wall-clock properties.
 
@@ -65,10 +68,15 @@ def new_recording(meta: RunStarted, extra: str = "") -> Any:
 
     Nothing global: the stream is not made the default recording. Give it a sink
     (``save``, ``spawn``, ``connect_grpc``, ``serve_grpc``) before sending to it.
+
+    Its batcher flushes by size and when told to (hacaudit flushes at each episode's
+    end), never on its 200 ms clock tick: otherwise how rows fall into chunks, and so
+    the bytes of a saved recording, would depend on the machine's speed and load.
     """
     rr = import_rerun()
+    batcher = rr.ChunkBatcherConfig(flush_tick=BATCHER_TICK_S)
     return rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(meta, extra),
-                              send_properties=False)
+                              send_properties=False, batcher_config=batcher)
 
 
 def blueprint_for(scene: Scene, span: tuple[int, int] | None = None) -> Any:
