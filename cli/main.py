@@ -241,10 +241,12 @@ def eval_cmd(
     no_plans: bool = typer.Option(False, "--no-plans", help="Do not record a plan at every step."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     rerun_to: str | None = typer.Option(None, "--rerun", help="Also stream it live to Rerun (needs rerun-sdk): spawn (a new viewer), HOST:PORT or rerun+http:// URL (a running viewer), or FILE.rrd."),
+    seed_offset: int | None = typer.Option(None, "--seed-offset", help="Episode i uses env seed OFFSET + i (default: the run's eval.seed_offset, 1,000,000). Training's reset seeds all lie below 2147483648, so an offset of at least that evaluates on seeds training never met."),
 ) -> None:
     """Evaluate a checkpoint deterministically, without the teacher, a plan logged at every step.
 
     Example: hacaudit eval runs/x/checkpoint.pt --episodes 100 --out eval.mcap
+    Held out: hacaudit eval runs/x/checkpoint.pt --episodes 200 --seed-offset 2147483648 --out held_out.mcap
     """
 
     def body():
@@ -256,7 +258,8 @@ def eval_cmd(
 
             watchers = (*watchers, rerun_watcher(rerun_to, overwrite))
         result = run.evaluate_checkpoint(checkpoint, out_path, episodes=episodes, overwrite=overwrite,
-                                         record=out_path is not None, plans=not no_plans, watchers=watchers)
+                                         record=out_path is not None, plans=not no_plans, watchers=watchers,
+                                         seed_offset=seed_offset)
         out.print(f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} "
                   f"episodes, goal reach {result.mean_reach_rate:.1%}, "
                   f"{'solved' if result.solved else 'not solved'}")

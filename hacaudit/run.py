@@ -432,6 +432,9 @@ def _stop_on_sigint(trainer: HACGeneral):
         signal.signal(signal.SIGINT, previous)
 
 
+HELD_OUT_SEEDS = 2**31  #: training's env reset seeds all lie below this
+
+
 def evaluate_checkpoint(
     checkpoint: Path,
     out: Path | None,
@@ -441,13 +444,23 @@ def evaluate_checkpoint(
     record: bool = True,
     plans: bool = True,
     watchers: tuple[EventSink, ...] = (),
+    seed_offset: int | None = None,
 ) -> EvalResult:
-    """Deterministic evaluation of a checkpoint, recorded with a plan at every step."""
+    """Deterministic evaluation of a checkpoint, recorded with a plan at every step.
+
+    Episode i resets the env with seed ``seed_offset + i`` (default: the config's
+    ``eval.seed_offset``). Training draws its reset seeds below 2**31, so an offset of at
+    least :data:`HELD_OUT_SEEDS` evaluates on seeds that training can never have met.
+    """
     from hacaudit.recording import open_recorder
 
     if episodes <= 0:
         raise ConfigError("episodes must be positive")
+    if seed_offset is not None and seed_offset < 0:
+        raise ConfigError(f"the seed offset must not be negative, not {seed_offset}")
     cfg, state = load_checkpoint(checkpoint)
+    if seed_offset is not None:
+        cfg = replace(cfg, eval=replace(cfg.eval, seed_offset=seed_offset))
     torch.set_num_threads(cfg.torch_threads)
     if record and out is not None:
         check_outputs([Path(out)], overwrite)

@@ -55,6 +55,7 @@ CASES = [
     # eval
     ("eval {root}/run/checkpoint.pt --episodes 0", 2, "episodes"),
     ("eval {root}/run/missing.pt", 3, "missing.pt"),
+    ("eval {root}/run/checkpoint.pt --seed-offset -1", 2, "seed offset"),
     ("eval {root}/run/checkpoint.pt --episodes 1 --out {root}/run/eval.mcap", 2, "--overwrite"),
     # explain
     ("explain {root}/run/checkpoint.pt --state a,b", 2, "state"),

@@ -73,3 +73,16 @@ def test_the_checkpoint_made_the_evaluation_log(folder, tmp_path):
             assert np.array_equal(a.state, b.state) and np.array_equal(a.action, b.action)
         else:
             assert a.episode_return == b.episode_return and a.length == b.length
+
+
+def test_held_out_evaluation_uses_seeds_training_never_drew(tmp_path):
+    """--seed-offset 2**31: episode i resets with seed 2**31 + i, above every training seed."""
+    out = tmp_path / "held_out.mcap"
+    r = invoke("eval", MC / "checkpoint.pt", "--episodes", "3", "--seed-offset", str(run.HELD_OUT_SEEDS),
+               "--out", out, "-q")
+    assert r.exit_code == 0, r.output
+    log = LogReader(out)
+    assert TrainConfig.from_json(log.metadata.config_json).eval.seed_offset == 2**31
+    held = [e.state for e in log.events(EnvStep) if e.t == 0]
+    usual = [e.state for e in LogReader(MC / "eval.mcap").events(EnvStep) if e.t == 0][:3]
+    assert len(held) == 3 and not any(np.array_equal(a, b) for a, b in zip(held, usual))
