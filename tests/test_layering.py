@@ -1,0 +1,74 @@
+"""The layering rules, read from every module's imports (module level and inside functions):
+
+* the algorithm's rooms (envs, agent, algo, teachers, replay, numerics) never import the
+  recording, the audit, the viewer or the command layer: they emit events and do no I/O;
+* nothing under ``hacaudit/`` imports the command layer (``hacaudit_cli``);
+* the audit never imports torch, the agent or checkpoints, except its sensitivity probe,
+  which must run the policy.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "hacaudit"
+ALGORITHM = ("hacaudit.envs", "hacaudit.agent", "hacaudit.algo", "hacaudit.teachers", "hacaudit.replay",
+             "hacaudit.numerics")
+IO_AND_UP = ("hacaudit.recording", "hacaudit.audit", "hacaudit.viz", "hacaudit_cli")
+AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.checkpoint", "hacaudit.resume")
+AUDIT_PROBES = ("hacaudit.audit.probe",)
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports_of(path: Path) -> set[str]:
+    """Absolute names of every module ``path`` imports, relative imports resolved."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*up, base] if base else up)
+            out.add(base)
+            out.update(f"{base}.{a.name}" for a in node.names)  # `from pkg import module`
+    return out
+
+
+MODULES = {module_name(p): imports_of(p) for p in sorted(ROOT.rglob("*.py"))}
+
+
+def within(name: str, rooms: tuple[str, ...]) -> bool:
+    return any(name == r or name.startswith(r + ".") for r in rooms)
+
+
+def test_the_rules_see_every_module():
+    assert {"hacaudit.run", "hacaudit.audit.report", "hacaudit.agent.learner", "hacaudit.numerics"} <= set(MODULES)
+    assert "torch" in MODULES["hacaudit.agent.learner"]  # the reader does find imports
+
+
+@pytest.mark.parametrize("module", [m for m in MODULES if within(m, ALGORITHM)])
+def test_the_algorithm_does_no_io(module):
+    bad = sorted(i for i in MODULES[module] if within(i, IO_AND_UP))
+    assert not bad, f"{module} imports {bad}"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_the_library_never_imports_the_command_layer(module):
+    assert not any(within(i, ("hacaudit_cli",)) for i in MODULES[module]), module
+
+
+@pytest.mark.parametrize("module", [m for m in MODULES if within(m, ("hacaudit.audit",)) and m not in AUDIT_PROBES])
+def test_the_audit_reads_logs_without_torch(module):
+    bad = sorted(i for i in MODULES[module] if within(i, AUDIT_MAY_NOT))
+    assert not bad, f"{module} imports {bad}"
