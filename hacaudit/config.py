@@ -294,7 +294,7 @@ def config_for_env(spec: EnvSpec) -> TrainConfig:
 
     >>> from hacaudit.envs.spec import LUNAR_LANDER
     >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR) == TrainConfig()
-    (40, True)
+    (10, True)
     """
     base = to_dict(TrainConfig())
     base["env"] = to_dict(spec)
