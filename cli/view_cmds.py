@@ -27,6 +27,8 @@ def view_cmd(
     episodes: str | None = typer.Option(None, "--episodes", help="Only these episodes, e.g. 0-4,9."),
     overwrite: bool = typer.Option(False, help="Replace an existing --save file."),
     web_port: int = typer.Option(9090, "--web-port", help="--serve: port of the web viewer."),
+    grpc_port: int = typer.Option(9876, "--grpc-port", help="--serve: port of the gRPC proxy."),
+    bind: str | None = typer.Option(None, "--bind", help="--serve: the address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 shares it on every interface)."),
 ) -> None:
     """See a run in the Rerun viewer: the agent's goals and plans against its trajectory.
 
@@ -42,6 +44,9 @@ def view_cmd(
 
     A log without plans, an env without a 2D picture, or a truncated log
     gives a recording of what is there, with a warning.
+
+    --serve listens on 127.0.0.1 only; --bind ADDR shares the recording
+    with whoever can reach ADDR, and says so in one line.
 
     Example: hacaudit view runs/x/eval.mcap --episodes 0-4 --save x.rrd
 
@@ -59,7 +64,9 @@ def view_cmd(
         if len(chosen) > 1:
             m.fail(f"choose one of --save, --spawn, --connect, --serve (got {', '.join(chosen)})",
                    m.EXIT_USAGE)
-        rr = import_rerun()
+        if bind is not None and not serve:
+            m.fail("--bind goes with --serve", m.EXIT_USAGE)
+        import_rerun()
         selected = parse_episodes(episodes)
         reader, _scene, _why = open_log(log)
         if save is not None:
@@ -78,29 +85,41 @@ def view_cmd(
             rec.connect_grpc(url)
             where = f"the viewer at {url}"
         elif serve:
-            url = rec.serve_grpc()
-            rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
-            where = f"{url} (web viewer: http://127.0.0.1:{web_port}/?url={url})"
+            from hacaudit.viz.serve import DEFAULT_BIND, check_bind, sharing_notice, start_server
+
+            addr = check_bind(bind or DEFAULT_BIND)
+            notice = sharing_notice(addr)
+            if notice:
+                m.err.print(f"warning: {notice}", soft_wrap=True, markup=False, highlight=False)
+            server = start_server(addr, grpc_port=grpc_port, web_port=web_port)
+            rec.connect_grpc(server.grpc_url)
+            where = f"{server.grpc_url} (web viewer: {server.web_url})"
         else:
             rec.spawn()
             where = "a new Rerun viewer"
         t0 = time.perf_counter()
-        result = convert_log(log, rec, episodes=selected)
+        try:
+            result = convert_log(log, rec, episodes=selected)
+        except BaseException:
+            if serve:
+                server.stop()
+            raise
         for w in result.warnings:
             m.err.print(f"warning: {w}", soft_wrap=True, markup=False, highlight=False)
         rec.flush()
-        if not serve:
-            rec.disconnect()  # a saved file gets its footer; a viewer keeps what it got
+        rec.disconnect()  # a saved file gets its footer; a viewer or the server keeps what it got
         m.out.print(f"{result.env_steps:,} env steps, {result.episodes} episodes, "
                     f"{result.goals:,} goals, {result.plans:,} plans of {log} "
                     f"→ {where} in {time.perf_counter() - t0:.1f} s", soft_wrap=True, markup=False)
         if serve:
-            m.out.print("serving; Ctrl-C to stop", markup=False)
+            m.out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
             try:
-                while True:
-                    time.sleep(3600)
+                code = server.wait()
+                m.fail(f"the Rerun server stopped by itself (exit code {code})", m.EXIT_USAGE)
             except KeyboardInterrupt:
                 m.out.print("stopped", markup=False)
+            finally:
+                server.stop()
 
     m.guarded(body)
 
