@@ -91,7 +91,7 @@ defaults change. Start here:
     hacaudit report sample_logs/mountaincar/train.mcap
     hacaudit explain sample_logs/mountaincar/checkpoint.pt --state -0.5,0.0
     hacaudit report sample_logs/lunarlander/eval.mcap
-    hacaudit view sample_logs/lunarlander/eval.mcap      # needs: pip install "hacaudit[rerun]"
+    hacaudit view sample_logs/lunarlander/eval.mcap
 
 """
 

@@ -460,7 +460,7 @@ def test_without_rerun_the_command_says_how_to_install_it(tmp_path, monkeypatch)
     monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun -> ImportError
     r = invoke("view", log, "--save", tmp_path / "e.rrd")
     assert r.exit_code == 2
-    assert "pip install 'hacaudit[rerun]'" in r.stderr and "\n" not in r.stderr.strip()
+    assert "pip install 'rerun-sdk>=0.41,<0.42'" in r.stderr and "\n" not in r.stderr.strip()
     assert not (tmp_path / "e.rrd").exists()
     ckpt = tmp_path / "none.pt"
     r = invoke("eval", ckpt, "--episodes", "1", "--rerun", tmp_path / "live.rrd", "-q")

@@ -7,8 +7,8 @@
 * :mod:`hacaudit.viz.layout` declares the entity paths and the blueprint as data;
   :mod:`hacaudit.viz.scenes` the env pictures; :mod:`hacaudit.viz.send` what is drawn.
 
-rerun-sdk is an optional dependency (``pip install 'hacaudit[rerun]'``): this
-package imports without it, and the functions that need it raise
+rerun-sdk is a dependency of hacaudit. This package still imports without it
+(a broken or hand-made environment), and the functions that need it raise
 :class:`RerunMissing` with the install command.
 """
 

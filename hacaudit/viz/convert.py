@@ -19,7 +19,8 @@ from hacaudit.viz.send import Sender
 #: Application id of every hacaudit recording.
 APPLICATION_ID = "hacaudit"
 #: The requirement to install for the viewer commands.
-INSTALL_HINT = "pip install 'hacaudit[rerun]' (or: pip install 'rerun-sdk[catalog]>=0.41')"
+INSTALL_HINT = ("reinstall hacaudit, which depends on it, or: "
+                "pip install 'rerun-sdk>=0.41,<0.42'")
 
 
 class RerunMissing(HacauditError):
@@ -31,7 +32,7 @@ def import_rerun() -> Any:
     try:
         import rerun
     except ImportError:
-        raise RerunMissing(f"viewing needs rerun-sdk, which is not installed: {INSTALL_HINT}") \
+        raise RerunMissing(f"viewing needs rerun-sdk, which is missing: {INSTALL_HINT}") \
             from None
     return rerun
 
