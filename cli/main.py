@@ -60,7 +60,7 @@ def guarded(fn):
 @app.command()
 def train(
     config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
-    env: str | None = typer.Option(None, help="Env id: a built-in one, or any registered gymnasium env with Box spaces (its goal space is then derived). Default: MountainCarContinuous-v0."),
+    env: str | None = typer.Option(None, help="Env id: a built-in one, any registered gymnasium env with Box spaces (its goal space is then derived; module:Name-v0 imports module first), or module:factory, a function of yours that makes the env. Default: MountainCarContinuous-v0."),
     teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip (a Stable-Baselines3 model, loaded without unpickling). Default: heuristic."),
     algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (default), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher)."),
     seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
@@ -90,7 +90,7 @@ def train(
     def body():
         from hacaudit import run
         from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
-        from hacaudit.envs.spec import spec_for
+        from hacaudit.envs.spec import spec_from_arg as spec_for
 
         if resume is not None:
             given = [name for name, v in (
@@ -215,11 +215,16 @@ def config_show(
         from hacaudit import run
         from hacaudit.config import to_toml
 
-        if entry_point:
-            cfg = run.starting_config(env or "", entry_point, teacher, warn=_warn)
+        factory = entry_point
+        if not factory and env and ":" in env:
+            from hacaudit.envs.spec import spec_from_arg
+
+            factory = spec_from_arg(env).entry_point or None  # a registry id stays env
+        if factory:
+            cfg = run.starting_config(env or "", factory, teacher, warn=_warn)
         else:
             cfg = run.starting_config(env or "MountainCarContinuous-v0", "", teacher, warn=_warn)
-        name = entry_point or cfg.env.env_id
+        name = factory or cfg.env.env_id
         header = (f"hacaudit training config for {name}: hacaudit train --config THIS_FILE\n"
                   "Printed by hacaudit config show. Every key is optional (left out, it keeps its default);\n"
                   "command-line options override the file.")

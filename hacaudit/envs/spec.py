@@ -192,3 +192,52 @@ def spec_for(env_id: str) -> EnvSpec:
 def with_overrides(spec: EnvSpec, **changes: Any) -> EnvSpec:
     """A copy of ``spec`` with fields replaced (validated again)."""
     return replace(spec, **changes)
+
+
+def spec_from_arg(arg: str) -> EnvSpec:
+    """The spec an ``--env`` argument names: an env id, or a ``module:factory`` of your own.
+
+    ``module:Name-v0`` is also how gymnasium names an env that ``module`` registers on
+    import, so a string with a colon is read two ways, in this order: gymnasium's
+    registry (import ``module``, then look ``Name-v0`` up), then a factory (the
+    attribute ``factory`` of ``module``, called as an env's ``entry_point``). When
+    neither reading works, the :class:`ConfigError` says why for both.
+    """
+    arg = arg.strip()
+    module_name, sep, rest = arg.partition(":")
+    if not sep:
+        return spec_for(arg)
+    registry_why = _registered(module_name, rest)
+    if registry_why is None:
+        return EnvSpec(env_id=arg)
+    from hacaudit.envs.entry_points import load_object
+
+    try:
+        factory = load_object(arg, "env factory")
+    except ConfigError as e:
+        factory_why = str(e)
+    else:
+        if callable(factory):
+            return EnvSpec(env_id=arg, entry_point=arg)
+        factory_why = f"env factory {arg!r} is not callable"
+    raise ConfigError(f"--env {arg!r} is neither a gymnasium env ({registry_why}) "
+                      f"nor a module:factory ({factory_why})")
+
+
+def _registered(module_name: str, env_id: str) -> str | None:
+    """``None`` when importing ``module_name`` registers ``env_id`` with gymnasium, else why not."""
+    import importlib
+
+    import gymnasium
+
+    if not module_name or not env_id:
+        return "an id looks like module:Name-v0"
+    try:
+        importlib.import_module(module_name)
+    except Exception as e:  # ImportError, or the module raised while importing
+        return f"cannot import module {module_name!r}: {type(e).__name__}"
+    try:
+        gymnasium.spec(env_id)
+    except gymnasium.error.Error:
+        return f"module {module_name!r} registers no env {env_id!r}"
+    return None
