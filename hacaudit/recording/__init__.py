@@ -2,7 +2,8 @@
 
 * :class:`McapRecorder` is the :class:`~hacaudit.events.EventSink` that writes a log;
   :class:`PipedRecorder` runs one in a child process, so training only encodes.
-* :class:`LogReader` / :func:`iter_events` read it back into the same event classes.
+* :class:`LogReader` / :func:`iter_events` read it back into the same event classes;
+  ``LogReader.table(topic)`` gives one topic as a pyarrow table (:mod:`.tables`).
 * :data:`STEP_NS`: MCAP log time per env step (1 ms): ``log_time = step * STEP_NS``.
 """
 

@@ -247,6 +247,17 @@ class LogReader:
         """``(topic, protobuf message)`` pairs in file order, without building events."""
         return self._iter(_message_conv, _topic_set(topics))
 
+    def table(self, topic: str | type) -> Any:
+        """One topic's messages as a ``pyarrow.Table``: a column per protobuf field.
+
+        Repeated fields are list columns, enums are strings (``"agent"``, ``"eval"``...);
+        see :mod:`hacaudit.recording.tables`. ``topic``: a topic (``"/goal/outcome"``)
+        or an event class (``GoalOutcome``). For pandas: ``log.table(GoalOutcome).to_pandas()``.
+        """
+        from hacaudit.recording.tables import topic_table
+
+        return topic_table(self, topic)
+
     def __iter__(self) -> Iterator[Event]:
         return self.events()
 
