@@ -51,11 +51,29 @@ def _print_sections(sections, fmt: Format, title: str, data) -> None:
             out.print(r)
 
 
+def _selected_episodes(log: Path, episodes: str | None) -> frozenset[int] | None:
+    """``--episodes``: the set, checked against the log (none there: exit 2 naming its range)."""
+    if episodes is None:
+        return None
+    from hacaudit.recording import LogReader
+    from hacaudit.recording.reader import check_episodes
+    from hacaudit.viz.collect import parse_episodes
+
+    selected = parse_episodes(episodes)
+    missing = check_episodes(LogReader(log), selected)
+    if missing:
+        _main().err.print(f"warning: {len(missing)} selected episodes are not in {log}: "
+                          f"{', '.join(map(str, missing[:8]))}{', ...' if len(missing) > 8 else ''}",
+                          soft_wrap=True, markup=False, highlight=False)
+    return selected
+
+
 def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
     fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/1) or markdown (CI job summary)."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
     probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),
+    episodes: str | None = typer.Option(None, "--episodes", help="Only these episodes, e.g. 0-4,9: read through the log's index, so a few episodes of a long log are quick. Evaluation results are then left out."),
 ) -> None:
     """Report how far the agent's goals and plans can be trusted, from the log alone.
 
@@ -83,7 +101,8 @@ def report_cmd(
         if plots is not None and not matplotlib_available():
             m.fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
                    "(or the 'plots' extra of hacaudit)", m.EXIT_USAGE)
-        report = audit_log(log, probe=probe, companion=True)
+        selected = _selected_episodes(log, episodes)
+        report = audit_log(log, probe=probe, companion=True, episodes=selected)
         _say_truncated(report)
         if report.sensitivity.problem:
             m.err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)

@@ -69,6 +69,10 @@ def view_cmd(
         import_rerun()
         selected = parse_episodes(episodes)
         reader, _scene, _why = open_log(log)
+        if selected is not None:
+            from hacaudit.recording.reader import check_episodes
+
+            check_episodes(reader, selected)  # before anything is written
         if save is not None:
             if save.is_dir():
                 raise OutputExistsError(f"{save} is a directory, not a recording file")

@@ -7,7 +7,6 @@ command layer only parses options and prints.
 from __future__ import annotations
 
 import contextlib
-import itertools
 import os
 import re
 import signal
@@ -257,12 +256,12 @@ def resume(
     """Continue the killed or interrupted run in ``run_dir`` from its last resume state.
 
     The first ``log_events`` events of train.mcap (those from before the resume
-    state) are kept, in a new file that then takes the old one's place
+    state) are kept, copied chunk by chunk without decoding, in a new file that then takes the old one's place
     atomically; training goes on from there, writing what an uninterrupted run
     would have written. A metadata record ``hacaudit.resumed`` in the log says
     where the run was resumed.
     """
-    from hacaudit.recording import LogReader, open_recorder
+    from hacaudit.recording import open_recorder
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -282,15 +281,13 @@ def resume(
     restore(trainer, state)
     recorder = None
     if n_events >= 0:
-        kept = list(itertools.islice(LogReader(train_log).events(), n_events))
-        if len(kept) < n_events:
-            raise LogError(f"{train_log} holds {len(kept)} events, fewer than the {n_events} "
-                           "its resume state was saved after: it cannot be continued")
         fresh = train_log.with_name(train_log.name + ".resuming")
-        recorder = open_recorder(fresh, overwrite=True)
+        try:  # the kept events are copied chunk by chunk (hacaudit.recording.prefix)
+            recorder = open_recorder(fresh, overwrite=True, keep_from=(train_log, n_events))
+        except BaseException:
+            fresh.unlink(missing_ok=True)
+            raise
         try:
-            for event in kept:
-                recorder.emit(event)
             recorder.add_metadata("hacaudit.resumed", {
                 "at_step": trainer.progress.env_steps, "at_episode": trainer.progress.episodes,
                 "events_kept": n_events, "wall_time_unix": time.time()})

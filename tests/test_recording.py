@@ -411,9 +411,15 @@ def test_mcap_layout(tmp_path):
         reader = make_reader(f, validate_crcs=True)
         header = reader.get_header()
         assert header.profile == "" and header.library == f"hacaudit {__version__}"
-        (meta,) = list(reader.iter_metadata())
+        meta, index = list(reader.iter_metadata())
         assert meta.name == "hacaudit"
         assert meta.metadata == {"schema_version": SCHEMA_VERSION, "kind": "train"}
+        # the episode index, written at close: each episode and its span of log times
+        summaries = [e for e in events if isinstance(e, EpisodeSummary)]
+        assert index.name == "hacaudit.episodes" and index.metadata["version"] == "1"
+        assert index.metadata["episodes"] == ",".join(str(e.episode) for e in summaries)
+        last = [int(v) for v in index.metadata["last_ns"].split(",")]
+        assert last == [e.step * STEP_NS for e in summaries]
         summary = reader.get_summary()
         assert summary is not None and summary.statistics.message_count == len(events)
         topics = {c.topic: c for c in summary.channels.values()}

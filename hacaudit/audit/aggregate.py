@@ -663,7 +663,8 @@ def read_probe_log(path: str | os.PathLike[str], run: RunStarted | None = None) 
 
 
 def audit_log(path: str | os.PathLike[str], *, H: int | None = None,
-              probe: str | os.PathLike[str] | None = None, companion: bool = False) -> Report:
+              probe: str | os.PathLike[str] | None = None, companion: bool = False,
+              episodes: frozenset[int] | None = None) -> Report:
     """Read the log at ``path`` once and return its report.
 
     Sensitivity figures come from, in this order: the probe log ``probe`` when given
@@ -675,14 +676,18 @@ def audit_log(path: str | os.PathLike[str], *, H: int | None = None,
     Raises :class:`~hacaudit.errors.LogError` for a log (or a ``probe`` log) that
     cannot be read. A truncated log gives the report of its complete episodes, with
     ``report.meta.truncated`` set.
+
+    ``episodes``: the report of these episodes only, read through the log's index
+    (``LogReader.messages(episodes=...)``: evaluation results and training metrics,
+    which belong to no episode, are left out; probes come from a probe log).
     """
     from hacaudit.audit.probe import companion_path
 
     reader = LogReader(path)
     auditor = Auditor(reader.metadata, H=H, path=str(path), schema_version=reader.schema_version,
                       kind=reader.kind)
-    topics = READ_TOPICS if probe is not None else READ_TOPICS + (PROBE_TOPIC,)
-    auditor.consume(reader.messages(topics))
+    topics = READ_TOPICS if probe is not None or episodes is not None else READ_TOPICS + (PROBE_TOPIC,)
+    auditor.consume(reader.messages(topics, episodes=episodes))
     report = auditor.finish(truncated=reader.truncated, stop_reason=reader.stop_reason)
     if probe is not None:
         sens = read_probe_log(probe, reader.metadata)

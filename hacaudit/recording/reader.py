@@ -25,9 +25,11 @@ import os
 import struct
 import zlib
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 import zstandard
 from google.protobuf.message import DecodeError
 from mcap.exceptions import McapError
@@ -35,8 +37,9 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from hacaudit.errors import LogError
-from hacaudit.events import SCHEMA_VERSION, Event, RunStarted
+from hacaudit.errors import ConfigError, LogError
+from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, Event, RunStarted
+from hacaudit.recording.prefix import parse_chunk_record, parse_metadata_record
 from hacaudit.recording.schema import (
     DECODERS,
     EVENT_BY_MESSAGE_NAME,
@@ -45,7 +48,7 @@ from hacaudit.recording.schema import (
     SCHEMA_ENCODING,
     TOPICS,
 )
-from hacaudit.recording.writer import METADATA_NAME
+from hacaudit.recording.writer import EPISODES_METADATA, METADATA_NAME
 
 try:
     import lz4.frame as _lz4_frame
@@ -197,6 +200,89 @@ def _message_conv(event_type: type, topic: str) -> Callable[[bytes], Any]:
     return lambda data: (topic, parse(data))
 
 
+_UNREAD = object()
+_SKIP = object()
+_WITH_EPISODE = frozenset(t for t, c in MESSAGE_CLASSES.items()
+                          if "episode" in c.DESCRIPTOR.fields_by_name)
+
+
+def _episode_set(episodes: Iterable[int] | None) -> frozenset[int] | None:
+    return None if episodes is None else frozenset(int(e) for e in episodes)
+
+
+def _only_episodes(conv: Callable[[bytes], Any], episodes: frozenset[int]) -> Callable[[bytes], Any]:
+    def keep(data: bytes) -> Any:
+        item = conv(data)
+        m = item[1] if type(item) is tuple else item
+        return item if m.episode in episodes else _SKIP
+
+    return keep
+
+
+@dataclass
+class EpisodeIndex:
+    """A complete log's episode index (:data:`EPISODES_METADATA`) and chunk index."""
+
+    episodes: np.ndarray  #: episode numbers, in order
+    first_ns: np.ndarray  #: first log time of each episode's messages
+    last_ns: np.ndarray  #: last log time (its summary's)
+    chunk_start: np.ndarray  #: per chunk: file offset, length, first and last log time
+    chunk_length: np.ndarray
+    chunk_first_ns: np.ndarray
+    chunk_last_ns: np.ndarray
+    schemas: list[Schema]
+    channels: list[Channel]
+
+    def chunks_of(self, episodes: frozenset[int]) -> list[tuple[int, int]]:
+        """(offset, length) of every chunk whose times meet those of ``episodes``, in file
+        order, and the first chunk (``RunStarted``, alone in it)."""
+        mask = np.isin(self.episodes, np.fromiter(episodes, dtype=np.int64, count=len(episodes)))
+        take = np.zeros(len(self.chunk_start), dtype=bool)
+        take[np.argmin(self.chunk_start)] = True
+        for lo, hi in zip(self.first_ns[mask], self.last_ns[mask]):
+            take |= (self.chunk_first_ns <= hi) & (self.chunk_last_ns >= lo)
+        order = np.argsort(self.chunk_start[take], kind="stable")
+        return list(zip(self.chunk_start[take][order].tolist(), self.chunk_length[take][order].tolist()))
+
+
+def _ints(text: str) -> np.ndarray:
+    return np.array([int(v) for v in text.split(",")] if text else [], dtype=np.int64)
+
+
+def _read_index(path: Path) -> EpisodeIndex | None:
+    """The episode index of a complete log, or ``None`` (none written, or unreadable)."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None:
+                return None
+            found = [m for m in summary.metadata_indexes if m.name == EPISODES_METADATA]
+            if not found or not summary.chunk_indexes:
+                return None
+            f.seek(found[-1].offset)
+            record = f.read(found[-1].length)
+            data = parse_metadata_record(record)
+    except _BROKEN_RECORD_ERRORS:
+        return None
+    if data.get("version") != "1":
+        return None
+    eps, lo, hi = _ints(data.get("episodes", "")), _ints(data.get("first_ns", "")), _ints(data.get("last_ns", ""))
+    if not (len(eps) == len(lo) == len(hi)):
+        return None
+    ci = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    return EpisodeIndex(
+        episodes=eps, first_ns=lo, last_ns=hi,
+        chunk_start=np.array([c.chunk_start_offset for c in ci], dtype=np.int64),
+        chunk_length=np.array([c.chunk_length for c in ci], dtype=np.int64),
+        chunk_first_ns=np.array([c.message_start_time for c in ci], dtype=np.int64),
+        chunk_last_ns=np.array([c.message_end_time for c in ci], dtype=np.int64),
+        schemas=list(summary.schemas.values()), channels=list(summary.channels.values()),
+    )
+
+
 class LogReader:
     """A hacaudit MCAP log, opened for reading.
 
@@ -234,18 +320,48 @@ class LogReader:
         self.library: str | None = None
         self.schema_version: str = ""
         self.kind: str = ""
+        self._index: Any = _UNREAD
         self._open()
 
     # ------------------------------------------------------------------ public
-    def events(self, topics: str | type | Iterable[str | type] | None = None) -> Iterator[Event]:
-        """Decoded events, in file order; ``topics`` (topics or event classes) filters."""
-        return self._iter(_event_conv, _topic_set(topics))
+    def events(self, topics: str | type | Iterable[str | type] | None = None, *,
+               episodes: Iterable[int] | None = None) -> Iterator[Event]:
+        """Decoded events, in file order; ``topics`` (topics or event classes) filters.
+
+        ``episodes``: only the events of these episodes (see :meth:`messages`).
+        """
+        return self._iter(_event_conv, _topic_set(topics), _episode_set(episodes))
 
     def messages(
-        self, topics: str | type | Iterable[str | type] | None = None
+        self, topics: str | type | Iterable[str | type] | None = None, *,
+        episodes: Iterable[int] | None = None,
     ) -> Iterator[tuple[str, Any]]:
-        """``(topic, protobuf message)`` pairs in file order, without building events."""
-        return self._iter(_message_conv, _topic_set(topics))
+        """``(topic, protobuf message)`` pairs in file order, without building events.
+
+        ``episodes``: only the messages of these episodes (those whose ``episode`` field
+        is one of them), and ``RunStarted``; messages of no episode (training metrics,
+        evaluation results, the end of the run) are left out. A complete log written
+        with an episode index (:data:`~hacaudit.recording.writer.EPISODES_METADATA`)
+        is then read through its chunk index: only the chunks of those episodes are
+        read, so 5 episodes of a long log cost about what they cost in a short one.
+        Other logs (older, or truncated) are read whole, with the same result.
+        """
+        return self._iter(_message_conv, _topic_set(topics), _episode_set(episodes))
+
+    def episode_index(self) -> EpisodeIndex | None:
+        """The log's episode index and chunk index, or ``None`` when it has none
+        (a log from before the index, or a truncated one). Read once, then cached."""
+        if self._index is _UNREAD:
+            self._index = None if self.truncated else _read_index(self.path)
+        return self._index
+
+    def episode_numbers(self) -> list[int]:
+        """The episodes whose ``EpisodeSummary`` is in the log, in order (from the
+        episode index when there is one, else by reading the ``/episode`` topic)."""
+        idx = self.episode_index()
+        if idx is not None:
+            return list(idx.episodes)
+        return [m.episode for _, m in self.messages(TOPICS[EpisodeSummary])]
 
     def table(self, topic: str | type) -> Any:
         """One topic's messages as a ``pyarrow.Table``: a column per protobuf field.
@@ -363,10 +479,27 @@ class LogReader:
             raise _BrokenChunk("chunk CRC mismatch")
         return buf
 
+    def _indexed_records(self, idx: EpisodeIndex, episodes: frozenset[int]) -> Iterator[Any]:
+        """The summary's schemas and channels, then the chunks that hold ``episodes``."""
+        yield from idx.schemas
+        yield from idx.channels
+        zstd = zstandard.ZstdDecompressor()
+        with open(self.path, "rb") as f:
+            for start, length in idx.chunks_of(episodes):
+                f.seek(start)
+                record = f.read(length)
+                try:
+                    chunk = parse_chunk_record(record)
+                    yield self._chunk_bytes(chunk, zstd)
+                except _BROKEN_RECORD_ERRORS as exc:
+                    raise LogError(f"{self.path}: the chunk at byte {start} is damaged: "
+                                   f"{type(exc).__name__}: {exc}") from None
+
     def _iter(
         self,
         make_conv: Callable[[type, str], Callable[[bytes], Any]],
         topics: frozenset[str] | None,
+        episodes: frozenset[int] | None = None,
     ) -> Iterator[Any]:
         schemas: dict[int, tuple[str, str]] = {}  # id -> (name, encoding)
         convs: dict[int, Callable[[bytes], Any] | None] = {}  # channel id -> converter
@@ -381,15 +514,25 @@ class LogReader:
                 or (topics is not None and topic not in topics)
             ):
                 convs[channel_id] = None  # not ours (or filtered out): skipped
-            else:
+            elif episodes is None or event_type is RunStarted:
                 convs[channel_id] = make_conv(event_type, topic)
+            elif event_type in _WITH_EPISODE:
+                convs[channel_id] = _only_episodes(make_conv(event_type, topic), episodes)
+            else:
+                convs[channel_id] = None  # a message of no episode
+
+        records = self._records()
+        if episodes is not None:
+            idx = self.episode_index()
+            if idx is not None:
+                records = self._indexed_records(idx, episodes)
 
         def decode_failed(exc: Exception, channel_id: int) -> LogError:
             return LogError(
                 f"{self.path}: a message on channel {channel_id} does not decode: {exc}"
             )
 
-        for rec in self._records():
+        for rec in records:
             if type(rec) is bytes:
                 buf = rec
                 n = len(buf)
@@ -406,7 +549,8 @@ class LogReader:
                                     item = conv(buf[body + _MESSAGE_DATA_OFFSET : pos])
                                 except (DecodeError, ValueError) as exc:
                                     raise decode_failed(exc, _unpack_u16(buf, body)[0]) from None
-                                yield item
+                                if item is not _SKIP:
+                                    yield item
                         elif op == _OP_CHANNEL:
                             add_channel(*_parse_channel(buf, body))
                         elif op == _OP_SCHEMA:
@@ -426,11 +570,26 @@ class LogReader:
                         item = conv(rec.data)
                     except (DecodeError, ValueError) as exc:
                         raise decode_failed(exc, rec.channel_id) from None
-                    yield item
+                    if item is not _SKIP:
+                        yield item
             elif isinstance(rec, Schema):
                 schemas[rec.id] = (rec.name, rec.encoding)
             elif isinstance(rec, Channel):
                 add_channel(rec.id, rec.schema_id, rec.topic, rec.message_encoding)
+
+
+def check_episodes(reader: LogReader, selected: Iterable[int], option: str = "--episodes") -> list[int]:
+    """The selected episodes that the log lacks; a :class:`ConfigError` (exit 2) naming the
+    log's range when it holds none of them."""
+    present = reader.episode_numbers()
+    have = set(present)
+    wanted = sorted(set(selected))
+    missing = [e for e in wanted if e not in have]
+    if len(missing) == len(wanted):
+        span = f"{min(present)}-{max(present)}" if present else "none complete"
+        raise ConfigError(f"{reader.path}: no episode matches {option} "
+                          f"(the log holds episodes {span})")
+    return missing
 
 
 def iter_events(
@@ -440,4 +599,4 @@ def iter_events(
     return LogReader(path).events(topics)
 
 
-__all__ = ["KNOWN_MAJOR_VERSIONS", "LogReader", "iter_events"]
+__all__ = ["KNOWN_MAJOR_VERSIONS", "EpisodeIndex", "check_episodes", "LogReader", "iter_events"]

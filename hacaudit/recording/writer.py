@@ -18,6 +18,14 @@ Layout of a log written by :class:`McapRecorder`:
   ``RunStarted.wall_time_unix`` holds the wall clock.
 * ``sequence`` is the 0-based index of the message within its channel.
 
+Episode index: ``close()`` writes a metadata record ``hacaudit.episodes`` (see
+:data:`EPISODES_METADATA`) listing every episode whose ``EpisodeSummary`` is in the
+log and the span of log times of the messages written since the previous summary
+(that episode's). A reader finds it through the summary's metadata index and reads
+only the chunks of chosen episodes (:meth:`LogReader.messages(episodes=...)
+<hacaudit.recording.reader.LogReader.messages>`). Logs without it (older ones, killed
+ones) are read linearly, with the same result.
+
 Durability: the file is flushed (the open chunk is written out and the file object
 flushed to the OS) after ``RunStarted``, after every ``EpisodeSummary`` and after every
 ``EvalResult``, so a killed process leaves every finished episode readable by
@@ -34,10 +42,11 @@ from typing import IO, Any
 from mcap.writer import CompressionType, Writer
 
 from hacaudit import __version__
-from hacaudit.errors import OutputExistsError, RecordingError
+from hacaudit.errors import LogError, OutputExistsError, RecordingError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, EvalResult, Event, RunStarted
 from hacaudit.recording.schema import (
     ENCODERS,
+    MESSAGE_CLASSES,
     MESSAGE_ENCODING,
     MESSAGE_NAMES,
     SCHEMA_ENCODING,
@@ -50,6 +59,12 @@ STEP_NS = 1_000_000
 
 #: Name of the MCAP metadata record hacaudit writes (and the reader requires).
 METADATA_NAME = "hacaudit"
+
+#: Name of the metadata record holding the episode index, written at ``close()``:
+#: ``{"version": "1", "episodes": "0,1,...", "first_ns": "...", "last_ns": "..."}``,
+#: comma-separated integers: each episode's number and the first and last log time
+#: of the messages written since the previous episode's summary, its summary included.
+EPISODES_METADATA = "hacaudit.episodes"
 
 #: MCAP header library string.
 LIBRARY = f"hacaudit {__version__}"
@@ -86,6 +101,32 @@ def end_chunk(writer: Writer, stream: IO[bytes]) -> None:
     stream.flush()
 
 
+class _EpisodeIndex:
+    """Each finished episode's number and the log-time span of its messages (see
+    :data:`EPISODES_METADATA`); ``lo``/``hi`` cover the messages since the last summary."""
+
+    _NONE = 2**64
+
+    def __init__(self) -> None:
+        self.episodes: list[int] = []
+        self.first: list[int] = []
+        self.last: list[int] = []
+        self.lo, self.hi = self._NONE, -1
+
+    def end(self, episode: int) -> None:
+        self.episodes.append(int(episode))
+        self.first.append(self.lo)
+        self.last.append(self.hi)
+        self.lo, self.hi = self._NONE, -1
+
+    def record(self) -> dict[str, str]:
+        def join(v: list[int]) -> str:
+            return ",".join(map(str, v))
+
+        return {"version": "1", "episodes": join(self.episodes), "first_ns": join(self.first),
+                "last_ns": join(self.last)}
+
+
 class McapRecorder:
     """An :class:`~hacaudit.events.EventSink` that writes events into an MCAP log.
 
@@ -95,6 +136,9 @@ class McapRecorder:
     :param chunk_size: MCAP chunk size in bytes (uncompressed); a chunk is also ended
         at every flush (episode end, evaluation).
     :param compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+    :param keep_from: ``(log, n)``: start the file with the first ``n`` events of another
+        log, copied chunk by chunk (:mod:`hacaudit.recording.prefix`); events emitted
+        then follow them. ``hacaudit train --resume`` uses it.
 
     The first event must be :class:`~hacaudit.events.RunStarted`, and only one may be
     emitted. ``close()`` writes the summary and indexes; the recorder is also a context
@@ -108,6 +152,7 @@ class McapRecorder:
         overwrite: bool = False,
         chunk_size: int = 1024 * 1024,
         compression: str | None = "zstd",
+        keep_from: tuple[str | os.PathLike[str], int] | None = None,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"unknown compression {compression!r}: use 'zstd', 'lz4' or 'none'")
@@ -129,11 +174,20 @@ class McapRecorder:
             ) from None
         except OSError as e:
             raise RecordingError(f"cannot write {self.path}: {e.strerror or e}") from None
+        # Event type -> [channel id, next sequence, encoder, flush after it].
+        self._channels: dict[type, list[Any]] = {}
+        self._run_channel: int | None = None
+        self._closed = False
+        self.messages = 0  #: events written so far (RunStarted included)
+        self._episodes = _EpisodeIndex()
         try:
             self._writer = Writer(
                 self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression]
             )
-            self._writer.start(profile="", library=LIBRARY)
+            if keep_from is None:
+                self._writer.start(profile="", library=LIBRARY)
+            else:
+                self._keep(*keep_from)
             self._file.flush()
         except OSError as e:
             self._file.close()
@@ -141,11 +195,6 @@ class McapRecorder:
         except BaseException:
             self._file.close()
             raise
-        # Event type -> [channel id, next sequence, encoder, flush after it].
-        self._channels: dict[type, list[Any]] = {}
-        self._run_channel: int | None = None
-        self._closed = False
-        self.messages = 0  #: events written so far (RunStarted included)
 
     # ------------------------------------------------------------------ EventSink
     def emit(self, event: Event) -> None:
@@ -160,7 +209,14 @@ class McapRecorder:
             raise self._write_failed(e) from None
         ch[1] += 1
         self.messages += 1
+        idx = self._episodes
+        if t < idx.lo:
+            idx.lo = t
+        if t > idx.hi:
+            idx.hi = t
         if ch[3]:
+            if type(event) is EpisodeSummary:
+                idx.end(event.episode)
             self.flush()
 
     def emit_encoded(self, cls: type, step: int, data: bytes) -> None:
@@ -177,7 +233,14 @@ class McapRecorder:
             raise self._write_failed(e) from None
         ch[1] += 1
         self.messages += 1
+        idx = self._episodes
+        if t < idx.lo:
+            idx.lo = t
+        if t > idx.hi:
+            idx.hi = t
         if ch[3]:
+            if cls is EpisodeSummary:
+                idx.end(MESSAGE_CLASSES[EpisodeSummary].FromString(data).episode)
             self.flush()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -196,6 +259,8 @@ class McapRecorder:
         self._closed = True
         self._channels.clear()
         try:
+            if self._run_channel is not None and self._episodes.episodes:
+                self._writer.add_metadata(EPISODES_METADATA, self._episodes.record())
             self._writer.finish()
         except OSError as e:
             raise self._write_failed(e, "finishing") from None
@@ -240,6 +305,51 @@ class McapRecorder:
         return f"McapRecorder({str(self.path)!r}, {state})"
 
     # ------------------------------------------------------------------ internals
+    def _keep(self, src: str | os.PathLike[str], n_events: int) -> None:
+        """Start the file with the first ``n_events`` events of ``src`` (see ``keep_from``)."""
+        from hacaudit.recording import prefix
+        from hacaudit.recording.schema import EVENT_BY_MESSAGE_NAME
+
+        if not prefix.can_continue(self._writer):  # an mcap whose Writer we cannot continue
+            self._keep_by_decoding(src, n_events)
+            return
+        p = prefix.copy_prefix(src, self._file, n_events, skip_metadata=frozenset({EPISODES_METADATA}))
+        prefix.continue_writer(self._writer, p)
+        for cid, ch in p.channels.items():
+            cls = EVENT_BY_MESSAGE_NAME.get(p.schemas[ch.schema_id].name) if ch.schema_id in p.schemas else None
+            if cls is None:
+                continue
+            entry = [cid, p.channel_counts.get(cid, 0), ENCODERS[cls], cls in _FLUSH_AFTER]
+            if cls is RunStarted:
+                self._run_channel = cid
+            else:
+                self._channels[cls] = entry
+        if self._run_channel is None:
+            raise LogError(f"{src}: the events to keep hold no RunStarted")
+        self.messages = p.events - len(p.rest)
+        idx = self._episodes
+        for ep, lo, hi in p.episodes:
+            idx.lo, idx.hi = lo, hi
+            idx.end(ep)
+        if p.open_span is not None:
+            idx.lo, idx.hi = p.open_span
+        for cls, t, data in p.rest:  # a chunk the count cut: its first messages, one by one
+            self.emit_encoded(cls, t // STEP_NS, data)
+
+    def _keep_by_decoding(self, src: str | os.PathLike[str], n_events: int) -> None:
+        import itertools
+
+        from hacaudit.recording.reader import LogReader
+
+        self._writer.start(profile="", library=LIBRARY)
+        kept = 0
+        for event in itertools.islice(LogReader(src).events(), n_events):
+            self.emit(event)
+            kept += 1
+        if kept < n_events:
+            raise LogError(f"{src} holds {kept} events, fewer than the {n_events} its resume "
+                           "state was saved after: it cannot be continued")
+
     def _first_of_type(self, event: Event) -> list[Any]:
         """Checks and registration for an event type not seen yet (off the hot path)."""
         if self._closed:
@@ -308,7 +418,8 @@ class PipedRecorder:
         self._batch: list[Any] = []
         self._encoders = ENCODERS
         self._closed = False
-        self.messages = 0  #: events handed to the child so far (RunStarted included)
+        #: events handed to the child so far (RunStarted included; kept ones with ``keep_from``)
+        self.messages = int(kwargs["keep_from"][1]) if kwargs.get("keep_from") else 0
 
     def emit(self, event: Event) -> None:
         cls = type(event)
@@ -398,13 +509,17 @@ class PipedRecorder:
         self.close()
 
 
-def open_recorder(path: str | os.PathLike[str], *, overwrite: bool = False) -> PipedRecorder | McapRecorder:
-    """The recorder for a run: :class:`PipedRecorder` where processes can fork, else in-process."""
+def open_recorder(path: str | os.PathLike[str], *, overwrite: bool = False,
+                  keep_from: tuple[str | os.PathLike[str], int] | None = None) -> PipedRecorder | McapRecorder:
+    """The recorder for a run: :class:`PipedRecorder` where processes can fork, else in-process.
+
+    ``keep_from``: see :class:`McapRecorder`.
+    """
     import multiprocessing
 
     if "fork" in multiprocessing.get_all_start_methods():
-        return PipedRecorder(path, overwrite=overwrite)
-    return McapRecorder(path, overwrite=overwrite)
+        return PipedRecorder(path, overwrite=overwrite, keep_from=keep_from)
+    return McapRecorder(path, overwrite=overwrite, keep_from=keep_from)
 
 
 def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict) -> None:
@@ -467,6 +582,8 @@ def _rebuild_error(status: tuple) -> Exception:
         return {"ValueError": ValueError, "TypeError": TypeError}[name](message)
     if name == "RecordingError":
         return RecordingError(message)
+    if name == "LogError":
+        return LogError(message)
     return RecordingError(f"{name}: {message}")
 
 
@@ -475,4 +592,4 @@ _SYNC = "sync"
 _METADATA = "metadata"
 
 
-__all__ = ["LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "PipedRecorder", "end_chunk", "open_recorder"]
+__all__ = ["EPISODES_METADATA", "LIBRARY", "METADATA_NAME", "STEP_NS", "McapRecorder", "PipedRecorder", "end_chunk", "open_recorder"]

@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hacaudit.errors import ConfigError, HacauditError
+from hacaudit.errors import HacauditError
 from hacaudit.events import RunStarted
-from hacaudit.recording.reader import LogReader
+from hacaudit.recording.reader import LogReader, check_episodes
 from hacaudit.viz.collect import VIEW_TOPICS, Collector, parse_episodes
 from hacaudit.viz.layout import layout, to_blueprint
 from hacaudit.viz.scenes import Scene, scene_for
@@ -109,19 +109,17 @@ def convert_log(
     meta = reader.metadata
     collector = Collector(meta.goal_dims, selected)
     handlers = collector.handlers
-    for topic, m in reader.messages(VIEW_TOPICS):
+    warnings: list[str] = []
+    if selected is not None:
+        missing = check_episodes(reader, selected)  # none there: ConfigError naming the range
+        if missing:
+            are = "episode is" if len(missing) == 1 else "episodes are"
+            warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
+    # With a selection, only the chunks of those episodes are read (through the index).
+    for topic, m in reader.messages(VIEW_TOPICS, episodes=selected):
         handlers[topic](m)
     cols = collector.take()
     present = cols.episodes()
-    warnings: list[str] = []
-    if selected is not None:
-        if len(present) == 0:
-            raise ConfigError(f"{path}: no episode matches --episodes "
-                              f"(the log holds episodes {_span(reader)})")
-        missing = sorted(selected - set(present.tolist()))
-        if missing and len(missing) < len(selected):
-            are = "episode is" if len(missing) == 1 else "episodes are"
-            warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
     if reader.truncated:
         complete = len(cols.ep_episode)
         partial = len(set(cols.episode.tolist()) - set(cols.ep_episode.tolist()))
@@ -147,13 +145,6 @@ def convert_log(
         plans=len(cols.plan_step), goals=len(cols.goal_step), truncated=reader.truncated,
         warnings=warnings, rows=dict(sender.rows),
     )
-
-
-def _span(reader: LogReader) -> str:
-    eps = {m.episode for _, m in reader.messages("/episode")}
-    if not eps:
-        return "none complete"
-    return f"{min(eps)}-{max(eps)}"
 
 
 def _short(values: list[int], n: int = 8) -> str:

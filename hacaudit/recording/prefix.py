@@ -1,0 +1,340 @@
+"""Copy the first events of a log into a new one, chunk by chunk, without decoding them.
+
+``hacaudit train --resume`` keeps the first ``log_events`` events of ``train.mcap``
+(those from before the resume state) and goes on writing after them. The resume
+state is saved right after a sync, which ends a chunk, so the kept events are the
+messages of the log's first chunks: :func:`copy_prefix` copies those chunks and their
+message indexes byte for byte (each chunk is still decompressed once, to check its
+CRC, to find the channels it defines and to read the episode numbers of its
+``EpisodeSummary`` messages for the episode index). Should the count fall inside a
+chunk (a log written some other way), that chunk's first messages are handed back
+to be written one by one.
+
+The mcap ``Writer`` has no way to continue a file, so :func:`continue_writer` sets the
+state that ``Writer.finish()`` puts into the summary (chunk, metadata, schema and
+channel indexes, statistics). Those are private attributes of mcap's ``Writer``
+(1.2 to 1.6); :func:`can_continue` says whether this mcap has them, and the caller
+falls back to decoding and re-encoding when it does not.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import zstandard
+from mcap.records import Channel, Chunk, ChunkIndex, MetadataIndex, Schema
+
+from hacaudit.errors import LogError
+from hacaudit.events import EpisodeSummary
+from hacaudit.recording.schema import MESSAGE_CLASSES, TOPICS
+
+_MAGIC = b"\x89MCAP0\r\n"
+_OP_HEADER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x03, 0x04, 0x05
+_OP_CHUNK, _OP_MESSAGE_INDEX, _OP_METADATA = 0x06, 0x07, 0x0C
+_op_len = struct.Struct("<BQ")
+_u16 = struct.Struct("<H").unpack_from
+_u32 = struct.Struct("<I").unpack_from
+_u64 = struct.Struct("<Q").unpack_from
+_chunk_head = struct.Struct("<QQQI")
+_WRITER_STATE = ("_Writer__chunk_indices", "_Writer__channels", "_Writer__schemas",
+                 "_Writer__metadata_indexes", "_Writer__statistics")
+_SUMMARY_TOPIC = TOPICS[EpisodeSummary]
+
+
+def _str(buf: bytes, pos: int) -> tuple[str, int]:
+    (n,) = _u32(buf, pos)
+    return str(buf[pos + 4 : pos + 4 + n], "utf-8"), pos + 4 + n
+
+
+def parse_chunk_record(record: bytes) -> Chunk:
+    """A whole Chunk record (opcode, length, body) as mcap's :class:`Chunk`."""
+    op, length = _op_len.unpack_from(record, 0)
+    if op != _OP_CHUNK or len(record) != 9 + length:
+        raise ValueError(f"not a whole chunk record (opcode {op:#x}, {len(record)} bytes)")
+    start, end, usize, crc = _chunk_head.unpack_from(record, 9)
+    compression, pos = _str(record, 9 + _chunk_head.size)
+    (dlen,) = _u64(record, pos)
+    if pos + 8 + dlen > len(record):
+        raise ValueError("a chunk record shorter than its data")
+    return Chunk(message_start_time=start, message_end_time=end, uncompressed_size=usize,
+                 uncompressed_crc=crc, compression=compression,
+                 data=record[pos + 8 : pos + 8 + dlen])
+
+
+def parse_metadata_record(record: bytes) -> dict[str, str]:
+    """The key-value map of a whole Metadata record."""
+    op, _length = _op_len.unpack_from(record, 0)
+    if op != _OP_METADATA:
+        raise ValueError(f"not a metadata record (opcode {op:#x})")
+    _name, pos = _str(record, 9)
+    (n,) = _u32(record, pos)
+    end, pos = pos + 4 + n, pos + 4
+    out = {}
+    while pos < end:
+        k, pos = _str(record, pos)
+        v, pos = _str(record, pos)
+        out[k] = v
+    return out
+
+
+@dataclass
+class Prefix:
+    """What :func:`copy_prefix` copied, for the writer and recorder to go on from."""
+
+    events: int = 0  #: messages copied
+    chunk_indexes: list[ChunkIndex] = field(default_factory=list)
+    metadata_indexes: list[MetadataIndex] = field(default_factory=list)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    channel_counts: dict[int, int] = field(default_factory=dict)  #: messages per channel id
+    start_time: int | None = None
+    end_time: int = 0
+    #: (episode, first log time, last log time) of each finished episode copied
+    episodes: list[tuple[int, int, int]] = field(default_factory=list)
+    open_span: tuple[int, int] | None = None  #: log times since the last summary copied
+    copied_from: list[tuple[int, int]] = field(default_factory=list)  #: (offset, length) in the source
+    #: messages of a chunk cut by the count: (event class, log time, data), to write one by one
+    rest: list[tuple[type, int, bytes]] = field(default_factory=list)
+
+
+def can_continue(writer: Any) -> bool:
+    """Whether this mcap ``Writer`` has the state :func:`continue_writer` sets."""
+    return all(hasattr(writer, a) for a in _WRITER_STATE)
+
+
+def continue_writer(writer: Any, p: Prefix) -> None:
+    """Give ``writer`` (not started: the prefix was written to its stream) the prefix's state."""
+    writer._Writer__chunk_indices.extend(p.chunk_indexes)
+    writer._Writer__metadata_indexes.extend(p.metadata_indexes)
+    writer._Writer__schemas.update(sorted(p.schemas.items()))
+    writer._Writer__channels.update(sorted(p.channels.items()))
+    st = writer._Writer__statistics
+    st.schema_count += len(p.schemas)
+    st.channel_count += len(p.channels)
+    st.chunk_count += len(p.chunk_indexes)
+    st.metadata_count += len(p.metadata_indexes)
+    copied = p.events - len(p.rest)
+    st.message_count += copied
+    for cid, n in p.channel_counts.items():
+        st.channel_message_counts[cid] += n
+    if copied:
+        st.message_start_time = p.start_time or 0
+        st.message_end_time = p.end_time
+
+
+def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
+                skip_metadata: frozenset[str] = frozenset()) -> Prefix:
+    """Copy the records of ``src`` that hold its first ``n_events`` messages into ``out``.
+
+    ``out`` is an empty binary file; it gets the magic, the header, the metadata
+    records among the kept chunks (except those named in ``skip_metadata``) and the
+    chunks with their message indexes. A :class:`LogError` if ``src`` holds fewer
+    messages (or is not an MCAP file).
+    """
+    src = Path(src)
+    p = Prefix()
+    zstd = zstandard.ZstdDecompressor()
+    with open(src, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        if f.read(len(_MAGIC)) != _MAGIC:
+            raise LogError(f"{src} is not an MCAP file (bad magic)")
+        out.write(_MAGIC)
+        pending: bytes | None = None  # a chunk record waiting for its message indexes
+        pending_counts: dict[int, int] = {}
+        pending_index: list[bytes] = []
+        while p.events < n_events:
+            head = f.read(9)
+            if len(head) < 9:
+                break
+            op, length = _op_len.unpack(head)
+            if f.tell() + length > size:
+                break  # a cut record: the end of a killed log
+            body = f.read(length)
+            if op == _OP_MESSAGE_INDEX and pending is not None:
+                (cid,) = _u16(body, 0)
+                (nbytes,) = _u32(body, 2)
+                pending_counts[cid] = nbytes // 16
+                pending_index.append(head + body)
+                continue
+            if pending is not None:  # the chunk's indexes are complete
+                _take_chunk(p, pending, pending_counts, pending_index, out, n_events, zstd, src)
+                pending, pending_counts, pending_index = None, {}, []
+                if p.events >= n_events:
+                    break
+            if op == _OP_HEADER:
+                out.write(head + body)
+            elif op == _OP_CHUNK:
+                pending = head + body
+                p.copied_from.append((f.tell() - 9 - length, 9 + length))
+            elif op == _OP_METADATA:
+                name, _ = _str(body, 0)
+                if name not in skip_metadata:
+                    p.metadata_indexes.append(MetadataIndex(offset=out.tell(), length=9 + length, name=name))
+                    out.write(head + body)
+            elif op in (_OP_SCHEMA, _OP_CHANNEL):
+                _define(p, op, body)
+                out.write(head + body)
+            else:  # DataEnd, summary: the data section is over
+                break
+        if pending is not None and p.events < n_events:
+            _take_chunk(p, pending, pending_counts, pending_index, out, n_events, zstd, src)
+    if p.events < n_events:
+        raise LogError(f"{src} holds {p.events} events, fewer than the {n_events} its resume "
+                       "state was saved after: it cannot be continued")
+    return p
+
+
+def _define(p: Prefix, op: int, body: bytes) -> None:
+    if op == _OP_SCHEMA:
+        (sid,) = _u16(body, 0)
+        name, pos = _str(body, 2)
+        encoding, pos = _str(body, pos)
+        (n,) = _u32(body, pos)
+        p.schemas[sid] = Schema(id=sid, name=name, encoding=encoding, data=bytes(body[pos + 4 : pos + 4 + n]))
+    else:
+        cid, sid = struct.unpack_from("<HH", body, 0)
+        topic, pos = _str(body, 4)
+        encoding, pos = _str(body, pos)
+        (mlen,) = _u32(body, pos)
+        meta: dict[str, str] = {}
+        end = pos + 4 + mlen
+        pos += 4
+        while pos < end:
+            k, pos = _str(body, pos)
+            v, pos = _str(body, pos)
+            meta[k] = v
+        p.channels[cid] = Channel(id=cid, schema_id=sid, topic=topic, message_encoding=encoding,
+                                  metadata=meta)
+
+
+def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[bytes],
+                out: IO[bytes], n_events: int, zstd: Any, src: Path) -> None:
+    """Copy one chunk (and its indexes) whole, or hand back its first messages."""
+    chunk = parse_chunk_record(record)
+    start, end, usize, crc = (chunk.message_start_time, chunk.message_end_time,
+                              chunk.uncompressed_size, chunk.uncompressed_crc)
+    compression, data = chunk.compression, chunk.data
+    dlen = len(data)
+    if compression == "zstd":
+        buf = zstd.decompress(data, max_output_size=usize)
+    elif compression == "":
+        buf = data
+    else:
+        import lz4.frame
+
+        buf = lz4.frame.decompress(data)
+    if len(buf) != usize or (crc and zlib.crc32(buf) != crc):
+        raise LogError(f"{src}: a chunk among the events to keep is damaged (CRC or size)")
+    n = sum(counts.values())
+    whole = p.events + n <= n_events
+    summaries: list[tuple[int, int]] = []  # (episode, log time), in file order
+    rest: list[tuple[int, int, bytes]] = []
+    want = n_events - p.events
+    here = Prefix()  # what this chunk defines
+    if not whole or any(c not in p.channels for c in counts):
+        _scan_definitions(here, buf)
+        channels = {**p.channels, **here.channels}
+        schemas = {**p.schemas, **here.schemas}
+        if any(c not in channels or channels[c].schema_id not in schemas for c in counts):
+            # defined in an earlier chunk that held none of its messages (a chunk can end
+            # between a channel's registration and its first message): look there
+            _rescan(p, src, zstd)
+        p.channels.update(here.channels)
+        p.schemas.update(here.schemas)
+    if not whole:
+        pos, seen = 0, 0
+        while pos < len(buf) and seen < want:
+            op, length = _op_len.unpack_from(buf, pos)
+            body = pos + 9
+            if op == _OP_MESSAGE:
+                seen += 1
+                (cid,) = _u16(buf, body)
+                (t,) = _u64(buf, body + 6)
+                rest.append((cid, t, bytes(buf[body + 22 : body + length])))
+            pos = body + length
+    summary_cid = _summary_channel(p)
+    if whole and summary_cid in counts:
+        for rec in index:  # the summaries' offsets, from their message index
+            if _u16(rec, 9)[0] != summary_cid:
+                continue
+            entries = rec[9 + 6 :]
+            for i in range(0, len(entries), 16):
+                t, off = struct.unpack_from("<QQ", entries, i)
+                (mlen,) = _u64(buf, off + 1)
+                msg = MESSAGE_CLASSES[EpisodeSummary].FromString(buf[off + 9 + 22 : off + 9 + mlen])
+                summaries.append((int(msg.episode), t))
+    if not whole:
+        # This chunk is not copied: what it defines is defined again as its messages are
+        # written one by one (with the same ids, the next free ones).
+        from hacaudit.recording.schema import EVENT_BY_MESSAGE_NAME
+
+        names = {cid: p.schemas[ch.schema_id].name for cid, ch in p.channels.items()}
+        p.rest = [(EVENT_BY_MESSAGE_NAME[names[cid]], t, data) for cid, t, data in rest]
+        for cid in here.channels:
+            del p.channels[cid]
+        for sid in here.schemas:
+            del p.schemas[sid]
+        p.events = n_events
+        return
+    offset = out.tell()
+    out.write(record)
+    index_start = out.tell()
+    offsets = {}
+    for rec in index:
+        offsets[_u16(rec, 9)[0]] = out.tell()
+        out.write(rec)
+    p.chunk_indexes.append(ChunkIndex(
+        message_start_time=start, message_end_time=end, chunk_start_offset=offset,
+        chunk_length=len(record), message_index_offsets=offsets,
+        message_index_length=out.tell() - index_start, compression=compression,
+        compressed_size=dlen, uncompressed_size=usize))
+    for cid, c in counts.items():
+        p.channel_counts[cid] = p.channel_counts.get(cid, 0) + c
+    p.events += n
+    p.start_time = start if p.start_time is None else min(p.start_time, start)
+    p.end_time = max(p.end_time, end)
+    # The episode index: the recorder ends a chunk at every summary, so a chunk's
+    # times belong to the span of the next summary at or after it.
+    lo, hi = p.open_span or (start, end)
+    lo, hi = min(lo, start), max(hi, end)
+    if summaries:
+        for ep, _t in summaries:
+            p.episodes.append((ep, lo, hi))
+        p.open_span = None
+    else:
+        p.open_span = (lo, hi)
+
+
+def _scan_definitions(p: Prefix, buf: bytes) -> None:
+    """Every Schema and Channel record of a decompressed chunk, into ``p``."""
+    pos = 0
+    while pos < len(buf):
+        op, length = _op_len.unpack_from(buf, pos)
+        if op in (_OP_SCHEMA, _OP_CHANNEL):
+            _define(p, op, buf[pos + 9 : pos + 9 + length])
+        pos += 9 + length
+
+
+def _rescan(p: Prefix, src: Path, zstd: Any) -> None:
+    with open(src, "rb") as f:
+        for offset, length in p.copied_from[:-1]:
+            f.seek(offset)
+            chunk = parse_chunk_record(f.read(length))
+            buf = chunk.data if chunk.compression == "" else zstd.decompress(
+                chunk.data, max_output_size=chunk.uncompressed_size)
+            _scan_definitions(p, buf)
+
+
+def _summary_channel(p: Prefix) -> int | None:
+    for cid, ch in p.channels.items():
+        if ch.topic == _SUMMARY_TOPIC:
+            return cid
+    return None
+
+
+__all__ = ["Prefix", "can_continue", "continue_writer", "copy_prefix"]
