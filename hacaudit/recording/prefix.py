@@ -177,7 +177,7 @@ def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
                     p.metadata_indexes.append(MetadataIndex(offset=out.tell(), length=9 + length, name=name))
                     out.write(head + body)
             elif op in (_OP_SCHEMA, _OP_CHANNEL):
-                _define(p, op, body)
+                define_record(p, op, body)
                 out.write(head + body)
             else:  # DataEnd, summary: the data section is over
                 break
@@ -189,7 +189,8 @@ def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
     return p
 
 
-def _define(p: Prefix, op: int, body: bytes) -> None:
+def define_record(p: Prefix, op: int, body: bytes) -> None:
+    """A Schema or Channel record's body, into ``p.schemas`` / ``p.channels``."""
     if op == _OP_SCHEMA:
         (sid,) = _u16(body, 0)
         name, pos = _str(body, 2)
@@ -316,7 +317,7 @@ def _scan_definitions(p: Prefix, buf: bytes) -> None:
     while pos < len(buf):
         op, length = _op_len.unpack_from(buf, pos)
         if op in (_OP_SCHEMA, _OP_CHANNEL):
-            _define(p, op, buf[pos + 9 : pos + 9 + length])
+            define_record(p, op, buf[pos + 9 : pos + 9 + length])
         pos += 9 + length
 
 
@@ -337,4 +338,5 @@ def _summary_channel(p: Prefix) -> int | None:
     return None
 
 
-__all__ = ["Prefix", "can_continue", "continue_writer", "copy_prefix"]
+__all__ = ["Prefix", "can_continue", "continue_writer", "copy_prefix", "define_record",
+           "parse_chunk_record", "parse_metadata_record"]

@@ -39,7 +39,12 @@ from mcap.stream_reader import StreamReader
 
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, Event, RunStarted
-from hacaudit.recording.prefix import parse_chunk_record, parse_metadata_record
+from hacaudit.recording.prefix import (
+    Prefix,
+    define_record,
+    parse_chunk_record,
+    parse_metadata_record,
+)
 from hacaudit.recording.schema import (
     DECODERS,
     EVENT_BY_MESSAGE_NAME,
@@ -83,6 +88,9 @@ _OP_MESSAGE = int(Opcode.MESSAGE)
 _OP_SCHEMA = int(Opcode.SCHEMA)
 _OP_CHANNEL = int(Opcode.CHANNEL)
 _OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+_OP_CHUNK_INDEX = int(Opcode.CHUNK_INDEX)
+_OP_METADATA_INDEX = int(Opcode.METADATA_INDEX)
+_unpack_4q = struct.Struct("<QQQQ").unpack_from
 
 _unpack_op_len = struct.Struct("<BQ").unpack_from
 _unpack_u16 = struct.Struct("<H").unpack_from
@@ -246,25 +254,48 @@ class EpisodeIndex:
 
 
 def _ints(text: str) -> np.ndarray:
-    return np.array([int(v) for v in text.split(",")] if text else [], dtype=np.int64)
+    return np.array(text.split(",") if text else [], dtype=np.int64)
 
 
 def _read_index(path: Path) -> EpisodeIndex | None:
-    """The episode index of a complete log, or ``None`` (none written, or unreadable)."""
-    from mcap.reader import make_reader
+    """The episode index of a complete log, or ``None`` (none written, or unreadable).
 
+    The summary section is parsed here with ``struct`` (a long log has thousands of
+    chunk indexes, which mcap's reader would each turn into an object with a dict).
+    """
     try:
         with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(size - _FOOTER_TAIL_SIZE)
+            tail = f.read(_FOOTER_TAIL_SIZE)
+            (summary_start,) = struct.unpack_from("<Q", tail, 9)
+            if summary_start == 0 or summary_start >= size:
                 return None
-            found = [m for m in summary.metadata_indexes if m.name == EPISODES_METADATA]
-            if not found or not summary.chunk_indexes:
+            f.seek(summary_start)
+            buf = f.read(size - _FOOTER_TAIL_SIZE - summary_start)
+            p = Prefix()  # collects the summary's schemas and channels
+            chunks: list[tuple[int, int, int, int]] = []
+            found: tuple[int, int] | None = None
+            pos = 0
+            while pos < len(buf):
+                op, length = _unpack_op_len(buf, pos)
+                body = pos + 9
+                if op == _OP_CHUNK_INDEX:
+                    start_t, end_t, offset, clen = _unpack_4q(buf, body)
+                    chunks.append((offset, clen, start_t, end_t))
+                elif op == _OP_METADATA_INDEX:
+                    offset, mlen = struct.unpack_from("<QQ", buf, body)
+                    name, _ = _read_str(buf, body + 16)
+                    if name == EPISODES_METADATA:
+                        found = (offset, mlen)
+                elif op in (_OP_SCHEMA, _OP_CHANNEL):
+                    define_record(p, op, buf[body : body + length])
+                pos = body + length
+            if found is None or not chunks:
                 return None
-            f.seek(found[-1].offset)
-            record = f.read(found[-1].length)
-            data = parse_metadata_record(record)
+            f.seek(found[0])
+            data = parse_metadata_record(f.read(found[1]))
     except _BROKEN_RECORD_ERRORS:
         return None
     if data.get("version") != "1":
@@ -272,14 +303,12 @@ def _read_index(path: Path) -> EpisodeIndex | None:
     eps, lo, hi = _ints(data.get("episodes", "")), _ints(data.get("first_ns", "")), _ints(data.get("last_ns", ""))
     if not (len(eps) == len(lo) == len(hi)):
         return None
-    ci = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    c = np.array(sorted(chunks), dtype=np.int64).reshape(-1, 4)
     return EpisodeIndex(
-        episodes=eps, first_ns=lo, last_ns=hi,
-        chunk_start=np.array([c.chunk_start_offset for c in ci], dtype=np.int64),
-        chunk_length=np.array([c.chunk_length for c in ci], dtype=np.int64),
-        chunk_first_ns=np.array([c.message_start_time for c in ci], dtype=np.int64),
-        chunk_last_ns=np.array([c.message_end_time for c in ci], dtype=np.int64),
-        schemas=list(summary.schemas.values()), channels=list(summary.channels.values()),
+        episodes=eps, first_ns=lo, last_ns=hi, chunk_start=c[:, 0], chunk_length=c[:, 1],
+        chunk_first_ns=c[:, 2], chunk_last_ns=c[:, 3],
+        schemas=[p.schemas[k] for k in sorted(p.schemas)],
+        channels=[p.channels[k] for k in sorted(p.channels)],
     )
 
 
@@ -581,12 +610,12 @@ class LogReader:
 def check_episodes(reader: LogReader, selected: Iterable[int], option: str = "--episodes") -> list[int]:
     """The selected episodes that the log lacks; a :class:`ConfigError` (exit 2) naming the
     log's range when it holds none of them."""
-    present = reader.episode_numbers()
-    have = set(present)
-    wanted = sorted(set(selected))
-    missing = [e for e in wanted if e not in have]
+    idx = reader.episode_index()
+    present = idx.episodes if idx is not None else np.array(reader.episode_numbers(), dtype=np.int64)
+    wanted = np.array(sorted(set(selected)), dtype=np.int64)
+    missing = wanted[~np.isin(wanted, present)].tolist()
     if len(missing) == len(wanted):
-        span = f"{min(present)}-{max(present)}" if present else "none complete"
+        span = f"{present.min()}-{present.max()}" if len(present) else "none complete"
         raise ConfigError(f"{reader.path}: no episode matches {option} "
                           f"(the log holds episodes {span})")
     return missing
