@@ -19,6 +19,7 @@ class Format(str, enum.Enum):
     text = "text"
     json = "json"
     markdown = "markdown"
+    html = "html"
 
 
 
@@ -37,13 +38,63 @@ def _say_truncated(report) -> None:
             f"episodes, {m.incomplete_episodes} incomplete left out", soft_wrap=True)
 
 
-def _print_sections(sections, fmt: Format, title: str, data) -> None:
+def _check_out(out: Path | None, fmt: Format) -> None:
+    """``--out``: a file that can be written (else exit 5, one line), not with text output."""
+    m = _main()
+    if out is None:
+        return
+    if fmt is Format.text:
+        m.fail("--out goes with --format json, markdown or html", m.EXIT_USAGE)
+    import os
+
+    parent = out.parent if str(out.parent) else Path(".")
+    if out.is_dir():
+        m.fail(f"cannot write {out}: it is a directory", m.EXIT_WRITE_FAILED)
+    if not parent.is_dir():
+        m.fail(f"cannot write {out}: folder {parent} does not exist", m.EXIT_WRITE_FAILED)
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        m.fail(f"cannot write {out}: permission denied", m.EXIT_WRITE_FAILED)
+
+
+def _write_out(out: Path, text: str) -> None:
+    """Write ``text`` to ``out`` whole or not at all (a temporary file, then a rename)."""
+    import os
+    import tempfile
+
+    m = _main()
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=out.parent if str(out.parent) else ".", prefix=f".{out.name}.")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary new file, not mkstemp's 0600
+        os.replace(tmp, out)
+    except OSError as e:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        m.fail(f"cannot write {out}: {e.strerror or e}", m.EXIT_WRITE_FAILED)
+    m.err.print(f"wrote {out} ({len(text.encode()) / 1e3:,.0f} kB)", soft_wrap=True, markup=False,
+                highlight=False)
+
+
+def _print_sections(sections, fmt: Format, title: str, data, out: Path | None = None,
+                    html_of=None) -> None:
     from hacaudit.audit.render import to_markdown, to_rich
 
+    text = None
     if fmt is Format.json:
-        sys.stdout.write(json.dumps(data, allow_nan=False) + "\n")
+        text = json.dumps(data, allow_nan=False) + "\n"
     elif fmt is Format.markdown:
-        sys.stdout.write(to_markdown(sections, title) + "\n")
+        text = to_markdown(sections, title) + "\n"
+    elif fmt is Format.html:
+        text = html_of(data, title)
+    if text is not None:
+        if out is not None:
+            _write_out(out, text)
+        else:
+            sys.stdout.write(text)
     else:
         out = _main().out
         out.print(title, style="bold")
@@ -70,7 +121,8 @@ def _selected_episodes(log: Path, episodes: str | None) -> frozenset[int] | None
 
 def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
-    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/1) or markdown (CI job summary)."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/1), markdown (CI job summary) or html (one self-contained page: summary, sections, figures)."),
+    out: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
     probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),
     episodes: str | None = typer.Option(None, "--episodes", help="Only these episodes, e.g. 0-4,9: read through the log's index, so a few episodes of a long log are quick. Evaluation results are then left out."),
@@ -87,9 +139,14 @@ def report_cmd(
     else from the log's own /probe topic, else from the companion
     RUN.probe.mcap beside the log (written by hacaudit probe), when any.
 
-    Exit codes: 0 ok, 2 usage error (or --plots without matplotlib),
-    3 unreadable log or --probe log (missing, not MCAP, not a hacaudit log,
-    unknown schema version, a probe log of another env).
+    --format html --out report.html writes one self-contained page (no
+    network, no script): a summary of whether the explanations can be
+    trusted, every section with its definition, and the figures.
+
+    Exit codes: 0 ok, 2 usage error (or --plots without matplotlib, or
+    --episodes matching no episode of the log), 3 unreadable log or --probe
+    log (missing, not MCAP, not a hacaudit log, unknown schema version, a
+    probe log of another env), 5 --out cannot be written.
     """
     m = _main()
 
@@ -101,13 +158,18 @@ def report_cmd(
         if plots is not None and not matplotlib_available():
             m.fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
                    "(or the 'plots' extra of hacaudit)", m.EXIT_USAGE)
+        _check_out(out, fmt)
         selected = _selected_episodes(log, episodes)
         report = audit_log(log, probe=probe, companion=True, episodes=selected)
         _say_truncated(report)
         if report.sensitivity.problem:
             m.err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)
-        _print_sections(report_sections(report), fmt, f"hacaudit report: {log}",
-                        to_json_dict(report) if fmt is Format.json else None)
+        from hacaudit.audit.html import report_html
+
+        title = f"hacaudit report: {log}" + (f" (episodes {episodes})" if episodes else "")
+        _print_sections(report_sections(report), fmt, title,
+                        to_json_dict(report) if fmt in (Format.json, Format.html) else None,
+                        out, report_html)
         if plots is not None:
             try:
                 paths = write_plots(report, plots)
@@ -142,6 +204,9 @@ def check_cmd(
         from hacaudit.audit import audit_log, check, load_baseline
         from hacaudit.audit.render import check_markdown
 
+        if fmt is Format.html:
+            m.fail("check prints text, json or markdown; for a page use: hacaudit report --format html",
+                   m.EXIT_USAGE)
         if not 0.0 <= min_reach_rate <= 1.0:
             m.fail(f"--min-reach-rate must be between 0 and 1, got {min_reach_rate:g}", m.EXIT_USAGE)
         if not 0.0 < confidence < 1.0:
@@ -174,14 +239,15 @@ def compare_cmd(
     a: Path = typer.Argument(..., help="Log A (e.g. the baseline)."),
     b: Path = typer.Argument(..., help="Log B (e.g. the candidate)."),
     confidence: float = typer.Option(0.95, help="Confidence level of the two-sided intervals."),
-    fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text, json, markdown or html."),
+    out: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
 ) -> None:
     """The headline figures of two logs side by side: B - A, with Welch-t intervals.
 
     Intervals are given for per-episode figures (reach rate, return,
     length); pooled figures show the difference only.
 
-    Exit codes: 0 ok, 2 usage error, 3 unreadable log.
+    Exit codes: 0 ok, 2 usage error, 3 unreadable log, 5 --out cannot be written.
     """
     m = _main()
 
@@ -193,13 +259,17 @@ def compare_cmd(
 
         if not 0.0 < confidence < 1.0:
             m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
+        _check_out(out, fmt)
         ra = audit_log(a)
         rb = audit_log(b)
         _say_truncated(ra)
         _say_truncated(rb)
         c = compare(ra, rb, confidence)
-        data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt is Format.json else None
-        _print_sections(comparison_sections(c), fmt, f"hacaudit compare: A={a} B={b}", data)
+        data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
+        from hacaudit.audit.html import compare_html
+
+        _print_sections(comparison_sections(c), fmt, f"hacaudit compare: A={a} B={b}", data, out,
+                        compare_html)
 
     m.guarded(body)
 
