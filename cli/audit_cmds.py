@@ -111,7 +111,10 @@ def _selected_episodes(log: Path, episodes: str | None) -> frozenset[int] | None
     from hacaudit.viz.collect import parse_episodes
 
     selected = parse_episodes(episodes)
-    missing = check_episodes(LogReader(log), selected)
+    reader = LogReader(log)
+    if reader.episode_index() is None:
+        return selected  # checked after the report, which reads the log anyway
+    missing = check_episodes(reader, selected)
     if missing:
         _main().err.print(f"warning: {len(missing)} selected episodes are not in {log}: "
                           f"{', '.join(map(str, missing[:8]))}{', ...' if len(missing) > 8 else ''}",
@@ -161,6 +164,11 @@ def report_cmd(
         _check_out(out, fmt)
         selected = _selected_episodes(log, episodes)
         report = audit_log(log, probe=probe, companion=True, episodes=selected)
+        if selected is not None and report.meta.episodes == 0:
+            from hacaudit.recording import LogReader
+            from hacaudit.recording.reader import check_episodes
+
+            check_episodes(LogReader(log), selected)  # a log without an index: raises, naming its range
         _say_truncated(report)
         if report.sensitivity.problem:
             m.err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)

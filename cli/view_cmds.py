@@ -69,10 +69,10 @@ def view_cmd(
         import_rerun()
         selected = parse_episodes(episodes)
         reader, _scene, _why = open_log(log)
-        if selected is not None:
+        if selected is not None and reader.episode_index() is not None:
             from hacaudit.recording.reader import check_episodes
 
-            check_episodes(reader, selected)  # before anything is written
+            check_episodes(reader, selected)  # before anything is written (cheap with an index)
         if save is not None:
             if save.is_dir():
                 raise OutputExistsError(f"{save} is a directory, not a recording file")
@@ -80,6 +80,7 @@ def view_cmd(
                 raise OutputExistsError(f"{save} exists (pass --overwrite to replace it)")
             if not save.parent.exists():
                 m.fail(f"cannot write {save}: folder {save.parent} does not exist", m.EXIT_USAGE)
+        existed = save is not None and save.exists()
         rec = new_recording(reader.metadata, extra=episodes or "")
         if save is not None:
             rec.save(str(save))
@@ -107,6 +108,9 @@ def view_cmd(
         except BaseException:
             if serve:
                 server.stop()
+            if save is not None and not existed:  # no half recording left behind
+                rec.disconnect()
+                save.unlink(missing_ok=True)
             raise
         for w in result.warnings:
             m.err.print(f"warning: {w}", soft_wrap=True, markup=False, highlight=False)

@@ -110,16 +110,18 @@ def convert_log(
     collector = Collector(meta.goal_dims, selected)
     handlers = collector.handlers
     warnings: list[str] = []
-    if selected is not None:
-        missing = check_episodes(reader, selected)  # none there: ConfigError naming the range
-        if missing:
-            are = "episode is" if len(missing) == 1 else "episodes are"
-            warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
+    indexed = selected is not None and reader.episode_index() is not None
+    if indexed:  # checked before reading (a log without an index is checked after)
+        _say_missing(check_episodes(reader, selected), path, warnings)
     # With a selection, only the chunks of those episodes are read (through the index).
     for topic, m in reader.messages(VIEW_TOPICS, episodes=selected):
         handlers[topic](m)
     cols = collector.take()
     present = cols.episodes()
+    if selected is not None and not indexed:
+        if len(present) == 0:
+            check_episodes(reader, selected)  # raises, naming the episodes the log holds
+        _say_missing(sorted(selected - set(present.tolist())), path, warnings)
     if reader.truncated:
         complete = len(cols.ep_episode)
         partial = len(set(cols.episode.tolist()) - set(cols.ep_episode.tolist()))
@@ -145,6 +147,12 @@ def convert_log(
         plans=len(cols.plan_step), goals=len(cols.goal_step), truncated=reader.truncated,
         warnings=warnings, rows=dict(sender.rows),
     )
+
+
+def _say_missing(missing: list[int], path: Any, warnings: list[str]) -> None:
+    if missing:
+        are = "episode is" if len(missing) == 1 else "episodes are"
+        warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
 
 
 def _short(values: list[int], n: int = 8) -> str:
