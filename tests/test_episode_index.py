@@ -145,3 +145,16 @@ def test_report_of_some_episodes(indexed):
     assert doc["meta"]["episodes"] == 5
     full = json.loads(invoke("report", indexed, "--format", "json").stdout)
     assert full["meta"]["episodes"] > 5
+
+
+def test_without_a_writer_that_can_continue_the_events_are_re_encoded(tmp_path, monkeypatch):
+    from hacaudit.recording import prefix
+
+    src = rewrite(TRAIN, tmp_path / "src.mcap")
+    monkeypatch.setattr(prefix, "can_continue", lambda writer: False)  # a future mcap
+    rec = McapRecorder(tmp_path / "out.mcap", keep_from=(src, 2000))
+    rec.close()
+    got = [x for x in raw(LogReader(tmp_path / "out.mcap")) if x[0] != "/run"]
+    assert got == [x for x in itertools.islice(raw(LogReader(src)), 2000) if x[0] != "/run"]
+    with pytest.raises(LogError, match="fewer than"):
+        McapRecorder(tmp_path / "more.mcap", keep_from=(src, 10**9))
