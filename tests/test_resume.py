@@ -110,6 +110,19 @@ def test_killed_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path
     assert r.returncode == 0 and r.stdout.startswith("nothing to resume"), r.stdout + r.stderr
 
 
+KILLED_BEFORE_SWAP = """
+import os, runpy, signal, sys
+swap = os.replace
+def killed_instead(src, dst, *args, **kwargs):
+    if str(src).endswith(".resuming"):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return swap(src, dst, *args, **kwargs)
+os.replace = killed_instead
+sys.argv = ["hacaudit", "train", "--resume", sys.argv[1], "-q"]
+runpy.run_module("hacaudit_cli.main", run_name="__main__")
+"""
+
+
 def test_an_interrupted_resume_leaves_the_log_whole(reference, tmp_path):
     """Killed while it copies the kept events: the old log is untouched, and resuming again works."""
     run = tmp_path / "run"
@@ -125,13 +138,12 @@ def test_an_interrupted_resume_leaves_the_log_whole(reference, tmp_path):
         for e in kept:
             rec.emit(e)
     before = (run / "train.mcap").read_bytes()
-    proc = subprocess.Popen(cli("train", "--resume", str(run), "-q"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    wait_for(proc, (run / "train.mcap.resuming").exists)
-    proc.kill()
-    proc.wait()
-    if (run / "train.mcap.resuming").exists():  # caught in the copy phase
-        assert (run / "train.mcap").read_bytes() == before
+    # SIGKILL at the copy's last moment, whatever the machine's speed: every kept event is in
+    # train.mcap.resuming, and the process dies as it is about to swap it in.
+    r = subprocess.run([sys.executable, "-c", KILLED_BEFORE_SWAP, str(run)], capture_output=True, text=True)
+    assert r.returncode == -signal.SIGKILL, r.stderr[-2000:]
+    assert (run / "train.mcap.resuming").exists()  # it died in the copy phase
+    assert (run / "train.mcap").read_bytes() == before
     r = subprocess.run(cli("train", "--resume", str(run), "-q"), capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert first_difference(event_stream(run / "train.mcap"), event_stream(reference / "train.mcap")) is None

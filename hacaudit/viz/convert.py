@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hacaudit.errors import ConfigError, HacauditError
+from hacaudit.errors import HacauditError
 from hacaudit.events import RunStarted
-from hacaudit.recording.reader import LogReader
+from hacaudit.recording.reader import LogReader, check_episodes
 from hacaudit.viz.collect import VIEW_TOPICS, Collector, parse_episodes
 from hacaudit.viz.layout import layout, to_blueprint
 from hacaudit.viz.scenes import Scene, scene_for
@@ -19,7 +19,8 @@ from hacaudit.viz.send import Sender
 #: Application id of every hacaudit recording.
 APPLICATION_ID = "hacaudit"
 #: The requirement to install for the viewer commands.
-INSTALL_HINT = "pip install 'hacaudit[rerun]' (or: pip install 'rerun-sdk[catalog]>=0.41')"
+INSTALL_HINT = ("reinstall hacaudit, which depends on it, or: "
+                "pip install 'rerun-sdk>=0.41,<0.42'")
 
 
 class RerunMissing(HacauditError):
@@ -31,7 +32,7 @@ def import_rerun() -> Any:
     try:
         import rerun
     except ImportError:
-        raise RerunMissing(f"viewing needs rerun-sdk, which is not installed: {INSTALL_HINT}") \
+        raise RerunMissing(f"viewing needs rerun-sdk, which is missing: {INSTALL_HINT}") \
             from None
     return rerun
 
@@ -116,19 +117,19 @@ def convert_log(
     meta = reader.metadata
     collector = Collector(meta.goal_dims, selected)
     handlers = collector.handlers
-    for topic, m in reader.messages(VIEW_TOPICS):
+    warnings: list[str] = []
+    indexed = selected is not None and reader.episode_index() is not None
+    if indexed:  # checked before reading (a log without an index is checked after)
+        _say_missing(check_episodes(reader, selected), path, warnings)
+    # With a selection, only the chunks of those episodes are read (through the index).
+    for topic, m in reader.messages(VIEW_TOPICS, episodes=selected):
         handlers[topic](m)
     cols = collector.take()
     present = cols.episodes()
-    warnings: list[str] = []
-    if selected is not None:
+    if selected is not None and not indexed:
         if len(present) == 0:
-            raise ConfigError(f"{path}: no episode matches --episodes "
-                              f"(the log holds episodes {_span(reader)})")
-        missing = sorted(selected - set(present.tolist()))
-        if missing and len(missing) < len(selected):
-            are = "episode is" if len(missing) == 1 else "episodes are"
-            warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
+            check_episodes(reader, selected)  # raises, naming the episodes the log holds
+        _say_missing(sorted(selected - set(present.tolist())), path, warnings)
     if reader.truncated:
         complete = len(cols.ep_episode)
         partial = len(set(cols.episode.tolist()) - set(cols.ep_episode.tolist()))
@@ -156,11 +157,10 @@ def convert_log(
     )
 
 
-def _span(reader: LogReader) -> str:
-    eps = {m.episode for _, m in reader.messages("/episode")}
-    if not eps:
-        return "none complete"
-    return f"{min(eps)}-{max(eps)}"
+def _say_missing(missing: list[int], path: Any, warnings: list[str]) -> None:
+    if missing:
+        are = "episode is" if len(missing) == 1 else "episodes are"
+        warnings.append(f"{len(missing)} selected {are} not in {path}: {_short(missing)}")
 
 
 def _short(values: list[int], n: int = 8) -> str:
