@@ -533,6 +533,10 @@ def headless_screenshot(rrd: Path, size: str) -> bytes:
                     and state.views:
                 break
             time.sleep(0.05)
+        # Show the first step, paused: where the viewer's cursor stands after a load (or
+        # while it plays) must not decide what is on screen.
+        step = next(t for r in state.recordings for t in r.timelines if t.name == "step")
+        client.set_time("step", sequence=step.start, play_state="paused")
         return client.take_screenshot()
     finally:
         os.killpg(p.pid, signal.SIGKILL)
