@@ -53,7 +53,7 @@ def _print_sections(sections, fmt: Format, title: str, data) -> None:
 
 def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
-    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/1) or markdown (CI job summary)."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/2) or markdown (CI job summary)."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
     probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),
 ) -> None:

@@ -48,8 +48,8 @@ def test_report_json_is_one_document_with_the_schema(logs):
     r = invoke("report", logs["golden"], "--format", "json")
     assert r.exit_code == 0
     data = json.loads(r.stdout)  # exactly one document: json.loads rejects trailing data
-    assert data["schema"] == "hacaudit.report/1"
-    assert data["reach"]["per_episode"]["mean"] == 0.5
+    assert data["schema"] == "hacaudit.report/2"
+    assert data["reach"]["per_episode_pooled"]["mean"] == 0.5
     assert data["meta"]["truncated"] is False and r.stderr == ""
 
 
@@ -226,7 +226,8 @@ def test_compare_gives_differences_and_welch_intervals(logs):
     assert reach["low"] == pytest.approx(-0.25 - half) and reach["high"] == pytest.approx(-0.25 + half)
     ret = rows["return (mean per episode)"]
     assert ret["b"] == pytest.approx(-5.0) and ret["low"] == pytest.approx(ret["diff"])  # no spread
-    assert rows["plan goal 1 realised"]["diff"] is None  # no plans in these logs
+    assert rows["plan goal 1 realised (in order, in time)"]["diff"] is None  # no plans in these logs
+    assert rows["non-trivial agent goals reached (pooled)"]["a"] is not None
 
 
 def test_compare_text(logs):
@@ -244,5 +245,5 @@ def test_help_documents_exit_codes():
 def test_plots_with_matplotlib(logs, tmp_path):
     pytest.importorskip("matplotlib")
     r = invoke("report", logs["golden"], "--plots", tmp_path / "figs", "--format", "json")
-    assert r.exit_code == 0 and json.loads(r.stdout)["schema"] == "hacaudit.report/1"
+    assert r.exit_code == 0 and json.loads(r.stdout)["schema"] == "hacaudit.report/2"
     assert (tmp_path / "figs" / "reach_rate_histogram.png").stat().st_size > 0

@@ -38,13 +38,21 @@ def test_metadata(golden):
 
 
 def test_reach_rates_quartiles_and_histogram(golden):
-    d = golden.reach.per_episode  # rates 2/4, 2/2, 0/1
+    d = golden.reach.per_episode_pooled  # all goals: 2/4, 2/2, 0/1
     assert d.n == 3 and close(d.mean, 0.5) and close(d.median, 0.5)
     assert close(d.q1, 0.25) and close(d.q3, 0.75) and close(d.std, 0.5)
     assert (d.min, d.max) == (0.0, 1.0)
-    assert golden.reach.histogram.counts == (1, 0, 0, 0, 0, 1, 0, 0, 0, 1)
     assert golden.reach.goals == Share(4, 7, 4 / 7)
-    np.testing.assert_allclose(golden.series.reach_rates, [0.5, 1.0, 0.0])
+
+
+def test_the_headline_reach_rate_is_the_agents_own(golden):
+    """Episode 0's teacher goal (reached) is left out of the headline: 1/3, 2/2, 0/1."""
+    d = golden.reach.per_episode
+    assert d.n == 3 and close(d.mean, 4 / 9) and close(d.median, 1 / 3)
+    assert golden.reach.histogram.counts == (1, 0, 0, 1, 0, 0, 0, 0, 0, 1)
+    t = golden.reach.per_episode_teacher
+    assert (t.n, t.mean) == (1, 1.0)
+    np.testing.assert_allclose(golden.series.reach_rates, [1 / 3, 1.0, 0.0])
 
 
 def test_reach_by_proposer_level_and_dim(golden):
@@ -52,7 +60,7 @@ def test_reach_by_proposer_level_and_dim(golden):
     assert r.by_proposer == {"agent": Share(3, 6, 0.5), "teacher": Share(1, 1, 1.0)}
     assert r.by_level == {1: Share(4, 7, 4 / 7)}
     assert [(x.dim, x.missed.count, x.missed.total) for x in r.dims_missed] == [(0, 1, 7), (2, 3, 7)]
-    assert (r.trend.tenth, r.trend.first_tenth_mean, r.trend.last_tenth_mean) == (1, 0.5, 0.0)
+    assert (r.trend.tenth, r.trend.first_tenth_mean, r.trend.last_tenth_mean) == (1, 1 / 3, 0.0)
 
 
 def test_reward_satisfaction(golden):
@@ -63,16 +71,27 @@ def test_reward_satisfaction(golden):
 
 
 def test_plan_reliability_k1_to_k3(golden):
+    """Worked by hand in order and in time (goal rewards -1, all met), H = 2, T = 8 and 4.
+
+    Episode 0: the plan at t=0 holds (goals at t=2, 4, 6); t=1 realises goals 1-2 (goal 3's
+    window (1, 9] passes T: not evaluated); t=2 breaks at goal 2; t=3 breaks at goal 1 (its
+    goal 2 is visited, out of order, and never counts); t=4 realises goal 1 (goal 2 not
+    evaluated); t=6 is not evaluated; t=8 is made at T and counts nowhere. Episode 1: goal 1
+    realised, goal 2 not evaluated (the time limit ended the episode first).
+    """
     rel = golden.reliability
-    assert rel.plans == 8 and rel.plans_skipped == 0
-    got = [(x.k, x.realised, x.evaluated, x.censored) for x in rel.per_k]
-    # k=1: plan at t=3 fails (its goal (3,2) is never visited), plan at t=8 is censored
-    # k=2: plan at t=2 fails ((9,9) not visited by its deadline t=8 = T)
-    # k=3: plan at t=0 realised, plan at t=1 censored (deadline 9 > T = 8)
-    assert got == [(1, 6, 7, 1), (2, 5, 6, 0), (3, 1, 1, 1)]
-    assert close(rel.per_k[0].share, 6 / 7) and close(rel.per_k[1].share, 5 / 6)
-    assert rel.first_break == {1: 1, 2: 1}
-    assert (rel.held, rel.censored) == (4, 2)
+    assert rel.plans == 7 and rel.plans_skipped == 0
+    got = [(x.k, x.realised.n, x.realised.total, x.state_only.total, x.not_evaluated)
+           for x in rel.per_k]
+    assert got == [(1, 6, 5, 5, 1), (2, 3, 2, 2, 3), (3, 1, 1, 1, 1)]
+    assert all(not x.realised.enough and x.realised.value is None for x in rel.per_k)
+    assert (rel.fully_evaluated, rel.first_break, rel.held) == (2, {2: 1}, 1)
+
+
+def test_plan_horizon(golden):
+    h = golden.plan_horizon  # fully evaluated plans: t=0 explains 6 steps, t=2 one
+    assert h.plans == 2 and sorted([h.steps.min, h.steps.max]) == [1.0, 6.0]
+    assert close(h.share_of_remaining.mean, (6 / 8 + 1 / 6) / 2)
 
 
 def test_plan_stability_and_revisions(golden):
@@ -151,10 +170,11 @@ def test_json_is_plain_and_versioned(golden):
     data = to_json_dict(golden)
     text = json.dumps(data, allow_nan=False)
     back = json.loads(text)
-    assert next(iter(back)) == "schema" and back["schema"] == "hacaudit.report/1"
+    assert next(iter(back)) == "schema" and back["schema"] == "hacaudit.report/2"
     assert back["meta"]["truncated"] is False
-    assert back["reach"]["per_episode"]["median"] == 0.5
-    assert back["reliability"]["first_break"] == {"1": 1, "2": 1}
+    assert back["reach"]["per_episode_pooled"]["median"] == 0.5
+    assert back["reliability"]["first_break"] == {"2": 1}
+    assert back["reliability"]["per_k"][0]["realised"]["value"] is None
     assert back["reach"]["by_level"] == {"1": {"count": 4, "total": 7, "share": 4 / 7}}
     assert "series" not in back
 
@@ -169,4 +189,5 @@ def test_empty_log_has_no_figures_but_a_report(tmp_path):
 def test_simple_episodes_rates(tmp_path):
     r = audit_log(write_log(tmp_path / "s.mcap", simple_episodes([[True, False], [True, True, True, False]])))
     np.testing.assert_allclose(r.series.reach_rates, [0.5, 0.75])
+    assert r.goal_lead.by_proposer["agent"].goals == 6
     assert r.hindsight.replaced == Share(2, 6, 2 / 6)

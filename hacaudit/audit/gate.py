@@ -175,8 +175,17 @@ def _welch_row(name: str, a: Distribution, b: Distribution, confidence: float) -
 def _rel(report: Report, k: int) -> float | None:
     for r in report.reliability.per_k:
         if r.k == k:
-            return r.share
+            return r.realised.value
     return None
+
+
+def _nontrivial(report: Report) -> float | None:
+    agent = report.goal_lead.by_proposer.get("agent")
+    return agent.reach_nontrivial.value if agent is not None else None
+
+
+def _horizon(report: Report) -> float | None:
+    return report.plan_horizon.steps.median
 
 
 def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
@@ -195,12 +204,15 @@ def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
         _row("reach rate (median per episode)", a.reach.per_episode.median,
              b.reach.per_episode.median),
         _row("goals reached (pooled)", a.reach.goals.share, b.reach.goals.share),
+        _row("non-trivial agent goals reached (pooled)", _nontrivial(a), _nontrivial(b)),
         _row("reward minimum met", a.reward.met.share, b.reward.met.share),
         _row("reward margin (median)", a.reward.margin.median, b.reward.margin.median),
         _welch_row("return (mean per episode)", a.episodes.returns, b.episodes.returns, confidence),
         _welch_row("episode length (mean)", a.episodes.lengths, b.episodes.lengths, confidence),
     ]
-    rows += [_row(f"plan goal {k} realised", _rel(a, k), _rel(b, k)) for k in (1, 2, 3)]
+    rows += [_row(f"plan goal {k} realised (in order, in time)", _rel(a, k), _rel(b, k))
+             for k in (1, 2, 3)]
+    rows.append(_row("plan horizon (median env steps)", _horizon(a), _horizon(b)))
     rows += [
         _row("plan stability, goal 1 (threshold units)", stab1(a), stab1(b)),
         _row("plan length (mean goals)", a.plan_length.mean, b.plan_length.mean),

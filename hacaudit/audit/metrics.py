@@ -111,6 +111,94 @@ def plan_goals_realised(
     return realised, evaluable
 
 
+def plan_goals_in_order(
+    states: np.ndarray,
+    cum_rewards: np.ndarray,
+    plan_times: np.ndarray,
+    goal_states: np.ndarray,
+    goal_rewards: np.ndarray,
+    lengths: np.ndarray,
+    H: int,
+    thresholds: np.ndarray,
+    use_reward: bool = True,
+) -> np.ndarray:
+    """When each plan goal came true **in order and in time**, for one episode.
+
+    **Definition.** Let ``tau_0 = i``, the episode time the plan was made. Goal ``k``
+    (1-based) comes true at the first time ``tau_k`` with ``tau_{k-1} < tau_k <=
+    i + (k + 1) * H`` at which ``s_{tau_k}`` is within the thresholds of the goal state
+    and (with ``use_reward``) the reward collected over ``(tau_{k-1}, tau_k]`` is at
+    least the goal's minimum reward (a NaN minimum sets no condition). A goal whose
+    predecessor did not come true does not come true. The earliest match is taken,
+    which never hurts a later goal: every later window starts after it.
+
+    Whether a goal is *evaluated* is not decided here (see :func:`plan_goals_evaluated`):
+    this function says only what happened.
+
+    :param states: ``(T + 1, d)`` states ``s_0 .. s_T`` (goal dims).
+    :param cum_rewards: ``(T + 1,)`` reward collected up to each time (``cum[0] = 0``).
+    :param goal_rewards: ``(P, n)`` minimum reward of each plan goal.
+    :returns: ``(P, n)`` int64: ``tau_k`` (episode time), ``-1`` where the goal did not
+        come true (or lies past the plan's length).
+    """
+    states = np.asarray(states, dtype=np.float64)
+    times = np.asarray(plan_times, dtype=np.int64)
+    g = np.asarray(goal_states, dtype=np.float64)
+    P, n, d = g.shape
+    tau = np.full((P, n), -1, dtype=np.int64)
+    if P == 0 or n == 0:
+        return tau
+    cum = np.asarray(cum_rewards, dtype=np.float64)
+    window = (n + 1) * H
+    fut = np.concatenate([states[1:], np.full((window, d), np.nan)], axis=0)
+    win = sliding_window_view(fut, window, axis=0)  # win[i, :, j] = s_{i + 1 + j}
+    cfut = sliding_window_view(np.concatenate([cum[1:], np.full(window, np.nan)]), window)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    block = max(1, _BLOCK_ELEMENTS // (d * window))
+    for lo in range(0, P, block):
+        hi = min(P, lo + block)
+        t = times[lo:hi]
+        w, cw = win[t], cfut[t]
+        prev = t.copy()  # tau_{k-1}
+        alive = np.ones(hi - lo, dtype=bool)
+        for k in range(int(lengths[lo:hi].max())):
+            span = (k + 2) * H
+            hit = np.ones((hi - lo, span), dtype=bool)
+            for dim in range(d):
+                hit &= np.abs(w[:, dim, :span] - g[lo:hi, k, dim, None]) < thresholds[dim]
+            hit &= np.arange(span)[None, :] > (prev - t - 1)[:, None]
+            if use_reward:
+                need = np.asarray(goal_rewards[lo:hi, k], dtype=np.float64)
+                got = cw[:, :span] - cum[prev][:, None]
+                with np.errstate(invalid="ignore"):
+                    hit &= np.isnan(need)[:, None] | (got >= need[:, None])
+            alive &= hit.any(axis=1) & (k < lengths[lo:hi])
+            first = t + 1 + hit.argmax(axis=1)
+            tau[lo:hi, k] = np.where(alive, first, -1)
+            prev = np.where(alive, first, prev)
+    return tau
+
+
+def plan_goals_evaluated(
+    plan_times: np.ndarray, lengths: np.ndarray, n: int, H: int, T: int, terminated: bool
+) -> np.ndarray:
+    """Which plan goals count for reliability, whatever became of them.
+
+    Goal ``k`` of a plan made at ``i < T`` is evaluated when its window
+    ``(i, i + (k + 1) * H]`` fits in the episode (``i + (k + 1) * H <= T``), or when the
+    episode ended by termination (a goal the episode ended before has failed there).
+    A plan made at ``T`` (after the last step) explains no future and counts nowhere.
+    Nothing here looks at an outcome, so no figure can flatter by leaving failures out.
+
+    :returns: ``(P, n)`` bool.
+    """
+    times = np.asarray(plan_times, dtype=np.int64)[:, None]
+    k = np.arange(1, n + 1)[None, :]
+    in_plan = k <= np.asarray(lengths, dtype=np.int64)[:, None]
+    fits = (times + (k + 1) * H <= T) | bool(terminated)
+    return in_plan & fits & (times < T)
+
+
 def first_break(realised: np.ndarray, evaluable: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """Where each plan breaks: the first goal ``k`` (1-based) that failed, for each plan.
 
@@ -202,6 +290,8 @@ __all__ = [
     "consecutive_plan_distances",
     "first_break",
     "goal_in_force",
+    "plan_goals_evaluated",
+    "plan_goals_in_order",
     "plan_goals_realised",
     "reach_rate",
     "state_jumps",

@@ -53,8 +53,8 @@ def write_plots(report: Report, folder: str | os.PathLike[str]) -> list[Path]:
     if rel:
         fig, ax = plt.subplots(figsize=(6, 4))
         ks = [r.k for r in rel]
-        ax.bar(ks, [r.share if r.share is not None else 0.0 for r in rel])
-        ax.set_xlabel("plan goal k")
+        ax.bar(ks, [r.realised.value if r.realised.enough else 0.0 for r in rel])
+        ax.set_xlabel("plan goal k (no bar: not enough data)")
         ax.set_ylabel("share realised")
         ax.set_ylim(0, 1)
         ax.set_title(f"Plan reliability ({report.reliability.plans} plans)")

@@ -6,54 +6,32 @@ strings), so the terminal and the CI job summary always say the same thing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
+from hacaudit.audit.figures import FIGURES, LATE_FIGURES
 from hacaudit.audit.gate import CheckResult, Comparison
-from hacaudit.audit.report import Report, Revisions, SensitivityReport, Share, StabilityAtJ
-from hacaudit.audit.stats import Distribution
-
-DASH = "—"
-
-
-@dataclass
-class Table:
-    headers: list[str]
-    rows: list[list[str]]
-    caption: str = ""
-
-
-@dataclass
-class Section:
-    title: str
-    tables: list[Table] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-
-
-def pct(x: float | None, digits: int = 1) -> str:
-    return DASH if x is None else f"{100 * x:.{digits}f}%"
-
-
-def num(x: float | None, digits: int = 3) -> str:
-    if x is None:
-        return DASH
-    if isinstance(x, int):
-        return f"{x:,}"
-    return f"{x:.{digits}f}"
-
-
-def share(s: Share) -> str:
-    return f"{pct(s.share)} ({s.count:,}/{s.total:,})"
-
-
-def _dist_rows(label: str, d: Distribution, fmt=num) -> list[str]:
-    return [label, f"{d.n:,}", fmt(d.mean), fmt(d.median), fmt(d.q1), fmt(d.q3), fmt(d.min), fmt(d.max)]
-
-
-_DIST_HEADERS = ["", "n", "mean", "median", "q1", "q3", "min", "max"]
+from hacaudit.audit.report import Report, SensitivityReport
+from hacaudit.audit.tables import DASH, Section, Table, est_share, num, pct, share
 
 
 def _bar(count: int, top: int, width: int = 24) -> str:
     return "█" * (round(width * count / top) if top else 0)
+
+
+def headline_section(r: Report) -> Section:
+    """The reach rate both ways: all the agent's goals, and those not satisfied at proposal."""
+    sec = Section("Headline")
+    d = r.reach.per_episode
+    rows = [["agent's goals reached, mean per episode", f"{pct(d.mean)} ({d.n:,} episodes)"]]
+    agent = r.goal_lead.by_proposer.get("agent")
+    if agent is not None:
+        rows += [["agent's goals reached (pooled)", est_share(agent.reach_all)],
+                 ["non-trivial agent goals reached (pooled)", est_share(agent.reach_nontrivial)],
+                 ["agent goals satisfied at proposal", est_share(agent.trivial)]]
+    sec.tables.append(Table(["", "value [interval] (n)"], rows))
+    if r.reach.per_episode_teacher.n:
+        t = r.reach.per_episode_teacher
+        sec.notes.append(f"teacher goals (not in the headline): {pct(t.mean)} reached, mean per "
+                         f"episode ({t.n:,} episodes)")
+    return sec
 
 
 def report_sections(r: Report) -> list[Section]:
@@ -74,77 +52,9 @@ def report_sections(r: Report) -> list[Section]:
     ]))
     out.append(log)
 
-    rc = r.reach
-    reach = Section("Goal-reach rate (Appendix C)")
-    reach.tables.append(Table(_DIST_HEADERS, [_dist_rows("per-episode reach rate", rc.per_episode, pct)]))
-    top = max(rc.histogram.counts) if rc.histogram.counts else 0
-    edges = rc.histogram.edges
-    reach.tables.append(Table(["reach rate", "episodes", ""], [
-        [f"{100 * edges[i]:.0f}–{100 * edges[i + 1]:.0f}%", str(c), _bar(c, top)]
-        for i, c in enumerate(rc.histogram.counts)
-    ], caption="per-episode reach rates (like Figure 8)"))
-    rows = [["all goals", share(rc.goals)]]
-    rows += [[f"proposer: {k}", share(v)] for k, v in rc.by_proposer.items()]
-    rows += [[f"level {k}", share(v)] for k, v in rc.by_level.items()]
-    rows += [[f"missed in s[{dm.dim}]", share(dm.missed)] for dm in rc.dims_missed]
-    reach.tables.append(Table(["goals", "reached"], rows))
-    t = rc.trend
-    reach.notes.append(f"trend: first {t.tenth} episodes {pct(t.first_tenth_mean)}, "
-                       f"last {t.tenth} {pct(t.last_tenth_mean)}")
-    if rc.episodes_without_goals:
-        reach.notes.append(f"{rc.episodes_without_goals} episodes without a goal are left out")
-    out.append(reach)
-
-    rw = Section("Desired-reward satisfaction")
-    rw.tables.append(Table(["", ""], [
-        ["reward minimum met", share(r.reward.met)],
-        ["margin (collected - desired), mean", num(r.reward.margin.mean)],
-        ["margin, median", num(r.reward.margin.median)],
-    ]))
-    if r.reward.met.total == 0 and r.reach.goals.total:
-        rw.notes.append("no goal sets a minimum reward (state-only goals, e.g. the HAC baseline)")
-    out.append(rw)
-
-    rel = r.reliability
-    sec = Section("Plan reliability (Appendix D.1)")
-    sec.tables.append(Table(["goal k", "realised", "evaluated", "share", "censored"], [
-        [str(x.k), f"{x.realised:,}", f"{x.evaluated:,}", pct(x.share), f"{x.censored:,}"]
-        for x in rel.per_k
-    ], caption=f"{rel.plans:,} plans"))
-    if rel.plans:
-        brk = [[f"breaks at goal {k}", f"{v:,}", pct(v / rel.plans)] for k, v in rel.first_break.items()]
-        brk += [["held (every goal realised)", f"{rel.held:,}", pct(rel.held / rel.plans)],
-                ["episode ended first (censored)", f"{rel.censored:,}", pct(rel.censored / rel.plans)]]
-        sec.tables.append(Table(["where plans break", "plans", "share"], brk))
-    if rel.plans_skipped:
-        sec.notes.append(f"{rel.plans_skipped:,} plans skipped (their steps could not be lined up)")
-    sec.notes.append(f"definition: {rel.definition}")
-    out.append(sec)
-
-    st = r.stability
-    sec = Section("Plan stability")
-
-    def stab_rows(kind: str, items: tuple[StabilityAtJ, ...]) -> list[list[str]]:
-        return [[kind, str(s.j), f"{s.pairs:,}", num(s.mean), pct(s.beyond), num(s.max)] for s in items]
-
-    rows = stab_rows("same goal in force", st.same_goal) + stab_rows("after a goal change", st.goal_change)
-    if rows:
-        sec.tables.append(Table(["pairs of plans", "goal j", "pairs", "mean dist.", ">= 1 thr.", "max"],
-                                rows, caption="distances in threshold units"))
-    else:
-        sec.notes.append("no consecutive plans under the same or the next goal to compare")
-
-    def rev(label: str, v: Revisions) -> list[str]:
-        return [label, f"{v.pairs:,}", num(v.mean), pct(v.beyond)]
-
-    sec.tables.append(Table(["first goal revised", "pairs", "mean dist.", ">= 1 thr."], [
-        rev("after a missed goal", st.after_missed_goal),
-        rev("after a reached goal", st.after_reached_goal),
-        rev("after a state jump", st.after_state_jump),
-        rev("steady (same goal, no jump)", st.steady),
-    ]))
-    sec.notes.append(f"definition: {st.definition}")
-    out.append(sec)
+    out.append(headline_section(r))
+    for cls in FIGURES:
+        out += cls().sections(getattr(r, cls.name))
 
     pl = r.plan_length
     sec = Section("Plan length (Appendix E)")
@@ -163,8 +73,8 @@ def report_sections(r: Report) -> list[Section]:
 
     out.append(sensitivity_section(r.sensitivity))
 
-    h, te = r.hindsight, r.teacher
-    sec = Section("Hindsight and teacher")
+    h = r.hindsight
+    sec = Section("Hindsight and subgoal tests")
     rows = [["goals replaced by a hindsight action", share(h.replaced)]]
     rows += [[f"  proposed by {k}", share(v)] for k, v in h.replaced_by_proposer.items()]
     rows += [
@@ -172,34 +82,16 @@ def report_sections(r: Report) -> list[Section]:
          f"{num(h.distance.mean)} / {num(h.distance.median)} / {num(h.distance.max)}"],
         ["hindsight-goal relabellings", f"{h.hindsight_goals:,}"],
         ["subgoal tests failed", share(h.subgoal_test_failures)],
-        ["teacher share of env steps", share(te.teacher)],
     ]
     sec.tables.append(Table(["", ""], rows))
-    if te.teacher.count:
-        sec.tables.append(Table(["tenth of the log", "steps", "teacher share"], [
-            [f"{d.index + 1}", f"{d.first_step:,}–{d.last_step:,}", pct(d.teacher.share)] for d in te.deciles
-        ]))
-    out.append(sec)
-
-    ep = r.episodes
-    sec = Section("Returns and episode lengths")
-    sec.tables.append(Table(_DIST_HEADERS, [
-        _dist_rows("return", ep.returns, lambda x: num(x, 2)),
-        _dist_rows("length", ep.lengths, lambda x: num(x, 1)),
-    ]))
-    sec.tables.append(Table(["trend", "first 10%", "last 10%", "slope / episode"], [
-        ["return", num(ep.return_trend.first_tenth_mean, 2), num(ep.return_trend.last_tenth_mean, 2),
-         num(ep.return_trend.slope_per_episode, 4)],
-        ["length", num(ep.length_trend.first_tenth_mean, 1), num(ep.length_trend.last_tenth_mean, 1),
-         num(ep.length_trend.slope_per_episode, 4)],
-    ], caption=f"{ep.return_trend.tenth} episodes at each end"))
-    sec.notes.append(f"{ep.terminated:,} terminated, {ep.truncated:,} truncated (time limit or budget)")
     if r.evals.results:
         ev = r.evals
         sec.notes.append(f"{ev.results} EvalResult(s); last: mean return {num(ev.last_mean_return, 2)}, "
                          f"reach {pct(ev.last_mean_reach_rate)}, "
                          f"{'solved' if ev.last_solved else 'not solved'}")
     out.append(sec)
+    for cls in LATE_FIGURES:
+        out += cls().sections(getattr(r, cls.name))
     return out
 
 

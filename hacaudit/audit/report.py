@@ -1,7 +1,7 @@
 """The typed audit report (frozen dataclasses) and its JSON form.
 
 :class:`Report` is what :func:`hacaudit.audit.audit_log` returns. :func:`to_json_dict`
-turns it into plain JSON data with ``"schema": "hacaudit.report/1"`` first; undefined
+turns it into plain JSON data with ``"schema": "hacaudit.report/2"`` first; undefined
 figures (a mean of nothing, a share of zero goals) are ``null``. Field names in the
 JSON are the dataclass field names; mappings keyed by an int (plan lengths, levels,
 first breaks) have string keys there.
@@ -22,7 +22,7 @@ import numpy as np
 from hacaudit.audit.stats import Distribution, Histogram
 
 #: Version of the JSON report written by ``hacaudit report --format json``.
-REPORT_SCHEMA = "hacaudit.report/1"
+REPORT_SCHEMA = "hacaudit.report/2"
 
 
 @dataclass(frozen=True)
@@ -82,9 +82,16 @@ class DimMiss:
 
 @dataclass(frozen=True)
 class ReachReport:
-    """Goal-reach rate (Appendix C): share of an episode's goals that were reached."""
+    """Goal-reach rate (Appendix C): share of an episode's goals that were reached.
 
-    per_episode: Distribution  #: of the per-episode reach rates (episodes with a goal)
+    The headline ``per_episode`` counts the agent's own goals only: in a training log
+    the teacher's goals (always "reached": its window ends where it ends) would
+    otherwise lift it. ``per_episode_teacher`` and ``per_episode_pooled`` give the rest.
+    """
+
+    per_episode: Distribution  #: per-episode reach rates of the agent's goals (episodes with one)
+    per_episode_teacher: Distribution  #: per-episode reach rates of the teacher's goals
+    per_episode_pooled: Distribution  #: per-episode reach rates of all goals
     histogram: Histogram  #: 10 bins of the per-episode rates over [0, 1] (Figure 8)
     episodes_without_goals: int
     goals: Share  #: all goals pooled: reached / goals
@@ -104,30 +111,6 @@ class RewardReport:
 
     met: Share
     margin: Distribution  #: reward collected - desired minimum, per goal
-
-
-@dataclass(frozen=True)
-class ReliabilityAtK:
-    """Plan goal ``k``: realised / evaluated; censored goals are left out."""
-
-    k: int
-    evaluated: int
-    realised: int
-    censored: int
-    share: float | None
-
-
-@dataclass(frozen=True)
-class ReliabilityReport:
-    """Plan reliability (Appendix D.1); see :func:`hacaudit.audit.metrics.plan_goals_realised`."""
-
-    plans: int  #: plans analysed
-    plans_skipped: int  #: plans of episodes whose steps could not be lined up
-    per_k: tuple[ReliabilityAtK, ...]
-    first_break: dict[int, int]  #: k -> plans whose first failed goal is k
-    held: int  #: plans whose every goal was realised
-    censored: int  #: plans that reached a censored goal before any failure
-    definition: str
 
 
 @dataclass(frozen=True)
@@ -270,7 +253,10 @@ class Report:
     meta: Meta
     reach: ReachReport
     reward: RewardReport
-    reliability: ReliabilityReport
+    goal_lead: Any  #: :class:`~hacaudit.audit.figures.goal_lead.GoalLeadReport`
+    reward_tightness: Any  #: :class:`~hacaudit.audit.figures.reward_tightness.RewardTightnessReport`
+    reliability: Any  #: :class:`~hacaudit.audit.figures.plan_reliability.ReliabilityReport`
+    plan_horizon: Any  #: :class:`~hacaudit.audit.figures.plan_horizon.PlanHorizonReport`
     stability: StabilityReport
     plan_length: PlanLengthReport
     sensitivity: SensitivityReport
@@ -325,8 +311,6 @@ __all__ = [
     "Meta",
     "PlanLengthReport",
     "ReachReport",
-    "ReliabilityAtK",
-    "ReliabilityReport",
     "Report",
     "Revisions",
     "RewardReport",

@@ -1,0 +1,29 @@
+"""The audit's figures, one module each, registered here in report order.
+
+Each entry of :data:`FIGURES` is an accumulator class (see
+:class:`~hacaudit.audit.figures.base.Figure`): the streaming pass in
+:mod:`hacaudit.audit.aggregate` makes one of each, hands each complete episode to
+all of them, and stores ``result(ctx)`` in the report under the class's ``name``;
+:func:`hacaudit.audit.render.report_sections` renders each with its own
+``sections``. A new figure is a new module plus one line here (and its field in
+:class:`~hacaudit.audit.report.Report`).
+"""
+
+from hacaudit.audit.figures.base import Context, EpisodeView, Figure
+from hacaudit.audit.figures.episodes import Episodes
+from hacaudit.audit.figures.goal_lead import GoalLead
+from hacaudit.audit.figures.plan_horizon import PlanHorizon
+from hacaudit.audit.figures.plan_reliability import PlanReliability
+from hacaudit.audit.figures.reach import Reach, Reward
+from hacaudit.audit.figures.reward_tightness import RewardTightness
+from hacaudit.audit.figures.stability import Stability
+from hacaudit.audit.figures.teacher import Teacher
+
+#: The per-episode figures shown after the reach rate and reward, in report order.
+FIGURES = (Reach, Reward, GoalLead, RewardTightness, PlanReliability, PlanHorizon, Stability)
+#: The per-episode figures shown at the end of the report.
+LATE_FIGURES = (Teacher, Episodes)
+#: Every per-episode figure the streaming pass feeds.
+ALL_FIGURES = FIGURES + LATE_FIGURES
+
+__all__ = ["ALL_FIGURES", "FIGURES", "LATE_FIGURES", "Context", "EpisodeView", "Figure"]

@@ -1,0 +1,141 @@
+"""What every figure sees: one complete episode, as arrays, and the figure protocol.
+
+The report is one streaming pass over the log (:mod:`hacaudit.audit.aggregate`). The
+pass keeps the events of the open episodes; when an episode's ``EpisodeSummary``
+arrives it builds one :class:`EpisodeView` and hands it to every registered figure
+(:data:`hacaudit.audit.figures.FIGURES`), which folds it into its own running sums.
+A figure therefore never sees more than one episode at a time, and its memory is its
+own sums (a few bytes per episode at most).
+
+A figure is a module with one accumulator class following :class:`Figure`:
+``add(view)`` per episode, ``result(ctx)`` at the end (a frozen dataclass: the
+figure's part of the report and of its JSON), and ``sections(result)`` (its text and
+Markdown rendering, as :class:`~hacaudit.audit.tables.Section` objects).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from itertools import chain
+from typing import Any, Protocol
+
+import numpy as np
+
+from hacaudit.audit import metrics
+
+
+@dataclass(frozen=True)
+class Context:
+    """What a figure needs to know about the run to give its result."""
+
+    H: int | None  #: steps per goal
+    thresholds: np.ndarray
+    confidence: float = 0.95
+    reward_scale: float | None = None  #: mean |reward| per env step over the log
+
+
+@dataclass
+class EpisodeView:
+    """One complete episode of the log, in episode time (log step minus its first step).
+
+    ``states`` is ``(T + 1, d)`` (goal dims; ``None`` when the episode's steps could not
+    be lined up), ``cum_rewards`` ``(T + 1,)``. Plans are in time order: ``plan_times``
+    ``(P,)``, ``goal_states`` ``(P, n, d)`` and ``goal_rewards`` ``(P, n)`` NaN-padded,
+    ``plan_lengths`` ``(P,)``, ``plan_stops`` ``(P,)``. ``proposals`` are
+    ``(goal index, time, proposer, subgoal test, lead)`` where *lead* is the goal's
+    distance from the state it was proposed from, in threshold units; ``outcomes``
+    ``(goal index, time, level, proposer, reached, reached dims, reward met, margin,
+    steps used)``.
+    """
+
+    T: int
+    terminated: bool
+    states: np.ndarray | None
+    cum_rewards: np.ndarray | None
+    H: int | None
+    thresholds: np.ndarray
+    plan_times: np.ndarray
+    goal_states: np.ndarray
+    goal_rewards: np.ndarray
+    plan_lengths: np.ndarray
+    plan_stops: np.ndarray
+    plans_skipped: int
+    proposals: list[tuple] = field(default_factory=list)
+    outcomes: list[tuple] = field(default_factory=list)
+    summary: Any = None  #: the episode's ``EpisodeSummary`` (protobuf message or event)
+    goal_dims: tuple[int, ...] = ()  #: the state dims of the goals
+
+    @property
+    def has_plans(self) -> bool:
+        return self.states is not None and self.H is not None and self.plan_times.size > 0
+
+    def tau(self, use_reward: bool) -> np.ndarray:
+        """:func:`~hacaudit.audit.metrics.plan_goals_in_order`, computed once per episode."""
+        return self._tau_reward if use_reward else self._tau_state
+
+    @cached_property
+    def _tau_reward(self) -> np.ndarray:
+        return self._chain(True)
+
+    @cached_property
+    def _tau_state(self) -> np.ndarray:
+        return self._chain(False)
+
+    def _chain(self, use_reward: bool) -> np.ndarray:
+        return metrics.plan_goals_in_order(
+            self.states, self.cum_rewards, self.plan_times, self.goal_states, self.goal_rewards,
+            self.plan_lengths, self.H, self.thresholds, use_reward)
+
+    @cached_property
+    def evaluated(self) -> np.ndarray:
+        """:func:`~hacaudit.audit.metrics.plan_goals_evaluated` of the episode's plans."""
+        return metrics.plan_goals_evaluated(self.plan_times, self.plan_lengths,
+                                            self.goal_states.shape[1], self.H, self.T,
+                                            self.terminated)
+
+
+def plan_arrays(plans: list[tuple], d: int, start: int, T: int) -> tuple[np.ndarray, ...]:
+    """Lay an episode's logged plans out as time-ordered, NaN-padded arrays.
+
+    ``plans`` are ``(log step, flat goal states, n goals, stop, goal rewards)``; plans
+    whose time is outside the episode or whose goal states do not have ``d`` dims are
+    left out. Returns ``(times, goal_states, goal_rewards, lengths, stops, skipped)``.
+    """
+    P = len(plans)
+    times = np.fromiter((p[0] for p in plans), dtype=np.int64, count=P) - start
+    lengths = np.fromiter((p[2] for p in plans), dtype=np.int64, count=P)
+    good = (times >= 0) & (times <= T) & np.fromiter(
+        (len(p[1]) == p[2] * d for p in plans), dtype=bool, count=P)
+    idx = np.flatnonzero(good)
+    order = idx[np.argsort(times[idx], kind="stable")]
+    times, lengths = times[order], lengths[order]
+    stops = np.fromiter((plans[p][3] for p in order), dtype=np.int64, count=order.size)
+    n_max = int(lengths.max()) if lengths.size else 0
+    G = np.full((order.size, n_max, d), np.nan)
+    R = np.full((order.size, n_max), np.nan)
+    total = int(lengths.sum())
+    if total:  # scatter every plan's flat goal list into its NaN-padded row at once
+        flat = np.fromiter(chain.from_iterable(plans[p][1] for p in order), dtype=np.float64,
+                           count=total * d)
+        rows = np.repeat(np.arange(order.size), lengths)
+        cols = np.arange(total) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+        G[rows, cols] = flat.reshape(total, d)
+        R[rows, cols] = np.fromiter(chain.from_iterable(plans[p][4] for p in order),
+                                    dtype=np.float64, count=total)
+    return times, G, R, lengths, stops, int(P - order.size)
+
+
+class Figure(Protocol):
+    """One audit figure: an accumulator over episodes, its result, its rendering."""
+
+    name: str  #: its key in the report and in the JSON
+
+    def add(self, view: EpisodeView) -> None: ...
+
+    def result(self, ctx: Context) -> Any: ...
+
+    def sections(self, result: Any) -> list: ...
+
+
+__all__ = ["Context", "EpisodeView", "Figure", "plan_arrays"]

@@ -1,0 +1,127 @@
+"""Goal lead and trivial goals: how far ahead the agent's goals really are.
+
+**Definition.** A goal's *lead* is its distance, in threshold units (the largest
+``|goal - state| / threshold`` over the goal dims), from the state it was proposed
+from. A goal with lead < 1 is *satisfied at proposal* (trivial): its state half holds
+before the agent acts. Reported, per proposer: the share of trivial goals, the reach
+rate of all goals and of the non-trivial ones (each with n and an interval, the
+episode as the unit), the per-episode reach rate of non-trivial goals (what ``check``
+gates on), and the steps used by reached goals, trivial and not.
+"""
+
+from __future__ import annotations
+
+from array import array
+from dataclasses import dataclass
+
+import numpy as np
+
+from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.intervals import ClusterSums, Estimate
+from hacaudit.audit.stats import Distribution, describe
+from hacaudit.audit.tables import Section, Table, est_share, num
+
+DEFINITION = (
+    "lead = max over goal dims of |goal - state proposed from| / threshold; trivial = lead < 1 "
+    "(already within the thresholds at proposal); non-trivial reach = reached / goals with lead >= 1"
+)
+
+
+@dataclass(frozen=True)
+class GoalLeadByProposer:
+    proposer: str
+    goals: int
+    trivial: Estimate  #: share of goals satisfied at proposal
+    reach_all: Estimate  #: reached / all goals
+    reach_nontrivial: Estimate  #: reached / goals with lead >= 1
+    per_episode_nontrivial: Distribution  #: per-episode reach rate of non-trivial goals
+    lead: Distribution  #: threshold units
+    steps_trivial: Distribution  #: steps used by reached trivial goals
+    steps_nontrivial: Distribution  #: steps used by reached non-trivial goals
+
+
+@dataclass(frozen=True)
+class GoalLeadReport:
+    by_proposer: dict[str, GoalLeadByProposer]
+    definition: str
+
+
+class _Acc:
+    def __init__(self) -> None:
+        self.trivial = ClusterSums()
+        self.all = ClusterSums()
+        self.hard = ClusterSums()
+        self.rates = array("d")
+        self.lead = array("d")
+        self.steps_t = array("d")
+        self.steps_h = array("d")
+        self.goals = 0
+
+
+class GoalLead:
+    """Accumulator of :class:`GoalLeadReport` (about 24 bytes per goal, for its quartiles)."""
+
+    name = "goal_lead"
+
+    def __init__(self) -> None:
+        self.acc: dict[str, _Acc] = {}
+
+    def add(self, v: EpisodeView) -> None:
+        lead_of = {p[0]: p[4] for p in v.proposals}
+        per: dict[str, list] = {}
+        for gi, _t, _level, proposer, reached, _rd, _met, _margin, used in v.outcomes:
+            lead = lead_of.get(gi)
+            if lead is None or lead != lead:  # no proposal (or no goal dims) logged: unknown
+                continue
+            per.setdefault(proposer, []).append((lead, bool(reached), used))
+        for name, goals in per.items():
+            a = self.acc.setdefault(name, _Acc())
+            lead = np.array([g[0] for g in goals])
+            hit = np.array([g[1] for g in goals])
+            used = np.array([g[2] for g in goals], dtype=np.float64)
+            triv = lead < 1.0
+            a.goals += len(goals)
+            a.trivial.add(len(goals), int(triv.sum()))
+            a.all.add(len(goals), int(hit.sum()))
+            a.hard.add(int((~triv).sum()), int((hit & ~triv).sum()))
+            if (~triv).any():
+                a.rates.append(float(hit[~triv].mean()))
+            a.lead.extend(lead.tolist())
+            a.steps_t.extend(used[hit & triv].tolist())
+            a.steps_h.extend(used[hit & ~triv].tolist())
+
+    def result(self, ctx: Context) -> GoalLeadReport:
+        c = ctx.confidence
+
+        def d(x: array) -> Distribution:
+            return describe(np.frombuffer(x, dtype=np.float64) if x else np.zeros(0))
+
+        out = {name: GoalLeadByProposer(name, a.goals, a.trivial.share(c), a.all.share(c),
+                                        a.hard.share(c), d(a.rates), d(a.lead), d(a.steps_t),
+                                        d(a.steps_h))
+               for name, a in sorted(self.acc.items())}
+        return GoalLeadReport(out, DEFINITION)
+
+    def sections(self, r: GoalLeadReport) -> list[Section]:
+        sec = Section("Goal lead and trivial goals")
+        rows = []
+        for p in r.by_proposer.values():
+            rows += [[f"{p.proposer}: satisfied at proposal", est_share(p.trivial)],
+                     [f"{p.proposer}: reach rate, all goals", est_share(p.reach_all)],
+                     [f"{p.proposer}: reach rate, non-trivial goals", est_share(p.reach_nontrivial)],
+                     [f"{p.proposer}: lead (threshold units), median [q1, q3]",
+                      f"{num(p.lead.median, 2)} [{num(p.lead.q1, 2)}, {num(p.lead.q3, 2)}]"],
+                     [f"{p.proposer}: steps used by reached trivial goals, median [q1, q3]",
+                      _med(p.steps_trivial)],
+                     [f"{p.proposer}: steps used by reached non-trivial goals, median [q1, q3]",
+                      _med(p.steps_nontrivial)]]
+        sec.tables.append(Table(["", "value"], rows))
+        sec.notes.append(f"definition: {r.definition}")
+        return [sec]
+
+
+def _med(d: Distribution) -> str:
+    return f"{num(d.median, 1)} [{num(d.q1, 1)}, {num(d.q3, 1)}] (n={d.n:,})"
+
+
+__all__ = ["DEFINITION", "GoalLead", "GoalLeadByProposer", "GoalLeadReport"]

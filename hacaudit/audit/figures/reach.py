@@ -1,0 +1,136 @@
+"""Goal-reach rate (Appendix C) and desired-reward satisfaction, from ``GoalOutcome``.
+
+The headline per-episode rate counts the agent's own goals: in a training log the
+teacher's goals would lift it (its windows end where it stops, so they are
+"reached" by construction). The teacher's and the pooled rates are given beside it.
+Memory: 8 bytes per episode per rate, 8 per goal with a reward condition (margin).
+"""
+
+from __future__ import annotations
+
+from array import array
+
+import numpy as np
+
+from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.episodes import trend
+from hacaudit.audit.report import DimMiss, ReachReport, RewardReport, Share
+from hacaudit.audit.stats import describe, histogram
+from hacaudit.audit.tables import Section, Table, num, pct, share
+
+_HEADS = ["", "n", "mean", "median", "q1", "q3", "min", "max"]
+
+
+def _a(x: array) -> np.ndarray:
+    return np.frombuffer(x, dtype=np.float64) if x else np.zeros(0)
+
+
+class Reach:
+    """Accumulator of :class:`~hacaudit.audit.report.ReachReport`."""
+
+    name = "reach"
+
+    def __init__(self) -> None:
+        self.rates = {"agent": array("d"), "teacher": array("d"), "pooled": array("d")}
+        self.no_goal_episodes = 0
+        self.by_proposer: dict[str, list[int]] = {}
+        self.by_level: dict[int, list[int]] = {}
+        self.dims = np.zeros(0, dtype=np.int64)
+        self.missed = np.zeros(0, dtype=np.int64)
+
+    def add(self, v: EpisodeView) -> None:
+        hits = {"agent": [0, 0], "teacher": [0, 0], "pooled": [0, 0]}
+        for _gi, _t, level, proposer, reached, rdims, *_ in v.outcomes:
+            for key in ("pooled", "teacher" if proposer == "teacher" else "agent"):
+                hits[key][0] += bool(reached)
+                hits[key][1] += 1
+            for table, key in ((self.by_proposer, proposer), (self.by_level, int(level))):
+                c = table.setdefault(key, [0, 0])
+                c[0] += bool(reached)
+                c[1] += 1
+            if self.dims.size != len(v.goal_dims):
+                self.dims = np.asarray(v.goal_dims, dtype=np.int64)
+                self.missed = np.zeros(self.dims.size, dtype=np.int64)
+            if len(rdims) == self.missed.size:
+                self.missed += ~np.asarray(rdims, dtype=bool)
+        for key, (hit, n) in hits.items():
+            if n:
+                self.rates[key].append(hit / n)
+        self.no_goal_episodes += not hits["pooled"][1]
+
+    def agent_rates(self) -> np.ndarray:
+        return _a(self.rates["agent"])
+
+    def result(self, ctx: Context) -> ReachReport:
+        rates = self.agent_rates()
+        total = sum(c[1] for c in self.by_proposer.values())
+        hit = sum(c[0] for c in self.by_proposer.values())
+        return ReachReport(
+            per_episode=describe(rates), per_episode_teacher=describe(_a(self.rates["teacher"])),
+            per_episode_pooled=describe(_a(self.rates["pooled"])),
+            histogram=histogram(rates, 10, 0.0, 1.0), episodes_without_goals=self.no_goal_episodes,
+            goals=Share.of(hit, total),
+            by_proposer={k: Share.of(*v) for k, v in sorted(self.by_proposer.items())},
+            by_level={k: Share.of(*v) for k, v in sorted(self.by_level.items())},
+            dims_missed=tuple(DimMiss(int(d), Share.of(int(c), total))
+                              for d, c in zip(self.dims, self.missed)),
+            trend=trend(rates))
+
+    def sections(self, rc: ReachReport) -> list[Section]:
+        sec = Section("Goal-reach rate (Appendix C)")
+        sec.tables.append(Table(_HEADS, [
+            [label, f"{d.n:,}"] + [pct(x) for x in (d.mean, d.median, d.q1, d.q3, d.min, d.max)]
+            for label, d in (("per-episode reach rate, agent's goals (headline)", rc.per_episode),
+                             ("  teacher's goals", rc.per_episode_teacher),
+                             ("  all goals pooled", rc.per_episode_pooled))]))
+        counts = rc.histogram.counts
+        top, edges = (max(counts) if counts else 0), rc.histogram.edges
+        sec.tables.append(Table(["reach rate", "episodes", ""], [
+            [f"{100 * edges[i]:.0f}–{100 * edges[i + 1]:.0f}%", str(c),
+             "█" * (round(24 * c / top) if top else 0)] for i, c in enumerate(counts)
+        ], caption="per-episode reach rates of the agent's goals (like Figure 8)"))
+        rows = [["all goals", share(rc.goals)]]
+        rows += [[f"proposer: {k}", share(v)] for k, v in rc.by_proposer.items()]
+        rows += [[f"level {k}", share(v)] for k, v in rc.by_level.items()]
+        rows += [[f"missed in s[{dm.dim}]", share(dm.missed)] for dm in rc.dims_missed]
+        sec.tables.append(Table(["goals", "reached"], rows))
+        t = rc.trend
+        sec.notes.append(f"trend: first {t.tenth} episodes {pct(t.first_tenth_mean)}, "
+                         f"last {t.tenth} {pct(t.last_tenth_mean)}")
+        if rc.episodes_without_goals:
+            sec.notes.append(f"{rc.episodes_without_goals} episodes without a goal are left out")
+        return [sec]
+
+
+class Reward:
+    """Accumulator of :class:`~hacaudit.audit.report.RewardReport` (goals with a minimum)."""
+
+    name = "reward"
+
+    def __init__(self) -> None:
+        self.met = 0
+        self.margins = array("d")
+
+    def add(self, v: EpisodeView) -> None:
+        for o in v.outcomes:
+            margin = o[7]
+            if margin == margin:  # NaN: a state-only goal (the HAC baseline), no reward condition
+                self.met += bool(o[6])
+                self.margins.append(margin)
+
+    def result(self, ctx: Context) -> RewardReport:
+        return RewardReport(met=Share.of(self.met, len(self.margins)), margin=describe(_a(self.margins)))
+
+    def sections(self, rw: RewardReport) -> list[Section]:
+        sec = Section("Desired-reward satisfaction")
+        sec.tables.append(Table(["", ""], [
+            ["reward minimum met", share(rw.met)],
+            ["margin (collected - desired), mean", num(rw.margin.mean)],
+            ["margin, median", num(rw.margin.median)],
+        ]))
+        if rw.met.total == 0:
+            sec.notes.append("no goal sets a minimum reward (state-only goals, e.g. the HAC baseline)")
+        return [sec]
+
+
+__all__ = ["Reach", "Reward"]

@@ -1,0 +1,110 @@
+"""Sensitivity (Appendix D.2): how far goals and plans move when a logged state is perturbed.
+
+Summarised from ``/probe`` messages (:class:`~hacaudit.events.ProbeResult`, written by
+:func:`hacaudit.audit.probe.probe`): in the log itself, or in a probe log read by
+:func:`read_probe_log`. Unlike the other figures it folds messages, not episodes.
+"""
+
+from __future__ import annotations
+
+import os
+from array import array
+from typing import Any
+
+import numpy as np
+
+from hacaudit.audit.report import SensitivityAtScale, SensitivityReport, Share
+from hacaudit.audit.stats import describe
+from hacaudit.errors import LogError
+from hacaudit.events import ProbeResult, RunStarted
+from hacaudit.recording import TOPICS, LogReader
+
+#: Topic of the sensitivity probes (Appendix D.2) that ``hacaudit probe`` writes.
+PROBE_TOPIC = TOPICS[ProbeResult]
+
+SENSITIVITY_DEFINITION = (
+    "hacaudit probe perturbs the goal dims of sampled logged states by Gaussian noise of std "
+    "noise scale x threshold (other dims as logged) and re-queries the top policy; "
+    "goal change = max over goal dims of |goal state change| / threshold; perturbation = the same "
+    "for the state; per unit = goal change / perturbation (probes with perturbation 0 left out); "
+    "plan change = max over the goals of both plans, up to the shorter length, and the goal dims; "
+    "beyond the thresholds = a change >= 1"
+)
+
+
+class Sensitivity:
+    """Running sensitivity figures, per noise scale, of ``ProbeResult`` messages or events.
+
+    Memory: 24 bytes per probe (the per-unit, goal-change and plan-change values, for
+    their medians) plus the set of probed sample indexes.
+    """
+
+    def __init__(self) -> None:
+        self.scales: dict[float, list] = {}  # scale -> [per_unit, goal, plan, goal beyond, plan beyond]
+        self.samples: set[int] = set()
+        self.probes = 0
+
+    def add(self, m: Any) -> None:
+        """Fold one probe (a ``/probe`` protobuf message or a :class:`ProbeResult`)."""
+        acc = self.scales.get(m.noise_scale)
+        if acc is None:
+            acc = self.scales[float(m.noise_scale)] = [array("d"), array("d"), array("d"), 0, 0]
+        self.probes += 1
+        self.samples.add(int(m.step))
+        if m.perturbation > 0:
+            acc[0].append(m.goal_change / m.perturbation)
+        acc[1].append(m.goal_change)
+        acc[2].append(m.plan_change)
+        acc[3] += bool(m.beyond_threshold)
+        acc[4] += bool(m.plan_change >= 1.0)
+
+    def report(self, source: str, *, truncated: bool = False, where: str = "") -> SensitivityReport:
+        """The figures, ``source`` being ``"log"`` or a probe log's path."""
+        if not self.probes:
+            return SensitivityReport(False, f"no probe data (no {PROBE_TOPIC} topic in {where or source})")
+
+        def dist(a: array):
+            return describe(np.frombuffer(a, dtype=np.float64) if a else np.zeros(0))
+
+        per_scale = tuple(
+            SensitivityAtScale(scale, len(acc[1]), dist(acc[0]), dist(acc[1]), dist(acc[2]),
+                               Share.of(acc[3], len(acc[1])), Share.of(acc[4], len(acc[1])))
+            for scale, acc in sorted(self.scales.items())
+        )
+        origin = f"the log's {PROBE_TOPIC} topic" if source == "log" else source
+        note = (f"{self.probes:,} probes of {len(self.samples):,} logged states at "
+                f"{len(per_scale)} noise scale(s), from {origin}")
+        if truncated:
+            note += " (the probe log is truncated: its complete chunks are used)"
+        return SensitivityReport(True, note, source=source, samples=len(self.samples),
+                                 probes=self.probes, per_scale=per_scale,
+                                 definition=SENSITIVITY_DEFINITION)
+
+
+def read_probe_log(path: str | os.PathLike[str], run: RunStarted | None = None) -> SensitivityReport:
+    """The sensitivity figures of the ``/probe`` topic of the log at ``path``.
+
+    With ``run`` (the audited log's ``RunStarted``), a probe log of another env, goal
+    dims or thresholds is refused. Raises :class:`~hacaudit.errors.LogError`.
+    """
+    reader = LogReader(path)
+    meta = reader.metadata
+    if run is not None and (
+        meta.env_id != run.env_id
+        or tuple(meta.goal_dims) != tuple(run.goal_dims)
+        or np.shape(meta.thresholds) != np.shape(run.thresholds)
+        or not np.allclose(meta.thresholds, run.thresholds)
+    ):
+        raise LogError(
+            f"{path} probes {meta.env_id} (goal dims {tuple(meta.goal_dims)}, thresholds "
+            f"{tuple(float(t) for t in meta.thresholds)}), not the audited log's {run.env_id} "
+            f"(goal dims {tuple(run.goal_dims)}, thresholds {tuple(float(t) for t in run.thresholds)})"
+        )
+    acc = Sensitivity()
+    for _topic, m in reader.messages(PROBE_TOPIC):
+        acc.add(m)
+    return acc.report(str(path), truncated=reader.truncated)
+
+
+
+__all__ = ["PROBE_TOPIC", "SENSITIVITY_DEFINITION", "Sensitivity", "read_probe_log"]

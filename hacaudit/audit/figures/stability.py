@@ -1,0 +1,143 @@
+"""Plan stability: how consecutive plans of an episode agree, and revisions after surprises.
+
+See :func:`hacaudit.audit.metrics.consecutive_plan_distances` for the pairs compared.
+Memory: a few running sums per goal position.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hacaudit.audit import metrics
+from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.report import Revisions, StabilityAtJ, StabilityReport
+from hacaudit.audit.tables import Section, Table, num, pct
+
+DEFINITION = (
+    "consecutive plans of an episode: goal j vs goal j while the same goal is in force, "
+    "goal j+1 vs goal j across one goal change; distance = max over goal dims of "
+    "|difference| / threshold; a state jump is a step moving more than 1 threshold in some dim"
+)
+
+
+class _Stab:
+    """Running sums for distances per goal position j."""
+
+    def __init__(self) -> None:
+        self.n = np.zeros(0, dtype=np.int64)
+        self.sum = np.zeros(0)
+        self.beyond = np.zeros(0, dtype=np.int64)
+        self.max = np.zeros(0)
+
+    def add(self, dist: np.ndarray) -> None:
+        """``dist``: (pairs, J) distances, NaN where not compared."""
+        if dist.size == 0:
+            return
+        J = dist.shape[1]
+        if J > self.n.size:
+            grow = J - self.n.size
+            self.n = np.concatenate([self.n, np.zeros(grow, dtype=np.int64)])
+            self.sum = np.concatenate([self.sum, np.zeros(grow)])
+            self.beyond = np.concatenate([self.beyond, np.zeros(grow, dtype=np.int64)])
+            self.max = np.concatenate([self.max, np.full(grow, -np.inf)])
+        valid = ~np.isnan(dist)
+        self.n[:J] += valid.sum(axis=0)
+        self.sum[:J] += np.where(valid, dist, 0.0).sum(axis=0)
+        self.beyond[:J] += (dist >= 1.0).sum(axis=0)
+        self.max[:J] = np.maximum(self.max[:J], np.where(valid, dist, -np.inf).max(axis=0))
+
+    def report(self) -> tuple[StabilityAtJ, ...]:
+        out = []
+        for j in range(self.n.size):
+            n = int(self.n[j])
+            if n:
+                out.append(StabilityAtJ(j + 1, n, float(self.sum[j] / n),
+                                        float(self.beyond[j] / n), float(self.max[j])))
+        return tuple(out)
+
+
+class _Rev:
+    def __init__(self) -> None:
+        self.n = 0
+        self.sum = 0.0
+        self.beyond = 0
+
+    def add(self, d: np.ndarray) -> None:
+        d = d[~np.isnan(d)]
+        self.n += int(d.size)
+        self.sum += float(d.sum())
+        self.beyond += int((d >= 1.0).sum())
+
+    def report(self) -> Revisions:
+        if self.n == 0:
+            return Revisions(0, None, None)
+        return Revisions(self.n, self.sum / self.n, self.beyond / self.n)
+
+
+class Stability:
+    """Accumulator of :class:`~hacaudit.audit.report.StabilityReport`."""
+
+    name = "stability"
+
+    def __init__(self) -> None:
+        self.same, self.change = _Stab(), _Stab()
+        self.missed, self.reached, self.jump, self.steady = _Rev(), _Rev(), _Rev(), _Rev()
+
+    def add(self, v: EpisodeView) -> None:
+        if not v.has_plans:
+            return
+        times, G = v.plan_times, v.goal_states
+        starts = np.fromiter((p[1] for p in v.proposals), dtype=np.int64, count=len(v.proposals))
+        gidx = np.fromiter((p[0] for p in v.proposals), dtype=np.int64, count=len(v.proposals))
+        force = metrics.goal_in_force(times, starts, gidx, v.T)
+        same, same_rows, change, change_rows = metrics.consecutive_plan_distances(G, force, v.thresholds)
+        self.same.add(same)
+        self.change.add(change)
+        jc = np.concatenate([[0], np.cumsum(metrics.state_jumps(v.states, v.thresholds))])
+
+        def jumped(rows: np.ndarray) -> np.ndarray:
+            return (jc[times[rows + 1]] - jc[times[rows]]) > 0
+
+        if same.size:
+            j = jumped(same_rows)
+            self.steady.add(same[~j, 0])
+            self.jump.add(same[j, 0])
+        if change.size and change.shape[1]:
+            reached_of = {o[0]: bool(o[4]) for o in v.outcomes}
+            j = jumped(change_rows)
+            ended = force[change_rows]
+            self.missed.add(change[np.array([reached_of.get(int(g)) is False for g in ended], bool), 0])
+            self.reached.add(change[np.array([reached_of.get(int(g)) is True for g in ended], bool), 0])
+            self.jump.add(change[j, 0])
+
+    def result(self, ctx: Context) -> StabilityReport:
+        return StabilityReport(
+            same_goal=self.same.report(), goal_change=self.change.report(),
+            after_missed_goal=self.missed.report(), after_reached_goal=self.reached.report(),
+            after_state_jump=self.jump.report(), steady=self.steady.report(), definition=DEFINITION)
+
+    def sections(self, st: StabilityReport) -> list[Section]:
+        sec = Section("Plan stability")
+
+        def stab_rows(kind: str, items: tuple[StabilityAtJ, ...]) -> list[list[str]]:
+            return [[kind, str(x.j), f"{x.pairs:,}", num(x.mean), pct(x.beyond), num(x.max)]
+                    for x in items]
+
+        rows = stab_rows("same goal in force", st.same_goal) + stab_rows("after a goal change",
+                                                                        st.goal_change)
+        if rows:
+            sec.tables.append(Table(["pairs of plans", "goal j", "pairs", "mean dist.", ">= 1 thr.",
+                                     "max"], rows, caption="distances in threshold units"))
+        else:
+            sec.notes.append("no consecutive plans under the same or the next goal to compare")
+        sec.tables.append(Table(["first goal revised", "pairs", "mean dist.", ">= 1 thr."], [
+            [label, f"{v.pairs:,}", num(v.mean), pct(v.beyond)] for label, v in (
+                ("after a missed goal", st.after_missed_goal),
+                ("after a reached goal", st.after_reached_goal),
+                ("after a state jump", st.after_state_jump),
+                ("steady (same goal, no jump)", st.steady))]))
+        sec.notes.append(f"definition: {st.definition}")
+        return [sec]
+
+
+__all__ = ["DEFINITION", "Stability"]

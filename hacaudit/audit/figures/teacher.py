@@ -1,0 +1,76 @@
+"""The teacher's share of env steps, over the whole log and per tenth of its step range.
+
+An episode counts in the tenth of the log's step range that holds its midpoint. 24
+bytes per episode (its end step, length and teacher steps).
+"""
+
+from __future__ import annotations
+
+from array import array
+
+import numpy as np
+
+from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.report import Share, TeacherDecile, TeacherReport
+from hacaudit.audit.tables import Section, Table, pct
+
+
+def deciles(ends: np.ndarray, lengths: np.ndarray, teacher: np.ndarray) -> tuple[TeacherDecile, ...]:
+    """Teacher steps / env steps per tenth of the step range (episodes by their midpoint)."""
+    if ends.size == 0:
+        return ()
+    starts = ends - lengths
+    lo, hi = int(starts.min()), int(ends.max())
+    span = max(hi - lo, 1)
+    idx = np.clip((((starts + ends) / 2.0 - lo) / span * 10).astype(np.int64), 0, 9)
+    steps = np.bincount(idx, weights=lengths, minlength=10)
+    teach = np.bincount(idx, weights=teacher, minlength=10)
+    edges = [lo + round(span * i / 10) for i in range(11)]
+    return tuple(TeacherDecile(i, edges[i], edges[i + 1], Share.of(int(teach[i]), int(steps[i])))
+                 for i in range(10))
+
+
+class Teacher:
+    """Accumulator of :class:`~hacaudit.audit.report.TeacherReport`."""
+
+    name = "teacher"
+
+    def __init__(self) -> None:
+        self.ends, self.lengths, self.teacher = array("q"), array("q"), array("q")
+        self.agent_steps = 0
+        self.random_steps = 0
+
+    def add(self, v: EpisodeView) -> None:
+        s = v.summary
+        self.ends.append(s.step)
+        self.lengths.append(v.T)
+        self.teacher.append(s.teacher_steps)
+        self.agent_steps += s.agent_steps
+        self.random_steps += s.random_steps
+
+    def end_steps(self) -> np.ndarray:
+        return np.frombuffer(self.ends, dtype=np.int64) if self.ends else np.zeros(0, np.int64)
+
+    def result(self, ctx: Context) -> TeacherReport:
+        def a(x: array) -> np.ndarray:
+            return np.frombuffer(x, dtype=np.int64) if x else np.zeros(0, np.int64)
+
+        ends, lengths, teach = a(self.ends), a(self.lengths), a(self.teacher)
+        return TeacherReport(teacher=Share.of(int(teach.sum()), int(lengths.sum())),
+                             agent_steps=self.agent_steps, random_steps=self.random_steps,
+                             deciles=deciles(ends, lengths, teach))
+
+    def sections(self, te: TeacherReport) -> list[Section]:
+        sec = Section("Teacher")
+        s = te.teacher
+        sec.tables.append(Table(["", ""], [
+            ["teacher share of env steps", f"{pct(s.share)} ({s.count:,}/{s.total:,})"],
+            ["agent steps", f"{te.agent_steps:,}"], ["random steps", f"{te.random_steps:,}"]]))
+        if s.count:
+            sec.tables.append(Table(["tenth of the log", "steps", "teacher share"], [
+                [f"{d.index + 1}", f"{d.first_step:,}–{d.last_step:,}", pct(d.teacher.share)]
+                for d in te.deciles]))
+        return [sec]
+
+
+__all__ = ["Teacher", "deciles"]
