@@ -43,7 +43,7 @@ def fail(message: str, code: int) -> None:
 
 def guarded(fn):
     """Run a command body, mapping hacaudit's errors to one line and an exit code."""
-    from hacaudit.checkpoint import CheckpointError
+    from hacaudit.errors import CheckpointError
 
     try:
         return fn()

@@ -16,14 +16,10 @@ from pathlib import Path
 import torch
 
 from hacaudit.config import TrainConfig
-from hacaudit.errors import HacauditError, RecordingError
+from hacaudit.errors import CheckpointError, RecordingError
 
 FORMAT = "hacaudit-checkpoint"
 VERSION = 1
-
-
-class CheckpointError(HacauditError):
-    """A file that is not a hacaudit checkpoint, or one of an unknown version."""
 
 
 def save_checkpoint(path: Path, cfg: TrainConfig, agent, progress) -> None:

@@ -26,3 +26,12 @@ class RecordingError(HacauditError, OSError):
 
     What was written before the failure is kept and finished as far as the disk allows.
     """
+
+
+class CheckpointError(HacauditError):
+    """A file that is not a hacaudit checkpoint, or one of an unknown version.
+
+    Defined here, not in :mod:`hacaudit.checkpoint`, so that the command layer can map
+    it to an exit code without importing torch.
+    """
+

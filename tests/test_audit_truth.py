@@ -1,0 +1,313 @@
+"""Ground truth: the report recovers values known by construction, within its intervals.
+
+Synthetic agents, written with the project's own recorder (tests/test_audit_synth.py):
+
+* :func:`plan_episodes`: each episode is a run of plan blocks. A plan of ``n`` goals is
+  made at a block's start ``i``; goal ``k`` comes true (its state visited at
+  ``i + k H``, inside its window) with probability ``p_k`` given that goal ``k - 1``
+  did, and its reward condition holds with probability ``q``. So the true reliability
+  at ``k`` is ``prod_{j <= k} p_j q_j`` (state only: ``prod p_j``) and the true mean plan
+  horizon ``H sum_k prod_{j <= k} p_j q_j``. Out of order, a goal after the chain broke
+  is still visited with probability ``p_k``: it must not count. The last block of every
+  episode is cut by the time limit at a random step: its goals whose window passes the
+  end are not evaluated, whatever happened to them.
+* :func:`goal_episodes`: each goal is satisfied at proposal with probability ``pi`` and
+  reached with probability ``r_trivial`` or ``r_hard``.
+
+Each figure is checked on 20 seeds, two ways: the two-sided 95 % interval covers the
+truth on at least 16 of them (a binomial test of nominal coverage at the 1 % level: 15
+or fewer happens with probability 0.003 when coverage is 95 %) and is narrow enough to
+mean something; and the mean estimate over the seeds is within 3 standard errors of
+the truth (so a bias of a point or two fails). The old reliability estimator (``hacaudit.report/1``, kept as
+:func:`hacaudit.audit.metrics.plan_goals_realised`) is shown to miss the truth on the
+same logs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_audit_synth import Ep, G
+from test_audit_synth import write_log as _write_log
+
+from hacaudit.audit import Auditor, metrics
+from hacaudit.audit.aggregate import READ_TOPICS
+from hacaudit.audit.intervals import ClusterSums
+from hacaudit.events import Actor, PlanStop
+from hacaudit.recording import LogReader
+
+H = 4
+N_GOALS = 3
+SEEDS = range(20)
+P = (0.8, 0.7, 0.6)
+Q = 0.9
+
+
+def _cover(est, truth: float) -> bool:
+    return est.enough and est.low <= truth <= est.high
+
+
+def _unbiased(values: list[float], truth: float) -> bool:
+    v = np.asarray(values, dtype=float)
+    return abs(v.mean() - truth) < 3 * v.std(ddof=1) / np.sqrt(v.size)
+
+
+def _windows(T: int) -> list[G]:
+    """Executed goals covering the episode (every step belongs to one), all reached."""
+    return [G(t, min(t + H, T), (0.0, 0.0), -100.0, -1.0, (True, True)) for t in range(0, T, H)]
+
+
+def plan_episodes(rng: np.random.Generator, episodes: int = 30, blocks: int = 3,
+                  in_order: bool = True) -> list[Ep]:
+    L = (N_GOALS + 1) * H
+    out = []
+    for e in range(episodes):
+        T = blocks * L + int(rng.integers(1, L))  # the last block is cut by the time limit
+        states = [(-1000.0 - t, -1000.0 - 3 * e) for t in range(T + 1)]  # far from every goal
+        plans = []
+        for b in range(blocks + 1):
+            i = b * L
+            goals = [(1000.0 * e + 100.0 * b + 10.0 * k, 50.0) for k in range(1, N_GOALS + 1)]
+            rewards, alive = [], True
+            for k in range(1, N_GOALS + 1):
+                met = rng.random() < Q
+                rewards.append(-H if met else -H + 0.5)  # collected is -H (reward -1 a step)
+                visit = rng.random() < P[k - 1]
+                if (alive or not in_order) and visit and i + k * H <= T:
+                    states[i + k * H] = goals[k - 1]
+                alive = alive and visit
+            plans.append((i, goals, PlanStop.MAX_GOALS, rewards))
+        out.append(Ep(states, [-1.0] * T, _windows(T), plans))
+    return out
+
+
+class OldReliability:
+    """The ``hacaudit.report/1`` estimator, as a figure: censors unrealised goals only."""
+
+    name = "old_reliability"
+
+    def __init__(self) -> None:
+        self.real = np.zeros(N_GOALS, dtype=np.int64)
+        self.eval = np.zeros(N_GOALS, dtype=np.int64)
+
+    def add(self, v) -> None:
+        if not v.has_plans:
+            return
+        real, ev = metrics.plan_goals_realised(v.states, v.plan_times, v.goal_states,
+                                               v.plan_lengths, v.H, v.thresholds)
+        self.real += real.sum(axis=0)[:N_GOALS]
+        self.eval += ev.sum(axis=0)[:N_GOALS]
+
+    def result(self, ctx):
+        return self.real / self.eval
+
+
+def audit(path, extra=()):
+    reader = LogReader(path)
+    a = Auditor(reader.metadata, path=str(path))
+    a.figures += list(extra)
+    a.consume(reader.messages(READ_TOPICS))
+    return a.finish(), a
+
+
+def write_log(path, episodes, order="eval"):
+    return _write_log(path, episodes, order=order, H_steps=H)
+
+
+def _truth(k: int, reward: bool) -> float:
+    return float(np.prod([p * (Q if reward else 1.0) for p in P[:k]]))
+
+
+@pytest.fixture(scope="module")
+def plan_logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("truth")
+    out = {}
+    for order in ("in_order", "out_of_order"):
+        for seed in SEEDS:
+            rng = np.random.default_rng(1000 * (order == "in_order") + seed)
+            eps = plan_episodes(rng, in_order=order == "in_order")
+            out[order, seed] = audit(write_log(d / f"{order}{seed}.mcap", eps), [OldReliability()])
+    return out
+
+
+@pytest.mark.parametrize("order", ["in_order", "out_of_order"])
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_reliability_recovers_the_true_value(plan_logs, order, k):
+    full = state = 0
+    values, values_s = [], []
+    for seed in SEEDS:
+        r, _ = plan_logs[order, seed]
+        x = r.reliability.per_k[k - 1]
+        assert x.realised.high - x.realised.low < 0.25
+        full += _cover(x.realised, _truth(k, True))
+        state += _cover(x.state_only, _truth(k, False))
+        values.append(x.realised.value)
+        values_s.append(x.state_only.value)
+    assert full >= 16 and state >= 16, (full, state)
+    assert _unbiased(values, _truth(k, True)) and _unbiased(values_s, _truth(k, False))
+
+
+def test_goals_past_a_time_limit_end_are_not_evaluated(plan_logs):
+    r, _ = plan_logs["in_order", 0]
+    per_k = r.reliability.per_k
+    assert all(x.not_evaluated > 0 for x in per_k)  # every episode's last block is cut
+    assert [x.realised.n for x in per_k] == sorted((x.realised.n for x in per_k), reverse=True)
+
+
+def test_plan_horizon_recovers_the_true_mean():
+    """The mean plan horizon H * sum_k prod_{j<=k} p_j q_j, over plans fully evaluated."""
+    truth = H * sum(_truth(k, True) for k in range(1, N_GOALS + 1))
+    covered, values = 0, []
+    for seed in SEEDS:
+        rng = np.random.default_rng(5000 + seed)
+        r, _ = audit(write_log(_tmp() / f"h{seed}.mcap", plan_episodes(rng)))
+        m = r.plan_horizon.mean_steps
+        assert m.enough and m.high - m.low < 4.0  # truth about 5.9 steps
+        covered += _cover(m, truth)
+        values.append(m.value)
+    assert covered >= 16 and _unbiased(values, truth), (covered, np.mean(values), truth)
+
+
+def test_the_old_reliability_estimator_is_biased():
+    """Documentation: report/1 counted a goal reached out of order, or reached before a
+    time-limit end cut its window, and left out the unreached goals of such windows.
+    On short episodes (one whole plan block, then a cut one: the MountainCar case), its
+    mean over 20 seeds lies more than 3 standard errors above its own (state-only)
+    truth at k = 2 and 3, while the new state-only figure on the same logs does not."""
+    for in_order, at_least in ((True, 0.03), (False, 0.15)):
+        old: dict[int, list] = {2: [], 3: []}
+        new: dict[int, list] = {2: [], 3: []}
+        for seed in SEEDS:
+            eps = plan_episodes(np.random.default_rng(7000 + seed), episodes=100, blocks=1,
+                                in_order=in_order)
+            r, a = audit(write_log(_tmp() / f"old{in_order}{seed}.mcap", eps), [OldReliability()])
+            for k in (2, 3):
+                old[k].append(a.figures[-1].result(None)[k - 1])
+                new[k].append(r.reliability.per_k[k - 1].state_only.value)
+        for k in (2, 3):
+            truth = _truth(k, False)
+            assert not _unbiased(old[k], truth) and np.mean(old[k]) - truth > at_least, (
+                in_order, k, np.mean(old[k]), truth)
+            assert _unbiased(new[k], truth), (in_order, k, np.mean(new[k]), truth)
+
+
+# ----------------------------------------------------------------- trivial goals
+
+PI, R_TRIVIAL, R_HARD = 0.4, 0.95, 0.6
+
+
+def goal_episodes(rng: np.random.Generator, episodes: int = 40, goals: int = 10) -> list[Ep]:
+    out = []
+    for _ in range(episodes):
+        T = goals * H
+        states = [(float(t), 0.0) for t in range(T + 1)]
+        gs = []
+        for j in range(goals):
+            t0 = j * H
+            trivial = rng.random() < PI
+            hit = rng.random() < (R_TRIVIAL if trivial else R_HARD)
+            goal = states[t0] if trivial else (states[t0][0] + 3.0, 0.0)
+            gs.append(G(t0, t0 + H, goal, -100.0, -1.0, (hit, True)))
+        out.append(Ep(states, [-0.25] * T, gs))
+    return out
+
+
+def test_trivial_goals_and_the_reach_of_the_rest():
+    cov_triv = cov_hard = 0
+    triv, hard = [], []
+    for seed in SEEDS:
+        rng = np.random.default_rng(9000 + seed)
+        r, _ = audit(write_log(_tmp() / f"g{seed}.mcap", goal_episodes(rng)))
+        a = r.goal_lead.by_proposer["agent"]
+        assert a.goals == 400 and a.steps_trivial.median == H
+        cov_triv += _cover(a.trivial, PI)
+        cov_hard += _cover(a.reach_nontrivial, R_HARD)
+        # the pooled rate mixes both kinds: it is above the non-trivial rate
+        assert a.reach_all.value > a.reach_nontrivial.value
+        triv.append(a.trivial.value)
+        hard.append(a.reach_nontrivial.value)
+    assert cov_triv >= 16 and cov_hard >= 16, (cov_triv, cov_hard)
+    assert _unbiased(triv, PI) and _unbiased(hard, R_HARD)
+
+
+def test_teacher_goals_are_kept_out_of_the_headline(tmp_path):
+    """Per episode: 2 agent goals (1 reached) and 2 teacher goals (both reached)."""
+    eps = []
+    for _ in range(5):
+        T = 4 * H
+        states = [(float(t), 0.0) for t in range(T + 1)]
+        gs = [G(j * H, (j + 1) * H, (j * H + 3.0, 0.0), -100.0, -1.0, (j != 1, True),
+                proposer=Actor.TEACHER if j >= 2 else Actor.AGENT) for j in range(4)]
+        eps.append(Ep(states, [-0.25] * T, gs))
+    r, _ = audit(write_log(tmp_path / "train.mcap", eps, order="train"))
+    assert r.reach.per_episode.mean == 0.5
+    assert r.reach.per_episode_teacher.mean == 1.0
+    assert r.reach.per_episode_pooled.mean == 0.75
+
+
+# ----------------------------------------------------------------- termination
+
+
+def _one_plan_episode(terminated: bool) -> Ep:
+    """T = 10, H = 4; a plan at t=0 of 3 goals: goal 1 reached at 4, goals 2-3 never.
+
+    Goal 2's window (0, 12] and goal 3's (0, 16] pass the end: evaluated (failed) only
+    when the episode terminated.
+    """
+    T = 10
+    states = [(-100.0 - t, 0.0) for t in range(T + 1)]
+    states[4] = (10.0, 0.0)
+    return Ep(states, [-1.0] * T, _windows(T),
+              [(0, [(10.0, 0.0), (20.0, 0.0), (30.0, 0.0)], PlanStop.MAX_GOALS, [-100.0] * 3)],
+              terminated=terminated)
+
+
+@pytest.mark.parametrize("terminated", [True, False])
+def test_a_plan_past_a_terminal_end_has_failed_there(tmp_path, terminated):
+    r, _ = audit(write_log(tmp_path / "t.mcap", [_one_plan_episode(terminated)] * 3))
+    per_k = r.reliability.per_k
+    assert [x.realised.total for x in per_k] == [3, 0, 0]
+    assert [x.realised.n for x in per_k] == ([3, 3, 3] if terminated else [3, 0, 0])
+    assert [x.not_evaluated for x in per_k] == ([0, 0, 0] if terminated else [0, 3, 3])
+    assert r.reliability.fully_evaluated == (3 if terminated else 0)
+    if terminated:
+        assert r.reliability.first_break == {2: 3}
+        assert r.plan_horizon.steps.median == 4.0
+
+
+# ----------------------------------------------------------------- intervals
+
+
+def test_a_share_of_everything_still_has_a_lower_bound_and_few_items_say_so():
+    c = ClusterSums()
+    for _ in range(10):
+        c.add(5, 5)
+    e = c.share()
+    assert e.value == 1.0 and 0.9 < e.low < 1.0 and e.high == 1.0
+    few = ClusterSums()
+    few.add(5, 5)
+    few.add(5, 5)
+    assert not few.share().enough and few.share().value is None
+
+
+def test_correlated_items_widen_the_interval():
+    """Items that all agree within an episode carry about one episode's information."""
+    iid, clustered = ClusterSums(), ClusterSums()
+    for e in range(40):
+        iid.add(10, 5)  # half of every episode
+        clustered.add(10, 10 if e % 2 else 0)  # whole episodes
+    a, b = iid.share(), clustered.share()
+    assert a.value == b.value == 0.5
+    assert (b.high - b.low) > 2.5 * (a.high - a.low)
+
+
+_TMP: list = []
+
+
+def _tmp():
+    import tempfile
+    from pathlib import Path
+
+    if not _TMP:
+        _TMP.append(Path(tempfile.mkdtemp(prefix="hacaudit-truth-")))
+    return _TMP[0]
