@@ -101,54 +101,143 @@ def report_cmd(
 
 def check_cmd(
     log: Path = typer.Argument(..., help="The log to gate, usually an eval.mcap."),
-    min_reach_rate: float = typer.Option(..., "--min-reach-rate", help="Pass only if the lower confidence bound of the mean per-episode reach rate is at least this (0 to 1)."),
-    confidence: float = typer.Option(0.95, help="Confidence level of the bounds (one-sided)."),
-    baseline: Path | None = typer.Option(None, "--baseline", help="A report (report --format json) or a log to compare with; needs --max-drop."),
-    max_drop: float | None = typer.Option(None, "--max-drop", help="Fail if the reach rate is, with --confidence, more than this below the baseline's."),
+    min_reach_rate: float | None = typer.Option(None, "--min-reach-rate", help="Pass only if the lower confidence bound of the mean per-episode reach rate of the agent's goals is at least this (0 to 1)."),
+    confidence: float | None = typer.Option(None, help="Confidence level of the bounds (one-sided). Default: the policy's, else 0.95."),
+    baseline: Path | None = typer.Option(None, "--baseline", help="A report (report --format json) or a log to compare with; needs --max-drop or a drop rule."),
+    max_drop: float | None = typer.Option(None, "--max-drop", help="Fail if the reach rate is, with --confidence, more than this below the baseline's (question: worse)."),
+    policy: Path | None = typer.Option(None, "--policy", help="A TOML policy file: [[rule]] tables over any figure (see docs/auditing.md)."),
+    rules: list[str] = typer.Option([], "--rule", help="A rule, repeatable: 'reach_nontrivial >= 0.8', 'reliability@2 >= 0.3', 'sensitivity@0.5 <= 0.2', 'reach drop <= 0.05'."),
+    question: str = typer.Option("noninferior", "--question", help="Default question of the --rule rules: noninferior (pass only when confident it is not worse; the default) or worse (fail only when confident it is worse)."),
+    junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
 ) -> None:
-    """CI gate on the goal-reach rate, decided on confidence bounds over episodes.
+    """CI gate on any figure of the report, decided on confidence bounds.
 
-    Passes when the one-sided Student-t lower bound (at --confidence) of
-    the mean per-episode reach rate is at least --min-reach-rate (needs 2+
-    episodes). With --baseline, also fails when the one-sided Welch-t lower
-    bound of the drop below the baseline's mean exceeds --max-drop. Prints
-    a one-line PASS/FAIL reason, then the figures.
+    With --min-reach-rate only: passes when the one-sided Student-t lower
+    bound (at --confidence) of the mean per-episode reach rate is at least
+    it (needs 2+ episodes); with --baseline, also fails when the one-sided
+    Welch-t lower bound of the drop below the baseline exceeds --max-drop.
+    Prints a one-line PASS/FAIL reason, then the figures.
 
-    Exit codes: 0 pass, 1 check failed, 2 usage error, 3 unreadable log or baseline.
+    With --policy FILE or --rule: one line per rule (figures: reach,
+    reach_nontrivial, trivial, reliability@K, reliability_state@K, horizon,
+    sensitivity@SCALE, return). Each rule answers one question:
+    noninferior (default: pass only when confident it is not worse) or
+    worse (fail only when confident it is worse).
+
+    Example: hacaudit check run/eval.mcap --rule 'reach_nontrivial >= 0.8' --junit audit.xml
+
+    Exit codes: 0 pass, 1 check failed, 2 usage error (a bad policy or rule,
+    named), 3 unreadable log or baseline, 5 --junit could not be written.
     """
     m = _main()
 
     def body():
-        from hacaudit.audit import audit_log, check, load_baseline
-        from hacaudit.audit.render import check_markdown
+        from hacaudit.audit import audit_log, load_baseline
 
-        if not 0.0 <= min_reach_rate <= 1.0:
-            m.fail(f"--min-reach-rate must be between 0 and 1, got {min_reach_rate:g}", m.EXIT_USAGE)
-        if not 0.0 < confidence < 1.0:
-            m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
-        if (baseline is None) != (max_drop is None):
-            m.fail("--baseline and --max-drop go together", m.EXIT_USAGE)
-        if max_drop is not None and max_drop < 0:
-            m.fail(f"--max-drop must be >= 0, got {max_drop:g}", m.EXIT_USAGE)
+        _check_options(m, min_reach_rate, confidence, baseline, max_drop, policy, rules)
+        chosen, level = _policy_rules(policy, rules, question, min_reach_rate, max_drop)
+        level = confidence if confidence is not None else (level or 0.95)
         base = load_baseline(baseline) if baseline is not None else None
         report = audit_log(log)
         _say_truncated(report)
-        result = check(report, min_reach_rate, confidence, base, max_drop)
-        if fmt is Format.json:
-            sys.stdout.write(json.dumps({"schema": "hacaudit.check/1", "passed": result.passed,
-                                         "reason": result.reason, "figures": result.figures},
-                                        allow_nan=False) + "\n")
-        elif fmt is Format.markdown:
-            sys.stdout.write(check_markdown(result))
+        if chosen is None:
+            passed = _legacy_check(m, report, min_reach_rate, level, base, max_drop, fmt, junit)
         else:
-            m.out.print(result.reason, soft_wrap=True, markup=False)
-            m.out.print("  " + "  ".join(f"{k}={_fig(v)}" for k, v in result.figures.items()),
-                        soft_wrap=True, markup=False)
-        if not result.passed:
+            passed = _policy_check(m, report, chosen, level, base, fmt, junit)
+        if not passed:
             raise typer.Exit(m.EXIT_CHECK_FAILED)
 
     m.guarded(body)
+
+
+def _check_options(m, min_reach_rate, confidence, baseline, max_drop, policy, rules) -> None:
+    if min_reach_rate is None and policy is None and not rules:
+        m.fail("give --min-reach-rate, --rule or --policy", m.EXIT_USAGE)
+    if min_reach_rate is not None and not 0.0 <= min_reach_rate <= 1.0:
+        m.fail(f"--min-reach-rate must be between 0 and 1, got {min_reach_rate:g}", m.EXIT_USAGE)
+    if confidence is not None and not 0.0 < confidence < 1.0:
+        m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
+    if max_drop is not None and baseline is None:
+        m.fail("--max-drop needs --baseline", m.EXIT_USAGE)
+    if baseline is not None and max_drop is None and policy is None and not rules:
+        m.fail("--baseline and --max-drop go together", m.EXIT_USAGE)
+    if max_drop is not None and max_drop < 0:
+        m.fail(f"--max-drop must be >= 0, got {max_drop:g}", m.EXIT_USAGE)
+
+
+def _policy_rules(policy, rules, question, min_reach_rate, max_drop):
+    """(rules, policy confidence), or (None, None) for the plain --min-reach-rate gate."""
+    from hacaudit.audit.policy import load_policy, parse_rule
+
+    if policy is None and not rules:
+        return None, None
+    chosen, level = load_policy(policy) if policy is not None else ([], None)
+    chosen += [parse_rule(text, question) for text in rules]
+    if min_reach_rate is not None:
+        chosen.append(parse_rule(f"reach >= {min_reach_rate!r}", "noninferior"))
+    if max_drop is not None:
+        chosen.append(parse_rule(f"reach drop <= {max_drop!r}", "worse"))
+    return chosen, level
+
+
+def _write_junit(m, junit, results) -> None:
+    from hacaudit.audit.policy import junit_xml
+
+    if junit is None:
+        return
+    try:
+        junit.write_text(junit_xml(results), encoding="utf-8")
+    except OSError as e:
+        m.fail(f"cannot write {junit}: {e.strerror or e}", m.EXIT_WRITE_FAILED)
+
+
+def _policy_check(m, report, chosen, level, base, fmt, junit) -> bool:
+    from hacaudit.audit import to_json_dict
+    from hacaudit.audit.policy import evaluate
+
+    results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
+    passed = all(r.passed for r in results)
+    _write_junit(m, junit, results)
+    if fmt is Format.json:
+        rows = [{"name": r.rule.name, "figure": r.rule.figure, "op": r.rule.op,
+                 "threshold": r.rule.threshold, "question": r.rule.question, "passed": r.passed,
+                 "value": r.value, "bound": r.bound, "n": r.n, "line": r.line} for r in results]
+        sys.stdout.write(json.dumps({"schema": "hacaudit.check/2", "passed": passed,
+                                     "confidence": level, "rules": rows}, allow_nan=False) + "\n")
+    elif fmt is Format.markdown:
+        icon = "✅" if passed else "❌"
+        lines = [f"### {icon} hacaudit check", "", "| rule | result |", "|---|---|"]
+        lines += [f"| {r.rule.name} | {r.line.replace('|', '/')} |" for r in results]
+        sys.stdout.write("\n".join(lines) + "\n")
+    else:
+        for r in results:
+            m.out.print(r.line, soft_wrap=True, markup=False)
+    return passed
+
+
+def _legacy_check(m, report, min_reach_rate, level, base, max_drop, fmt, junit) -> bool:
+    from hacaudit.audit import check
+    from hacaudit.audit.policy import RuleResult, parse_rule
+    from hacaudit.audit.render import check_markdown
+
+    result = check(report, min_reach_rate, level, base, max_drop)
+    rule = parse_rule(f"reach >= {min_reach_rate!r}", "noninferior")
+    _write_junit(m, junit, [RuleResult(rule, result.passed, result.reason,
+                                       result.figures.get("mean"),
+                                       result.figures.get("lower_bound"),
+                                       int(result.figures.get("episodes") or 0))])
+    if fmt is Format.json:
+        sys.stdout.write(json.dumps({"schema": "hacaudit.check/1", "passed": result.passed,
+                                     "reason": result.reason, "figures": result.figures},
+                                    allow_nan=False) + "\n")
+    elif fmt is Format.markdown:
+        sys.stdout.write(check_markdown(result))
+    else:
+        m.out.print(result.reason, soft_wrap=True, markup=False)
+        m.out.print("  " + "  ".join(f"{k}={_fig(v)}" for k, v in result.figures.items()),
+                    soft_wrap=True, markup=False)
+    return result.passed
 
 
 def compare_cmd(

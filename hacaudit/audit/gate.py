@@ -23,10 +23,10 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from hacaudit.audit.report import REPORT_SCHEMA, Report
+from hacaudit.audit.report import REPORT_SCHEMA, Report, to_json_dict
 from hacaudit.audit.stats import Difference, Distribution, mean_lower_bound, t_quantile, welch
 from hacaudit.errors import LogError
 
@@ -39,6 +39,7 @@ class Baseline:
     n: int
     mean: float | None
     std: float | None
+    report: dict | None = field(default=None, repr=False)  #: the whole report, as JSON data
 
 
 @dataclass(frozen=True)
@@ -79,12 +80,13 @@ def load_baseline(path: str | os.PathLike[str]) -> Baseline:
     if head.startswith(b"\x89MCAP"):
         from hacaudit.audit.aggregate import audit_log
 
-        d = audit_log(p).reach.per_episode
-        return Baseline(str(p), d.n, d.mean, d.std)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError, OSError) as e:
-        raise LogError(f"baseline {p} is neither a JSON report nor an MCAP log ({type(e).__name__})") from None
+        data = to_json_dict(audit_log(p))
+    else:
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError, OSError) as e:
+            raise LogError(f"baseline {p} is neither a JSON report nor an MCAP log "
+                           f"({type(e).__name__})") from None
     if not isinstance(data, dict) or data.get("schema") != REPORT_SCHEMA:
         found = data.get("schema") if isinstance(data, dict) else None
         raise LogError(f"baseline {p} is not a {REPORT_SCHEMA} report (schema: {found!r})")
@@ -95,7 +97,7 @@ def load_baseline(path: str | os.PathLike[str]) -> Baseline:
         std = None if std is None else float(std)
     except (KeyError, TypeError, ValueError):
         raise LogError(f"baseline {p} lacks reach.per_episode (n, mean, std)") from None
-    return Baseline(str(p), n, mean, std)
+    return Baseline(str(p), n, mean, std, data)
 
 
 def drop_lower_bound(current: Distribution, baseline: Baseline, confidence: float) -> float | None:
@@ -132,6 +134,7 @@ def check(
         "episodes": d.n, "mean": d.mean, "std": d.std, "lower_bound": lb,
         "confidence": confidence, "min_reach_rate": min_reach_rate,
         "truncated": report.meta.truncated,
+        "nontrivial_reach": _nontrivial(report),
     }
     if d.n == 0:
         return CheckResult(False, "FAIL: no complete episode with a goal in the log", figs)

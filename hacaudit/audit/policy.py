@@ -1,0 +1,339 @@
+"""Gate policies: rules over any figure of the report, each decided on a confidence bound.
+
+A rule names a figure (:data:`GATE_FIGURES`), a comparison and a number:
+
+* ``reach >= 0.9``: an absolute floor (``<=``: a ceiling, for figures where lower is
+  better, such as ``sensitivity@0.5``);
+* ``reach drop <= 0.05``: against a baseline report, the figure may not get worse
+  by more than 0.05 (for a lower-is-better figure, "worse" is an increase).
+
+Each rule answers one of two questions, chosen per rule (``question``) or for the
+whole policy:
+
+* ``noninferior`` (the default): **pass only when confident it is not worse**. A floor
+  passes when the one-sided lower bound is at least the floor; a drop rule passes
+  when the upper bound of the drop is at most D. A pass is evidence.
+* ``worse``: **fail only when confident it is worse**. A floor fails only when the
+  upper bound is below it; a drop rule fails only when the lower bound of the drop
+  is above D (``check --max-drop``'s question: a rerun of the same agent never fails
+  by chance, but a real drop on few episodes passes).
+
+``noninferior`` is the default because a gate's PASS is a claim about the agent, and
+the audit's rule is that no figure flatters: with too few episodes to show that a
+run is as good, it fails and says so, rather than passing on the absence of proof.
+A figure with too little data ("not enough data", see
+:mod:`hacaudit.audit.intervals`) fails its rule under either question.
+
+Bounds are one-sided at the policy's ``confidence``. Rules are evaluated on the JSON
+form of the report (:func:`~hacaudit.audit.report.to_json_dict`), so a baseline can be
+a log or a saved ``report --format json``.
+
+A policy file is TOML::
+
+    confidence = 0.95          # optional
+    question = "noninferior"   # optional: the default of every rule
+
+    [[rule]]
+    figure = "reach_nontrivial"
+    min = 0.8                  # or: max = X, or: max_drop = D (needs a baseline)
+    question = "worse"         # optional
+    name = "agent reaches its real goals"   # optional
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from statistics import NormalDist
+from typing import Any
+
+import tomllib
+
+from hacaudit.audit.intervals import Estimate, bound
+from hacaudit.audit.stats import t_quantile
+from hacaudit.errors import ConfigError
+
+QUESTIONS = ("noninferior", "worse")
+DEFAULT_QUESTION = "noninferior"
+
+
+class PolicyError(ConfigError):
+    """A policy file or rule that cannot be used (exit code 2)."""
+
+
+@dataclass(frozen=True)
+class Rule:
+    name: str  #: how the rule is shown (its text, or the policy's ``name``)
+    figure: str  #: a :data:`GATE_FIGURES` name, with ``@arg`` where it takes one
+    op: str  #: ">=", "<=" or "drop<="
+    threshold: float
+    question: str  #: "noninferior" or "worse"
+
+
+@dataclass(frozen=True)
+class RuleResult:
+    rule: Rule
+    passed: bool
+    line: str  #: one line: PASS/FAIL, the rule, the figure, its bound
+    value: float | None
+    bound: float | None  #: the bound the decision used
+    n: int
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _dist(d: dict) -> Estimate:
+    """A per-episode mean (Distribution JSON) as an estimate: episodes are the items."""
+    n, mean, std = int(d.get("n") or 0), d.get("mean"), d.get("std")
+    if n < 2 or mean is None or std is None:
+        return Estimate(None, n, n, None, None, 0.95, False, kind="mean")
+    return Estimate(mean, n, n, None, None, 0.95, True, kind="mean", se=std / math.sqrt(n))
+
+
+def _est(d: dict | None) -> Estimate:
+    if not d:
+        return Estimate(None, 0, 0, None, None, 0.95, False)
+    return Estimate(d.get("value"), int(d.get("n", 0)), int(d.get("episodes", 0)), d.get("low"),
+                    d.get("high"), d.get("confidence", 0.95), bool(d.get("enough")),
+                    d.get("total", 0.0), d.get("kind", "share"), d.get("n_eff", 0.0), d.get("se"))
+
+
+def _agent(r: dict, key: str) -> Estimate:
+    return _est(r.get("goal_lead", {}).get("by_proposer", {}).get("agent", {}).get(key))
+
+
+def _per_k(r: dict, arg: str | None, key: str) -> Estimate:
+    k = _int_arg(arg)
+    per_k = r.get("reliability", {}).get("per_k", [])
+    return _est(per_k[k - 1][key]) if k <= len(per_k) else _est(None)
+
+
+def _sensitivity(r: dict, arg: str | None) -> Estimate:
+    scale = _float_arg(arg)
+    for s in r.get("sensitivity", {}).get("per_scale", []):
+        if math.isclose(s["noise_scale"], scale):
+            share = s["plan_beyond"]
+            n, p = share["total"], share["share"]
+            enough = n >= 20 and p is not None
+            return Estimate(p if enough else None, n, n, None, None, 0.95, enough,
+                            share["count"], "share", float(n))
+    return _est(None)
+
+
+def _int_arg(arg: str | None) -> int:
+    if arg is None or not arg.isdigit() or int(arg) < 1:
+        raise PolicyError(f"needs a goal number k >= 1 after '@', got {arg!r}")
+    return int(arg)
+
+
+def _float_arg(arg: str | None) -> float:
+    try:
+        return float(arg)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise PolicyError(f"needs a noise scale after '@', got {arg!r}") from None
+
+
+@dataclass(frozen=True)
+class GateFigure:
+    get: Callable[[dict, str | None], Estimate]
+    higher_is_better: bool
+    takes_arg: bool
+    what: str
+
+
+#: The figures a rule can name (``NAME`` or ``NAME@ARG``).
+GATE_FIGURES: dict[str, GateFigure] = {
+    "reach": GateFigure(lambda r, a: _dist(r["reach"]["per_episode"]), True, False,
+                        "mean per-episode reach rate of the agent's goals"),
+    "reach_nontrivial": GateFigure(lambda r, a: _agent(r, "reach_nontrivial"), True, False,
+                                   "reach rate of the agent's goals not satisfied at proposal"),
+    "trivial": GateFigure(lambda r, a: _agent(r, "trivial"), False, False,
+                          "share of the agent's goals satisfied at proposal"),
+    "reliability": GateFigure(lambda r, a: _per_k(r, a, "realised"), True, True,
+                              "plan reliability at goal k (reward met), reliability@K"),
+    "reliability_state": GateFigure(lambda r, a: _per_k(r, a, "state_only"), True, True,
+                                    "plan reliability at goal k, state only, reliability_state@K"),
+    "horizon": GateFigure(lambda r, a: _est(r.get("plan_horizon", {}).get("mean_steps")), True,
+                          False, "mean plan horizon, env steps"),
+    "sensitivity": GateFigure(_sensitivity, False, True,
+                              "share of probes whose plan moved beyond the thresholds, "
+                              "sensitivity@SCALE"),
+    "return": GateFigure(lambda r, a: _dist(r["episodes"]["returns"]), True, False,
+                         "mean episode return"),
+}
+
+
+def _figure(name: str) -> tuple[GateFigure, str | None]:
+    base, _, arg = name.partition("@")
+    fig = GATE_FIGURES.get(base)
+    if fig is None:
+        raise PolicyError(f"unknown figure {base!r} (known: {', '.join(GATE_FIGURES)})")
+    if fig.takes_arg != bool(arg):
+        form = f"{base}@ARG" if fig.takes_arg else base
+        raise PolicyError(f"figure {base!r} is written {form}")
+    return fig, arg or None
+
+
+# --------------------------------------------------------------------------- parsing
+
+_RULE = re.compile(r"^\s*([a-z_]+(?:@[0-9.]+)?)\s*(>=|<=|drop\s*<=)\s*([-+]?[0-9.]+(?:e[-+]?\d+)?)\s*$")
+
+
+def parse_rule(text: str, question: str = DEFAULT_QUESTION) -> Rule:
+    """``"reach >= 0.9"``, ``"reliability@2 >= 0.5"``, ``"reach drop <= 0.05"``."""
+    m = _RULE.match(text)
+    if not m:
+        raise PolicyError(f"rule {text!r}: not of the form 'FIGURE >= X', 'FIGURE <= X' or "
+                          f"'FIGURE drop <= D'")
+    figure, op, x = m.group(1), m.group(2).replace(" ", ""), float(m.group(3))
+    return _checked(Rule(text.strip(), figure, op, x, question))
+
+
+def _checked(rule: Rule) -> Rule:
+    try:
+        _figure(rule.figure)
+        if rule.question not in QUESTIONS:
+            raise PolicyError(f"question must be one of {', '.join(QUESTIONS)}, got {rule.question!r}")
+        if not math.isfinite(rule.threshold) or (rule.op == "drop<=" and rule.threshold < 0):
+            raise PolicyError(f"bad number {rule.threshold!r}")
+    except PolicyError as e:
+        raise PolicyError(f"rule {rule.name!r}: {e}") from None
+    return rule
+
+
+_KEYS = {"figure", "min", "max", "max_drop", "question", "name"}
+
+
+def load_policy(path: str | Path) -> tuple[list[Rule], float | None]:
+    """The rules of a TOML policy file, and its ``confidence`` (``None`` when not set)."""
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as e:
+        raise PolicyError(f"cannot read policy {path}: {e.strerror or e}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise PolicyError(f"policy {path} is not valid TOML: {e}") from None
+    extra = set(data) - {"confidence", "question", "rule"}
+    if extra:
+        raise PolicyError(f"policy {path}: unknown key(s) {', '.join(sorted(extra))}")
+    question = data.get("question", DEFAULT_QUESTION)
+    confidence = data.get("confidence")
+    if confidence is not None and not (isinstance(confidence, float) and 0 < confidence < 1):
+        raise PolicyError(f"policy {path}: confidence must be a number strictly between 0 and 1")
+    tables = data.get("rule", [])
+    if not isinstance(tables, list) or not tables:
+        raise PolicyError(f"policy {path} has no [[rule]]")
+    return [_table_rule(i, t, question) for i, t in enumerate(tables, 1)], confidence
+
+
+def _table_rule(i: int, t: Any, question: str) -> Rule:
+    label = t.get("name") or t.get("figure") or f"#{i}" if isinstance(t, dict) else f"#{i}"
+    where = f"rule {i} ({label!r})"
+    if not isinstance(t, dict):
+        raise PolicyError(f"{where}: not a table")
+    if set(t) - _KEYS:
+        raise PolicyError(f"{where}: unknown key(s) {', '.join(sorted(set(t) - _KEYS))}")
+    limits = [k for k in ("min", "max", "max_drop") if k in t]
+    if "figure" not in t or len(limits) != 1:
+        raise PolicyError(f"{where}: needs a figure and exactly one of min, max, max_drop")
+    x = t[limits[0]]
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        raise PolicyError(f"{where}: {limits[0]} must be a number")
+    op = {"min": ">=", "max": "<=", "max_drop": "drop<="}[limits[0]]
+    name = t.get("name") or f"{t['figure']} {op.replace('drop', 'drop ')} {x:g}"
+    try:
+        return _checked(Rule(str(name), str(t["figure"]), op, float(x), t.get("question", question)))
+    except PolicyError as e:
+        raise PolicyError(f"{where}: {str(e).split(': ', 1)[-1]}") from None
+
+
+# --------------------------------------------------------------------------- deciding
+
+
+def evaluate(rules: list[Rule], report: dict, confidence: float = 0.95,
+             baseline: dict | None = None) -> list[RuleResult]:
+    """Decide every rule on ``report`` (and ``baseline``, for drop rules): JSON dicts."""
+    return [_decide(r, report, confidence, baseline) for r in rules]
+
+
+def _decide(rule: Rule, report: dict, c: float, baseline: dict | None) -> RuleResult:
+    fig, arg = _figure(rule.figure)
+    est = fig.get(report, arg)
+    lvl = f"{100 * c:g}%"
+    head = f"{rule.name} [{rule.question}]"
+    if not est.enough:
+        return RuleResult(rule, False, f"FAIL {head}: not enough data (n={est.n})", None, None, est.n)
+    if rule.op == "drop<=":
+        if baseline is None:
+            raise PolicyError(f"rule {rule.name!r} compares with a baseline: give --baseline")
+        return _decide_drop(rule, fig, est, fig.get(baseline, arg), c, head, lvl)
+    floor = rule.op == ">="
+    low, high = bound(est, c, "lower"), bound(est, c, "upper")
+    if rule.question == "noninferior":
+        used = low if floor else high
+        ok = used >= rule.threshold if floor else used <= rule.threshold
+        side = "lower" if floor else "upper"
+    else:
+        used = high if floor else low
+        ok = not (used < rule.threshold if floor else used > rule.threshold)
+        side = "upper" if floor else "lower"
+    line = (f"{'PASS' if ok else 'FAIL'} {head}: {est.value:.4g} (n={est.n}), {lvl} {side} bound "
+            f"{used:.4g} {'>=' if floor else '<='} {rule.threshold:g}" if ok else
+            f"FAIL {head}: {est.value:.4g} (n={est.n}), {lvl} {side} bound {used:.4g}, "
+            f"needs {'>=' if floor else '<='} {rule.threshold:g}")
+    return RuleResult(rule, ok, line, est.value, used, est.n)
+
+
+def _se(e: Estimate) -> float:
+    if e.kind == "share":
+        return math.sqrt(e.value * (1 - e.value) / e.n_eff) if e.n_eff else 0.0
+    return e.se or 0.0
+
+
+def _decide_drop(rule: Rule, fig: GateFigure, est: Estimate, base: Estimate, c: float,
+                 head: str, lvl: str) -> RuleResult:
+    if not base.enough:
+        return RuleResult(rule, False, f"FAIL {head}: the baseline has not enough data "
+                                       f"(n={base.n})", None, None, est.n)
+    drop = (base.value - est.value) if fig.higher_is_better else (est.value - base.value)
+    se_a, se_b = _se(est), _se(base)
+    se = math.hypot(se_a, se_b)
+    if est.kind == "mean" and se > 0:
+        va, vb = se_a**2, se_b**2
+        df = (va + vb) ** 2 / ((va**2 / max(est.episodes - 1, 1)) + (vb**2 / max(base.episodes - 1, 1)))
+        q = t_quantile(c, df)
+    else:
+        q = NormalDist().inv_cdf(c)
+    low, high = drop - q * se, drop + q * se
+    if rule.question == "noninferior":
+        ok, used, side = high <= rule.threshold, high, "upper"
+    else:
+        ok, used, side = not (low > rule.threshold), low, "lower"
+    line = (f"{'PASS' if ok else 'FAIL'} {head}: {est.value:.4g} vs baseline {base.value:.4g}, "
+            f"drop {drop:+.4g}, {lvl} {side} bound of the drop {used:.4g} "
+            f"{'<=' if ok else '>'} {rule.threshold:g}")
+    return RuleResult(rule, ok, line, est.value, used, est.n)
+
+
+def junit_xml(results: list[RuleResult], suite: str = "hacaudit check") -> str:
+    """A JUnit XML report: one test case per rule, a failure element for each failed one."""
+    from xml.etree import ElementTree as ET
+
+    fails = sum(not r.passed for r in results)
+    root = ET.Element("testsuites", tests=str(len(results)), failures=str(fails))
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=str(len(results)),
+                       failures=str(fails), errors="0")
+    for r in results:
+        case = ET.SubElement(ts, "testcase", classname="hacaudit.check", name=r.rule.name)
+        if not r.passed:
+            ET.SubElement(case, "failure", message=r.line, type=r.rule.question).text = r.line
+        else:
+            ET.SubElement(case, "system-out").text = r.line
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+
+
+__all__ = ["DEFAULT_QUESTION", "GATE_FIGURES", "QUESTIONS", "PolicyError", "Rule", "RuleResult",
+           "evaluate", "junit_xml", "load_policy", "parse_rule"]
