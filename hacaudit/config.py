@@ -456,8 +456,8 @@ def _env_base(table: dict) -> dict:
     if isinstance(dims, list) and dims != base["goal_dims"]:
         index = {d: i for i, d in enumerate(base["goal_dims"])}
         keep = all(isinstance(d, int) and d in index for d in dims)
-        for key in ("goal_low", "goal_high", "thresholds", "end_goal"):
-            if key in table or base.get(key) is None:
+        for key in ("goal_low", "goal_high", "thresholds", "end_goal", "terminal_low", "terminal_high"):
+            if key in table or not base.get(key):
                 continue
             base[key] = [base[key][index[d]] for d in dims] if keep else ([] if key != "end_goal" else None)
     return base

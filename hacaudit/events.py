@@ -26,7 +26,7 @@ import numpy as np
 
 #: Version of the event vocabulary and of ``schemas/hacaudit.proto``. A reader
 #: refuses logs whose major version it does not know.
-SCHEMA_VERSION = "1.1"
+SCHEMA_VERSION = "1.2"
 
 
 class Actor(enum.IntEnum):
@@ -49,6 +49,16 @@ class PlanStop(enum.IntEnum):
 
     MAX_GOALS = 0  #: the requested number of goals was produced
     STABILISED = 1  #: the next goal state was within the thresholds of the previous one
+
+
+class PlanEnd(enum.IntEnum):
+    """How a plan ended: why the planner stopped adding goals (schema 1.2)."""
+
+    UNKNOWN = 0  #: not logged (logs of schema 1.1 and older)
+    MAX_GOALS = 1  #: the requested number of goals was produced
+    FIXED_POINT = 2  #: Appendix E at a real fixed point: the goal repeats, and so does the next query
+    ENDS_EPISODE = 3  #: the goal lies in the region the env spec says ends the episode
+    FIXED_K = 4  #: a fixed number of goals was asked for (no stopping rule)
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +180,7 @@ class Plan:
     goal_states: np.ndarray  #: shape (n_goals, n_goal_dims)
     goal_rewards: np.ndarray  #: shape (n_goals,)
     stop: PlanStop
+    end: PlanEnd = PlanEnd.UNKNOWN  #: how the plan ended (schema 1.2)
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,7 +10,7 @@ import numpy as np
 from hacaudit.checkpoint import load_checkpoint
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError
-from hacaudit.events import PlanStop
+from hacaudit.events import PlanEnd
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,14 @@ def parse_state(text: str) -> np.ndarray:
     return np.array(values)
 
 
+_END_TEXT = {
+    PlanEnd.FIXED_POINT: "stopped: a fixed point, the agent means to stay there (Appendix E)",
+    PlanEnd.ENDS_EPISODE: "stopped: the last goal ends the episode (the env's terminal region)",
+    PlanEnd.FIXED_K: "stopped: the number of goals asked for",
+    PlanEnd.MAX_GOALS: "stopped: goal limit",
+}
+
+
 def explain_state(
     checkpoint: Path, state: np.ndarray, max_goals: int, stop_when_stable: bool = True
 ) -> tuple[Explanation, TrainConfig]:
@@ -48,5 +56,5 @@ def explain_state(
                        np.random.default_rng(0))
     agent.load_state_dict(ckpt["agent"])
     plan = agent.plan(state, max_goals, stop_when_stable)
-    stop = "stopped: the goals stabilised (Appendix E)" if plan.stop == PlanStop.STABILISED else "stopped: goal limit"
+    stop = _END_TEXT.get(plan.end, "stopped: goal limit")
     return Explanation(state.tolist(), plan.goal_states.tolist(), plan.goal_rewards.tolist(), stop), cfg

@@ -6,7 +6,7 @@ from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.agent.networks import Actor, NumpyActor
 from hacaudit.config import HACConfig
 from hacaudit.envs.spec import MOUNTAIN_CAR
-from hacaudit.events import PlanStop
+from hacaudit.events import PlanEnd, PlanStop
 
 
 def make_agent(seed=0):
@@ -57,12 +57,46 @@ class FixedTop:
 
 def test_plan_stops_when_goal_equals_the_assumed_state():
     agent = make_agent()
+    agent.top = FixedTop(agent.action_from_goal(np.array([0.0, 0.0]), 1.0))
+    plan = agent.plan(np.array([-0.5, 0.0]), max_goals=10)
+    # first goal moves the car to 0.0; the second is the same state, and so is the next
+    # query from it: a real fixed point, stop
+    assert plan.stop == PlanStop.STABILISED and plan.end == PlanEnd.FIXED_POINT
+    assert len(plan.goal_states) == 2
+    assert np.allclose(plan.goal_states[0], [0.0, 0.0])
+
+
+def test_plan_ends_at_a_goal_that_ends_the_episode():
+    agent = make_agent()
     agent.top = FixedTop(agent.action_from_goal(np.array([0.5, 0.0]), 1.0))
     plan = agent.plan(np.array([-0.5, 0.0]), max_goals=10)
-    # first goal moves the car to 0.5; the second is the same state: stable, stop
-    assert plan.stop == PlanStop.STABILISED
-    assert len(plan.goal_states) == 2
-    assert np.allclose(plan.goal_states[0], [0.5, 0.0])
+    # the first goal is past the flag (x >= 0.45): the episode would end there
+    assert plan.end == PlanEnd.ENDS_EPISODE and len(plan.goal_states) == 1
+    assert plan.stop == PlanStop.MAX_GOALS
+
+
+class StepThenJump:
+    """Near the start, a goal one small step ahead; from there, a goal far away (then stay)."""
+
+    def __init__(self, agent):
+        self.agent = agent
+
+    def act(self, x):
+        x = np.atleast_2d(x)
+        s = self.agent.obs_centre + x * self.agent.obs_half
+        pos = np.where(s[:, 0] < -0.47, s[:, 0] + 0.04, 0.0)
+        a = (np.column_stack([pos, np.zeros(len(s))]) - self.agent.goal_centre) / self.agent.goal_half
+        return np.column_stack([a, np.zeros(len(s))])
+
+
+def test_one_goal_near_the_last_is_not_a_fixed_point():
+    """Appendix E's rule alone stopped after g1 (-0.46, within 0.05 of -0.5); the next query
+    moves on to 0.0, so the plan goes on and ends where the goals really stay put."""
+    agent = make_agent()
+    agent.top = StepThenJump(agent)
+    plan = agent.plan(np.array([-0.5, 0.0]), max_goals=10)
+    assert plan.end == PlanEnd.FIXED_POINT
+    np.testing.assert_allclose(plan.goal_states[:, 0], [-0.46, 0.0, 0.0], atol=1e-9)
 
 
 def test_plan_without_stop_rule_produces_max_goals():
@@ -70,6 +104,7 @@ def test_plan_without_stop_rule_produces_max_goals():
     agent.top = FixedTop(agent.action_from_goal(np.array([0.5, 0.0]), 1.0))
     plan = agent.plan(np.array([-0.5, 0.0]), max_goals=4, stop_when_stable=False)
     assert plan.stop == PlanStop.MAX_GOALS and plan.goal_states.shape == (4, 2)
+    assert plan.end == PlanEnd.FIXED_K
 
 
 def test_plan_does_not_touch_the_state_passed_in():
@@ -86,7 +121,7 @@ def test_a_batch_of_plans_equals_plans_made_one_by_one():
     batch = agent.plan_batch(states, max_goals=6)
     for s, b in zip(states, batch):
         one = agent.plan(s, max_goals=6)
-        assert one.stop == b.stop
+        assert one.stop == b.stop and one.end == b.end
         assert np.allclose(one.goal_states, b.goal_states) and np.allclose(one.goal_rewards, b.goal_rewards)
 
 
@@ -109,8 +144,10 @@ def test_plan_batch_stops_each_row_at_its_own_depth():
     agent.top = TowardsHalf(agent)
     states = np.array([[0.45, 0.0], [-1.0, 0.0]])
     near, far = agent.plan_batch(states, max_goals=10)
-    assert near.stop == PlanStop.STABILISED and len(near.goal_rewards) == 1
-    assert far.stop == PlanStop.STABILISED and len(far.goal_rewards) > 3
+    # both head for x = 0.5, past the flag: each ends at its first goal with x >= 0.45
+    assert near.end == PlanEnd.ENDS_EPISODE and len(near.goal_rewards) == 1
+    assert far.end == PlanEnd.ENDS_EPISODE and len(far.goal_rewards) == 5
+    assert far.goal_states[-1, 0] >= 0.45 > far.goal_states[-2, 0]
     assert np.allclose(far.goal_states[0], [-0.25, 0.0])
     for s, b in zip(states, (near, far)):
         one = agent.plan(s, max_goals=10)

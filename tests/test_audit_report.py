@@ -191,3 +191,16 @@ def test_simple_episodes_rates(tmp_path):
     np.testing.assert_allclose(r.series.reach_rates, [0.5, 0.75])
     assert r.goal_lead.by_proposer["agent"].goals == 6
     assert r.hindsight.replaced == Share(2, 6, 2 / 6)
+
+
+def test_how_plans_ended_is_reported_and_old_logs_say_unknown(tmp_path, golden):
+    # the golden plans carry no end reason: a log of schema 1.1 reads the same
+    assert golden.plan_length.ends == {"unknown": 8}
+    from hacaudit.events import PlanEnd
+
+    eps = golden_episodes()
+    ends = [PlanEnd.FIXED_POINT, PlanEnd.ENDS_EPISODE, PlanEnd.MAX_GOALS]
+    eps[0].plans = [(t, gs, stop, [-1.0] * len(gs), ends[i % 3])
+                    for i, (t, gs, stop) in enumerate(eps[0].plans)]
+    r = audit_log(write_log(tmp_path / "ends.mcap", eps))
+    assert r.plan_length.ends == {"max_goals": 2, "fixed_point": 3, "ends_episode": 2, "unknown": 1}

@@ -24,6 +24,7 @@ from hacaudit.events import (
     HindsightGoal,
     Mode,
     Plan,
+    PlanEnd,
     PlanStop,
     RunStarted,
     SubgoalPenalty,
@@ -60,7 +61,7 @@ class Ep:
     states: list[tuple[float, float]]  # s_0 .. s_T, goal dims
     rewards: list[float]  # per step
     goals: list[G]
-    plans: list[tuple] = field(default_factory=list)  # (t, goal states, stop[, goal rewards])
+    plans: list[tuple] = field(default_factory=list)  # (t, goal states, stop[, rewards[, end]])
     terminated: bool = False
 
 
@@ -134,15 +135,16 @@ def emit_episode(rec, ep: Ep, index: int, start: int, order: str = "eval", summa
     """Write one episode starting at log step ``start``; returns the step after it."""
     T = len(ep.rewards)
     assert len(ep.states) == T + 1
-    # a plan is (t, goal states, stop) or (t, goal states, stop, goal rewards); rewards -1 by default
-    plans = {p[0]: (p[1], p[2], p[3] if len(p) > 3 else [-1.0] * len(p[1])) for p in ep.plans}
+    # a plan is (t, goal states, stop[, goal rewards[, end]]); rewards -1 and end unknown by default
+    plans = {p[0]: (p[1], p[2], p[3] if len(p) > 3 else [-1.0] * len(p[1]),
+                    p[4] if len(p) > 4 else PlanEnd.UNKNOWN) for p in ep.plans}
 
     def plan_at(t: int) -> None:
         if t in plans:
-            gs, stop, rewards = plans[t]
+            gs, stop, rewards, end = plans[t]
             rec.emit(Plan(step=start + t, episode=index, mode=mode, state=_full(ep.states[t], t),
                           goal_states=np.array(gs, dtype=float).reshape(len(gs), 2),
-                          goal_rewards=np.asarray(rewards, dtype=float), stop=stop))
+                          goal_rewards=np.asarray(rewards, dtype=float), stop=stop, end=end))
 
     for gi, g in enumerate(ep.goals):
         proposed = GoalProposed(step=start + g.t0, episode=index, goal_index=gi, level=1,

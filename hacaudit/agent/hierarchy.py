@@ -20,7 +20,7 @@ from hacaudit.agent.learner import Learner
 from hacaudit.config import HACConfig
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
-from hacaudit.events import PlanStop
+from hacaudit.events import PlanEnd, PlanStop
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,8 @@ class Goal:
 class PlanResult:
     goal_states: np.ndarray  #: (n, goal dims)
     goal_rewards: np.ndarray  #: (n,)
-    stop: PlanStop
+    stop: PlanStop  #: STABILISED when the plan ended at a fixed point, else MAX_GOALS
+    end: PlanEnd = PlanEnd.UNKNOWN  #: how the plan ended
 
 
 def _finite_box(low: np.ndarray, high: np.ndarray, fallback_low, fallback_high):
@@ -175,11 +176,23 @@ class HierarchicalAgent:
 
         Query the top policy, assume its goal state is reached (goal dims of the
         state replaced, the others kept), query again, up to ``max_goals`` times.
-        With ``stop_when_stable`` (Appendix E), stop after a goal that lies within
-        the reach thresholds of the state it was asked from: the agent means to
-        stay where it is.
+        With ``stop_when_stable``, a plan ends early, keeping the goal that ends it:
+
+        * at a goal in the env spec's terminal box (``terminal_low`` .. ``terminal_high``:
+          the flag, landed), since the episode would end there (:attr:`PlanEnd.ENDS_EPISODE`);
+        * at a real fixed point (Appendix E, :attr:`PlanEnd.FIXED_POINT`): the goal lies
+          within the reach thresholds of the state it was asked from, *and* the next
+          query, from that goal, gives a goal within its thresholds again. One goal
+          near the last is not enough: a falling lander asks for "about here" for a
+          step while it still moves.
+
+        Without it, every plan has ``max_goals`` goals (:attr:`PlanEnd.FIXED_K`, as in
+        the paper's figures).
         """
         return self.plan_batch(np.asarray(state, dtype=np.float64)[None, :], max_goals, stop_when_stable)[0]
+
+    def _query(self, x: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.top.act(x), (len(x), self.top_out))
 
     def plan_batch(self, states: np.ndarray, max_goals: int, stop_when_stable: bool = True) -> list[PlanResult]:
         """:meth:`plan` from each row of ``states`` at once: one policy call per plan depth.
@@ -198,30 +211,47 @@ class HierarchicalAgent:
         n = len(x)
         acts = np.zeros((max_goals, n, self.top_out))
         lengths = np.full(n, max_goals)
-        stable = np.zeros(n, dtype=bool)
+        ends = np.full(n, int(PlanEnd.MAX_GOALS if stop_when_stable else PlanEnd.FIXED_K))
         rows = np.arange(n)  # the plans still growing
         for k in range(max_goals):
             if len(rows) == 0:
                 break
             xr = x[rows]
-            a = np.broadcast_to(self.top.act(xr), (len(rows), self.top_out))
+            a = self._query(xr)
             acts[k, rows] = a
             xg = a[:, :-1] * scale + shift
             if stop_when_stable:
-                done = (np.abs(xg - xr[:, d]) * to_thr).max(axis=1) < 1.0
+                why = self._plan_end(xr, xg, a, d, to_thr, scale, shift)
+                done = why > 0
                 lengths[rows[done]] = k + 1
-                stable[rows[done]] = True
+                ends[rows[done]] = why[done]
                 rows, xg = rows[~done], xg[~done]
             x[np.ix_(rows, d)] = xg
         out = []
         for i in range(n):
             a = acts[: lengths[i], i]
+            end = PlanEnd(int(ends[i]))
             out.append(PlanResult(
                 self.goal_centre + a[:, :-1] * self.goal_half,
                 self.reward_centre + a[:, -1] * self.reward_half,
-                PlanStop.STABILISED if stable[i] else PlanStop.MAX_GOALS,
+                PlanStop.STABILISED if end == PlanEnd.FIXED_POINT else PlanStop.MAX_GOALS,
+                end,
             ))
         return out
+
+    def _plan_end(self, xr, xg, a, d, to_thr, scale, shift) -> np.ndarray:
+        """Per plan: the :class:`PlanEnd` its newest goal ends it with, or 0 to go on."""
+        why = np.zeros(len(xr), dtype=np.int64)
+        near = (np.abs(xg - xr[:, d]) * to_thr).max(axis=1) < 1.0
+        if near.any():  # a fixed point only if the next query repeats the goal too
+            xn = xr[near].copy()
+            xn[:, d] = xg[near]
+            again = self._query(xn)[:, :-1] * scale + shift
+            fixed = (np.abs(again - xg[near]) * to_thr).max(axis=1) < 1.0
+            why[np.flatnonzero(near)[fixed]] = int(PlanEnd.FIXED_POINT)
+        terminal = self.goal.ends_episode(self.goal_centre + a[:, :-1] * self.goal_half)
+        why[terminal] = int(PlanEnd.ENDS_EPISODE)
+        return why
 
     # ---- persistence ------------------------------------------------------
 

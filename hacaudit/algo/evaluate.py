@@ -144,7 +144,8 @@ class _EpisodeBuffer:
                 step, episode, state = item
                 pl = next(made)
                 item = Plan(step=step, episode=episode, mode=Mode.EVAL, state=state,
-                            goal_states=pl.goal_states, goal_rewards=pl.goal_rewards, stop=pl.stop)
+                            goal_states=pl.goal_states, goal_rewards=pl.goal_rewards, stop=pl.stop,
+                            end=pl.end)
             self.sink.emit(item)
         self.events.clear()
         self.plan_states.clear()

@@ -235,7 +235,8 @@ class HACGeneral:
             plan = self.agent.plan(state, self.cfg.plan.max_goals, self.cfg.plan.stop_when_stable)
             self.sink.emit(
                 Plan(step=p.env_steps, episode=p.episodes, mode=Mode.TRAIN, state=state,
-                     goal_states=plan.goal_states, goal_rewards=plan.goal_rewards, stop=plan.stop)
+                     goal_states=plan.goal_states, goal_rewards=plan.goal_rewards, stop=plan.stop,
+                     end=plan.end)
             )
 
     def _agent_window(self, state: np.ndarray, goal_index: int):

@@ -57,6 +57,7 @@ from hacaudit.events import (
     HindsightAction,
     HindsightGoal,
     Plan,
+    PlanEnd,
     PlanStop,
     RunStarted,
     SubgoalPenalty,
@@ -84,6 +85,13 @@ def _proposer_name(v: int) -> str:
         return Actor(v).name.lower()
     except ValueError:
         return f"actor{v}"
+
+
+def _end_name(v: int) -> str:
+    try:
+        return PlanEnd(v).name.lower()
+    except ValueError:
+        return "unknown"
 
 
 class _Episode:
@@ -140,6 +148,7 @@ class Auditor:
         self.hindsight_goals = self.tested = self.test_failures = 0
         self.stops: Counter[int] = Counter()
         self.plan_lengths: Counter[int] = Counter()
+        self.ends: Counter[int] = Counter()
         self.eval_count = 0
         self.last_eval: Any = None
         self.sensitivity = Sensitivity()
@@ -177,7 +186,7 @@ class Auditor:
                 buf = self._buf(m.episode)
                 ok = m.goal_dims == self.d
                 buf.plans.append((m.step, m.goal_states[:] if ok else [], len(m.goal_rewards),
-                                  m.stop, m.goal_rewards[:]))
+                                  m.stop, m.goal_rewards[:], m.end))
                 continue
             if topic == _HS_GOAL:
                 self._buf(m.episode).hindsight_goals += 1
@@ -230,6 +239,7 @@ class Auditor:
         for p in buf.plans:
             self.plan_lengths[p[2]] += 1
             self.stops[p[3]] += 1
+            self.ends[p[5]] += 1
         view = self._view(buf, start, T, s)
         for fig in self.figures:
             fig.add(view)
@@ -308,6 +318,7 @@ class Auditor:
             plans=n_plans, stabilised=stabilised, max_goals=n_plans - stabilised,
             lengths={int(k): int(v) for k, v in sorted(self.plan_lengths.items())},
             mean=(sum(k * v for k, v in self.plan_lengths.items()) / n_plans) if n_plans else None,
+            ends={_end_name(k): int(v) for k, v in sorted(self.ends.items())},
         )
 
     def _evals(self) -> EvalSummary:

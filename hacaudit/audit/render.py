@@ -16,6 +16,15 @@ def _bar(count: int, top: int, width: int = 24) -> str:
     return "█" * (round(width * count / top) if top else 0)
 
 
+_END_LABEL = {
+    "fixed_point": "a fixed point (Appendix E)",
+    "ends_episode": "a goal that ends the episode",
+    "max_goals": "the goal limit",
+    "fixed_k": "a fixed number of goals",
+    "unknown": "unknown (a log older than schema 1.2)",
+}
+
+
 def headline_section(r: Report) -> Section:
     """The reach rate both ways: all the agent's goals, and those not satisfied at proposal."""
     sec = Section("Headline")
@@ -64,6 +73,10 @@ def report_sections(r: Report) -> list[Section]:
         ["stopped: max goals", f"{pl.max_goals:,}"],
         ["mean goals per plan", num(pl.mean, 2)],
     ]))
+    if pl.ends:
+        sec.tables.append(Table(["how plans ended", "plans", "share"], [
+            [_END_LABEL.get(k, k), f"{v:,}", pct(v / pl.plans) if pl.plans else DASH]
+            for k, v in pl.ends.items()]))
     if pl.lengths:
         top = max(pl.lengths.values())
         sec.tables.append(Table(["goals", "plans", ""], [

@@ -155,6 +155,7 @@ class PlanLengthReport:
     max_goals: int  #: stopped at the requested number of goals
     lengths: dict[int, int]  #: goals in the plan -> plans
     mean: float | None
+    ends: dict[str, int] = field(default_factory=dict)  #: how plans ended (PlanEnd name) -> plans
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,12 @@ class EnvSpec:
     """Mean evaluation return at which the env counts as solved."""
     end_goal: tuple[float, ...] | None = None
     """End-goal state for the original HAC baseline (goal dims only)."""
+    terminal_low: tuple[float, ...] = ()
+    """With ``terminal_high``: a box over the goal dims whose states end the episode (the
+    flag in MountainCar, landed in LunarLander). A plan ends at a goal inside it: the
+    agent's intended future stops where its episode would (empty: no such region)."""
+    terminal_high: tuple[float, ...] = ()
+    """Upper corner of the terminal box (see ``terminal_low``)."""
     entry_point: str = ""
     """``module:factory`` that makes the env, called with ``env_kwargs`` instead of
     ``gymnasium.make`` (empty: ``env_id`` is a registered gymnasium id)."""
@@ -58,6 +64,13 @@ class EnvSpec:
             k = len(getattr(self, name))
             if k and (k != n or n == 0):
                 raise ConfigError(f"env {self.env_id!r}: {name} has {k} values, goal_dims has {n}")
+        if len(self.terminal_low) != len(self.terminal_high) or (
+            self.terminal_low and len(self.terminal_low) != n
+        ):
+            raise ConfigError(f"env {self.env_id!r}: terminal_low and terminal_high need one value "
+                              f"per goal dim ({n}), or none")
+        if any(lo > hi for lo, hi in zip(self.terminal_low, self.terminal_high)):
+            raise ConfigError(f"env {self.env_id!r}: every terminal_low must be <= terminal_high")
         if self.goal_low and self.goal_high and any(
             lo >= hi for lo, hi in zip(self.goal_low, self.goal_high)
         ):
@@ -96,6 +109,8 @@ class EnvSpec:
             thresholds=np.asarray(self.thresholds, dtype=np.float64),
             reward_low=float(self.reward_low),
             reward_high=float(self.reward_high),
+            terminal_low=np.asarray(self.terminal_low, dtype=np.float64) if self.terminal_low else None,
+            terminal_high=np.asarray(self.terminal_high, dtype=np.float64) if self.terminal_high else None,
         )
 
 
@@ -109,6 +124,15 @@ class GoalSpace:
     thresholds: np.ndarray
     reward_low: float
     reward_high: float
+    terminal_low: np.ndarray | None = None
+    terminal_high: np.ndarray | None = None
+
+    def ends_episode(self, goal_states: np.ndarray) -> np.ndarray:
+        """Per row of goal states: whether it lies in the env's terminal box."""
+        g = np.asarray(goal_states, dtype=np.float64)
+        if self.terminal_low is None or self.terminal_high is None:
+            return np.zeros(g.shape[:-1], dtype=bool)
+        return np.all((g >= self.terminal_low) & (g <= self.terminal_high), axis=-1)
 
 
 # The flag is at x = 0.45 and the episode ends there, so a goal further right could
@@ -124,6 +148,8 @@ MOUNTAIN_CAR = EnvSpec(
     reward_scale=1.0,
     solved_return=90.0,
     end_goal=(0.48, 0.04),
+    terminal_low=(0.45, -0.07),  # the flag: the episode ends at x >= 0.45
+    terminal_high=(0.5, 0.07),
 )
 
 # LunarLander: the paper's thresholds, but a goal box around the states a flight visits
@@ -147,6 +173,10 @@ LUNAR_LANDER = EnvSpec(
     reward_scale=0.01,
     solved_return=200.0,
     end_goal=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
+    # landed: both legs down, low, slow and level (the env ends an episode once the lander
+    # comes to rest)
+    terminal_low=(-1.0, -0.2, -0.1, -0.1, -0.2, -0.5, 0.5, 0.5),
+    terminal_high=(1.0, 0.2, 0.1, 0.1, 0.2, 0.5, 1.0, 1.0),
 )
 
 # Pendulum: no end goal and no terminal state; every episode is 200 steps. A goal is a

@@ -41,6 +41,7 @@ from hacaudit.events import (
     HindsightGoal,
     Mode,
     Plan,
+    PlanEnd,
     PlanStop,
     ProbeResult,
     RunEnded,
@@ -282,6 +283,7 @@ def _enc_plan(e: Plan) -> Message:
         goal_dims=goal_states.shape[1],
         goal_rewards=_flat(e.goal_rewards),
         stop=e.stop,
+        end=e.end,
     )
 
 
@@ -394,6 +396,7 @@ def encode(event: Event) -> bytes:
 _ACTORS = {a.value: a for a in Actor}
 _MODES = {m.value: m for m in Mode}
 _STOPS = {s.value: s for s in PlanStop}
+_ENDS = {s.value: s for s in PlanEnd}
 
 
 def _arr(rep: Any) -> np.ndarray:
@@ -420,6 +423,10 @@ def _stop(v: int) -> PlanStop:
         return _STOPS[v]
     except KeyError:
         return PlanStop(v)
+
+
+def _end(v: int) -> PlanEnd:
+    return _ENDS.get(v, PlanEnd.UNKNOWN)  # a reason a later minor version adds reads as unknown
 
 
 def _dec_run_started(m: Any) -> RunStarted:
@@ -538,6 +545,7 @@ def _dec_plan(m: Any) -> Plan:
         goal_states,
         goal_rewards,
         _stop(m.stop),
+        _end(m.end),
     )
 
 
