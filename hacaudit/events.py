@@ -253,6 +253,9 @@ class ProbeResult:
     plan_change: float  #: max over the compared plan goals and goal dims, threshold units
     beyond_threshold: bool  #: ``goal_change >= 1``: the goal moved out of its thresholds
     perturbation: float  #: max over goal dims of |state change| / threshold
+    plan_goals_original: int = 0  #: goals of the plan from ``state`` (0: not logged, schema < 1.2)
+    plan_goals_perturbed: int = 0  #: goals of the plan from ``perturbed_state`` (0: not logged)
+    plan_reward_change: float = 0.0  #: max over the compared goals of |minimum reward change|
 
 
 @dataclass(frozen=True, slots=True)

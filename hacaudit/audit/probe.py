@@ -258,6 +258,10 @@ def probe(
                 plan_change=_distance(p_plan.goal_states[:k], plan.goal_states[:k], thr),
                 beyond_threshold=bool(goal_change >= 1.0),
                 perturbation=_distance(perturbed[dims], base, thr),
+                plan_goals_original=len(plan.goal_states),
+                plan_goals_perturbed=len(p_plan.goal_states),
+                plan_reward_change=float(np.max(np.abs(p_plan.goal_rewards[:k] - plan.goal_rewards[:k])))
+                if k else 0.0,
             ))
 
     run = RunStarted(

@@ -113,11 +113,18 @@ def sensitivity_section(sv: SensitivityReport) -> Section:
     sec = Section("Sensitivity (Appendix D.2)")
     if sv.per_scale:
         sec.tables.append(Table(
-            ["noise", "probes", "mean / unit", "median / unit", "goal >= 1 thr.", "plan >= 1 thr."],
+            ["noise", "probes", "mean / unit", "median / unit", "goal >= 1 thr."],
             [[f"{x.noise_scale:g}", f"{x.n:,}", num(x.per_unit.mean), num(x.per_unit.median),
-              share(x.goal_beyond), share(x.plan_beyond)] for x in sv.per_scale],
+              share(x.goal_beyond)] for x in sv.per_scale],
             caption="noise: std in threshold units; per unit: goal change / perturbation; "
                     ">= 1 thr.: moved beyond the thresholds",
+        ))
+        sec.tables.append(Table(
+            ["noise", "plan >= 1 thr.", "length changed", "reward change, median"],
+            [[f"{x.noise_scale:g}", share(x.plan_beyond),
+              share(x.length_changed) if x.length_changed and x.length_changed.total else DASH,
+              num(x.reward_change.median, 2) if x.reward_change else DASH] for x in sv.per_scale],
+            caption="a plan moved when a goal both have moved >= 1 threshold or the lengths differ",
         ))
     sec.notes.append(sv.note)
     if sv.definition:

@@ -168,7 +168,9 @@ class SensitivityAtScale:
     goal_change: Distribution  #: goal change, threshold units
     plan_change: Distribution  #: plan change, threshold units
     goal_beyond: Share  #: probes whose goal moved out of the thresholds (goal_change >= 1)
-    plan_beyond: Share  #: probes whose plan moved out of the thresholds (plan_change >= 1)
+    plan_beyond: Share  #: probes whose plan moved out of the thresholds or changed length
+    length_changed: Share | None = None  #: probes whose plans differ in length (of those logging it)
+    reward_change: Distribution | None = None  #: max |minimum reward change| over common goals
 
 
 @dataclass(frozen=True)

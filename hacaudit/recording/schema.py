@@ -347,6 +347,9 @@ def _enc_probe_result(e: ProbeResult) -> Message:
         plan_change=e.plan_change,
         beyond_threshold=e.beyond_threshold,
         perturbation=e.perturbation,
+        plan_goals_original=e.plan_goals_original,
+        plan_goals_perturbed=e.plan_goals_perturbed,
+        plan_reward_change=e.plan_reward_change,
     )
 
 
@@ -609,6 +612,9 @@ def _dec_probe_result(m: Any) -> ProbeResult:
         m.plan_change,
         m.beyond_threshold,
         m.perturbation,
+        m.plan_goals_original,
+        m.plan_goals_perturbed,
+        m.plan_reward_change,
     )
 
 

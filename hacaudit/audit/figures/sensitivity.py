@@ -27,8 +27,10 @@ SENSITIVITY_DEFINITION = (
     "noise scale x threshold (other dims as logged) and re-queries the top policy; "
     "goal change = max over goal dims of |goal state change| / threshold; perturbation = the same "
     "for the state; per unit = goal change / perturbation (probes with perturbation 0 left out); "
-    "plan change = max over the goals of both plans, up to the shorter length, and the goal dims; "
-    "beyond the thresholds = a change >= 1"
+    "plan change = max over the goals both plans have and the goal dims; a plan moved beyond the "
+    "thresholds when that change is >= 1 or the plans differ in length (a missing goal is a change; "
+    "probe logs older than schema 1.2 lack the lengths and compare the shorter length only); "
+    "reward change = max over the goals both plans have of |minimum reward change|, env units"
 )
 
 
@@ -40,7 +42,9 @@ class Sensitivity:
     """
 
     def __init__(self) -> None:
-        self.scales: dict[float, list] = {}  # scale -> [per_unit, goal, plan, goal beyond, plan beyond]
+        # scale -> [per_unit, goal, plan, goal beyond, plan beyond, length changed, reward change,
+        #           probes with lengths]
+        self.scales: dict[float, list] = {}
         self.samples: set[int] = set()
         self.probes = 0
 
@@ -48,7 +52,8 @@ class Sensitivity:
         """Fold one probe (a ``/probe`` protobuf message or a :class:`ProbeResult`)."""
         acc = self.scales.get(m.noise_scale)
         if acc is None:
-            acc = self.scales[float(m.noise_scale)] = [array("d"), array("d"), array("d"), 0, 0]
+            acc = self.scales[float(m.noise_scale)] = [array("d"), array("d"), array("d"), 0, 0, 0,
+                                                       array("d"), 0]
         self.probes += 1
         self.samples.add(int(m.step))
         if m.perturbation > 0:
@@ -56,7 +61,13 @@ class Sensitivity:
         acc[1].append(m.goal_change)
         acc[2].append(m.plan_change)
         acc[3] += bool(m.beyond_threshold)
-        acc[4] += bool(m.plan_change >= 1.0)
+        known = m.plan_goals_original > 0 or m.plan_goals_perturbed > 0  # schema 1.2 probe logs
+        longer = known and m.plan_goals_original != m.plan_goals_perturbed
+        acc[4] += bool(m.plan_change >= 1.0 or longer)
+        acc[5] += bool(longer)
+        acc[7] += bool(known)
+        if known:
+            acc[6].append(m.plan_reward_change)
 
     def report(self, source: str, *, truncated: bool = False, where: str = "") -> SensitivityReport:
         """The figures, ``source`` being ``"log"`` or a probe log's path."""
@@ -68,7 +79,8 @@ class Sensitivity:
 
         per_scale = tuple(
             SensitivityAtScale(scale, len(acc[1]), dist(acc[0]), dist(acc[1]), dist(acc[2]),
-                               Share.of(acc[3], len(acc[1])), Share.of(acc[4], len(acc[1])))
+                               Share.of(acc[3], len(acc[1])), Share.of(acc[4], len(acc[1])),
+                               Share.of(acc[5], acc[7]), dist(acc[6]))
             for scale, acc in sorted(self.scales.items())
         )
         origin = f"the log's {PROBE_TOPIC} topic" if source == "log" else source
