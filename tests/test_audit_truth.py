@@ -30,7 +30,8 @@ import pytest
 from test_audit_synth import Ep, G
 from test_audit_synth import write_log as _write_log
 
-from hacaudit.audit import Auditor, metrics
+from hacaudit.audit import Auditor
+from hacaudit.audit.figures.legacy import OldReliability
 from hacaudit.audit.aggregate import READ_TOPICS
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.events import Actor, PlanStop
@@ -81,27 +82,6 @@ def plan_episodes(rng: np.random.Generator, episodes: int = 30, blocks: int = 3,
     return out
 
 
-class OldReliability:
-    """The ``hacaudit.report/1`` estimator, as a figure: censors unrealised goals only."""
-
-    name = "old_reliability"
-
-    def __init__(self) -> None:
-        self.real = np.zeros(N_GOALS, dtype=np.int64)
-        self.eval = np.zeros(N_GOALS, dtype=np.int64)
-
-    def add(self, v) -> None:
-        if not v.has_plans:
-            return
-        real, ev = metrics.plan_goals_realised(v.states, v.plan_times, v.goal_states,
-                                               v.plan_lengths, v.H, v.thresholds)
-        self.real += real.sum(axis=0)[:N_GOALS]
-        self.eval += ev.sum(axis=0)[:N_GOALS]
-
-    def result(self, ctx):
-        return self.real / self.eval
-
-
 def audit(path, extra=()):
     reader = LogReader(path)
     a = Auditor(reader.metadata, path=str(path))
@@ -126,7 +106,7 @@ def plan_logs(tmp_path_factory):
         for seed in SEEDS:
             rng = np.random.default_rng(1000 * (order == "in_order") + seed)
             eps = plan_episodes(rng, in_order=order == "in_order")
-            out[order, seed] = audit(write_log(d / f"{order}{seed}.mcap", eps), [OldReliability()])
+            out[order, seed] = audit(write_log(d / f"{order}{seed}.mcap", eps))
     return out
 
 
@@ -182,7 +162,7 @@ def test_the_old_reliability_estimator_is_biased():
                                 in_order=in_order)
             r, a = audit(write_log(_tmp() / f"old{in_order}{seed}.mcap", eps), [OldReliability()])
             for k in (2, 3):
-                old[k].append(a.figures[-1].result(None)[k - 1])
+                old[k].append(a.figures[-1].result(None)[k - 1].share)
                 new[k].append(r.reliability.per_k[k - 1].state_only.value)
         for k in (2, 3):
             truth = _truth(k, False)
