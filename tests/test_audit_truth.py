@@ -31,8 +31,8 @@ from test_audit_synth import Ep, G
 from test_audit_synth import write_log as _write_log
 
 from hacaudit.audit import Auditor
-from hacaudit.audit.figures.legacy import OldReliability
 from hacaudit.audit.aggregate import READ_TOPICS
+from hacaudit.audit.figures.legacy import OldReliability
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.events import Actor, PlanStop
 from hacaudit.recording import LogReader
