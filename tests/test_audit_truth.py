@@ -33,8 +33,9 @@ from test_audit_synth import write_log as _write_log
 from hacaudit.audit import Auditor
 from hacaudit.audit.aggregate import READ_TOPICS
 from hacaudit.audit.figures.legacy import OldReliability
+from hacaudit.audit.figures.sensitivity import Sensitivity
 from hacaudit.audit.intervals import ClusterSums
-from hacaudit.events import Actor, PlanStop
+from hacaudit.events import Actor, PlanStop, ProbeResult
 from hacaudit.recording import LogReader
 
 H = 4
@@ -253,6 +254,28 @@ def test_a_plan_past_a_terminal_end_has_failed_there(tmp_path, terminated):
     if terminated:
         assert r.reliability.first_break == {2: 3}
         assert r.plan_horizon.steps.median == 4.0
+
+
+# ----------------------------------------------------------------- sensitivity
+
+
+def test_a_missing_goal_is_a_plan_change():
+    """Probes with plan lengths (schema 1.2): the same common goals but another length is a
+    plan change; the reward change is summarised beside it."""
+    acc = Sensitivity()
+    z = np.zeros(2)
+    for i, (n_a, n_b, pc, rc) in enumerate([(3, 3, 0.2, 1.0), (3, 1, 0.2, 5.0), (2, 4, 0.0, 3.0),
+                                            (2, 2, 1.5, 0.0)]):
+        acc.add(ProbeResult(step=i, source_step=i, episode=0, noise_scale=0.5, state=np.zeros(3),
+                            perturbed_state=np.zeros(3), goal_state=z, goal_reward=-1.0,
+                            perturbed_goal_state=z, perturbed_goal_reward=-1.0, goal_change=0.1,
+                            plan_goals=min(n_a, n_b), plan_change=pc, beyond_threshold=False,
+                            perturbation=0.5, plan_goals_original=n_a, plan_goals_perturbed=n_b,
+                            plan_reward_change=rc))
+    (x,) = acc.report("log").per_scale
+    assert (x.plan_beyond.count, x.plan_beyond.total) == (3, 4)  # two by length, one by distance
+    assert (x.length_changed.count, x.length_changed.total) == (2, 4)
+    assert x.reward_change.median == 2.0 and x.reward_change.max == 5.0
 
 
 # ----------------------------------------------------------------- intervals

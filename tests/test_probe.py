@@ -142,8 +142,7 @@ def test_scales_share_one_noise_direction(real, tmp_path):
 
 def test_only_goal_dims_are_perturbed(tmp_path):
     spec = dataclasses.replace(MOUNTAIN_CAR, goal_dims=(0,), goal_low=(-1.2,), goal_high=(0.5,),
-                               thresholds=(0.05,), end_goal=(0.48,), terminal_low=(0.45,),
-                               terminal_high=(0.5,))
+                               thresholds=(0.05,), end_goal=(0.48,), terminal_low=(0.45,), terminal_high=(0.5,))
     ckpt, log = make_run(tmp_path, TrainConfig(env=spec, seed=1))
     out = probe(ckpt, log, samples=10, noise_scales=(1.0,), seed=0)
     assert out.path == tmp_path / "eval.probe.mcap"
@@ -306,27 +305,6 @@ def check_hand_figures(sens) -> None:
     assert one.plan_change.max == 2.5
 
 
-def test_a_missing_goal_is_a_plan_change():
-    """Probes with plan lengths (schema 1.2): the same common goals but another length is a
-    plan change; the reward change is summarised beside it."""
-    from hacaudit.audit.figures.sensitivity import Sensitivity
-
-    acc = Sensitivity()
-    z = np.zeros(2)
-    for i, (n_a, n_b, pc, rc) in enumerate([(3, 3, 0.2, 1.0), (3, 1, 0.2, 5.0), (2, 4, 0.0, 3.0),
-                                            (2, 2, 1.5, 0.0)]):
-        acc.add(ProbeResult(step=i, source_step=i, episode=0, noise_scale=0.5, state=np.zeros(3),
-                            perturbed_state=np.zeros(3), goal_state=z, goal_reward=-1.0,
-                            perturbed_goal_state=z, perturbed_goal_reward=-1.0, goal_change=0.1,
-                            plan_goals=min(n_a, n_b), plan_change=pc, beyond_threshold=False,
-                            perturbation=0.5, plan_goals_original=n_a, plan_goals_perturbed=n_b,
-                            plan_reward_change=rc))
-    (x,) = acc.report("log").per_scale
-    assert (x.plan_beyond.count, x.plan_beyond.total) == (3, 4)  # two by length, one by distance
-    assert (x.length_changed.count, x.length_changed.total) == (2, 4)
-    assert x.reward_change.median == 2.0 and x.reward_change.max == 5.0
-
-
 @pytest.fixture()
 def golden_run(tmp_path):
     return write_synth_log(tmp_path / "golden.mcap", golden_episodes())
@@ -350,8 +328,7 @@ def test_companion_hand_made_and_rendered(golden_run):
     assert r.exit_code == 0, r.output
     assert "6 probes of 4 logged states at 2 noise scale(s)" in r.stdout
     md = invoke("report", golden_run, "--format", "markdown").stdout
-    assert "| 0.5 | 4 | 2.167 | 3.000 | 25.0% (1/4) |" in md
-    assert "| 0.5 | 50.0% (2/4) | — | — |" in md  # a probe log without plan lengths (schema 1.1)
+    assert "| 0.5 | 4 | 2.167 | 3.000 | 25.0% (1/4) |" in md and "| 0.5 | 50.0% (2/4) | — | — |" in md
     assert "| 1 | 2 | 1.125 | 1.125 | 50.0% (1/2) |" in md and "| 1 | 50.0% (1/2) | — | — |" in md
     data = json.loads(invoke("report", golden_run, "--format", "json").stdout)
     half = data["sensitivity"]["per_scale"][0]
