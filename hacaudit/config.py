@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hacaudit.envs.spec import MOUNTAIN_CAR, EnvSpec
+from hacaudit.envs.spec import BUILTIN, MOUNTAIN_CAR, EnvSpec
 from hacaudit.errors import ConfigError
 
 ALGOS = ("hac-general", "hac")  #: values of TrainConfig.algo
@@ -238,7 +238,20 @@ class TrainConfig:
 
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
-        return from_dict(cls, json.loads(text))
+        return from_dict(cls, _with_terminal_box(json.loads(text)))
+
+
+def _with_terminal_box(data: Any) -> Any:
+    """A config saved before ``env.terminal_low/high`` existed (checkpoints, logs): a built-in
+    env with the built-in goal dims takes the built-in terminal box, as a new run would."""
+    env = data.get("env") if isinstance(data, dict) else None
+    if not isinstance(env, dict) or "terminal_low" in env or "terminal_high" in env:
+        return data
+    base = BUILTIN.get(env.get("env_id", ""))
+    if base is not None and tuple(env.get("goal_dims", ())) == base.goal_dims:
+        env = {**env, "terminal_low": list(base.terminal_low), "terminal_high": list(base.terminal_high)}
+        return {**data, "env": env}
+    return data
 
 
 # ---- per-env defaults -------------------------------------------------------------

@@ -130,3 +130,19 @@ def test_an_env_without_a_built_in_spec_is_derived_on_the_command_line(tmp_path)
     assert r.stderr.count("\n") == 1 and r.stderr.startswith("warning:")
     cfg = config_from_data(tomllib.loads(r.stdout))
     assert cfg.env.complete and len(cfg.env.goal_dims) == 24 and cfg.teacher == "none"
+
+
+def test_a_config_saved_before_the_terminal_box_takes_the_built_in_one():
+    """Checkpoints and logs written before env.terminal_low/high existed plan like new runs."""
+    import json
+
+    from hacaudit.config import TrainConfig
+
+    data = json.loads(TrainConfig().to_json())
+    for key in ("terminal_low", "terminal_high"):
+        del data["env"][key]
+    cfg = TrainConfig.from_json(json.dumps(data))
+    assert cfg.env.terminal_low == (0.45, -0.07) and cfg.env.terminal_high == (0.5, 0.07)
+    data["env"].update(goal_dims=[0], goal_low=[-1.2], goal_high=[0.5], thresholds=[0.05],
+                       end_goal=[0.48])
+    assert TrainConfig.from_json(json.dumps(data)).env.terminal_low == ()  # other goal dims: none
