@@ -57,6 +57,17 @@ class Episodes:
                               lengths=describe(lengths), length_trend=trend(lengths),
                               terminated=self.terminated, truncated=self.truncated)
 
+    def plot(self, report, plt) -> list:
+        s = report.series
+        if not s.returns.size:
+            return []
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(s.end_steps, s.returns, ".", ms=3)
+        ax.set_xlabel("env step (episode end)")
+        ax.set_ylabel("episode return")
+        ax.set_title("Returns")
+        return [("returns.png", fig)]
+
     def sections(self, ep: EpisodesReport) -> list[Section]:
         sec = Section("Returns and episode lengths")
         heads = ["", "n", "mean", "median", "q1", "q3", "min", "max"]

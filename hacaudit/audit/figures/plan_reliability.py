@@ -110,6 +110,24 @@ class PlanReliability:
             first_break={int(k): int(n) for k, n in sorted(self.breaks.items()) if k > 0},
             held=int(self.breaks.get(0, 0)), definition=DEFINITION)
 
+    def plot(self, report, plt) -> list:
+        """Reliability per k with its interval; a k without enough data has no bar."""
+        rel = report.reliability
+        if not rel.per_k:
+            return []
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for offset, kind, label in ((-0.2, "realised", "reward met"), (0.2, "state_only", "state only")):
+            ks = [x.k + offset for x in rel.per_k if getattr(x, kind).enough]
+            es = [getattr(x, kind) for x in rel.per_k if getattr(x, kind).enough]
+            ax.bar(ks, [e.value for e in es], width=0.4, label=label,
+                   yerr=[[e.value - e.low for e in es], [e.high - e.value for e in es]], capsize=2)
+        ax.set_xlabel("plan goal k (in order, in time)")
+        ax.set_ylabel("share realised (95% interval)")
+        ax.set_ylim(0, 1)
+        ax.legend()
+        ax.set_title(f"Plan reliability ({rel.plans:,} plans)")
+        return [("plan_reliability.png", fig)]
+
     def sections(self, r: ReliabilityReport) -> list[Section]:
         sec = Section("Plan reliability (Appendix D.1), in order and in time")
         sec.tables.append(Table(

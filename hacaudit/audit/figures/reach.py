@@ -76,6 +76,9 @@ class Reach:
                               for d, c in zip(self.dims, self.missed)),
             trend=trend(rates))
 
+    def plot(self, report, plt) -> list:
+        return reach_plot(report, plt)
+
     def sections(self, rc: ReachReport) -> list[Section]:
         sec = Section("Goal-reach rate (Appendix C)")
         sec.tables.append(Table(_HEADS, [
@@ -100,6 +103,21 @@ class Reach:
         if rc.episodes_without_goals:
             sec.notes.append(f"{rc.episodes_without_goals} episodes without a goal are left out")
         return [sec]
+
+
+def _pct0(x: float | None) -> str:
+    return "—" if x is None else f"{100 * x:.0f}%"
+
+
+def reach_plot(report, plt) -> list:
+    """The per-episode reach rates of the agent's goals as a histogram (Figure 8)."""
+    h, d = report.reach.histogram, report.reach.per_episode
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.bar(np.array(h.edges[:-1]) * 100, h.counts, width=10, align="edge", edgecolor="black")
+    ax.set_xlabel("agent's goals reached in the episode (%)")
+    ax.set_ylabel("episodes")
+    ax.set_title(f"Goal-reach rate: median {_pct0(d.median)}, mean {_pct0(d.mean)} ({d.n} episodes)")
+    return [("reach_rate_histogram.png", fig)]
 
 
 class Reward:

@@ -60,6 +60,17 @@ class Teacher:
                              agent_steps=self.agent_steps, random_steps=self.random_steps,
                              deciles=deciles(ends, lengths, teach))
 
+    def plot(self, report, plt) -> list:
+        dec = report.teacher.deciles
+        if not dec or not report.teacher.teacher.count:
+            return []
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.bar([x.index + 1 for x in dec], [x.teacher.share or 0.0 for x in dec])
+        ax.set_xlabel("tenth of the log")
+        ax.set_ylabel("teacher share of env steps")
+        ax.set_ylim(0, 1)
+        return [("teacher_share.png", fig)]
+
     def sections(self, te: TeacherReport) -> list[Section]:
         sec = Section("Teacher")
         s = te.teacher
