@@ -281,6 +281,22 @@ def test_a_missing_goal_is_a_plan_change():
 # ----------------------------------------------------------------- intervals
 
 
+def wilson_text(k: int, n: int, z: float = 1.959964) -> str:
+    """The 95% Wilson score interval of k of n, by the textbook formula, as the report prints it."""
+    p = k / n
+    centre, half = p + z * z / (2 * n), z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return f"[{100 * (centre - half) / (1 + z * z / n):.1f}, {100 * (centre + half) / (1 + z * z / n):.1f}]"
+
+
+
+def test_counts_print_with_their_wilson_interval():
+    from hacaudit.audit.report import Share
+    from hacaudit.audit.tables import share_ci
+
+    for k, n in ((1, 4), (2, 4), (1, 2), (88, 94)):
+        assert share_ci(Share.of(k, n)) == f"{100 * k / n:.1f}% {wilson_text(k, n)} ({k}/{n})"
+
+
 def test_a_share_of_everything_still_has_a_lower_bound_and_few_items_say_so():
     c = ClusterSums()
     for _ in range(10):

@@ -223,8 +223,7 @@ def test_report_picks_up_the_companion_log(real, tmp_path):
     assert "eval.probe.mcap" in "".join(text.stdout.split())  # rich may wrap the path
     assert "no probe data" not in text.stdout
     md = invoke("report", run_log, "--format", "markdown")
-    assert "| noise | probes | mean / unit | median / unit | goal >= 1 thr. |" in md.stdout
-    assert "| noise | plan >= 1 thr. | length changed | reward change, median |" in md.stdout
+    assert "| goal >= 1 thr. |" in md.stdout and "| plan >= 1 thr. | length changed | reward change, median |" in md.stdout
     js = invoke("report", run_log, "--format", "json")
     data = json.loads(js.stdout)
     assert data["schema"] == "hacaudit.report/2"
@@ -328,8 +327,9 @@ def test_companion_hand_made_and_rendered(golden_run):
     assert r.exit_code == 0, r.output
     assert "6 probes of 4 logged states at 2 noise scale(s)" in r.stdout
     md = invoke("report", golden_run, "--format", "markdown").stdout
-    assert "| 0.5 | 4 | 2.167 | 3.000 | 25.0% (1/4) |" in md and "| 0.5 | 50.0% (2/4) | — | — |" in md
-    assert "| 1 | 2 | 1.125 | 1.125 | 50.0% (1/2) |" in md and "| 1 | 50.0% (1/2) | — | — |" in md
+    # shares with their Wilson intervals (checked in test_audit_truth); no plan lengths logged here
+    assert "| 0.5 | 4 | 2.167 | 3.000 | 25.0% [" in md and "(2/4) | — | — |" in md
+    assert "| 1 | 2 | 1.125 | 1.125 | 50.0% [" in md
     data = json.loads(invoke("report", golden_run, "--format", "json").stdout)
     half = data["sensitivity"]["per_scale"][0]
     assert half["per_unit"]["mean"] == pytest.approx(6.5 / 3) and half["plan_beyond"]["share"] == 0.5

@@ -9,7 +9,7 @@ from __future__ import annotations
 from hacaudit.audit.figures import FIGURES, LATE_FIGURES
 from hacaudit.audit.gate import CheckResult, Comparison
 from hacaudit.audit.report import Report, SensitivityReport
-from hacaudit.audit.tables import DASH, Section, Table, est_share, num, pct, share
+from hacaudit.audit.tables import DASH, Section, Table, est_share, num, pct, share, share_ci
 
 
 def _bar(count: int, top: int, width: int = 24) -> str:
@@ -115,16 +115,17 @@ def sensitivity_section(sv: SensitivityReport) -> Section:
         sec.tables.append(Table(
             ["noise", "probes", "mean / unit", "median / unit", "goal >= 1 thr."],
             [[f"{x.noise_scale:g}", f"{x.n:,}", num(x.per_unit.mean), num(x.per_unit.median),
-              share(x.goal_beyond)] for x in sv.per_scale],
+              share_ci(x.goal_beyond)] for x in sv.per_scale],
             caption="noise: std in threshold units; per unit: goal change / perturbation; "
                     ">= 1 thr.: moved beyond the thresholds",
         ))
         sec.tables.append(Table(
             ["noise", "plan >= 1 thr.", "length changed", "reward change, median"],
-            [[f"{x.noise_scale:g}", share(x.plan_beyond),
-              share(x.length_changed) if x.length_changed and x.length_changed.total else DASH,
+            [[f"{x.noise_scale:g}", share_ci(x.plan_beyond),
+              share_ci(x.length_changed) if x.length_changed and x.length_changed.total else DASH,
               num(x.reward_change.median, 2) if x.reward_change else DASH] for x in sv.per_scale],
-            caption="a plan moved when a goal both have moved >= 1 threshold or the lengths differ",
+            caption="a plan moved when a goal both have moved >= 1 threshold or the lengths differ; "
+                    "95% Wilson intervals, probes as independent draws",
         ))
     sec.notes.append(sv.note)
     if sv.definition:

@@ -99,6 +99,10 @@ class ReachReport:
     by_level: dict[int, Share]
     dims_missed: tuple[DimMiss, ...]
     trend: Trend
+    definition: str = (
+        "a goal is reached when every goal dim of the state at its window's end is within its "
+        "threshold and the reward collected in the window is at least its minimum; per-episode "
+        "rate = reached / goals of the episode; the headline counts the agent's goals only")
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,8 @@ class RewardReport:
 
     met: Share
     margin: Distribution  #: reward collected - desired minimum, per goal
+    definition: str = ("over goals with a minimum reward (NaN: none): met = collected >= minimum; "
+                       "margin = collected - minimum")
 
 
 @dataclass(frozen=True)

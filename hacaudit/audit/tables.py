@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from hacaudit.audit.intervals import Estimate
+from hacaudit.audit.intervals import Estimate, wilson
 from hacaudit.audit.report import Share
 
 DASH = "—"
@@ -47,6 +47,14 @@ def share(s: Share) -> str:
     return f"{pct(s.share)} ({s.count:,}/{s.total:,})"
 
 
+def share_ci(s: Share, confidence: float = 0.95) -> str:
+    """A count of independent items with its Wilson interval: ``"25.0% [4.6, 69.9] (1/4)"``."""
+    if not s.total:
+        return share(s)
+    low, high = wilson(s.count / s.total, s.total, confidence)
+    return f"{pct(s.share)} [{100 * low:.1f}, {100 * high:.1f}] ({s.count:,}/{s.total:,})"
+
+
 def est_share(e: Estimate) -> str:
     """``"88.3% [86.1, 90.2] (n=2,953, 44 episodes)"``, or "not enough data (n=...)"."""
     if not e.enough:
@@ -63,4 +71,4 @@ def est_mean(e: Estimate, digits: int = 2) -> str:
             f"(n={e.n:,}, {e.episodes:,} episodes)")
 
 
-__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "est_mean", "est_share", "num", "pct", "share"]
+__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "est_mean", "est_share", "num", "pct", "share", "share_ci"]

@@ -102,6 +102,7 @@ class Reach:
                          f"last {t.tenth} {pct(t.last_tenth_mean)}")
         if rc.episodes_without_goals:
             sec.notes.append(f"{rc.episodes_without_goals} episodes without a goal are left out")
+        sec.notes.append(f"definition: {rc.definition}")
         return [sec]
 
 
