@@ -163,3 +163,28 @@ def test_describe_histogram_slope():
     assert h.edges[0] == 0.0 and h.edges[-1] == 1.0 and len(h.edges) == 11
     assert S.slope([3.0, 5.0, 7.0]) == 2.0 and S.slope([1.0]) is None
     assert S.describe([]).mean is None
+
+
+def test_in_order_chain_on_hand_made_states():
+    """s = 0, 1, 2, 3, 4 (1-d, threshold 0.5, H = 1); rewards -1 a step."""
+    states = np.arange(5.0)[:, None]
+    cum = -np.arange(5.0)
+    goals = np.array([[[2.0], [1.0], [3.0]],   # goal 2 lies behind goal 1: out of order
+                      [[1.0], [2.0], [3.0]]])  # in order, one step each
+    rewards = np.array([[-5.0] * 3, [-1.0, -1.0, -0.5]])  # plan 2's goal 3 asks too much
+    tau, tau_s = M.plan_goals_in_order(states, cum, np.array([0, 0]), goals, rewards,
+                                             np.array([3, 3]), 1, np.array([0.5]))
+    assert tau_s.tolist() == [[2, -1, -1], [1, 2, 3]]
+    assert tau.tolist() == [[2, -1, -1], [1, 2, -1]]
+    # a window is (t, t + (k+1) H]: goal 1 at s_2 is in time for H = 1 (deadline 2), not for
+    # a plan made at t = 0 whose first goal only comes true at s_3
+    late, _ = M.plan_goals_in_order(states, cum, np.array([0]), np.array([[[3.0]]]),
+                                          np.array([[-9.0]]), np.array([1]), 1, np.array([0.5]))
+    assert late.tolist() == [[-1]]
+    ev = M.plan_goals_evaluated(np.array([0, 2, 4]), np.array([3, 3, 3]), 3, 1, 4, False)
+    assert ev.tolist() == [[True, True, True], [True, False, False], [False, False, False]]
+    assert M.plan_goals_evaluated(np.array([2]), np.array([3]), 3, 1, 4, True).all()
+    # an episode of no steps
+    empty = M.plan_goals_in_order(states[:1], cum[:1], np.array([0]), goals[:1], rewards[:1],
+                                        np.array([3]), 1, np.array([0.5]))
+    assert empty[0].tolist() == [[-1, -1, -1]]

@@ -120,17 +120,17 @@ def plan_goals_in_order(
     lengths: np.ndarray,
     H: int,
     thresholds: np.ndarray,
-    use_reward: bool = True,
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """When each plan goal came true **in order and in time**, for one episode.
 
     **Definition.** Let ``tau_0 = i``, the episode time the plan was made. Goal ``k``
     (1-based) comes true at the first time ``tau_k`` with ``tau_{k-1} < tau_k <=
     i + (k + 1) * H`` at which ``s_{tau_k}`` is within the thresholds of the goal state
-    and (with ``use_reward``) the reward collected over ``(tau_{k-1}, tau_k]`` is at
-    least the goal's minimum reward (a NaN minimum sets no condition). A goal whose
-    predecessor did not come true does not come true. The earliest match is taken,
-    which never hurts a later goal: every later window starts after it.
+    and the reward collected over ``(tau_{k-1}, tau_k]`` is at least the goal's minimum
+    reward (a NaN minimum sets no condition). A goal whose predecessor did not come
+    true does not come true. The earliest match is taken, which never hurts a later
+    goal: every later window starts after it. The *state-only* chain is the same
+    without the reward condition. Both chains share one pass over the states.
 
     Whether a goal is *evaluated* is not decided here (see :func:`plan_goals_evaluated`):
     this function says only what happened.
@@ -138,45 +138,57 @@ def plan_goals_in_order(
     :param states: ``(T + 1, d)`` states ``s_0 .. s_T`` (goal dims).
     :param cum_rewards: ``(T + 1,)`` reward collected up to each time (``cum[0] = 0``).
     :param goal_rewards: ``(P, n)`` minimum reward of each plan goal.
-    :returns: ``(P, n)`` int64: ``tau_k`` (episode time), ``-1`` where the goal did not
-        come true (or lies past the plan's length).
+    :returns: ``(tau, tau_state)``, both ``(P, n)`` int64: ``tau_k`` (episode time) with
+        and without the reward condition, ``-1`` where the goal did not come true (or
+        lies past the plan's length).
     """
     states = np.asarray(states, dtype=np.float64)
     times = np.asarray(plan_times, dtype=np.int64)
     g = np.asarray(goal_states, dtype=np.float64)
     P, n, d = g.shape
     tau = np.full((P, n), -1, dtype=np.int64)
-    if P == 0 or n == 0:
-        return tau
+    tau_s = tau.copy()
+    T = states.shape[0] - 1
+    window = min((n + 1) * H, T)
+    if P == 0 or n == 0 or window == 0:  # (an episode of 0 steps: nothing can come true)
+        return tau, tau_s
     cum = np.asarray(cum_rewards, dtype=np.float64)
-    window = (n + 1) * H
     fut = np.concatenate([states[1:], np.full((window, d), np.nan)], axis=0)
     win = sliding_window_view(fut, window, axis=0)  # win[i, :, j] = s_{i + 1 + j}
     cfut = sliding_window_view(np.concatenate([cum[1:], np.full(window, np.nan)]), window)
     lengths = np.asarray(lengths, dtype=np.int64)
-    block = max(1, _BLOCK_ELEMENTS // (d * window))
+    need_all = np.asarray(goal_rewards, dtype=np.float64)
+    block = max(1, _BLOCK_ELEMENTS // (d * max(window, 1)))
     for lo in range(0, P, block):
         hi = min(P, lo + block)
         t = times[lo:hi]
         w, cw = win[t], cfut[t]
-        prev = t.copy()  # tau_{k-1}
+        j = np.arange(window)[None, :]
+        prev, prev_s = t.copy(), t.copy()  # tau_{k-1} of each chain
         alive = np.ones(hi - lo, dtype=bool)
+        alive_s = alive.copy()
         for k in range(int(lengths[lo:hi].max())):
-            span = (k + 2) * H
-            hit = np.ones((hi - lo, span), dtype=bool)
+            span = min((k + 2) * H, window)
+            near = np.ones((hi - lo, span), dtype=bool)
             for dim in range(d):
-                hit &= np.abs(w[:, dim, :span] - g[lo:hi, k, dim, None]) < thresholds[dim]
-            hit &= np.arange(span)[None, :] > (prev - t - 1)[:, None]
-            if use_reward:
-                need = np.asarray(goal_rewards[lo:hi, k], dtype=np.float64)
-                got = cw[:, :span] - cum[prev][:, None]
-                with np.errstate(invalid="ignore"):
-                    hit &= np.isnan(need)[:, None] | (got >= need[:, None])
-            alive &= hit.any(axis=1) & (k < lengths[lo:hi])
+                near &= np.abs(w[:, dim, :span] - g[lo:hi, k, dim, None]) < thresholds[dim]
+            in_plan = k < lengths[lo:hi]
+            # state only
+            hit = near & (j[:, :span] > (prev_s - t - 1)[:, None])
+            alive_s &= hit.any(axis=1) & in_plan
+            first = t + 1 + hit.argmax(axis=1)
+            tau_s[lo:hi, k] = np.where(alive_s, first, -1)
+            prev_s = np.where(alive_s, first, prev_s)
+            # reward met as well
+            need = need_all[lo:hi, k]
+            with np.errstate(invalid="ignore"):
+                ok = np.isnan(need)[:, None] | (cw[:, :span] - cum[prev][:, None] >= need[:, None])
+            hit = near & ok & (j[:, :span] > (prev - t - 1)[:, None])
+            alive &= hit.any(axis=1) & in_plan
             first = t + 1 + hit.argmax(axis=1)
             tau[lo:hi, k] = np.where(alive, first, -1)
             prev = np.where(alive, first, prev)
-    return tau
+    return tau, tau_s
 
 
 def plan_goals_evaluated(

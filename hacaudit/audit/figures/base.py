@@ -72,20 +72,13 @@ class EpisodeView:
 
     def tau(self, use_reward: bool) -> np.ndarray:
         """:func:`~hacaudit.audit.metrics.plan_goals_in_order`, computed once per episode."""
-        return self._tau_reward if use_reward else self._tau_state
+        return self._taus[0] if use_reward else self._taus[1]
 
     @cached_property
-    def _tau_reward(self) -> np.ndarray:
-        return self._chain(True)
-
-    @cached_property
-    def _tau_state(self) -> np.ndarray:
-        return self._chain(False)
-
-    def _chain(self, use_reward: bool) -> np.ndarray:
+    def _taus(self) -> tuple[np.ndarray, np.ndarray]:
         return metrics.plan_goals_in_order(
             self.states, self.cum_rewards, self.plan_times, self.goal_states, self.goal_rewards,
-            self.plan_lengths, self.H, self.thresholds, use_reward)
+            self.plan_lengths, self.H, self.thresholds)
 
     @cached_property
     def evaluated(self) -> np.ndarray:
