@@ -135,3 +135,8 @@ def test_the_projects_own_gate_policy_loads_and_the_mountaincar_sample_passes_it
                "--policy", root / ".ci" / "gate.toml")
     assert r.exit_code == 0, r.output
     assert len(r.stdout.strip().splitlines()) == 5
+
+
+def test_a_junit_file_that_cannot_be_written_is_exit_5(logs, tmp_path):
+    r = invoke("check", logs["good"], "--rule", "reach >= 0.5", "--junit", tmp_path)  # a folder
+    assert r.exit_code == 5 and one_line_error(r), r.output

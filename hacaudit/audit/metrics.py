@@ -168,6 +168,8 @@ def plan_goals_in_order(
         alive = np.ones(hi - lo, dtype=bool)
         alive_s = alive.copy()
         for k in range(int(lengths[lo:hi].max())):
+            if not (alive_s.any() or alive.any()):
+                break  # every chain of the block broke: the rest stays -1
             span = min((k + 2) * H, window)
             near = np.ones((hi - lo, span), dtype=bool)
             for dim in range(d):
