@@ -242,14 +242,16 @@ class TrainConfig:
 
 
 def _with_terminal_box(data: Any) -> Any:
-    """A config saved before ``env.terminal_low/high`` existed (checkpoints, logs): a built-in
-    env with the built-in goal dims takes the built-in terminal box, as a new run would."""
+    """A config saved before ``env.terminal_low/high`` and ``env.rest_dims`` existed
+    (checkpoints, logs): a built-in env with the built-in goal dims takes the built-in
+    terminal box and rest dims, as a new run would."""
     env = data.get("env") if isinstance(data, dict) else None
-    if not isinstance(env, dict) or "terminal_low" in env or "terminal_high" in env:
+    if not isinstance(env, dict) or {"terminal_low", "terminal_high", "rest_dims"} & set(env):
         return data
     base = BUILTIN.get(env.get("env_id", ""))
     if base is not None and tuple(env.get("goal_dims", ())) == base.goal_dims:
-        env = {**env, "terminal_low": list(base.terminal_low), "terminal_high": list(base.terminal_high)}
+        env = {**env, "terminal_low": list(base.terminal_low), "terminal_high": list(base.terminal_high),
+               "rest_dims": list(base.rest_dims)}
         return {**data, "env": env}
     return data
 
@@ -473,6 +475,9 @@ def _env_base(table: dict) -> dict:
             if key in table or not base.get(key):
                 continue
             base[key] = [base[key][index[d]] for d in dims] if keep else ([] if key != "end_goal" else None)
+        if "rest_dims" not in table and base.get("rest_dims"):  # positions in the goal: remap
+            at_rest = [base["goal_dims"][i] for i in base["rest_dims"]]
+            base["rest_dims"] = sorted(dims.index(g) for g in at_rest if keep and g in dims)
     return base
 
 

@@ -84,8 +84,9 @@ class StepThenJump:
     def act(self, x):
         x = np.atleast_2d(x)
         s = self.agent.obs_centre + x * self.agent.obs_half
-        pos = np.where(s[:, 0] < -0.47, s[:, 0] + 0.04, 0.0)
-        a = (np.column_stack([pos, np.zeros(len(s))]) - self.agent.goal_centre) / self.agent.goal_half
+        step = s[:, 0] < -0.47
+        pos, vel = np.where(step, s[:, 0] + 0.04, 0.0), np.where(step, 0.06, 0.0)  # moving, then at rest
+        a = (np.column_stack([pos, vel]) - self.agent.goal_centre) / self.agent.goal_half
         return np.column_stack([a, np.zeros(len(s))])
 
 
@@ -94,7 +95,7 @@ def test_one_goal_near_the_last_is_not_a_fixed_point():
     moves on to 0.0, so the plan goes on and ends where the goals really stay put."""
     agent = make_agent()
     agent.top = StepThenJump(agent)
-    plan = agent.plan(np.array([-0.5, 0.0]), max_goals=10)
+    plan = agent.plan(np.array([-0.5, 0.06]), max_goals=10)
     assert plan.end == PlanEnd.FIXED_POINT
     np.testing.assert_allclose(plan.goal_states[:, 0], [-0.46, 0.0, 0.0], atol=1e-9)
 
@@ -152,3 +153,30 @@ def test_plan_batch_stops_each_row_at_its_own_depth():
     for s, b in zip(states, (near, far)):
         one = agent.plan(s, max_goals=10)
         assert np.allclose(one.goal_states, b.goal_states)
+
+
+class StayButMove:
+    """A goal within the thresholds of the state it was asked from, but the next query moves on."""
+
+    def __init__(self, agent, velocity):
+        self.agent, self.velocity, self.calls = agent, velocity, 0
+
+    def act(self, x):
+        x = np.atleast_2d(x)
+        s = self.agent.obs_centre + x * self.agent.obs_half
+        pos = np.where(s[:, 0] < -0.495, s[:, 0] + 0.01, s[:, 0] + 0.3)
+        g = np.column_stack([pos, np.full(len(s), self.velocity)])
+        return np.column_stack([(g - self.agent.goal_centre) / self.agent.goal_half, np.zeros(len(s))])
+
+
+def test_a_goal_at_rest_is_a_fixed_point_by_the_env_spec():
+    """MountainCar's rest dim is the velocity: "stay here" at velocity ~0 ends the plan at once;
+    at a velocity one threshold from 0, the car is not at rest and the plan goes on."""
+    agent = make_agent()
+    agent.top = StayButMove(agent, 0.0)
+    plan = agent.plan(np.array([-0.5, 0.0]), max_goals=10)
+    assert plan.end == PlanEnd.FIXED_POINT and len(plan.goal_states) == 1
+    agent = make_agent()
+    agent.top = StayButMove(agent, 0.06)
+    plan = agent.plan(np.array([-0.5, 0.06]), max_goals=10)
+    assert len(plan.goal_states) > 1

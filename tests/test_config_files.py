@@ -73,6 +73,8 @@ def test_a_file_needs_only_what_differs():
 def test_a_subset_of_built_in_goal_dims_keeps_their_bounds():
     cfg = config_from_data({"env": {"env_id": "LunarLander-v3", "goal_dims": [0, 1, 4]}})
     assert cfg.env.goal_low == (-1.0, -0.2, -1.5) and cfg.env.thresholds == (0.2, 0.1, 0.3)
+    assert cfg.env.rest_dims == ()  # LunarLander's velocities (dims 2, 3, 5) are not goal dims here
+    assert config_from_data({"env": {"env_id": "LunarLander-v3", "goal_dims": [5, 0, 3]}}).env.rest_dims == (0, 2)
     assert cfg.env.end_goal == (0.0, 0.0, 0.0)
     cfg = config_from_data({"env": {"env_id": "Pendulum-v1", "goal_dims": [0, 1], "thresholds": [0.1, 0.1]}})
     assert cfg.env.goal_high == (1.0, 1.0) and cfg.env.thresholds == (0.1, 0.1)
@@ -139,10 +141,11 @@ def test_a_config_saved_before_the_terminal_box_takes_the_built_in_one():
     from hacaudit.config import TrainConfig
 
     data = json.loads(TrainConfig().to_json())
-    for key in ("terminal_low", "terminal_high"):
+    for key in ("terminal_low", "terminal_high", "rest_dims"):
         del data["env"][key]
     cfg = TrainConfig.from_json(json.dumps(data))
     assert cfg.env.terminal_low == (0.45, -0.07) and cfg.env.terminal_high == (0.5, 0.07)
+    assert cfg.env.rest_dims == (1,)
     data["env"].update(goal_dims=[0], goal_low=[-1.2], goal_high=[0.5], thresholds=[0.05],
                        end_goal=[0.48])
     assert TrainConfig.from_json(json.dumps(data)).env.terminal_low == ()  # other goal dims: none

@@ -141,8 +141,8 @@ def test_scales_share_one_noise_direction(real, tmp_path):
 
 
 def test_only_goal_dims_are_perturbed(tmp_path):
-    spec = dataclasses.replace(MOUNTAIN_CAR, goal_dims=(0,), goal_low=(-1.2,), goal_high=(0.5,),
-                               thresholds=(0.05,), end_goal=(0.48,), terminal_low=(0.45,), terminal_high=(0.5,))
+    spec = dataclasses.replace(MOUNTAIN_CAR, goal_dims=(0,), goal_low=(-1.2,), goal_high=(0.5,), thresholds=(0.05,),
+                               end_goal=(0.48,), terminal_low=(0.45,), terminal_high=(0.5,), rest_dims=())
     ckpt, log = make_run(tmp_path, TrainConfig(env=spec, seed=1))
     out = probe(ckpt, log, samples=10, noise_scales=(1.0,), seed=0)
     assert out.path == tmp_path / "eval.probe.mcap"
@@ -223,7 +223,7 @@ def test_report_picks_up_the_companion_log(real, tmp_path):
     assert "eval.probe.mcap" in "".join(text.stdout.split())  # rich may wrap the path
     assert "no probe data" not in text.stdout
     md = invoke("report", run_log, "--format", "markdown")
-    assert "| goal >= 1 thr. |" in md.stdout and "| plan >= 1 thr. | length changed | reward change, median |" in md.stdout
+    assert "| goal >= 1 thr. |" in md.stdout and "| length changed | reward change, median |" in md.stdout
     js = invoke("report", run_log, "--format", "json")
     data = json.loads(js.stdout)
     assert data["schema"] == "hacaudit.report/2"

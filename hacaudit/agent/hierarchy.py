@@ -181,10 +181,11 @@ class HierarchicalAgent:
         * at a goal in the env spec's terminal box (``terminal_low`` .. ``terminal_high``:
           the flag, landed), since the episode would end there (:attr:`PlanEnd.ENDS_EPISODE`);
         * at a real fixed point (Appendix E, :attr:`PlanEnd.FIXED_POINT`): the goal lies
-          within the reach thresholds of the state it was asked from, *and* the next
-          query, from that goal, gives a goal within its thresholds again. One goal
-          near the last is not enough: a falling lander asks for "about here" for a
-          step while it still moves.
+          within the reach thresholds of the state it was asked from, *and* either the
+          env spec says that goal is at rest (its ``rest_dims``, the velocities, within
+          their thresholds of 0) or the next query, from that goal, gives a goal within
+          its thresholds again. One goal near the last is not enough: a falling lander
+          asks for "about here" for a step while it still moves.
 
         Without it, every plan has ``max_goals`` goals (:attr:`PlanEnd.FIXED_K`, as in
         the paper's figures).
@@ -242,14 +243,17 @@ class HierarchicalAgent:
     def _plan_end(self, xr, xg, a, d, to_thr, scale, shift) -> np.ndarray:
         """Per plan: the :class:`PlanEnd` its newest goal ends it with, or 0 to go on."""
         why = np.zeros(len(xr), dtype=np.int64)
+        goals = self.goal_centre + a[:, :-1] * self.goal_half
         near = (np.abs(xg - xr[:, d]) * to_thr).max(axis=1) < 1.0
-        if near.any():  # a fixed point only if the next query repeats the goal too
-            xn = xr[near].copy()
-            xn[:, d] = xg[near]
+        rest = near & self.goal.at_rest(goals)  # "stay here" where the spec says it is at rest
+        check = near & ~rest
+        if check.any():  # elsewhere a fixed point only if the next query repeats the goal too
+            xn = xr[check].copy()
+            xn[:, d] = xg[check]
             again = self._query(xn)[:, :-1] * scale + shift
-            fixed = (np.abs(again - xg[near]) * to_thr).max(axis=1) < 1.0
-            why[np.flatnonzero(near)[fixed]] = int(PlanEnd.FIXED_POINT)
-        terminal = self.goal.ends_episode(self.goal_centre + a[:, :-1] * self.goal_half)
+            rest[np.flatnonzero(check)[(np.abs(again - xg[check]) * to_thr).max(axis=1) < 1.0]] = True
+        why[rest] = int(PlanEnd.FIXED_POINT)
+        terminal = self.goal.ends_episode(goals)
         why[terminal] = int(PlanEnd.ENDS_EPISODE)
         return why
 

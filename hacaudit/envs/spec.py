@@ -48,6 +48,10 @@ class EnvSpec:
     agent's intended future stops where its episode would (empty: no such region)."""
     terminal_high: tuple[float, ...] = ()
     """Upper corner of the terminal box (see ``terminal_low``)."""
+    rest_dims: tuple[int, ...] = ()
+    """Positions in the goal (0-based, into ``goal_dims``) that are zero when the state is at
+    rest (velocities). A goal within the thresholds of the state it was asked from, with
+    these within their thresholds of 0, is a fixed point (Appendix E) (empty: none)."""
     entry_point: str = ""
     """``module:factory`` that makes the env, called with ``env_kwargs`` instead of
     ``gymnasium.make`` (empty: ``env_id`` is a registered gymnasium id)."""
@@ -69,6 +73,8 @@ class EnvSpec:
         ):
             raise ConfigError(f"env {self.env_id!r}: terminal_low and terminal_high need one value "
                               f"per goal dim ({n}), or none")
+        if any(not 0 <= i < n for i in self.rest_dims) or len(set(self.rest_dims)) != len(self.rest_dims):
+            raise ConfigError(f"env {self.env_id!r}: rest_dims must be distinct positions in goal_dims")
         if any(lo > hi for lo, hi in zip(self.terminal_low, self.terminal_high)):
             raise ConfigError(f"env {self.env_id!r}: every terminal_low must be <= terminal_high")
         if self.goal_low and self.goal_high and any(
@@ -111,6 +117,7 @@ class EnvSpec:
             reward_high=float(self.reward_high),
             terminal_low=np.asarray(self.terminal_low, dtype=np.float64) if self.terminal_low else None,
             terminal_high=np.asarray(self.terminal_high, dtype=np.float64) if self.terminal_high else None,
+            rest_dims=np.asarray(self.rest_dims, dtype=np.int64),
         )
 
 
@@ -126,6 +133,15 @@ class GoalSpace:
     reward_high: float
     terminal_low: np.ndarray | None = None
     terminal_high: np.ndarray | None = None
+    rest_dims: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def at_rest(self, goal_states: np.ndarray) -> np.ndarray:
+        """Per row of goal states: whether its rest dims are within their thresholds of 0."""
+        g = np.asarray(goal_states, dtype=np.float64)
+        if self.rest_dims.size == 0:
+            return np.zeros(g.shape[:-1], dtype=bool)
+        r = self.rest_dims
+        return np.all(np.abs(g[..., r]) < self.thresholds[r], axis=-1)
 
     def ends_episode(self, goal_states: np.ndarray) -> np.ndarray:
         """Per row of goal states: whether it lies in the env's terminal box."""
@@ -150,6 +166,7 @@ MOUNTAIN_CAR = EnvSpec(
     end_goal=(0.48, 0.04),
     terminal_low=(0.45, -0.07),  # the flag: the episode ends at x >= 0.45
     terminal_high=(0.5, 0.07),
+    rest_dims=(1,),  # the velocity
 )
 
 # LunarLander: the paper's thresholds, but a goal box around the states a flight visits
@@ -177,6 +194,7 @@ LUNAR_LANDER = EnvSpec(
     # comes to rest)
     terminal_low=(-1.0, -0.2, -0.1, -0.1, -0.2, -0.5, 0.5, 0.5),
     terminal_high=(1.0, 0.2, 0.1, 0.1, 0.2, 0.5, 1.0, 1.0),
+    rest_dims=(2, 3, 5),  # the velocities and the angular velocity
 )
 
 # Pendulum: no end goal and no terminal state; every episode is 200 steps. A goal is a
