@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_audit_synth import Ep, G
+from test_audit_synth import Ep, G, golden_episodes
 from test_audit_synth import write_log as _write_log
 
 from hacaudit.audit import Auditor
@@ -330,3 +330,19 @@ def _tmp():
     if not _TMP:
         _TMP.append(Path(tempfile.mkdtemp(prefix="hacaudit-truth-")))
     return _TMP[0]
+
+
+def test_the_other_shares_carry_n_and_an_interval_too(tmp_path):
+    """Hindsight replacements, goals missed per dim, the teacher's share: clustered estimates."""
+    from test_audit_synth import simple_episodes
+
+    good = [[True] * 9 + [False]] * 5 + [[True] * 10] * 5  # 5 misses in 100 goals, 10 episodes
+    r, _ = audit(write_log(tmp_path / "s.mcap", simple_episodes(good)))
+    rep = r.hindsight.replaced_estimate
+    assert rep.enough and rep.value == 0.05 and (rep.n, rep.episodes) == (100, 10)
+    assert rep.low < 0.05 < rep.high
+    dim2 = r.reach.dims_missed[1].estimate
+    assert dim2.value == 0.05 and dim2.n == 100
+    assert r.teacher.estimate.value == 0.0 and r.teacher.estimate.n == 100
+    golden, _ = audit(write_log(tmp_path / "g.mcap", golden_episodes()))
+    assert not golden.hindsight.replaced_estimate.enough  # 7 goals in 3 episodes

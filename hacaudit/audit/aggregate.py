@@ -35,6 +35,7 @@ from hacaudit.audit.figures.sensitivity import (
     Sensitivity,
     read_probe_log,
 )
+from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import (
     EpisodeSeries,
     EvalSummary,
@@ -143,6 +144,7 @@ class Auditor:
         self.steps = self.episodes = 0
         self.abs_reward = 0.0
         self.goals_by: dict[str, int] = {}  # proposer -> goals with an outcome
+        self.replaced_sums, self.test_sums = ClusterSums(), ClusterSums()
         self.replaced_by: dict[str, int] = {}
         self.hs_distances = array("d")
         self.hindsight_goals = self.tested = self.test_failures = 0
@@ -227,8 +229,11 @@ class Auditor:
         self.steps += T
         self.episodes += 1
         self.abs_reward += float(np.abs(np.asarray(buf.rewards)).sum()) if buf.rewards else 0.0
-        self.tested += sum(1 for p in buf.proposals if p[3])
+        tested = sum(1 for p in buf.proposals if p[3])
+        self.tested += tested
         self.test_failures += buf.penalties
+        self.test_sums.add(tested, buf.penalties)
+        self.replaced_sums.add(len(buf.outcomes), len(buf.hindsight))
         self.hindsight_goals += buf.hindsight_goals
         proposer_of = {p[0]: p[2] for p in buf.proposals}
         self._goals(buf)
@@ -287,6 +292,8 @@ class Auditor:
             distance=describe(self._array(self.hs_distances, np.float64)),
             hindsight_goals=self.hindsight_goals,
             subgoal_test_failures=Share.of(self.test_failures, self.tested),
+            replaced_estimate=self.replaced_sums.share(self.confidence),
+            subgoal_test_failures_estimate=self.test_sums.share(self.confidence),
         )
         by_name = {f.name: f for f in self.figures}
         returns, lengths = by_name["episodes"].arrays()

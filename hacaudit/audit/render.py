@@ -88,13 +88,15 @@ def report_sections(r: Report) -> list[Section]:
 
     h = r.hindsight
     sec = Section("Hindsight and subgoal tests")
-    rows = [["goals replaced by a hindsight action", share(h.replaced)]]
+    rows = [["goals replaced by a hindsight action",
+             est_share(h.replaced_estimate) if h.replaced_estimate else share(h.replaced)]]
     rows += [[f"  proposed by {k}", share(v)] for k, v in h.replaced_by_proposer.items()]
     rows += [
         ["hindsight distance, mean / median / max",
          f"{num(h.distance.mean)} / {num(h.distance.median)} / {num(h.distance.max)}"],
         ["hindsight-goal relabellings", f"{h.hindsight_goals:,}"],
-        ["subgoal tests failed", share(h.subgoal_test_failures)],
+        ["subgoal tests failed", est_share(h.subgoal_test_failures_estimate)
+         if h.subgoal_test_failures_estimate else share(h.subgoal_test_failures)],
     ]
     sec.tables.append(Table(["", ""], rows))
     if r.evals.results:

@@ -78,6 +78,7 @@ class DimMiss:
 
     dim: int  #: index into the state
     missed: Share  #: of all goals with an outcome
+    estimate: Any = None  #: the same share with its interval (episodes as the unit)
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,8 @@ class HindsightReport:
     distance: Distribution  #: HindsightAction.distance (threshold units)
     hindsight_goals: int  #: bottom-level hindsight-goal relabellings
     subgoal_test_failures: Share  #: SubgoalPenalty / goals proposed as subgoal tests
+    replaced_estimate: Any = None  #: ``replaced`` with its interval (episodes as the unit)
+    subgoal_test_failures_estimate: Any = None  #: likewise for the subgoal tests
 
 
 @dataclass(frozen=True)
@@ -220,6 +223,7 @@ class TeacherReport:
     agent_steps: int
     random_steps: int
     deciles: tuple[TeacherDecile, ...]
+    estimate: Any = None  #: ``teacher`` with its interval (episodes as the unit)
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,10 @@ import numpy as np
 
 from hacaudit.audit.figures.base import Context, EpisodeView
 from hacaudit.audit.figures.episodes import trend
+from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import DimMiss, ReachReport, RewardReport, Share
 from hacaudit.audit.stats import describe, histogram
-from hacaudit.audit.tables import Section, Table, num, pct, share
+from hacaudit.audit.tables import Section, Table, est_share, num, pct, share
 
 _HEADS = ["", "n", "mean", "median", "q1", "q3", "min", "max"]
 
@@ -37,9 +38,11 @@ class Reach:
         self.by_level: dict[int, list[int]] = {}
         self.dims = np.zeros(0, dtype=np.int64)
         self.missed = np.zeros(0, dtype=np.int64)
+        self.missed_sums: list[ClusterSums] = []
 
     def add(self, v: EpisodeView) -> None:
         hits = {"agent": [0, 0], "teacher": [0, 0], "pooled": [0, 0]}
+        before = self.missed.copy()
         for _gi, _t, level, proposer, reached, rdims, *_ in v.outcomes:
             for key in ("pooled", "teacher" if proposer == "teacher" else "agent"):
                 hits[key][0] += bool(reached)
@@ -51,11 +54,15 @@ class Reach:
             if self.dims.size != len(v.goal_dims):
                 self.dims = np.asarray(v.goal_dims, dtype=np.int64)
                 self.missed = np.zeros(self.dims.size, dtype=np.int64)
+                before = self.missed.copy()
+                self.missed_sums = [ClusterSums() for _ in self.dims]
             if len(rdims) == self.missed.size:
                 self.missed += ~np.asarray(rdims, dtype=bool)
         for key, (hit, n) in hits.items():
             if n:
                 self.rates[key].append(hit / n)
+        for sums, now, was in zip(self.missed_sums, self.missed, before):
+            sums.add(hits["pooled"][1], int(now - was))
         self.no_goal_episodes += not hits["pooled"][1]
 
     def agent_rates(self) -> np.ndarray:
@@ -72,8 +79,8 @@ class Reach:
             goals=Share.of(hit, total),
             by_proposer={k: Share.of(*v) for k, v in sorted(self.by_proposer.items())},
             by_level={k: Share.of(*v) for k, v in sorted(self.by_level.items())},
-            dims_missed=tuple(DimMiss(int(d), Share.of(int(c), total))
-                              for d, c in zip(self.dims, self.missed)),
+            dims_missed=tuple(DimMiss(int(d), Share.of(int(c), total), m.share(ctx.confidence))
+                              for d, c, m in zip(self.dims, self.missed, self.missed_sums)),
             trend=trend(rates))
 
     def plot(self, report, plt) -> list:
@@ -95,7 +102,8 @@ class Reach:
         rows = [["all goals", share(rc.goals)]]
         rows += [[f"proposer: {k}", share(v)] for k, v in rc.by_proposer.items()]
         rows += [[f"level {k}", share(v)] for k, v in rc.by_level.items()]
-        rows += [[f"missed in s[{dm.dim}]", share(dm.missed)] for dm in rc.dims_missed]
+        rows += [[f"missed in s[{dm.dim}]", est_share(dm.estimate) if dm.estimate else share(dm.missed)]
+                 for dm in rc.dims_missed]
         sec.tables.append(Table(["goals", "reached"], rows))
         t = rc.trend
         sec.notes.append(f"trend: first {t.tenth} episodes {pct(t.first_tenth_mean)}, "

@@ -11,8 +11,9 @@ from array import array
 import numpy as np
 
 from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import Share, TeacherDecile, TeacherReport
-from hacaudit.audit.tables import Section, Table, pct
+from hacaudit.audit.tables import Section, Table, est_share, pct
 
 
 def deciles(ends: np.ndarray, lengths: np.ndarray, teacher: np.ndarray) -> tuple[TeacherDecile, ...]:
@@ -39,6 +40,7 @@ class Teacher:
         self.ends, self.lengths, self.teacher = array("q"), array("q"), array("q")
         self.agent_steps = 0
         self.random_steps = 0
+        self.share = ClusterSums()
 
     def add(self, v: EpisodeView) -> None:
         s = v.summary
@@ -47,6 +49,7 @@ class Teacher:
         self.teacher.append(s.teacher_steps)
         self.agent_steps += s.agent_steps
         self.random_steps += s.random_steps
+        self.share.add(v.T, s.teacher_steps)
 
     def end_steps(self) -> np.ndarray:
         return np.frombuffer(self.ends, dtype=np.int64) if self.ends else np.zeros(0, np.int64)
@@ -58,7 +61,8 @@ class Teacher:
         ends, lengths, teach = a(self.ends), a(self.lengths), a(self.teacher)
         return TeacherReport(teacher=Share.of(int(teach.sum()), int(lengths.sum())),
                              agent_steps=self.agent_steps, random_steps=self.random_steps,
-                             deciles=deciles(ends, lengths, teach))
+                             deciles=deciles(ends, lengths, teach),
+                             estimate=self.share.share(ctx.confidence))
 
     def plot(self, report, plt) -> list:
         dec = report.teacher.deciles
@@ -75,7 +79,8 @@ class Teacher:
         sec = Section("Teacher")
         s = te.teacher
         sec.tables.append(Table(["", ""], [
-            ["teacher share of env steps", f"{pct(s.share)} ({s.count:,}/{s.total:,})"],
+            ["teacher share of env steps",
+             est_share(te.estimate) if te.estimate else f"{pct(s.share)} ({s.count:,}/{s.total:,})"],
             ["agent steps", f"{te.agent_steps:,}"], ["random steps", f"{te.random_steps:,}"]]))
         if s.count:
             sec.tables.append(Table(["tenth of the log", "steps", "teacher share"], [
