@@ -163,32 +163,24 @@ def plan_goals_in_order(
         hi = min(P, lo + block)
         t = times[lo:hi]
         w, cw = win[t], cfut[t]
-        j = np.arange(window)[None, :]
-        prev, prev_s = t.copy(), t.copy()  # tau_{k-1} of each chain
-        alive = np.ones(hi - lo, dtype=bool)
-        alive_s = alive.copy()
+        j = np.arange(window)
+        prev = np.stack([t, t])  # tau_{k-1} of the two chains: [0] state only, [1] reward met too
+        alive = np.ones((2, hi - lo), dtype=bool)
         for k in range(int(lengths[lo:hi].max())):
-            if not (alive_s.any() or alive.any()):
+            if not alive.any():
                 break  # every chain of the block broke: the rest stays -1
             span = min((k + 2) * H, window)
-            near = np.ones((hi - lo, span), dtype=bool)
-            for dim in range(d):
+            near = np.abs(w[:, 0, :span] - g[lo:hi, k, 0, None]) < thresholds[0]
+            for dim in range(1, d):
                 near &= np.abs(w[:, dim, :span] - g[lo:hi, k, dim, None]) < thresholds[dim]
-            in_plan = k < lengths[lo:hi]
-            # state only
-            hit = near & (j[:, :span] > (prev_s - t - 1)[:, None])
-            alive_s &= hit.any(axis=1) & in_plan
-            first = t + 1 + hit.argmax(axis=1)
-            tau_s[lo:hi, k] = np.where(alive_s, first, -1)
-            prev_s = np.where(alive_s, first, prev_s)
-            # reward met as well
             need = need_all[lo:hi, k]
+            hit = near & (j[:span] > (prev - t - 1)[:, :, None])  # (2, B, span)
             with np.errstate(invalid="ignore"):
-                ok = np.isnan(need)[:, None] | (cw[:, :span] - cum[prev][:, None] >= need[:, None])
-            hit = near & ok & (j[:, :span] > (prev - t - 1)[:, None])
-            alive &= hit.any(axis=1) & in_plan
-            first = t + 1 + hit.argmax(axis=1)
-            tau[lo:hi, k] = np.where(alive, first, -1)
+                hit[1] &= np.isnan(need)[:, None] | (cw[:, :span] - cum[prev[1]][:, None] >= need[:, None])
+            alive &= hit.any(axis=2) & (k < lengths[lo:hi])
+            first = t + 1 + hit.argmax(axis=2)
+            tau_s[lo:hi, k] = np.where(alive[0], first[0], -1)
+            tau[lo:hi, k] = np.where(alive[1], first[1], -1)
             prev = np.where(alive, first, prev)
     return tau, tau_s
 
