@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hacaudit.envs.spec import MOUNTAIN_CAR, EnvSpec
+from hacaudit.envs.spec import BUILTIN, MOUNTAIN_CAR, EnvSpec
 from hacaudit.errors import ConfigError
 
 ALGOS = ("hac-general", "hac")  #: values of TrainConfig.algo
@@ -244,7 +244,22 @@ class TrainConfig:
 
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
-        return from_dict(cls, json.loads(text))
+        return from_dict(cls, _with_terminal_box(json.loads(text)))
+
+
+def _with_terminal_box(data: Any) -> Any:
+    """A config saved before ``env.terminal_low/high`` and ``env.rest_dims`` existed
+    (checkpoints, logs): a built-in env with the built-in goal dims takes the built-in
+    terminal box and rest dims, as a new run would."""
+    env = data.get("env") if isinstance(data, dict) else None
+    if not isinstance(env, dict) or {"terminal_low", "terminal_high", "rest_dims"} & set(env):
+        return data
+    base = BUILTIN.get(env.get("env_id", ""))
+    if base is not None and tuple(env.get("goal_dims", ())) == base.goal_dims:
+        env = {**env, "terminal_low": list(base.terminal_low), "terminal_high": list(base.terminal_high),
+               "rest_dims": list(base.rest_dims)}
+        return {**data, "env": env}
+    return data
 
 
 # ---- per-env defaults -------------------------------------------------------------
@@ -462,10 +477,13 @@ def _env_base(table: dict) -> dict:
     if isinstance(dims, list) and dims != base["goal_dims"]:
         index = {d: i for i, d in enumerate(base["goal_dims"])}
         keep = all(isinstance(d, int) and d in index for d in dims)
-        for key in ("goal_low", "goal_high", "thresholds", "end_goal"):
-            if key in table or base.get(key) is None:
+        for key in ("goal_low", "goal_high", "thresholds", "end_goal", "terminal_low", "terminal_high"):
+            if key in table or not base.get(key):
                 continue
             base[key] = [base[key][index[d]] for d in dims] if keep else ([] if key != "end_goal" else None)
+        if "rest_dims" not in table and base.get("rest_dims"):  # positions in the goal: remap
+            at_rest = [base["goal_dims"][i] for i in base["rest_dims"]]
+            base["rest_dims"] = sorted(dims.index(g) for g in at_rest if keep and g in dims)
     return base
 
 

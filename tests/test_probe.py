@@ -141,8 +141,8 @@ def test_scales_share_one_noise_direction(real, tmp_path):
 
 
 def test_only_goal_dims_are_perturbed(tmp_path):
-    spec = dataclasses.replace(MOUNTAIN_CAR, goal_dims=(0,), goal_low=(-1.2,), goal_high=(0.5,),
-                               thresholds=(0.05,), end_goal=(0.48,))
+    spec = dataclasses.replace(MOUNTAIN_CAR, goal_dims=(0,), goal_low=(-1.2,), goal_high=(0.5,), thresholds=(0.05,),
+                               end_goal=(0.48,), terminal_low=(0.45,), terminal_high=(0.5,), rest_dims=())
     ckpt, log = make_run(tmp_path, TrainConfig(env=spec, seed=1))
     out = probe(ckpt, log, samples=10, noise_scales=(1.0,), seed=0)
     assert out.path == tmp_path / "eval.probe.mcap"
@@ -223,10 +223,10 @@ def test_report_picks_up_the_companion_log(real, tmp_path):
     assert "eval.probe.mcap" in "".join(text.stdout.split())  # rich may wrap the path
     assert "no probe data" not in text.stdout
     md = invoke("report", run_log, "--format", "markdown")
-    assert "| noise | probes | mean / unit | median / unit | goal >= 1 thr. | plan >= 1 thr. |" in md.stdout
+    assert "| goal >= 1 thr. |" in md.stdout and "| length changed | reward change, median |" in md.stdout
     js = invoke("report", run_log, "--format", "json")
     data = json.loads(js.stdout)
-    assert data["schema"] == "hacaudit.report/1"
+    assert data["schema"] == "hacaudit.report/2"
     sens = data["sensitivity"]
     assert sens["available"] and sens["probes"] == 20 and sens["samples"] == 10
     assert sens["source"] == str(folder / "eval.probe.mcap")
@@ -327,8 +327,9 @@ def test_companion_hand_made_and_rendered(golden_run):
     assert r.exit_code == 0, r.output
     assert "6 probes of 4 logged states at 2 noise scale(s)" in r.stdout
     md = invoke("report", golden_run, "--format", "markdown").stdout
-    assert "| 0.5 | 4 | 2.167 | 3.000 | 25.0% (1/4) | 50.0% (2/4) |" in md
-    assert "| 1 | 2 | 1.125 | 1.125 | 50.0% (1/2) | 50.0% (1/2) |" in md
+    # shares with their Wilson intervals (checked in test_audit_truth); no plan lengths logged here
+    assert "| 0.5 | 4 | 2.167 | 3.000 | 25.0% [" in md and "(2/4) | — | — |" in md
+    assert "| 1 | 2 | 1.125 | 1.125 | 50.0% [" in md
     data = json.loads(invoke("report", golden_run, "--format", "json").stdout)
     half = data["sensitivity"]["per_scale"][0]
     assert half["per_unit"]["mean"] == pytest.approx(6.5 / 3) and half["plan_beyond"]["share"] == 0.5

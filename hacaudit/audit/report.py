@@ -1,7 +1,7 @@
 """The typed audit report (frozen dataclasses) and its JSON form.
 
 :class:`Report` is what :func:`hacaudit.audit.audit_log` returns. :func:`to_json_dict`
-turns it into plain JSON data with ``"schema": "hacaudit.report/1"`` first; undefined
+turns it into plain JSON data with ``"schema": "hacaudit.report/2"`` first; undefined
 figures (a mean of nothing, a share of zero goals) are ``null``. Field names in the
 JSON are the dataclass field names; mappings keyed by an int (plan lengths, levels,
 first breaks) have string keys there.
@@ -22,7 +22,7 @@ import numpy as np
 from hacaudit.audit.stats import Distribution, Histogram
 
 #: Version of the JSON report written by ``hacaudit report --format json``.
-REPORT_SCHEMA = "hacaudit.report/1"
+REPORT_SCHEMA = "hacaudit.report/2"
 
 
 @dataclass(frozen=True)
@@ -78,13 +78,21 @@ class DimMiss:
 
     dim: int  #: index into the state
     missed: Share  #: of all goals with an outcome
+    estimate: Any = None  #: the same share with its interval (episodes as the unit)
 
 
 @dataclass(frozen=True)
 class ReachReport:
-    """Goal-reach rate (Appendix C): share of an episode's goals that were reached."""
+    """Goal-reach rate (Appendix C): share of an episode's goals that were reached.
 
-    per_episode: Distribution  #: of the per-episode reach rates (episodes with a goal)
+    The headline ``per_episode`` counts the agent's own goals only: in a training log
+    the teacher's goals (always "reached": its window ends where it ends) would
+    otherwise lift it. ``per_episode_teacher`` and ``per_episode_pooled`` give the rest.
+    """
+
+    per_episode: Distribution  #: per-episode reach rates of the agent's goals (episodes with one)
+    per_episode_teacher: Distribution  #: per-episode reach rates of the teacher's goals
+    per_episode_pooled: Distribution  #: per-episode reach rates of all goals
     histogram: Histogram  #: 10 bins of the per-episode rates over [0, 1] (Figure 8)
     episodes_without_goals: int
     goals: Share  #: all goals pooled: reached / goals
@@ -92,6 +100,10 @@ class ReachReport:
     by_level: dict[int, Share]
     dims_missed: tuple[DimMiss, ...]
     trend: Trend
+    definition: str = (
+        "a goal is reached when every goal dim of the state at its window's end is within its "
+        "threshold and the reward collected in the window is at least its minimum; per-episode "
+        "rate = reached / goals of the episode; the headline counts the agent's goals only")
 
 
 @dataclass(frozen=True)
@@ -104,30 +116,8 @@ class RewardReport:
 
     met: Share
     margin: Distribution  #: reward collected - desired minimum, per goal
-
-
-@dataclass(frozen=True)
-class ReliabilityAtK:
-    """Plan goal ``k``: realised / evaluated; censored goals are left out."""
-
-    k: int
-    evaluated: int
-    realised: int
-    censored: int
-    share: float | None
-
-
-@dataclass(frozen=True)
-class ReliabilityReport:
-    """Plan reliability (Appendix D.1); see :func:`hacaudit.audit.metrics.plan_goals_realised`."""
-
-    plans: int  #: plans analysed
-    plans_skipped: int  #: plans of episodes whose steps could not be lined up
-    per_k: tuple[ReliabilityAtK, ...]
-    first_break: dict[int, int]  #: k -> plans whose first failed goal is k
-    held: int  #: plans whose every goal was realised
-    censored: int  #: plans that reached a censored goal before any failure
-    definition: str
+    definition: str = ("over goals with a minimum reward (NaN: none): met = collected >= minimum; "
+                       "margin = collected - minimum")
 
 
 @dataclass(frozen=True)
@@ -172,6 +162,7 @@ class PlanLengthReport:
     max_goals: int  #: stopped at the requested number of goals
     lengths: dict[int, int]  #: goals in the plan -> plans
     mean: float | None
+    ends: dict[str, int] = field(default_factory=dict)  #: how plans ended (PlanEnd name) -> plans
 
 
 @dataclass(frozen=True)
@@ -184,7 +175,9 @@ class SensitivityAtScale:
     goal_change: Distribution  #: goal change, threshold units
     plan_change: Distribution  #: plan change, threshold units
     goal_beyond: Share  #: probes whose goal moved out of the thresholds (goal_change >= 1)
-    plan_beyond: Share  #: probes whose plan moved out of the thresholds (plan_change >= 1)
+    plan_beyond: Share  #: probes whose plan moved out of the thresholds or changed length
+    length_changed: Share | None = None  #: probes whose plans differ in length (of those logging it)
+    reward_change: Distribution | None = None  #: max |minimum reward change| over common goals
 
 
 @dataclass(frozen=True)
@@ -210,6 +203,8 @@ class HindsightReport:
     distance: Distribution  #: HindsightAction.distance (threshold units)
     hindsight_goals: int  #: bottom-level hindsight-goal relabellings
     subgoal_test_failures: Share  #: SubgoalPenalty / goals proposed as subgoal tests
+    replaced_estimate: Any = None  #: ``replaced`` with its interval (episodes as the unit)
+    subgoal_test_failures_estimate: Any = None  #: likewise for the subgoal tests
 
 
 @dataclass(frozen=True)
@@ -228,6 +223,7 @@ class TeacherReport:
     agent_steps: int
     random_steps: int
     deciles: tuple[TeacherDecile, ...]
+    estimate: Any = None  #: ``teacher`` with its interval (episodes as the unit)
 
 
 @dataclass(frozen=True)
@@ -270,7 +266,10 @@ class Report:
     meta: Meta
     reach: ReachReport
     reward: RewardReport
-    reliability: ReliabilityReport
+    goal_lead: Any  #: :class:`~hacaudit.audit.figures.goal_lead.GoalLeadReport`
+    reward_tightness: Any  #: :class:`~hacaudit.audit.figures.reward_tightness.RewardTightnessReport`
+    reliability: Any  #: :class:`~hacaudit.audit.figures.plan_reliability.ReliabilityReport`
+    plan_horizon: Any  #: :class:`~hacaudit.audit.figures.plan_horizon.PlanHorizonReport`
     stability: StabilityReport
     plan_length: PlanLengthReport
     sensitivity: SensitivityReport
@@ -325,8 +324,6 @@ __all__ = [
     "Meta",
     "PlanLengthReport",
     "ReachReport",
-    "ReliabilityAtK",
-    "ReliabilityReport",
     "Report",
     "Revisions",
     "RewardReport",
