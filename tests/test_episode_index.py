@@ -1,7 +1,7 @@
 """Reading some episodes through the log's index, and copying a log's first events chunk by chunk.
 
-Logs written now carry an episode index (``hacaudit.episodes`` metadata); the sample
-logs predate it and are read linearly. Either way the messages of the chosen episodes
+Logs written now carry an episode index (``hacaudit.episodes`` metadata); logs that
+predate it (made here by closing without it) are read linearly. Either way the messages of the chosen episodes
 must be exactly those a full scan finds.
 """
 
@@ -67,8 +67,24 @@ def test_the_index_names_every_complete_episode(indexed):
     assert reader.episode_numbers() == [m.episode for _, m in reader.messages("/episode")]
 
 
-def test_old_logs_have_no_index_and_give_the_same_selection(tmp_path):
-    old = LogReader(EVAL)
+def old_style(src: Path, out: Path, monkeypatch) -> Path:
+    """The same events as a log written before the episode index existed (none at close)."""
+    import hacaudit.recording.writer as writer
+
+    with monkeypatch.context() as m:
+        real = writer.McapRecorder.close
+
+        def close_without_index(self):
+            self._run_channel = None  # close() then writes no episode index
+            real(self)
+
+        m.setattr(writer.McapRecorder, "close", close_without_index)
+        rewrite(src, out)
+    return out
+
+
+def test_old_logs_have_no_index_and_give_the_same_selection(tmp_path, monkeypatch):
+    old = LogReader(old_style(EVAL, tmp_path / "old.mcap", monkeypatch))
     assert old.episode_index() is None
     new = LogReader(rewrite(EVAL, tmp_path / "eval.mcap"))
     assert new.episode_index() is not None

@@ -27,7 +27,7 @@ SAMPLES = Path(__file__).resolve().parent.parent / "sample_logs"
 LOGS = {"mountaincar": SAMPLES / "mountaincar" / "eval.mcap",
         "lunarlander": SAMPLES / "lunarlander" / "eval.mcap"}
 #: Figures the page must have for every sample log (the probe one adds sensitivity's).
-FIGURES = ("fig-reach-histogram", "fig-reliability-per-k-share", "fig-plan-length-lengths",
+FIGURES = ("fig-reach-histogram", "fig-reliability-per-k-realised-share", "fig-plan-length-lengths",
            "fig-episodes-returns")
 
 
@@ -114,7 +114,8 @@ def test_the_summary_says_per_area_whether_to_trust_and_links_there(pages):
         assert f'href="#{area}"' in summary
     # the figures it rests on are the document's
     assert f"{100 * doc['reach']['per_episode']['mean']:.1f}%" in summary
-    assert f"{100 * doc['reliability']['per_k'][0]['share']:.1f}%" in summary
+    assert f"{100 * doc['reliability']['per_k'][0]['realised']['value']:.1f}%" in summary
+    assert 'href="#plan-horizon"' in summary
     assert "no probe data" in summary  # the sample log has no probes: said, not judged
 
 

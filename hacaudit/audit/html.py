@@ -243,6 +243,29 @@ class _Figures:
                           f"<figcaption>{_esc(caption)}</figcaption></figure>")
 
 
+def _is_interval(v: Any) -> bool:
+    """A share or mean with its confidence interval (``hacaudit.audit.intervals``)."""
+    return isinstance(v, dict) and {"value", "low", "high", "n", "kind"} <= set(v)
+
+
+def _point(v: Any) -> Any:
+    """The number a figure plots: an interval's value, a count/total/share's share, else v."""
+    if _is_interval(v):
+        return v["value"] if v.get("enough", True) else None
+    if isinstance(v, dict) and set(v) == {"count", "total", "share"}:
+        return v["share"]
+    return v
+
+
+def _interval_text(v: dict[str, Any]) -> str:
+    fmt = _pct if v.get("kind") == "share" else _num
+    n = f"n = {_num(v['n'])}" + (f", {_num(v['episodes'])} episodes" if _is_num(v.get("episodes")) else "")
+    if not v.get("enough", True) or not _is_num(v.get("value")):
+        return _esc(f"not enough data ({n})")
+    conf = f"{v['confidence']:.0%} " if _is_num(v.get("confidence")) else ""
+    return _esc(f"{fmt(v['value'])} [{fmt(v['low'])}, {fmt(v['high'])}] ({conf}interval; {n})")
+
+
 def _is_summary(v: Any) -> bool:
     return isinstance(v, dict) and all(k in v for k in ("n", "min", "q1", "median", "q3", "max"))
 
@@ -270,13 +293,15 @@ def _flat(d: dict[str, Any], prefix: str = "") -> Iterable[tuple[str, Any]]:
     for k, v in d.items():
         name = f"{prefix}{k}"
         if isinstance(v, dict) and v and not _is_summary(v) and not _is_hist(v) and not _int_counts(v) \
-                and set(v) != {"count", "total", "share"}:
+                and set(v) != {"count", "total", "share"} and not _is_interval(v):
             yield from _flat(v, name + ".")
         else:
             yield name, v
 
 
 def _value(v: Any) -> str:
+    if _is_interval(v):
+        return _interval_text(v)
     if isinstance(v, dict) and set(v) == {"count", "total", "share"}:
         return f"{_pct(v['share'])} ({_num(v['count'])} of {_num(v['total'])})"
     if _is_summary(v):
@@ -314,6 +339,8 @@ def _row_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, Callable[[dict],
             out.append((k, lambda r, k=k: r.get(k)))
         elif all(isinstance(x, dict) and set(x) == {"count", "total", "share"} for x in vals):
             out.append((k, lambda r, k=k: r[k].get("share")))
+        elif all(_is_interval(x) and x.get("kind") == "share" for x in vals):
+            out.append((f"{k}-share", lambda r, k=k: _point(r[k])))
     if not out and "mean" in keys and all(_is_num(r.get("mean")) or r.get("mean") is None for r in rows):
         out.append(("mean", lambda r: r.get("mean")))
     return out
@@ -345,15 +372,16 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
                      f"{_title(section)}: {label}, count per value.")
         if _rows(v):
             first = next(iter(v[0]))
-            for metric, get in _row_metrics(v)[:2]:
+            for metric, get in _row_metrics(v)[:3]:
                 if metric == first:
                     continue
                 is_share = metric != "mean"
+                metric_label = metric.removesuffix("-share")
                 figs.add(f"{name}-{metric}", bar_chart(
-                    f"{_title(section)}: {label}, {metric.replace('_', ' ')}", [str(r.get(first)) for r in v],
-                    [get(r) for r in v], y_label=metric.replace("_", " "), x_label=first.replace("_", " "),
+                    f"{_title(section)}: {label}, {metric_label.replace('_', ' ')}", [str(r.get(first)) for r in v],
+                    [get(r) for r in v], y_label=metric_label.replace("_", " "), x_label=first.replace("_", " "),
                     ymax=1.0 if is_share else None, share=is_share),
-                    f"{_title(section)}: {metric.replace('_', ' ')} per {first.replace('_', ' ')} ({label}).")
+                    f"{_title(section)}: {metric_label.replace('_', ' ')} per {first.replace('_', ' ')} ({label}).")
             tables.append(_table_of_rows(v, label))
             continue
         kv.append((label, _value(v) if not (isinstance(v, str)) else _esc(v)))
@@ -390,8 +418,13 @@ def _summary(doc: dict[str, Any]) -> list[tuple[str, str, str]]:
         v = _verdict(m, *REACH_RULE)
         word = {"good": "can be trusted", "doubtful": "can be trusted only in part",
                 "poor": "cannot be trusted", "none": "cannot be judged"}[v]
+        nontrivial = _get(doc, "goal_lead", "by_proposer", "agent", "reach_nontrivial")
+        trivial = _get(doc, "goal_lead", "by_proposer", "agent", "trivial")
+        lead = (f" Of the goals not already satisfied when proposed, {_interval_text(nontrivial)} were "
+                f"reached; {_pct(_point(trivial))} of goals were satisfied at proposal."
+                if _is_interval(nontrivial) else "")
         out.append(("reach", v, f"Goals {word}: a mean of {_pct(m)} of each episode's goals were "
-                                f"reached, over {_num(_get(reach, 'per_episode', 'n'))} episodes."))
+                                f"reached, over {_num(_get(reach, 'per_episode', 'n'))} episodes.{lead}"))
     reward = doc.get("reward")
     if isinstance(reward, dict):
         m = _get(reward, "met", "share")
@@ -402,24 +435,37 @@ def _summary(doc: dict[str, Any]) -> list[tuple[str, str, str]]:
     rel = doc.get("reliability")
     if isinstance(rel, dict):
         per_k = rel.get("per_k") if isinstance(rel.get("per_k"), list) else []
-        shares = [(r.get("k"), r.get("share")) for r in per_k if isinstance(r, dict)]
+        # (k, realised interval): judged on the interval's lower bound, so that few plans
+        # cannot make a plan look reliable; "not enough data" ends the run of trusted goals
+        rows = [(r.get("k"), r.get("realised")) for r in per_k if isinstance(r, dict)]
         held = 0
-        for k, s in shares:
-            if _is_num(s) and s >= RELIABLE_SHARE:
+        for k, iv in rows:
+            if _is_interval(iv) and iv.get("enough", True) and _is_num(iv.get("low")) \
+                    and iv["low"] >= RELIABLE_SHARE:
                 held = k
             else:
                 break
-        first = shares[0][1] if shares else None
-        v = "none" if not shares else ("good" if held and held >= 2 else "doubtful" if held == 1 else "poor")
+        first = _point(rows[0][1]) if rows else None
+        after = next((iv for k, iv in rows if k == held + 1), None)
+        v = "none" if not rows else ("good" if held >= 2 else "doubtful" if held == 1 else "poor")
         upto = "goal 1 of a plan was" if held == 1 else f"goals 1 to {held} of a plan were each"
-        after = next((s for k, s in shares if k == held + 1), None)
-        out.append(("reliability", v, (f"Plans can be trusted up to goal {held}: {upto} realised "
-                                       f"at least {RELIABLE_SHARE:.0%} of the time (goal 1: {_pct(first)}"
-                                       + (f"; goal {held + 1}: {_pct(after)}" if _is_num(after) else "")
-                                       + ")." if held else
-                                       f"Plans cannot be trusted beyond the current goal: goal 1 was "
-                                       f"realised in {_pct(first)} of plans.") if shares else
-                   "Plan reliability cannot be judged: the log has no plans."))
+        nxt = f"; goal {held + 1}: {_interval_text(after)}" if _is_interval(after) else ""
+        if not rows:
+            sentence = "Plan reliability cannot be judged: the log has no plans."
+        elif held:
+            sentence = (f"Plans can be trusted up to goal {held}: {upto} realised, in order and in time, "
+                        f"at least {RELIABLE_SHARE:.0%} of the time with 95% confidence (goal 1: "
+                        f"{_interval_text(rows[0][1])}{nxt}).")
+        else:
+            sentence = (f"Plans cannot be trusted beyond the current goal: goal 1 was realised in order "
+                        f"and in time in {_pct(first)} of plans ({_interval_text(rows[0][1])}).")
+        out.append(("reliability", v, sentence))
+    hz = doc.get("plan_horizon")
+    if isinstance(hz, dict) and _is_summary(hz.get("steps")):
+        out.append(("plan_horizon", "info", f"Plans explain a median of {_num(hz['steps']['median'])} env "
+                                            f"steps ahead before their first goal that fails (quartiles "
+                                            f"{_num(hz['steps']['q1'])} to {_num(hz['steps']['q3'])}, "
+                                            f"{_num(hz.get('plans'))} plans)."))
     st = doc.get("stability")
     if isinstance(st, dict):
         b = _get(st, "same_goal", 0, "beyond")
