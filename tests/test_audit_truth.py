@@ -346,3 +346,26 @@ def test_the_other_shares_carry_n_and_an_interval_too(tmp_path):
     assert r.teacher.estimate.value == 0.0 and r.teacher.estimate.n == 100
     golden, _ = audit(write_log(tmp_path / "g.mcap", golden_episodes()))
     assert not golden.hindsight.replaced_estimate.enough  # 7 goals in 3 episodes
+
+
+def test_stability_shares_recover_the_true_share_with_correlated_pairs():
+    """Pairs of plans within an episode share that episode's chance of a move beyond the
+    thresholds (drawn around P_MOVE): the share's interval, with episodes as clusters,
+    still covers P_MOVE on at least 16 of 20 seeds, and its estimate is unbiased."""
+    from hacaudit.audit.figures.stability import _Stab
+
+    p_move, estimates, covered = 0.3, [], 0
+    for seed in SEEDS:
+        rng = np.random.default_rng(seed)
+        stab = _Stab()
+        for _ in range(40):
+            p_e = rng.beta(3 * p_move / (1 - p_move), 3)  # mean p_move, strongly varying by episode
+            pairs = int(rng.integers(5, 60))
+            moved = rng.random(pairs) < p_e
+            dist = np.where(moved, rng.uniform(1.0, 5.0, pairs), rng.uniform(0.0, 0.99, pairs))
+            stab.add(dist[:, None])
+        (at1,) = stab.report(0.95)
+        estimates.append(at1.beyond_ci.value)
+        covered += _cover(at1.beyond_ci, p_move)
+    assert covered >= 16, covered
+    assert _unbiased(estimates, p_move)

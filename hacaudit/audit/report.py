@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from hacaudit.audit.intervals import Estimate
 from hacaudit.audit.stats import Distribution, Histogram
 
 #: Version of the JSON report written by ``hacaudit report --format json``.
@@ -129,6 +130,7 @@ class StabilityAtJ:
     mean: float | None
     beyond: float | None  #: share of pairs at distance >= 1 (outside the thresholds)
     max: float | None
+    beyond_ci: Estimate | None = None  #: that share with its interval (episodes as clusters)
 
 
 @dataclass(frozen=True)
@@ -138,6 +140,7 @@ class Revisions:
     pairs: int
     mean: float | None
     beyond: float | None
+    beyond_ci: Estimate | None = None  #: ``beyond`` with its interval (episodes as clusters)
 
 
 @dataclass(frozen=True)

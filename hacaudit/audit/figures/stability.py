@@ -10,8 +10,9 @@ import numpy as np
 
 from hacaudit.audit import metrics
 from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import Revisions, StabilityAtJ, StabilityReport
-from hacaudit.audit.tables import Section, Table, num, pct
+from hacaudit.audit.tables import Section, Table, est_share, num, pct
 
 DEFINITION = (
     "consecutive plans of an episode: goal j vs goal j while the same goal is in force, "
@@ -21,18 +22,25 @@ DEFINITION = (
 
 
 class _Stab:
-    """Running sums for distances per goal position j."""
+    """Running sums for distances per goal position j (and, per j, the per-episode sums of
+    the share beyond the thresholds, for its interval)."""
 
     def __init__(self) -> None:
         self.n = np.zeros(0, dtype=np.int64)
         self.sum = np.zeros(0)
         self.beyond = np.zeros(0, dtype=np.int64)
         self.max = np.zeros(0)
+        self.clusters: list[ClusterSums] = []
 
     def add(self, dist: np.ndarray) -> None:
-        """``dist``: (pairs, J) distances, NaN where not compared."""
+        """``dist``: (pairs, J) distances of one episode, NaN where not compared."""
         if dist.size == 0:
             return
+        while len(self.clusters) < dist.shape[1]:
+            self.clusters.append(ClusterSums())
+        valid, out = ~np.isnan(dist), dist >= 1.0
+        for j, (n, b) in enumerate(zip(valid.sum(axis=0), out.sum(axis=0))):
+            self.clusters[j].add(int(n), int(b))
         J = dist.shape[1]
         if J > self.n.size:
             grow = J - self.n.size
@@ -46,32 +54,44 @@ class _Stab:
         self.beyond[:J] += (dist >= 1.0).sum(axis=0)
         self.max[:J] = np.maximum(self.max[:J], np.where(valid, dist, -np.inf).max(axis=0))
 
-    def report(self) -> tuple[StabilityAtJ, ...]:
+    def report(self, confidence: float) -> tuple[StabilityAtJ, ...]:
         out = []
         for j in range(self.n.size):
             n = int(self.n[j])
             if n:
-                out.append(StabilityAtJ(j + 1, n, float(self.sum[j] / n),
-                                        float(self.beyond[j] / n), float(self.max[j])))
+                out.append(StabilityAtJ(j + 1, n, float(self.sum[j] / n), float(self.beyond[j] / n),
+                                        float(self.max[j]), self.clusters[j].share(confidence)))
         return tuple(out)
 
 
 class _Rev:
+    """Running sums of one kind of revision; :meth:`end_episode` folds the episode's pairs
+    into the per-episode sums of the interval."""
+
     def __init__(self) -> None:
         self.n = 0
         self.sum = 0.0
         self.beyond = 0
+        self.clusters = ClusterSums()
+        self._episode = [0, 0]  # pairs, pairs beyond, in the episode being added
 
     def add(self, d: np.ndarray) -> None:
         d = d[~np.isnan(d)]
+        b = int((d >= 1.0).sum())
         self.n += int(d.size)
         self.sum += float(d.sum())
-        self.beyond += int((d >= 1.0).sum())
+        self.beyond += b
+        self._episode[0] += int(d.size)
+        self._episode[1] += b
 
-    def report(self) -> Revisions:
+    def end_episode(self) -> None:
+        self.clusters.add(*self._episode)
+        self._episode = [0, 0]
+
+    def report(self, confidence: float) -> Revisions:
         if self.n == 0:
             return Revisions(0, None, None)
-        return Revisions(self.n, self.sum / self.n, self.beyond / self.n)
+        return Revisions(self.n, self.sum / self.n, self.beyond / self.n, self.clusters.share(confidence))
 
 
 class Stability:
@@ -109,18 +129,21 @@ class Stability:
             self.missed.add(change[np.array([reached_of.get(int(g)) is False for g in ended], bool), 0])
             self.reached.add(change[np.array([reached_of.get(int(g)) is True for g in ended], bool), 0])
             self.jump.add(change[j, 0])
+        for rev in (self.missed, self.reached, self.jump, self.steady):
+            rev.end_episode()
 
     def result(self, ctx: Context) -> StabilityReport:
+        c = ctx.confidence
         return StabilityReport(
-            same_goal=self.same.report(), goal_change=self.change.report(),
-            after_missed_goal=self.missed.report(), after_reached_goal=self.reached.report(),
-            after_state_jump=self.jump.report(), steady=self.steady.report(), definition=DEFINITION)
+            same_goal=self.same.report(c), goal_change=self.change.report(c),
+            after_missed_goal=self.missed.report(c), after_reached_goal=self.reached.report(c),
+            after_state_jump=self.jump.report(c), steady=self.steady.report(c), definition=DEFINITION)
 
     def sections(self, st: StabilityReport) -> list[Section]:
         sec = Section("Plan stability")
 
         def stab_rows(kind: str, items: tuple[StabilityAtJ, ...]) -> list[list[str]]:
-            return [[kind, str(x.j), f"{x.pairs:,}", num(x.mean), pct(x.beyond), num(x.max)]
+            return [[kind, str(x.j), f"{x.pairs:,}", num(x.mean), est_share(x.beyond_ci), num(x.max)]
                     for x in items]
 
         rows = stab_rows("same goal in force", st.same_goal) + stab_rows("after a goal change",
@@ -131,7 +154,8 @@ class Stability:
         else:
             sec.notes.append("no consecutive plans under the same or the next goal to compare")
         sec.tables.append(Table(["first goal revised", "pairs", "mean dist.", ">= 1 thr."], [
-            [label, f"{v.pairs:,}", num(v.mean), pct(v.beyond)] for label, v in (
+            [label, f"{v.pairs:,}", num(v.mean), est_share(v.beyond_ci) if v.beyond_ci else pct(v.beyond)]
+            for label, v in (
                 ("after a missed goal", st.after_missed_goal),
                 ("after a reached goal", st.after_reached_goal),
                 ("after a state jump", st.after_state_jump),
