@@ -454,8 +454,8 @@ def _summary(doc: dict[str, Any]) -> list[tuple[str, str, str]]:
             sentence = "Plan reliability cannot be judged: the log has no plans."
         elif held:
             sentence = (f"Plans can be trusted up to goal {held}: {upto} realised, in order and in time, "
-                        f"at least {RELIABLE_SHARE:.0%} of the time with 95% confidence (goal 1: "
-                        f"{_interval_text(rows[0][1])}{nxt}).")
+                        f"at least {RELIABLE_SHARE:.0%} of the time with 95% confidence. Goal 1: "
+                        f"{_interval_text(rows[0][1])}{nxt}.")
         else:
             sentence = (f"Plans cannot be trusted beyond the current goal: goal 1 was realised in order "
                         f"and in time in {_pct(first)} of plans ({_interval_text(rows[0][1])}).")
