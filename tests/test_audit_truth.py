@@ -369,3 +369,32 @@ def test_stability_shares_recover_the_true_share_with_correlated_pairs():
         covered += _cover(at1.beyond_ci, p_move)
     assert covered >= 16, covered
     assert _unbiased(estimates, p_move)
+
+
+def test_compare_gives_intervals_for_the_estimated_figures():
+    """``compare``'s difference of two independent estimates: b - a with the normal interval
+    of their standard errors; it covers the true difference of two synthetic reliabilities
+    (plans whose goal 1 comes true with probability 0.8 and 0.6) on at least 16 of 20 seeds."""
+    from hacaudit.audit.gate import estimate_difference
+    from hacaudit.audit.intervals import Estimate
+
+    a = Estimate(0.5, 400, 40, 0.45, 0.55, 0.95, True, kind="share", n_eff=100.0)
+    b = Estimate(0.7, 400, 40, 0.65, 0.75, 0.95, True, kind="share", n_eff=100.0)
+    diff, low, high = estimate_difference(a, b, 0.95)
+    half = 1.959964 * np.hypot(np.sqrt(0.25 / 100), np.sqrt(0.21 / 100))
+    assert diff == pytest.approx(0.2) and low == pytest.approx(0.2 - half) and high == pytest.approx(0.2 + half)
+    assert estimate_difference(a, Estimate(None, 3, 1, None, None, 0.95, False), 0.95) == (None, None, None)
+    covered = 0
+    for seed in SEEDS:
+        rng = np.random.default_rng(seed)
+        ests = []
+        for p in (0.8, 0.6):
+            sums = ClusterSums()
+            for _ in range(40):
+                p_e = np.clip(rng.normal(p, 0.1), 0, 1)  # episodes differ
+                n = int(rng.integers(5, 30))
+                sums.add(n, int((rng.random(n) < p_e).sum()))
+            ests.append(sums.share(0.95))
+        _, low, high = estimate_difference(ests[0], ests[1], 0.95)
+        covered += low <= -0.2 <= high
+    assert covered >= 16, covered

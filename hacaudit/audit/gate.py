@@ -25,7 +25,9 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from statistics import NormalDist
 
+from hacaudit.audit.intervals import Estimate
 from hacaudit.audit.report import REPORT_SCHEMA, Report, to_json_dict
 from hacaudit.audit.stats import Difference, Distribution, mean_lower_bound, t_quantile, welch
 from hacaudit.errors import LogError
@@ -134,7 +136,7 @@ def check(
         "episodes": d.n, "mean": d.mean, "std": d.std, "lower_bound": lb,
         "confidence": confidence, "min_reach_rate": min_reach_rate,
         "truncated": report.meta.truncated,
-        "nontrivial_reach": _nontrivial(report),
+        "nontrivial_reach": _value(_nontrivial(report)),
     }
     if d.n == 0:
         return CheckResult(False, "FAIL: no complete episode with a goal in the log", figs)
@@ -175,16 +177,44 @@ def _welch_row(name: str, a: Distribution, b: Distribution, confidence: float) -
     return CompareRow(name, a.mean, b.mean, w.diff, w.low, w.high)
 
 
-def _rel(report: Report, k: int) -> float | None:
+def estimate_difference(a: Estimate | None, b: Estimate | None,
+                        confidence: float) -> tuple[float | None, float | None, float | None]:
+    """``b - a`` of two independent estimates (two logs), with a normal interval from their
+    own standard errors: a share's from its effective n, a mean's cluster-robust one.
+    ``(None, None, None)`` unless both have enough data."""
+    if a is None or b is None or not (a.enough and b.enough):
+        return None, None, None
+    z = NormalDist().inv_cdf(0.5 + confidence / 2)
+    half = z * math.hypot(_standard_error(a), _standard_error(b))
+    diff = b.value - a.value
+    return diff, diff - half, diff + half
+
+
+def _standard_error(e: Estimate) -> float:
+    if e.kind == "share":
+        return math.sqrt(e.value * (1.0 - e.value) / e.n_eff) if e.n_eff > 0 else 0.0
+    return e.se or 0.0
+
+
+def _estimate_row(name: str, a: Estimate | None, b: Estimate | None, confidence: float) -> CompareRow:
+    diff, low, high = estimate_difference(a, b, confidence)
+    return CompareRow(name, a.value if a else None, b.value if b else None, diff, low, high)
+
+
+def _value(e: Estimate | None) -> float | None:
+    return e.value if e is not None else None
+
+
+def _rel(report: Report, k: int) -> Estimate | None:
     for r in report.reliability.per_k:
         if r.k == k:
-            return r.realised.value
+            return r.realised
     return None
 
 
-def _nontrivial(report: Report) -> float | None:
+def _nontrivial(report: Report) -> Estimate | None:
     agent = report.goal_lead.by_proposer.get("agent")
-    return agent.reach_nontrivial.value if agent is not None else None
+    return agent.reach_nontrivial if agent is not None else None
 
 
 def _horizon(report: Report) -> float | None:
@@ -192,10 +222,15 @@ def _horizon(report: Report) -> float | None:
 
 
 def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
-    """The headline figures of two reports, ``b - a``, with Welch intervals where per-episode."""
+    """The headline figures of two reports, ``b - a``: Welch intervals for per-episode figures,
+    normal intervals from the two estimates' standard errors for shares and means that carry
+    one (:func:`estimate_difference`), none for the rest (medians, plain counts)."""
 
     def stab1(r: Report) -> float | None:
         return r.stability.same_goal[0].mean if r.stability.same_goal else None
+
+    def moved1(r: Report) -> Estimate | None:
+        return r.stability.same_goal[0].beyond_ci if r.stability.same_goal else None
 
     def stabilised(r: Report) -> float | None:
         p = r.plan_length
@@ -207,17 +242,22 @@ def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
         _row("reach rate (median per episode)", a.reach.per_episode.median,
              b.reach.per_episode.median),
         _row("goals reached (pooled)", a.reach.goals.share, b.reach.goals.share),
-        _row("non-trivial agent goals reached (pooled)", _nontrivial(a), _nontrivial(b)),
+        _estimate_row("non-trivial agent goals reached (pooled)", _nontrivial(a), _nontrivial(b),
+                      confidence),
         _row("reward minimum met", a.reward.met.share, b.reward.met.share),
         _row("reward margin (median)", a.reward.margin.median, b.reward.margin.median),
         _welch_row("return (mean per episode)", a.episodes.returns, b.episodes.returns, confidence),
         _welch_row("episode length (mean)", a.episodes.lengths, b.episodes.lengths, confidence),
     ]
-    rows += [_row(f"plan goal {k} realised (in order, in time)", _rel(a, k), _rel(b, k))
-             for k in (1, 2, 3)]
+    rows += [_estimate_row(f"plan goal {k} realised (in order, in time)", _rel(a, k), _rel(b, k),
+                           confidence) for k in (1, 2, 3)]
     rows.append(_row("plan horizon (median env steps)", _horizon(a), _horizon(b)))
+    rows.append(_estimate_row("plan horizon (mean env steps)", a.plan_horizon.mean_steps,
+                              b.plan_horizon.mean_steps, confidence))
     rows += [
         _row("plan stability, goal 1 (threshold units)", stab1(a), stab1(b)),
+        _estimate_row("plan stability, goal 1 moved a threshold or more", moved1(a), moved1(b),
+                      confidence),
         _row("plan length (mean goals)", a.plan_length.mean, b.plan_length.mean),
         _row("plans stabilised", stabilised(a), stabilised(b)),
         _row("goals replaced by hindsight", a.hindsight.replaced.share, b.hindsight.replaced.share),

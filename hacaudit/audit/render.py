@@ -139,8 +139,11 @@ def comparison_sections(c: Comparison) -> list[Section]:
     level = f"{c.confidence:.0%}"
     rows = [[row.name, num(row.a), num(row.b), num(row.diff) if row.diff is None else f"{row.diff:+.3f}",
              DASH if row.low is None else f"[{row.low:+.3f}, {row.high:+.3f}]"] for row in c.rows]
-    return [Section("Comparison", [Table(["figure", "A", "B", "B - A", f"{level} CI (Welch)"], rows)],
-                    notes=[f"A: {c.a}", f"B: {c.b}"])]
+    return [Section("Comparison", [Table(["figure", "A", "B", "B - A", f"{level} CI"], rows)],
+                    notes=[f"A: {c.a}", f"B: {c.b}",
+                           "intervals of B - A: Welch for per-episode means; for shares and means "
+                           "with a standard error (episodes as clusters), normal from the two "
+                           "estimates' errors; none (—) for medians and plain counts"])]
 
 
 # --------------------------------------------------------------------------- renderers
