@@ -571,3 +571,11 @@ def test_a_known_env_with_other_goal_dims_falls_back_to_series():
     assert "goal dims [0]" in why and "time series" in why
     assert scene_for(MC, (0, 1))[0].name == "mountain_car"
     assert scene_for("LunarLanderContinuous-v3", tuple(range(8)))[0].name == "lunar_lander"
+
+
+def test_the_layout_submodule_is_reachable_from_the_package():
+    import inspect
+
+    import hacaudit.viz
+
+    assert inspect.ismodule(hacaudit.viz.layout)

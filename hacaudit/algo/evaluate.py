@@ -31,7 +31,6 @@ def evaluate(
     train_steps: int = 0,
     sink: EventSink | None = None,
     plans: bool = False,
-    on_episode=None,
     stop_below: float | None = None,
 ) -> EvalResult:
     """Run ``episodes`` deterministic episodes; with a sink, record every step (and plans).
@@ -101,8 +100,6 @@ def evaluate(
         if sink is not None:
             episode_events.emit(summary)
             episode_events.release()
-        if on_episode is not None:
-            on_episode(summary)
         if stop_below is not None and ep_ret < stop_below:
             break
     rets = np.array(returns)

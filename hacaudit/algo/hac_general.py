@@ -148,8 +148,6 @@ class HACGeneral:
                 break
             if self.on_boundary is not None:
                 self.on_boundary(self)
-        if not p.stop_reason:
-            p.stop_reason = "budget"
         return p
 
     def _out_of_budget(self) -> bool:

@@ -109,11 +109,6 @@ def schema_data() -> bytes:
     return _FDS_BYTES
 
 
-def get_pool() -> descriptor_pool.DescriptorPool:
-    """The descriptor pool holding ``hacaudit.proto`` (a private pool, not the default one)."""
-    return _POOL
-
-
 #: Event class -> fully qualified message name (= MCAP schema name).
 MESSAGE_NAMES: dict[type, str] = {cls: f"{PACKAGE}.{cls.__name__}" for cls in EVENT_TYPES}
 #: Event class -> protobuf message class.
@@ -121,16 +116,6 @@ MESSAGE_CLASSES: dict[type, type[Message]] = {
     cls: message_factory.GetMessageClass(_POOL.FindMessageTypeByName(name))
     for cls, name in MESSAGE_NAMES.items()
 }
-
-
-def message_class(event_type: type) -> type[Message]:
-    """The protobuf message class of an event class."""
-    return MESSAGE_CLASSES[event_type]
-
-
-def topic(event_type: type) -> str:
-    """The MCAP topic of an event class."""
-    return TOPICS[event_type]
 
 
 # --------------------------------------------------------------------------- encoders
@@ -380,11 +365,6 @@ ENCODERS: dict[type, Callable[[Any], Message]] = {
     ProbeResult: _enc_probe_result,
     RunEnded: _enc_run_ended,
 }
-
-
-def to_message(event: Event) -> Message:
-    """The protobuf message of an event."""
-    return ENCODERS[type(event)](event)
 
 
 def encode(event: Event) -> bytes:
@@ -671,10 +651,6 @@ __all__ = [
     "decode",
     "encode",
     "from_message",
-    "get_pool",
-    "message_class",
     "schema_data",
     "schema_dir",
-    "to_message",
-    "topic",
 ]

@@ -24,7 +24,6 @@ from hacaudit.viz.convert import (
     new_recording,
     recording_id,
 )
-from hacaudit.viz.layout import layout
 from hacaudit.viz.live import RerunSink, grpc_url, target_sink
 from hacaudit.viz.scenes import Scene, scene_for
 
@@ -41,7 +40,6 @@ __all__ = [
     "convert_log",
     "grpc_url",
     "import_rerun",
-    "layout",
     "new_recording",
     "parse_episodes",
     "recording_id",

@@ -41,7 +41,6 @@ _LL_HALF_H = 400.0 / _LL_SCALE / 2  # ... along y (6.667)
 LL_GROUND_Y = -(18.0 / _LL_SCALE) / _LL_HALF_H
 #: Observation x of the pad's ends.
 LL_PAD_X = (-0.2, 0.2)
-_LL_FLAG_H = (50.0 / _LL_SCALE) / _LL_HALF_H
 # The lander's hull (px, body frame, y up), then its two legs as segments.
 _LL_HULL = np.array([(-14, 17), (-17, 0), (-17, -10), (17, -10), (17, 0), (14, 17), (-14, 17)],
                     dtype=np.float64)
@@ -64,10 +63,6 @@ def lander_outlines(x: np.ndarray, y: np.ndarray, angle: np.ndarray) -> np.ndarr
     out[..., 0] = x[:, None] + wx / _LL_HALF_W
     out[..., 1] = y[:, None] + wy / _LL_HALF_H
     return out
-
-
-#: Split of :func:`lander_outlines`' points into line strips: hull, left leg, right leg.
-LANDER_STRIPS = (7, 2, 2)
 
 
 # --------------------------------------------------------------------------- planes
