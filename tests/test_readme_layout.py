@@ -1,0 +1,50 @@
+"""The README's Layout section lists every folder and module of the tree, and nothing else."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The folders whose every module (and every subfolder, and every page under docs/) the Layout lists.
+COVERED = ("hacaudit", "cli", "schemas", "benchmarks", "scripts", "docs")
+
+
+def layout_entries() -> set[str]:
+    """The paths the Layout block names, from its indentation (two spaces a level)."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Layout\n", 1)[1].split("```\n", 2)[1]
+    entries, parents = set(), []
+    for line in block.splitlines():
+        m = re.match(r"^( *)(\S+)", line)
+        depth, name = len(m.group(1)) // 2, m.group(2)
+        parents = parents[:depth]
+        path = "/".join([*parents, name.rstrip("/")])
+        entries.add(path)
+        if name.endswith("/"):
+            parents.append(name.rstrip("/"))
+    return entries
+
+
+def tree_entries() -> set[str]:
+    found = set()
+    for top in COVERED:
+        found.add(top)
+        for p in (ROOT / top).rglob("*"):
+            rel = p.relative_to(ROOT)
+            if "__pycache__" in rel.parts or p.name == "__init__.py":
+                continue
+            if p.is_dir() or p.suffix in {".py", ".sh", ".proto", ".binpb"} or top == "docs":
+                found.add(rel.as_posix())
+    return found
+
+
+def test_the_layout_lists_every_folder_and_module():
+    listed = layout_entries()
+    missing = tree_entries() - listed
+    assert not missing, f"README's Layout leaves out {sorted(missing)}"
+
+
+def test_the_layout_lists_nothing_that_is_not_there():
+    stale = [e for e in layout_entries() if not (ROOT / e).exists()]
+    assert not stale, f"README's Layout lists {stale}, which do not exist"
