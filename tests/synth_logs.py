@@ -220,13 +220,3 @@ def write_truncated_log(path: Path, episodes: list[Ep], partial: Ep) -> Path:
     path.write_bytes(data + b"\x06\x40\x00\x00\x00\x00\x00\x00\x00partial")  # a cut chunk record
     return path
 
-
-def test_golden_episodes_are_consistent():
-    for ep in golden_episodes():
-        T = len(ep.rewards)
-        assert len(ep.states) == T + 1
-        assert ep.goals[0].t0 == 0 and ep.goals[-1].t1 == T
-        for g in ep.goals:
-            assert abs(sum(ep.rewards[g.t0:g.t1]) - g.collected) < 1e-12
-            reached = np.abs(np.array(ep.states[g.t1]) - g.goal) < THRESHOLDS
-            assert tuple(reached) == g.reached_dims

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from cli_helpers import invoke, one_line_error
 from mcap.writer import Writer
-from test_audit_synth import golden_episodes, simple_episodes, write_log, write_truncated_log
+from synth_logs import golden_episodes, simple_episodes, write_log, write_truncated_log
 from typer.testing import CliRunner
 
 from hacaudit.audit.stats import t_quantile

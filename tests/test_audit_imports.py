@@ -10,7 +10,7 @@ import subprocess
 import sys
 
 import pytest
-from test_audit_synth import golden_episodes, write_log
+from synth_logs import golden_episodes, write_log
 
 _DRIVER = """
 import sys

@@ -12,7 +12,8 @@ from xml.etree import ElementTree as ET
 
 import pytest
 from cli_helpers import invoke, one_line_error
-from test_audit_synth import golden_episodes, simple_episodes, write_log
+from samples import MOUNTAINCAR
+from synth_logs import golden_episodes, simple_episodes, write_log
 
 from hacaudit.audit.policy import PolicyError, evaluate, parse_rule
 from hacaudit.audit.stats import t_quantile
@@ -131,7 +132,7 @@ def test_the_projects_own_gate_policy_loads_and_the_mountaincar_sample_passes_it
     rules, confidence = load_policy(root / ".ci" / "gate.toml")
     assert confidence == 0.95 and len(rules) == 5
     assert {r.question for r in rules} == {"noninferior"}
-    r = invoke("check", root / "sample_logs" / "mountaincar" / "eval.mcap",
+    r = invoke("check", MOUNTAINCAR / "eval.mcap",
                "--policy", root / ".ci" / "gate.toml")
     assert r.exit_code == 0, r.output
     assert len(r.stdout.strip().splitlines()) == 5

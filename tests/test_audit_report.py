@@ -1,6 +1,6 @@
 """Golden tests: the report of hand-made episodes matches figures worked out by hand.
 
-The episodes are in tests/test_audit_synth.py (goal dims: state dims 0 and 2,
+The episodes are in tests/synth_logs.py (goal dims: state dims 0 and 2,
 thresholds 1, H = 2). Episode 0 (8 steps) has four goals (reached, missed in dim 2,
 missed in dim 2 after a state jump, reached by a teacher goal) and seven plans;
 episode 1 (4 steps) two reached goals and one plan; episode 2 (2 steps) one goal
@@ -13,7 +13,7 @@ import json
 
 import numpy as np
 import pytest
-from test_audit_synth import golden_episodes, simple_episodes, write_log, write_truncated_log
+from synth_logs import golden_episodes, simple_episodes, write_log, write_truncated_log
 
 from hacaudit.audit import REPORT_SCHEMA, audit_log, to_json_dict
 from hacaudit.audit.report import Share

@@ -1,6 +1,6 @@
 """Ground truth: the report recovers values known by construction, within its intervals.
 
-Synthetic agents, written with the project's own recorder (tests/test_audit_synth.py):
+Synthetic agents, written with the project's own recorder (tests/synth_logs.py):
 
 * :func:`plan_episodes`: each episode is a run of plan blocks. A plan of ``n`` goals is
   made at a block's start ``i``; goal ``k`` comes true (its state visited at
@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_audit_synth import Ep, G, golden_episodes
-from test_audit_synth import write_log as _write_log
+from synth_logs import Ep, G, golden_episodes
+from synth_logs import write_log as _write_log
 
 from hacaudit.audit import Auditor
 from hacaudit.audit.aggregate import READ_TOPICS
@@ -334,7 +334,7 @@ def _tmp():
 
 def test_the_other_shares_carry_n_and_an_interval_too(tmp_path):
     """Hindsight replacements, goals missed per dim, the teacher's share: clustered estimates."""
-    from test_audit_synth import simple_episodes
+    from synth_logs import simple_episodes
 
     good = [[True] * 9 + [False]] * 5 + [[True] * 10] * 5  # 5 misses in 100 goals, 10 episodes
     r, _ = audit(write_log(tmp_path / "s.mcap", simple_episodes(good)))

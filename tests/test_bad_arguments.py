@@ -8,20 +8,19 @@ usage message. Neither ever shows a traceback.
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
-
-from hacaudit import run
-from hacaudit.config import EvalConfig, TrainConfig
 
 runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def files(tmp_path_factory):
+def files(tmp_path_factory, short_run):
     root = tmp_path_factory.mktemp("bad_args")
-    run.train(TrainConfig(max_env_steps=400, eval=EvalConfig(episodes=1)), root / "run", final_eval=True, warn=None)
+    shutil.copytree(short_run.folder, root / "run")  # a real run folder, checked below to stay unchanged
     (root / "syntax.toml").write_text("[hac\nH = 3\n")
     (root / "unknown_key.toml").write_text("[hac]\nno_such_key = 3\n")
     (root / "wrong_type.toml").write_text('[hac]\nH = "twenty"\n')

@@ -57,14 +57,10 @@ def test_a_run_folder_that_cannot_be_made_exits_5(tmp_path):
     assert text.startswith("error:") and "\n" not in text and "run folder" in text
 
 
-def test_an_evaluation_log_that_cannot_be_written_exits_5(tmp_path):
-    from hacaudit import run
-    from hacaudit.config import TrainConfig
-
-    run.train(TrainConfig(max_env_steps=300), tmp_path / "run", final_eval=False, warn=None)
+def test_an_evaluation_log_that_cannot_be_written_exits_5(tmp_path, short_run):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    r = runner.invoke(app, ["eval", str(tmp_path / "run" / "checkpoint.pt"), "--episodes", "1",
+    r = runner.invoke(app, ["eval", str(short_run.outcome.checkpoint), "--episodes", "1",
                             "--out", str(blocker / "eval.mcap"), "-q"])
     assert r.exit_code == 5, r.output
     assert r.output.strip().startswith("error:") and "\n" not in r.output.strip()

@@ -15,13 +15,13 @@ from pathlib import Path
 import pytest
 from cli_helpers import invoke, one_line_error
 from mcap.reader import make_reader
+from samples import MOUNTAINCAR
 
 from hacaudit.errors import LogError
 from hacaudit.recording import LogReader, McapRecorder
 
-SAMPLES = Path(__file__).resolve().parent.parent / "sample_logs"
-TRAIN = SAMPLES / "mountaincar" / "train.mcap"
-EVAL = SAMPLES / "mountaincar" / "eval.mcap"
+TRAIN = MOUNTAINCAR / "train.mcap"
+EVAL = MOUNTAINCAR / "eval.mcap"
 
 
 def rewrite(src: Path, out: Path, chunk_size: int = 1024 * 1024) -> Path:

@@ -21,8 +21,6 @@ import pytest
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
-from hacaudit import run
-from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.errors import LogError
 from hacaudit.recording import LogReader, McapRecorder
 
@@ -36,11 +34,10 @@ BUDGET: dict[str, float] = {}  # command -> CPU seconds allowed on one file
 
 
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory) -> dict[str, bytes]:
-    out = tmp_path_factory.mktemp("hostile") / "run"
-    cfg = TrainConfig(seed=2, max_env_steps=1500, eval=EvalConfig(episodes=2))
-    run.train(cfg, out, final_eval=True, warn=None)
-    return {"train": (out / "train.mcap").read_bytes(), "eval": (out / "eval.mcap").read_bytes()}
+def logs(short_run) -> dict[str, bytes]:
+    """The real logs of the session's short run (tests/conftest.py)."""
+    out = short_run.outcome
+    return {"train": out.train_log.read_bytes(), "eval": out.eval_log.read_bytes()}
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import invoke, one_line_error
+from samples import SAMPLES
 from system_deps import require_chromium
 
 from hacaudit.audit.html import report_html
 
-SAMPLES = Path(__file__).resolve().parent.parent / "sample_logs"
 LOGS = {"mountaincar": SAMPLES / "mountaincar" / "eval.mcap",
         "lunarlander": SAMPLES / "lunarlander" / "eval.mcap"}
 #: Figures the page must have for every sample log (the probe one adds sensitivity's).

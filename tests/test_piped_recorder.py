@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_recording import one_of_each
+from event_samples import one_of_each
 
 from hacaudit.errors import LogError, OutputExistsError
 from hacaudit.events import EpisodeSummary, RunStarted
@@ -54,7 +54,7 @@ def test_the_log_is_finished_when_the_trainer_is_killed(tmp_path):
     script = textwrap.dedent(f"""
         import os, signal, sys
         sys.path.insert(0, {tests_dir!r})
-        from test_recording import one_of_each
+        from event_samples import one_of_each
         from hacaudit.events import EpisodeSummary
         from hacaudit.recording import PipedRecorder
         events = one_of_each()

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import invoke, one_line_error
-from test_audit_synth import golden_episodes
-from test_audit_synth import run_started as synth_run_started
-from test_audit_synth import write_log as write_synth_log
+from synth_logs import golden_episodes
+from synth_logs import run_started as synth_run_started
+from synth_logs import write_log as write_synth_log
 from typer.testing import CliRunner
 
 from hacaudit import run

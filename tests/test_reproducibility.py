@@ -18,13 +18,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from samples import SAMPLES
 
 from hacaudit import numerics
 from hacaudit.events import RunStarted
 from hacaudit.recording import LogReader
 from hacaudit.recording.compare import event_stream, first_difference
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 #: The code paths of a CPU without AVX-512 (MKL's and numpy's), forced on this one.
 AVX2_CPU = {"MKL_ENABLE_INSTRUCTIONS": "AVX2", "NPY_DISABLE_CPU_FEATURES": "AVX512_ICL,AVX512_SPR,X86_V4"}
 CPUS = {"this CPU": {}, "an AVX2 CPU (emulated)": AVX2_CPU}

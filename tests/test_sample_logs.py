@@ -4,19 +4,18 @@ and the checkpoints that made them."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from cli_helpers import invoke
+from samples import LUNARLANDER, MOUNTAINCAR, SAMPLES
 
 from hacaudit import run
 from hacaudit.config import TrainConfig
 from hacaudit.events import EnvStep, EpisodeSummary, EvalResult, Plan, RunEnded
 from hacaudit.recording import LogReader
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
-MC, LL = SAMPLES / "mountaincar", SAMPLES / "lunarlander"
+MC, LL = MOUNTAINCAR, LUNARLANDER
 
 
 def test_the_samples_are_there_and_small():

@@ -15,11 +15,12 @@ from pathlib import Path
 
 import pytest
 from cli_helpers import invoke, one_line_error
+from samples import MOUNTAINCAR
 
 from hacaudit.viz.serve import check_bind, is_loopback, sharing_notice
 
 pytest.importorskip("rerun")
-LOG = Path(__file__).resolve().parent.parent / "sample_logs" / "mountaincar" / "eval.mcap"
+LOG = MOUNTAINCAR / "eval.mcap"
 TCP_LISTEN = "0A"
 
 

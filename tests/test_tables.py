@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pytest
+from samples import LUNARLANDER, MOUNTAINCAR
 
 from hacaudit.events import EnvStep, GoalOutcome, Plan, RunStarted
 from hacaudit.recording import TOPICS, LogReader
 
-SAMPLES = Path(__file__).resolve().parent.parent / "sample_logs"
-LOGS = [SAMPLES / "mountaincar" / "train.mcap", SAMPLES / "lunarlander" / "eval.mcap"]
+LOGS = [MOUNTAINCAR / "train.mcap", LUNARLANDER / "eval.mcap"]
 
 
 def expected(value):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hacaudit import run
-from hacaudit.config import EvalConfig, PlanConfig, TrainConfig
+from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -26,18 +26,9 @@ from hacaudit.recording import LogReader
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    cfg = TrainConfig(
-        seed=0,
-        max_env_steps=1500,
-        eval=EvalConfig(episodes=2, every_episodes=1000),
-        plan=PlanConfig(every_train_steps=50),
-    )
-    top = dataclasses.replace(cfg.hac.top, batch_size=32)
-    cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, warmup_steps=300, top=top))
-    outcome = run.train(cfg, out, final_eval=True)
-    return cfg, outcome
+def trained(short_run):
+    """The session's short run (tests/conftest.py): 1,500 env steps, a 2-episode final evaluation."""
+    return short_run.cfg, short_run.outcome
 
 
 def events_of(path):

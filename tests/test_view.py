@@ -1,6 +1,6 @@
 """hacaudit view / eval --rerun: the Rerun recording of a log, read back and checked.
 
-Logs are written by hand with McapRecorder (as in test_audit_synth.py), so every
+Logs are written by hand with McapRecorder (as in synth_logs.py), so every
 expected value is known; recordings are saved to .rrd files and read back with
 ``rerun.chunk.RrdReader``. The screenshot test renders a recording with the real
 viewer, headless, on the CPU (Vulkan lavapipe); without it, it is skipped with the command
