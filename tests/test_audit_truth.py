@@ -149,6 +149,7 @@ def test_plan_horizon_recovers_the_true_mean():
     assert covered >= 16 and _unbiased(values, truth), (covered, np.mean(values), truth)
 
 
+@pytest.mark.slow
 def test_the_old_reliability_estimator_is_biased():
     """Documentation: report/1 counted a goal reached out of order, or reached before a
     time-limit end cut its window, and left out the unreached goals of such windows.

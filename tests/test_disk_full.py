@@ -31,6 +31,7 @@ def limited(nbytes: int):
 
 
 @pytest.mark.parametrize("limit", [120_000, 300_000])
+@pytest.mark.slow
 def test_a_full_disk_stops_training_with_exit_5_and_a_readable_log(tmp_path, limit):
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "hacaudit_cli.main", "train", "--steps", "30000", "--out", str(out), "-q"],

@@ -139,6 +139,7 @@ def hac_run(tmp_path_factory):
     return outcome, out
 
 
+@pytest.mark.slow
 def test_hac_trains_and_logs_to_the_same_topics(hac_run):
     outcome, out = hac_run
     assert outcome.progress.env_steps == 2500

@@ -120,6 +120,7 @@ def check_file(path: Path, intact: dict | None, view: bool) -> str:
 
 
 @pytest.mark.parametrize("kind", ["train", "eval"])
+@pytest.mark.slow
 def test_mutated_logs(logs, kind, tmp_path):
     data = logs[kind]
     (tmp_path / "intact").mkdir()
@@ -182,6 +183,7 @@ HUGE = ["rec1-len18446744073709551615", "rec2-len1099511627776", "rec1-len214748
         "tail-huge-record"]
 
 
+@pytest.mark.slow
 def test_huge_lengths_stay_within_bounded_memory(logs, tmp_path):
     """Lengths of 2**31..2**64 in a record or a chunk: ``hacaudit report`` stays under 1 GiB of
     address space and either reports (flagged as truncated) or exits 3."""

@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 
+import pytest
 from progress import episodes_in, wait_for
 
 from hacaudit.checkpoint import load_checkpoint
@@ -11,6 +12,7 @@ from hacaudit.events import EnvStep, EpisodeSummary
 from hacaudit.recording import LogReader
 
 
+@pytest.mark.slow
 def test_sigint_finishes_log_and_saves_checkpoint(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen(

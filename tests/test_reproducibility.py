@@ -47,6 +47,7 @@ def test_importing_hacaudit_pins_the_code_paths():
     assert "MKL_CBWR=AVX2" in started.versions["numerics"]  # the samples were made so
 
 
+@pytest.mark.slow
 def test_training_gives_the_same_bits_on_an_emulated_avx2_cpu(tmp_path):
     args = ["train", "--seed", "3", "--steps", "1500", "--eval-episodes", "2", "-q"]
     for name, env in (("here", {}), ("avx2", AVX2_CPU)):
@@ -70,6 +71,7 @@ def first_episodes(path: Path, n: int) -> list:
 
 @pytest.mark.parametrize("cpu", list(CPUS))
 @pytest.mark.parametrize("sample", ["mountaincar", "lunarlander"])
+@pytest.mark.slow
 def test_a_sample_checkpoint_gives_its_logged_evaluation(sample, cpu, tmp_path):
     folder = SAMPLES / sample
     again = tmp_path / "again.mcap"

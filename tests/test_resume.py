@@ -82,6 +82,7 @@ def check_killed_log(run: Path, reference: Path) -> None:
         assert episodes >= int(state["trainer"]["progress"]["episodes"])
 
 
+@pytest.mark.slow
 def test_killed_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path):
     rng = random.Random(20261213)
     run = tmp_path / "run"
@@ -123,6 +124,7 @@ runpy.run_module("hacaudit_cli.main", run_name="__main__")
 """
 
 
+@pytest.mark.slow
 def test_an_interrupted_resume_leaves_the_log_whole(reference, tmp_path):
     """Killed while it copies the kept events: the old log is untouched, and resuming again works."""
     run = tmp_path / "run"
@@ -242,6 +244,7 @@ class CtrlCAfter:
         pass
 
 
+@pytest.mark.slow
 def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_path):
     from hacaudit import run as hrun
     from hacaudit.config import EvalConfig, TrainConfig
@@ -256,6 +259,7 @@ def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_pa
     assert first_difference(event_stream(out / "eval.mcap"), event_stream(reference / "eval.mcap")) is None
 
 
+@pytest.mark.slow
 def test_the_hac_baseline_resumes_too(tmp_path):
     from hacaudit import run as hrun
     from hacaudit.config import EvalConfig, TrainConfig
@@ -270,6 +274,7 @@ def test_the_hac_baseline_resumes_too(tmp_path):
         assert first_difference(event_stream(out / name), event_stream(tmp_path / "reference" / name)) is None
 
 
+@pytest.mark.slow
 def test_demonstration_buffers_resume_too(tmp_path):
     """With behaviour cloning on (LunarLander's defaults), the teacher's buffers are saved and restored."""
     import dataclasses

@@ -43,6 +43,7 @@ def test_numpy_copy_acts_and_samples_as_the_torch_policy():
     assert np.allclose(policy.sample(x, np.random.default_rng(3)), np.tanh(out[:, :2] + std * eps), atol=1e-5)
 
 
+@pytest.mark.slow
 def test_sac_learns_a_one_step_bandit():
     """Reward -(a - 0.5)^2 for any input, no bootstrap: the policy's mean action goes to 0.5."""
     rng = np.random.default_rng(0)
@@ -75,6 +76,7 @@ def test_sac_is_refused_with_a_bad_temperature():
         LearnerConfig(algo="ppo")
 
 
+@pytest.mark.slow
 def test_a_run_with_sac_at_both_levels_is_deterministic(tmp_path):
     cfg = with_settings(TrainConfig(seed=4, max_env_steps=1500),
                         ["hac.top.algo=sac", "hac.bottom.algo=sac", "eval.episodes=2"])

@@ -73,6 +73,7 @@ def sweep_dir(tmp_path_factory):
     return out, runs, bad, results, seen
 
 
+@pytest.mark.slow
 def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
     out, runs, bad, results, seen = sweep_dir
     assert [r.status for r in results] == ["done", "done", "failed"]
@@ -87,6 +88,7 @@ def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
     assert run_state(bad)[0] == "todo"
 
 
+@pytest.mark.slow
 def test_rerunning_skips_finished_runs_and_refuses_other_configs(sweep_dir):
     out, runs, *_ = sweep_dir
     before = [(r.folder / "train.mcap").stat().st_mtime_ns for r in runs]
@@ -113,6 +115,7 @@ def test_an_interrupted_run_is_not_finished(tmp_path):
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray (the dev extra installs it)")
+@pytest.mark.slow
 def test_the_ray_engine_runs_on_a_local_ray_cluster(tmp_path, monkeypatch):
     monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
     runs = plan_runs(TINY, ["hac"], [0, 1], tmp_path)
@@ -126,6 +129,7 @@ def test_the_ray_engine_runs_on_a_local_ray_cluster(tmp_path, monkeypatch):
     assert [r.status for r in run_sweep(runs, jobs=2, engine="ray")] == ["skipped", "skipped"]
 
 
+@pytest.mark.slow
 def test_sweep_cli_summary_and_bad_input(sweep_dir, tmp_path):
     out, runs, *_ = sweep_dir
     r = invoke("sweep", "--algo", "hac", "--seeds", "1", "--steps", TINY.max_env_steps, "--eval-episodes", 1,
@@ -192,6 +196,7 @@ def test_algorithms_keep_the_papers_order():
     assert [c.algorithm for c in learning_curves(runs)[0].curves] == ["hac-general-teacher", "hac-general", "hac"]
 
 
+@pytest.mark.slow
 def test_curves_cli(sweep_dir, tmp_path):
     pytest.importorskip("matplotlib")
     out, runs, *_ = sweep_dir
@@ -216,6 +221,7 @@ def test_curves_cli(sweep_dir, tmp_path):
 # ---- results page -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_results_page_is_the_same_byte_for_byte(sweep_dir, tmp_path):
     pytest.importorskip("matplotlib")
     out, *_ = sweep_dir
@@ -244,6 +250,7 @@ def test_sweep_cli_exits_1_when_a_run_fails(tmp_path):
     assert "0 of 1 runs finished; failed: mountaincarcontinuous-hac-general-teacher-s0" in r.output
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_is_resumed_not_restarted(tmp_path):
     """A run stopped by Ctrl-C goes on from its resume state and ends as if never stopped."""
     import os
