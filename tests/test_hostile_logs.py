@@ -21,8 +21,6 @@ import pytest
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
-from hacaudit import run
-from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.errors import LogError
 from hacaudit.recording import LogReader, McapRecorder
 
@@ -36,11 +34,10 @@ BUDGET: dict[str, float] = {}  # command -> CPU seconds allowed on one file
 
 
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory) -> dict[str, bytes]:
-    out = tmp_path_factory.mktemp("hostile") / "run"
-    cfg = TrainConfig(seed=2, max_env_steps=1500, eval=EvalConfig(episodes=2))
-    run.train(cfg, out, final_eval=True, warn=None)
-    return {"train": (out / "train.mcap").read_bytes(), "eval": (out / "eval.mcap").read_bytes()}
+def logs(short_run) -> dict[str, bytes]:
+    """The real logs of the session's short run (tests/conftest.py)."""
+    out = short_run.outcome
+    return {"train": out.train_log.read_bytes(), "eval": out.eval_log.read_bytes()}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -123,6 +120,7 @@ def check_file(path: Path, intact: dict | None, view: bool) -> str:
 
 
 @pytest.mark.parametrize("kind", ["train", "eval"])
+@pytest.mark.slow
 def test_mutated_logs(logs, kind, tmp_path):
     data = logs[kind]
     (tmp_path / "intact").mkdir()
@@ -185,6 +183,7 @@ HUGE = ["rec1-len18446744073709551615", "rec2-len1099511627776", "rec1-len214748
         "tail-huge-record"]
 
 
+@pytest.mark.slow
 def test_huge_lengths_stay_within_bounded_memory(logs, tmp_path):
     """Lengths of 2**31..2**64 in a record or a chunk: ``hacaudit report`` stays under 1 GiB of
     address space and either reports (flagged as truncated) or exits 3."""

@@ -18,13 +18,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from samples import SAMPLES
 
 from hacaudit import numerics
 from hacaudit.events import RunStarted
 from hacaudit.recording import LogReader
 from hacaudit.recording.compare import event_stream, first_difference
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 #: The code paths of a CPU without AVX-512 (MKL's and numpy's), forced on this one.
 AVX2_CPU = {"MKL_ENABLE_INSTRUCTIONS": "AVX2", "NPY_DISABLE_CPU_FEATURES": "AVX512_ICL,AVX512_SPR,X86_V4"}
 CPUS = {"this CPU": {}, "an AVX2 CPU (emulated)": AVX2_CPU}
@@ -47,6 +47,7 @@ def test_importing_hacaudit_pins_the_code_paths():
     assert "MKL_CBWR=AVX2" in started.versions["numerics"]  # the samples were made so
 
 
+@pytest.mark.slow
 def test_training_gives_the_same_bits_on_an_emulated_avx2_cpu(tmp_path):
     args = ["train", "--seed", "3", "--steps", "1500", "--eval-episodes", "2", "-q"]
     for name, env in (("here", {}), ("avx2", AVX2_CPU)):
@@ -70,6 +71,7 @@ def first_episodes(path: Path, n: int) -> list:
 
 @pytest.mark.parametrize("cpu", list(CPUS))
 @pytest.mark.parametrize("sample", ["mountaincar", "lunarlander"])
+@pytest.mark.slow
 def test_a_sample_checkpoint_gives_its_logged_evaluation(sample, cpu, tmp_path):
     folder = SAMPLES / sample
     again = tmp_path / "again.mcap"
