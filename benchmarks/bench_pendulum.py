@@ -1,14 +1,17 @@
 """Pendulum-v1 with the heuristic swing-up teacher: the agent after a fixed budget vs the teacher.
 
 Pendulum has neither an end goal nor a terminal state: every episode is 200
-steps of swinging up and balancing. This trains HAC-General with the built-in
-Pendulum spec and heuristic teacher for a fixed env-step budget (teacher steps
-count; never stopped early: stop_when_solved is off and the solved return is
-inf), then evaluates the agent deterministically, without the teacher, on
-episodes with env seeds seed_offset + i, and runs the teacher alone on the very
-same seeds.
+steps of swinging up and balancing. This trains HAC-General with Pendulum's
+built-in config (its spec and its ENV_DEFAULTS, as ``hacaudit train --env
+Pendulum-v1`` does) and the heuristic teacher for a fixed env-step budget
+(teacher steps count; never stopped early: stop_when_solved is off, and there is
+no wall-clock cap unless --max-wall gives one, so a loaded machine takes longer
+but measures the same thing), then evaluates the agent deterministically,
+without the teacher, on episodes with env seeds seed_offset + i, and runs the
+teacher alone on the very same seeds.
 
     python benchmarks/bench_pendulum.py                     # 60,000 steps, 100 eval episodes
+    python benchmarks/bench_pendulum.py --seed 3 --episodes 30
     python benchmarks/bench_pendulum.py --steps 50000 --record runs/pendulum
 """
 
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import tempfile
 import time
@@ -25,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 from hacaudit import run
-from hacaudit.config import TrainConfig, with_settings
+from hacaudit.config import TrainConfig, config_for_env, with_settings
 from hacaudit.envs.spec import PENDULUM
 from hacaudit.teachers import make_teacher
 
@@ -50,13 +54,15 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=60_000, help="training budget in env steps")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=100, help="evaluation episodes (agent and teacher)")
-    ap.add_argument("--max-wall", type=float, default=150.0, help="training wall-time cap (s)")
+    ap.add_argument("--max-wall", type=float, default=math.inf,
+                    help="training wall-time cap in seconds (default: none; a cap makes the result "
+                         "depend on the machine's load)")
     ap.add_argument("--record", type=Path, default=None, help="keep train.mcap/eval.mcap in this folder")
     ap.add_argument("--set", action="append", default=[], help="config setting, e.g. hac.H=25")
     args = ap.parse_args()
 
-    cfg = TrainConfig(env=PENDULUM, teacher="heuristic", seed=args.seed, max_env_steps=args.steps,
-                      max_wall_s=args.max_wall)
+    cfg = dataclasses.replace(config_for_env(PENDULUM), teacher="heuristic", seed=args.seed,
+                              max_env_steps=args.steps, max_wall_s=args.max_wall)
     cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, episodes=args.episodes,
                                                             stop_when_solved=False))
     cfg = with_settings(cfg, args.set)
@@ -74,6 +80,8 @@ def main() -> None:
           f"(stopped: {p.stop_reason}), the final evaluation included; {wall:.1f} s in all")
     print(f"agent   (deterministic, no teacher), {ev.episodes} episodes: mean return "
           f"{ev.mean_return:8.1f} ± {ev.std_return:.1f}, goal reach {ev.mean_reach_rate:.1%}")
+    print(f"solved: {ev.mean_return >= cfg.env.solved_return and ev.mean_reach_rate >= cfg.eval.min_reach_rate} "
+          f"(mean return >= {cfg.env.solved_return:g} and goal reach >= {cfg.eval.min_reach_rate:.0%})")
     print(f"teacher (heuristic swing-up),        {len(teacher)} episodes: mean return "
           f"{teacher.mean():8.1f} ± {teacher.std():.1f}")
     print(f"eval seeds {cfg.eval.seed_offset:,} .. {cfg.eval.seed_offset + args.episodes - 1:,}; "

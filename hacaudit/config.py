@@ -281,6 +281,29 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
         },
         "eval": {"min_reach_rate": 0.85},
     },
+    # Pendulum (benchmarks/bench_pendulum.py; its goal box and solved return: envs/spec.py).
+    # No end goal and no terminal state, so bottom_terminal_reward does not apply. Measured
+    # on seed 0 at 60k env steps, 30 evaluation episodes (the teacher alone: -139.5 there):
+    # - MountainCar's settings (H = 20, C = 0.4, no cloning): -535.9, reach 70.5%.
+    # - bc_weight at the bottom level only: the goals were reached (70.7%) but the top
+    #   level asked for goals that hang down: -777.4.
+    # - bc_weight at both levels (5 at the top, 1 at the bottom, as for LunarLander):
+    #   -149.1, but with the goal box of cos at [-1, 1] only 12.5% of the goals were
+    #   reached; with the wider box of envs/spec.py, -143.7 and reach 99.6%.
+    # - H = 10 and C = 0.5: goals 10 steps ahead during the swing-up (H = 20 with cloning
+    #   at both levels: -144.3, reach 8.5%, before the box was widened).
+    # - max_env_steps 60,000: the budget the benchmark measures.
+    # - min_reach_rate 0.9: an evaluation counts as solved only if its goals explain it.
+    "Pendulum-v1": {
+        "max_env_steps": 60_000,
+        "hac": {
+            "H": 10,
+            "teacher_prob": 0.5,
+            "top": {"bc_weight": 5.0},
+            "bottom": {"bc_weight": 1.0},
+        },
+        "eval": {"min_reach_rate": 0.9},
+    },
 }
 """Settings that differ from the TrainConfig defaults for a built-in env, as nested tables
 of config keys (like a config file's). They apply wherever a run of that env starts from

@@ -75,7 +75,7 @@ def test_a_subset_of_built_in_goal_dims_keeps_their_bounds():
     assert cfg.env.goal_low == (-1.0, -0.2, -1.5) and cfg.env.thresholds == (0.2, 0.1, 0.3)
     assert cfg.env.end_goal == (0.0, 0.0, 0.0)
     cfg = config_from_data({"env": {"env_id": "Pendulum-v1", "goal_dims": [0, 1], "thresholds": [0.1, 0.1]}})
-    assert cfg.env.goal_high == (1.0, 1.0) and cfg.env.thresholds == (0.1, 0.1)
+    assert cfg.env.goal_high == (1.5, 1.5) and cfg.env.thresholds == (0.1, 0.1)
 
 
 def test_an_unknown_env_starts_with_an_empty_goal_space():

@@ -8,7 +8,7 @@ import pytest
 from rollouts import episode_return
 
 from hacaudit import run
-from hacaudit.config import TrainConfig
+from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.envs.derive import complete_spec
 from hacaudit.envs.spec import PENDULUM, EnvSpec, builtin_spec, spec_for
 from hacaudit.errors import ConfigError
@@ -26,7 +26,7 @@ def test_pendulum_is_built_in_with_a_swing_up_teacher():
 def test_pendulum_teacher_goals_fit_the_reward_box():
     """Teacher goals ask for at least the H-step reward collected: the box must hold the worst window."""
     worst_step = -(np.pi**2 + 0.1 * 8**2 + 0.001 * 2**2)
-    assert PENDULUM.reward_low <= TrainConfig().hac.H * worst_step
+    assert PENDULUM.reward_low <= config_for_env(PENDULUM).hac.H * worst_step
 
 
 def test_a_bounded_env_takes_its_bounds_from_the_space_and_widens_the_reward_box():

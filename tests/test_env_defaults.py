@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ from hacaudit.config import (
 )
 from hacaudit.envs.spec import BUILTIN, LUNAR_LANDER, MOUNTAIN_CAR, PENDULUM, EnvSpec
 from hacaudit.errors import ConfigError
-from hacaudit.events import RunStarted
+from hacaudit.events import Actor, GoalOutcome, RunEnded, RunStarted
 from hacaudit.recording import LogReader
 
 try:
@@ -41,9 +42,8 @@ def test_every_entry_names_a_built_in_env_and_real_keys():
         config_for_env(BUILTIN[env_id])  # unknown keys or bad values would raise
 
 
-def test_mountain_car_and_pendulum_keep_the_plain_defaults():
+def test_mountain_car_keeps_the_plain_defaults():
     assert config_for_env(MOUNTAIN_CAR) == TrainConfig()
-    assert config_for_env(PENDULUM) == TrainConfig(env=PENDULUM)
 
 
 def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():
@@ -55,6 +55,50 @@ def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():
     got = to_dict(cfg)
     changed = {k for k in got if got[k] != plain[k]}
     assert changed == set(want)
+
+
+def test_pendulum_gets_its_defaults_and_a_solved_return():
+    cfg = config_for_env(PENDULUM)
+    want = ENV_DEFAULTS["Pendulum-v1"]
+    assert math.isfinite(cfg.env.solved_return) and cfg.env.solved_return == PENDULUM.solved_return
+    assert cfg.hac.H == want["hac"]["H"] and cfg.hac.teacher_prob == want["hac"]["teacher_prob"]
+    assert cfg.hac.top.bc_weight > 0 and cfg.hac.bottom.bc_weight > 0
+    assert cfg.eval.min_reach_rate == want["eval"]["min_reach_rate"]
+    # the nested tables merge: the top learner keeps its other defaults
+    assert cfg.hac.top.preact_penalty == TrainConfig().hac.top.preact_penalty
+    plain, got = to_dict(TrainConfig(env=PENDULUM)), to_dict(cfg)
+    assert {k for k in got if got[k] != plain[k]} == set(want)
+    # the goal box holds the upright state (cos = 1) strictly inside, off the tanh's edge
+    assert PENDULUM.goal_high[0] > 1.0 and PENDULUM.goal_low[0] < -1.0
+
+
+def test_config_show_prints_pendulums_defaults():
+    r = runner.invoke(app, ["config", "show", "Pendulum-v1", "--no-comments"])
+    assert r.exit_code == 0, r.output
+    data = tomllib.loads(r.stdout)
+    assert data["env"]["solved_return"] == PENDULUM.solved_return
+    assert data["hac"]["H"] == ENV_DEFAULTS["Pendulum-v1"]["hac"]["H"]
+    assert data["hac"]["top"]["bc_weight"] == ENV_DEFAULTS["Pendulum-v1"]["hac"]["top"]["bc_weight"]
+    assert data["eval"]["min_reach_rate"] == ENV_DEFAULTS["Pendulum-v1"]["eval"]["min_reach_rate"]
+    assert config_from_data(data) == config_for_env(PENDULUM)
+
+
+def test_a_short_pendulum_run_trains_with_its_defaults(tmp_path):
+    """A few hundred steps with gradient steps at both levels, cloning included (not a benchmark)."""
+    out = tmp_path / "run"
+    r = runner.invoke(app, ["train", "--env", "Pendulum-v1", "--steps", "400", "--eval-episodes", "1",
+                            "--out", str(out), "--quiet", "--set", "hac.warmup_steps=200"])
+    assert r.exit_code == 0, r.output
+    reader = LogReader(out / "train.mcap")
+    logged = TrainConfig.from_json(next(reader.events(RunStarted)).config_json)
+    want = config_for_env(PENDULUM)
+    assert logged.hac == dataclasses.replace(want.hac, warmup_steps=200)
+    assert logged.env == want.env and logged.eval == dataclasses.replace(want.eval, episodes=1)
+    outcomes = list(reader.events(GoalOutcome))
+    assert outcomes and all(o.steps_used <= want.hac.H for o in outcomes)
+    assert any(o.proposer == Actor.TEACHER for o in outcomes)  # the teacher acted: demos to clone
+    ended = next(reader.events(RunEnded))
+    assert ended.reason == "env steps"
 
 
 def test_an_entry_point_env_with_a_built_in_name_gets_no_defaults():

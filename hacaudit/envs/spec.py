@@ -153,17 +153,27 @@ LUNAR_LANDER = EnvSpec(
 # full observation (cos, sin, angular velocity): the angle needs both cos and sin, and a
 # swing-up is planned through speeds as much as through angles. Per-step rewards are in
 # [-16.3, 0], so a 20-step window collects at least -326: reward_low = -400 covers H <= 24.
-# No official solved return exists (gymnasium's reward_threshold is None): left inf.
+# The goal box of cos and sin is [-1.5, 1.5], wider than the [-1, 1] they can take: the
+# top policy's tanh output would otherwise have to saturate to ask for the upright state
+# (cos = 1), and the actor's pre-activation penalty keeps it from doing so. With [-1, 1]
+# (seed 0, 60k steps) the goals asked for cos of about 0.8 while the pendulum stood at 1,
+# and 85% of the goals missed on cos alone (reach 12.5%); with [-1.5, 1.5] reach was 99.6%.
+# Goals beyond +-1.15 could never be reached; the top level clones the teacher's goals
+# (config.ENV_DEFAULTS), which lie inside [-1, 1].
+# Solved return -200: gymnasium gives none (its reward_threshold is None). The heuristic
+# teacher scores about -160 over evaluation seeds 1,000,000.. and a policy that never
+# swings up about -1200; -200 takes a swing-up within a few seconds that then balances,
+# in the mean over the evaluation episodes.
 PENDULUM = EnvSpec(
     env_id="Pendulum-v1",
     goal_dims=(0, 1, 2),
-    goal_low=(-1.0, -1.0, -8.0),
-    goal_high=(1.0, 1.0, 8.0),
+    goal_low=(-1.5, -1.5, -8.0),
+    goal_high=(1.5, 1.5, 8.0),
     thresholds=(0.15, 0.15, 1.0),
     reward_low=-400.0,
     reward_high=0.0,
     reward_scale=0.1,
-    solved_return=math.inf,
+    solved_return=-200.0,
     end_goal=None,
 )
 
