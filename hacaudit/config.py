@@ -290,6 +290,9 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
     # - bc_weight at both levels (5 at the top, 1 at the bottom, as for LunarLander):
     #   -149.1, but with the goal box of cos at [-1, 1] only 12.5% of the goals were
     #   reached; with the wider box of envs/spec.py, -143.7 and reach 99.6%.
+    # - bottom bc_weight 3, not 1: at 1 (wide box) seed 1 evaluated at -224.7 (100 episodes,
+    #   reach 99.0%); at 3, -159.2 (30 episodes, reach 99.4%). The bottom level then follows
+    #   the teacher's swing-up more closely.
     # - H = 10 and C = 0.5: goals 10 steps ahead during the swing-up (H = 20 with cloning
     #   at both levels: -144.3, reach 8.5%, before the box was widened).
     # - max_env_steps 60,000: the budget the benchmark measures.
@@ -300,7 +303,7 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
             "H": 10,
             "teacher_prob": 0.5,
             "top": {"bc_weight": 5.0},
-            "bottom": {"bc_weight": 1.0},
+            "bottom": {"bc_weight": 3.0},
         },
         "eval": {"min_reach_rate": 0.9},
     },
