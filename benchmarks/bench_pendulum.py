@@ -31,7 +31,40 @@ import numpy as np
 from hacaudit import run
 from hacaudit.config import TrainConfig, config_for_env, with_settings
 from hacaudit.envs.spec import PENDULUM
+from hacaudit.events import GoalOutcome, GoalProposed, RunStarted
 from hacaudit.teachers import make_teacher
+
+
+class FinalEvalGoals:
+    """Collects the goals of the final evaluation (the events after its RunStarted)."""
+
+    def __init__(self) -> None:
+        self.on, self.proposed, self.outcomes = False, {}, []
+
+    def emit(self, e) -> None:
+        if isinstance(e, RunStarted):
+            self.on = e.kind == "eval"
+        elif self.on and isinstance(e, GoalProposed):
+            self.proposed[(e.episode, e.goal_index)] = e
+        elif self.on and isinstance(e, GoalOutcome):
+            self.outcomes.append(e)
+
+    def close(self) -> None:
+        pass
+
+    def summary(self, thresholds: np.ndarray) -> str:
+        """Goals already within the thresholds when proposed (trivial: "stay here"), the reach of
+        the others, and the env steps per goal."""
+        if not self.outcomes:
+            return "no goals"
+        pairs = [(self.proposed[(o.episode, o.goal_index)], o) for o in self.outcomes]
+        trivial = np.array([bool(np.all(np.abs(p.state - p.goal_state) < thresholds)) for p, _ in pairs])
+        reached = np.array([o.reached for _, o in pairs])
+        steps = np.array([o.steps_used for _, o in pairs])
+        other = f"{reached[~trivial].mean():.1%}" if (~trivial).any() else "-"
+        return (f"{len(pairs)} goals, {trivial.mean():.1%} within the thresholds when proposed; "
+                f"the other {int((~trivial).sum())} reached {other}; steps per goal: median "
+                f"{np.median(steps):.0f}, mean {steps.mean():.2f}")
 
 
 def teacher_returns(cfg: TrainConfig, episodes: int) -> np.ndarray:
@@ -72,7 +105,9 @@ def main() -> None:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         out = args.record or Path(tmp)
-        outcome = run.train(cfg, out, record=args.record is not None, overwrite=True, final_eval=True)
+        goals = FinalEvalGoals()
+        outcome = run.train(cfg, out, record=args.record is not None, overwrite=True, final_eval=True,
+                            watchers=(goals,))
     wall = time.perf_counter() - t0
     p, ev = outcome.progress, outcome.final_eval
     teacher = teacher_returns(cfg, args.episodes)
@@ -80,6 +115,7 @@ def main() -> None:
           f"(stopped: {p.stop_reason}), the final evaluation included; {wall:.1f} s in all")
     print(f"agent   (deterministic, no teacher), {ev.episodes} episodes: mean return "
           f"{ev.mean_return:8.1f} ± {ev.std_return:.1f}, goal reach {ev.mean_reach_rate:.1%}")
+    print(f"agent's goals: {goals.summary(np.asarray(outcome.config.env.thresholds))}")
     print(f"solved: {ev.mean_return >= cfg.env.solved_return and ev.mean_reach_rate >= cfg.eval.min_reach_rate} "
           f"(mean return >= {cfg.env.solved_return:g} and goal reach >= {cfg.eval.min_reach_rate:.0%})")
     print(f"teacher (heuristic swing-up),        {len(teacher)} episodes: mean return "
