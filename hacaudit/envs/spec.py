@@ -157,7 +157,8 @@ LUNAR_LANDER = EnvSpec(
 # top policy's tanh output would otherwise have to saturate to ask for the upright state
 # (cos = 1), and the actor's pre-activation penalty keeps it from doing so. With [-1, 1]
 # (seed 0, 60k steps) the goals asked for cos of about 0.8 while the pendulum stood at 1,
-# and 85% of the goals missed on cos alone (reach 12.5%); with [-1.5, 1.5] reach was 99.6%.
+# and 85% of the goals missed on cos alone (reach 12.5%); with [-1.5, 1.5] reach was 99.6%
+# (both with bc_weight 5 at the top and 1 at the bottom, 30 evaluation episodes).
 # Goals beyond +-1.15 could never be reached; the top level clones the teacher's goals
 # (config.ENV_DEFAULTS), which lie inside [-1, 1].
 # Solved return -200: gymnasium gives none (its reward_threshold is None). The heuristic
