@@ -156,14 +156,14 @@ LUNAR_LANDER = EnvSpec(
 # The goal box of cos and sin is [-1.5, 1.5], wider than the [-1, 1] they can take: the
 # top policy's tanh output would otherwise have to saturate to ask for the upright state
 # (cos = 1), and the actor's pre-activation penalty keeps it from doing so. With [-1, 1]
-# (seed 0, 60k steps) the goals asked for cos of about 0.8 while the pendulum stood at 1,
-# and 85% of the goals missed on cos alone (reach 12.5%); with [-1.5, 1.5] reach was 99.6%
+# (seed 0, 60k steps) the cos of only 14.9% of the goals was reached (sin: 96.7%, speed:
+# 99.2%), and reach was 12.5%; with [-1.5, 1.5] it was 99.6%
 # (both with bc_weight 5 at the top and 1 at the bottom, 30 evaluation episodes).
 # Goals beyond +-1.15 could never be reached; the top level clones the teacher's goals
 # (config.ENV_DEFAULTS), which lie inside [-1, 1].
 # Solved return -200: gymnasium gives none (its reward_threshold is None). The heuristic
-# teacher scores about -160 over evaluation seeds 1,000,000.. and a policy that never
-# swings up about -1200; -200 takes a swing-up within a few seconds that then balances,
+# teacher scores about -160 over evaluation seeds 1,000,000.. and a random policy about
+# -1200; -200 takes a swing-up within a few seconds that then balances,
 # in the mean over the evaluation episodes.
 PENDULUM = EnvSpec(
     env_id="Pendulum-v1",
