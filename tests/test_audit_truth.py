@@ -212,6 +212,24 @@ def test_trivial_goals_and_the_reach_of_the_rest():
     assert _unbiased(triv, PI) and _unbiased(hard, R_HARD)
 
 
+def test_pooled_reach_shares_recover_the_true_share():
+    """The pooled shares of the reach section (all goals, per proposer, per level) carry an
+    interval with episodes as clusters; it covers the true pooled share
+    PI * R_TRIVIAL + (1 - PI) * R_HARD on at least 16 of 20 seeds."""
+    truth = PI * R_TRIVIAL + (1 - PI) * R_HARD
+    covered, values = 0, []
+    for seed in SEEDS:
+        rng = np.random.default_rng(9000 + seed)
+        r, _ = audit(write_log(_tmp() / f"p{seed}.mcap", goal_episodes(rng)))
+        ci = r.reach.goals_ci
+        assert ci.n == r.reach.goals.total == 400 and ci.value == pytest.approx(r.reach.goals.share)
+        assert r.reach.by_proposer_ci["agent"] == ci and set(r.reach.by_level_ci) == set(r.reach.by_level)
+        covered += _cover(ci, truth)
+        values.append(ci.value)
+    assert covered >= 16, covered
+    assert _unbiased(values, truth)
+
+
 def test_teacher_goals_are_kept_out_of_the_headline(tmp_path):
     """Per episode: 2 agent goals (1 reached) and 2 teacher goals (both reached)."""
     eps = []

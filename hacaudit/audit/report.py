@@ -101,6 +101,9 @@ class ReachReport:
     by_level: dict[int, Share]
     dims_missed: tuple[DimMiss, ...]
     trend: Trend
+    goals_ci: Estimate | None = None  #: ``goals`` with its interval (episodes as clusters)
+    by_proposer_ci: dict[str, Estimate] = field(default_factory=dict)  #: likewise per proposer
+    by_level_ci: dict[int, Estimate] = field(default_factory=dict)  #: likewise per level
     definition: str = (
         "a goal is reached when every goal dim of the state at its window's end is within its "
         "threshold and the reward collected in the window is at least its minimum; per-episode "
@@ -117,6 +120,7 @@ class RewardReport:
 
     met: Share
     margin: Distribution  #: reward collected - desired minimum, per goal
+    met_ci: Estimate | None = None  #: ``met`` with its interval (episodes as clusters)
     definition: str = ("over goals with a minimum reward (NaN: none): met = collected >= minimum; "
                        "margin = collected - minimum")
 

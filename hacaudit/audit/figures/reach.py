@@ -39,18 +39,24 @@ class Reach:
         self.dims = np.zeros(0, dtype=np.int64)
         self.missed = np.zeros(0, dtype=np.int64)
         self.missed_sums: list[ClusterSums] = []
+        # per-episode sums of the pooled shares, for their intervals (episodes as clusters)
+        self.goal_sums = ClusterSums()
+        self.proposer_sums: dict[str, ClusterSums] = {}
+        self.level_sums: dict[int, ClusterSums] = {}
 
     def add(self, v: EpisodeView) -> None:
         hits = {"agent": [0, 0], "teacher": [0, 0], "pooled": [0, 0]}
+        episode: dict[tuple[str, object], list[int]] = {}  # this episode's (reached, goals) per table
         before = self.missed.copy()
         for _gi, _t, level, proposer, reached, rdims, *_ in v.outcomes:
             for key in ("pooled", "teacher" if proposer == "teacher" else "agent"):
                 hits[key][0] += bool(reached)
                 hits[key][1] += 1
-            for table, key in ((self.by_proposer, proposer), (self.by_level, int(level))):
-                c = table.setdefault(key, [0, 0])
-                c[0] += bool(reached)
-                c[1] += 1
+            for table, name, key in ((self.by_proposer, "proposer", proposer),
+                                     (self.by_level, "level", int(level))):
+                for c in (table.setdefault(key, [0, 0]), episode.setdefault((name, key), [0, 0])):
+                    c[0] += bool(reached)
+                    c[1] += 1
             if self.dims.size != len(v.goal_dims):
                 self.dims = np.asarray(v.goal_dims, dtype=np.int64)
                 self.missed = np.zeros(self.dims.size, dtype=np.int64)
@@ -64,6 +70,10 @@ class Reach:
         for sums, now, was in zip(self.missed_sums, self.missed, before):
             sums.add(hits["pooled"][1], int(now - was))
         self.no_goal_episodes += not hits["pooled"][1]
+        self.goal_sums.add(hits["pooled"][1], hits["pooled"][0])
+        for (name, key), (hit, n) in episode.items():
+            sums = self.proposer_sums if name == "proposer" else self.level_sums
+            sums.setdefault(key, ClusterSums()).add(n, hit)
 
     def agent_rates(self) -> np.ndarray:
         return _a(self.rates["agent"])
@@ -81,7 +91,9 @@ class Reach:
             by_level={k: Share.of(*v) for k, v in sorted(self.by_level.items())},
             dims_missed=tuple(DimMiss(int(d), Share.of(int(c), total), m.share(ctx.confidence))
                               for d, c, m in zip(self.dims, self.missed, self.missed_sums)),
-            trend=trend(rates))
+            trend=trend(rates), goals_ci=self.goal_sums.share(ctx.confidence),
+            by_proposer_ci={k: v.share(ctx.confidence) for k, v in sorted(self.proposer_sums.items())},
+            by_level_ci={k: v.share(ctx.confidence) for k, v in sorted(self.level_sums.items())})
 
     def plot(self, report, plt) -> list:
         return reach_plot(report, plt)
@@ -99,9 +111,12 @@ class Reach:
             [f"{100 * edges[i]:.0f}–{100 * edges[i + 1]:.0f}%", str(c),
              "█" * (round(24 * c / top) if top else 0)] for i, c in enumerate(counts)
         ], caption="per-episode reach rates of the agent's goals (like Figure 8)"))
-        rows = [["all goals", share(rc.goals)]]
-        rows += [[f"proposer: {k}", share(v)] for k, v in rc.by_proposer.items()]
-        rows += [[f"level {k}", share(v)] for k, v in rc.by_level.items()]
+        def with_ci(s: Share, ci) -> str:
+            return f"{share(s)}; {est_share(ci)}" if ci is not None else share(s)
+
+        rows = [["all goals", with_ci(rc.goals, rc.goals_ci)]]
+        rows += [[f"proposer: {k}", with_ci(v, rc.by_proposer_ci.get(k))] for k, v in rc.by_proposer.items()]
+        rows += [[f"level {k}", with_ci(v, rc.by_level_ci.get(k))] for k, v in rc.by_level.items()]
         rows += [[f"missed in s[{dm.dim}]", est_share(dm.estimate) if dm.estimate else share(dm.missed)]
                  for dm in rc.dims_missed]
         sec.tables.append(Table(["goals", "reached"], rows))
@@ -137,21 +152,27 @@ class Reward:
     def __init__(self) -> None:
         self.met = 0
         self.margins = array("d")
+        self.met_sums = ClusterSums()
 
     def add(self, v: EpisodeView) -> None:
+        met = n = 0
         for o in v.outcomes:
             margin = o[7]
             if margin == margin:  # NaN: a state-only goal (the HAC baseline), no reward condition
-                self.met += bool(o[6])
+                met += bool(o[6])
+                n += 1
                 self.margins.append(margin)
+        self.met += met
+        self.met_sums.add(n, met)
 
     def result(self, ctx: Context) -> RewardReport:
-        return RewardReport(met=Share.of(self.met, len(self.margins)), margin=describe(_a(self.margins)))
+        return RewardReport(met=Share.of(self.met, len(self.margins)), margin=describe(_a(self.margins)),
+                            met_ci=self.met_sums.share(ctx.confidence))
 
     def sections(self, rw: RewardReport) -> list[Section]:
         sec = Section("Desired-reward satisfaction")
         sec.tables.append(Table(["", ""], [
-            ["reward minimum met", share(rw.met)],
+            ["reward minimum met", share(rw.met) + (f"; {est_share(rw.met_ci)}" if rw.met_ci else "")],
             ["margin (collected - desired), mean", num(rw.margin.mean)],
             ["margin, median", num(rw.margin.median)],
         ]))
