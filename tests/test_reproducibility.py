@@ -30,17 +30,21 @@ AVX2_CPU = {"MKL_ENABLE_INSTRUCTIONS": "AVX2", "NPY_DISABLE_CPU_FEATURES": "AVX5
 CPUS = {"this CPU": {}, "an AVX2 CPU (emulated)": AVX2_CPU}
 
 
+def unpinned_env(**extra: str) -> dict[str, str]:
+    """This process's environment without the numerics variables (as a user's shell has it)."""
+    env = {k: v for k, v in os.environ.items() if k not in (*numerics.PINNED, numerics.OPT_OUT)}
+    return {**env, **extra}
+
+
 def hacaudit(*args: str, env: dict[str, str]) -> None:
-    clean = {k: v for k, v in os.environ.items() if k not in (*numerics.PINNED, numerics.OPT_OUT)}
     r = subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], capture_output=True,
-                       text=True, env={**clean, **env})
+                       text=True, env=unpinned_env(**env))
     assert r.returncode == 0, r.stderr
 
 
 def test_importing_hacaudit_pins_the_code_paths():
     code = "import hacaudit, os, torch; print(os.environ['MKL_CBWR'], torch.backends.cpu.get_cpu_capability())"
-    clean = {k: v for k, v in os.environ.items() if k not in (*numerics.PINNED, numerics.OPT_OUT)}
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=clean)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=unpinned_env())
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["AVX2", "AVX2"]
     started = next(LogReader(SAMPLES / "mountaincar" / "eval.mcap").events(RunStarted))

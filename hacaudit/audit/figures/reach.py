@@ -22,6 +22,11 @@ from hacaudit.audit.tables import Section, Table, est_share, num, pct, share
 _HEADS = ["", "n", "mean", "median", "q1", "q3", "min", "max"]
 
 
+def _counts(sums: ClusterSums) -> Share:
+    """The pooled count of a share's per-episode sums: reached / goals."""
+    return Share.of(int(sums.y), int(sums.n))
+
+
 def _a(x: array) -> np.ndarray:
     return np.frombuffer(x, dtype=np.float64) if x else np.zeros(0)
 
@@ -34,29 +39,27 @@ class Reach:
     def __init__(self) -> None:
         self.rates = {"agent": array("d"), "teacher": array("d"), "pooled": array("d")}
         self.no_goal_episodes = 0
-        self.by_proposer: dict[str, list[int]] = {}
-        self.by_level: dict[int, list[int]] = {}
         self.dims = np.zeros(0, dtype=np.int64)
         self.missed = np.zeros(0, dtype=np.int64)
         self.missed_sums: list[ClusterSums] = []
-        # per-episode sums of the pooled shares, for their intervals (episodes as clusters)
+        # per-episode sums of the pooled shares (their counts and their intervals, episodes
+        # as clusters)
         self.goal_sums = ClusterSums()
         self.proposer_sums: dict[str, ClusterSums] = {}
         self.level_sums: dict[int, ClusterSums] = {}
 
     def add(self, v: EpisodeView) -> None:
         hits = {"agent": [0, 0], "teacher": [0, 0], "pooled": [0, 0]}
-        episode: dict[tuple[str, object], list[int]] = {}  # this episode's (reached, goals) per table
+        episode: dict[tuple[str, object], list[int]] = {}  # this episode's (reached, goals)
         before = self.missed.copy()
         for _gi, _t, level, proposer, reached, rdims, *_ in v.outcomes:
             for key in ("pooled", "teacher" if proposer == "teacher" else "agent"):
                 hits[key][0] += bool(reached)
                 hits[key][1] += 1
-            for table, name, key in ((self.by_proposer, "proposer", proposer),
-                                     (self.by_level, "level", int(level))):
-                for c in (table.setdefault(key, [0, 0]), episode.setdefault((name, key), [0, 0])):
-                    c[0] += bool(reached)
-                    c[1] += 1
+            for key in (("proposer", proposer), ("level", int(level))):
+                c = episode.setdefault(key, [0, 0])
+                c[0] += bool(reached)
+                c[1] += 1
             if self.dims.size != len(v.goal_dims):
                 self.dims = np.asarray(v.goal_dims, dtype=np.int64)
                 self.missed = np.zeros(self.dims.size, dtype=np.int64)
@@ -80,15 +83,14 @@ class Reach:
 
     def result(self, ctx: Context) -> ReachReport:
         rates = self.agent_rates()
-        total = sum(c[1] for c in self.by_proposer.values())
-        hit = sum(c[0] for c in self.by_proposer.values())
+        total, hit = int(self.goal_sums.n), int(self.goal_sums.y)
         return ReachReport(
             per_episode=describe(rates), per_episode_teacher=describe(_a(self.rates["teacher"])),
             per_episode_pooled=describe(_a(self.rates["pooled"])),
             histogram=histogram(rates, 10, 0.0, 1.0), episodes_without_goals=self.no_goal_episodes,
             goals=Share.of(hit, total),
-            by_proposer={k: Share.of(*v) for k, v in sorted(self.by_proposer.items())},
-            by_level={k: Share.of(*v) for k, v in sorted(self.by_level.items())},
+            by_proposer={k: _counts(v) for k, v in sorted(self.proposer_sums.items())},
+            by_level={k: _counts(v) for k, v in sorted(self.level_sums.items())},
             dims_missed=tuple(DimMiss(int(d), Share.of(int(c), total), m.share(ctx.confidence))
                               for d, c, m in zip(self.dims, self.missed, self.missed_sums)),
             trend=trend(rates), goals_ci=self.goal_sums.share(ctx.confidence),
