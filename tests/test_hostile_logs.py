@@ -10,6 +10,7 @@ another tool's MCAP and unknown schema versions.
 
 from __future__ import annotations
 
+import gc
 import json
 import subprocess
 import sys
@@ -27,7 +28,9 @@ from hacaudit.recording import LogReader, McapRecorder
 runner = CliRunner()
 #: A hostile file may cost a command at most this many times the CPU time that the same
 #: command takes on the intact logs, measured first in the same run (so the bound follows
-#: the machine's speed; CPU time, not wall time, so other load does not count).
+#: the machine's speed; CPU time, not wall time, so other load does not count). The garbage
+#: collector is paused while a command is timed: a full collection costs in proportion to the
+#: whole test process's heap (after hundreds of tests, up to a second), not to the command.
 CPU_FACTOR = 20.0
 COUNTS: dict[str, int] = {}
 BUDGET: dict[str, float] = {}  # command -> CPU seconds allowed on one file
@@ -42,8 +45,15 @@ def logs(short_run) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module", autouse=True)
 def cpu_budget(logs, tmp_path_factory) -> None:
-    """Each command's CPU time on the intact logs (the larger, best of two), times CPU_FACTOR."""
+    """Each command's CPU time on the intact logs (the larger, best of two), times CPU_FACTOR.
+
+    The refusal path is run once first, untimed, so that its one-time imports are not charged
+    to the first hostile file."""
     folder = tmp_path_factory.mktemp("intact")
+    junk = folder / "junk.mcap"
+    junk.write_bytes(b"not a log")
+    for args in commands(junk).values():
+        runner.invoke(app, args)
     for kind, data in logs.items():
         path = folder / f"{kind}.mcap"
         path.write_bytes(data)
@@ -59,9 +69,13 @@ def commands(path: Path) -> dict[str, list[str]]:
 
 
 def cpu_seconds(args: list[str]):
-    t0 = time.process_time()
-    r = runner.invoke(app, args)
-    return r, time.process_time() - t0
+    gc.disable()
+    try:
+        t0 = time.process_time()
+        r = runner.invoke(app, args)
+        return r, time.process_time() - t0
+    finally:
+        gc.enable()
 
 
 def invoke(*args: str):
