@@ -1,0 +1,97 @@
+"""The golden logs: short runs recorded through the command line before the code was
+reshaped (tests/golden/record.py). Recording them again must give the same decoded events
+and the same reports, wall-clock, version and path fields aside. A change that alters
+behaviour on purpose re-records them (``python tests/golden/record.py tests/golden/files``)
+and says why in its commit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent / "golden"))
+import record  # noqa: E402
+
+from hacaudit.recording import LogReader  # noqa: E402
+
+GOLDEN = Path(__file__).parent / "golden" / "files"
+#: fields that say when, where or with what a file was written, not what happened
+WALL_FIELDS = {"wall_time_unix", "wall_s", "versions"}
+REPORT_WALL_KEYS = {"wall_s", "wall_time_unix", "versions", "elapsed_s"}
+
+
+def masked(value):
+    """``value`` with the wall-clock and version fields replaced by a marker."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {type(value).__name__: {f.name: "<wall>" if f.name in WALL_FIELDS else masked(getattr(value, f.name))
+                                       for f in dataclasses.fields(value)}}
+    if isinstance(value, dict):
+        return {k: "<wall>" if k in REPORT_WALL_KEYS else masked(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [masked(v) for v in value]
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def canonical(value) -> str:
+    """One line of JSON (NaN written as NaN, so it equals itself; enums by name)."""
+    return json.dumps(masked(value), default=str, sort_keys=True)
+
+
+def events(path: Path) -> list[str]:
+    return [canonical(e) for e in LogReader(path).events()]
+
+
+def report(path: Path) -> str:
+    return canonical(json.loads(path.read_text()))
+
+
+def first_difference(a: list, b: list) -> str:
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x != y:
+            return f"event {i}: {x[:400]} != {y[:400]}"
+    return f"{len(a)} events against {len(b)}"
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("golden")
+    record.record(out)
+    return out
+
+
+GOLDEN_FILES = sorted(str(p.relative_to(GOLDEN)) for p in GOLDEN.rglob("*") if p.suffix in (".mcap", ".json"))
+
+
+def test_the_golden_set_is_complete(recorded):
+    again = sorted(str(p.relative_to(recorded)) for p in recorded.rglob("*") if p.suffix in (".mcap", ".json"))
+    assert again == GOLDEN_FILES
+    assert len(GOLDEN_FILES) >= 20
+
+
+@pytest.mark.parametrize("name", GOLDEN_FILES)
+def test_recorded_again_the_same(recorded, name):
+    golden, again = GOLDEN / name, recorded / name
+    if name.endswith(".mcap"):
+        a, b = events(golden), events(again)
+        assert a == b, f"{name}: {first_difference(a, b)}"
+    else:
+        assert report(golden) == report(again), name
+
+
+def test_masking_keeps_what_happened():
+    """The comparison can fail: masking hides the wall-clock fields only, not the figures."""
+    path = GOLDEN / "mc" / "eval.mcap"
+    evs = list(LogReader(path).events())
+    first = [canonical(e) for e in evs]
+    step = next(i for i, e in enumerate(evs) if type(e).__name__ == "EnvStep")
+    changed = list(evs)
+    changed[step] = dataclasses.replace(evs[step], reward=evs[step].reward + 1e-12)
+    assert [canonical(e) for e in changed] != first
+    assert canonical(dataclasses.replace(evs[0], wall_time_unix=0.0)) == first[0]
