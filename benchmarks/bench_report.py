@@ -10,7 +10,10 @@ and a ``Plan`` of 1 to 10 goals **every 10 steps** (a real ``hacaudit eval`` log
 plan at every step; at 1M steps that would be a 10M-goal log, so the benchmark plans
 every 10th step and says so).
 
-Timed, in this process, each once after a warm-up read of the file (page cache):
+Timed, in this process, ``--repeats`` times each, alternated, after a warm-up read of the
+file (page cache); the medians of wall time and of CPU time (``time.process_time``) are
+printed, and the ratio of each. Both are single-threaded, so on a shared, loaded machine
+the CPU-time ratio is the one to trust:
 
 * bare decode: ``mcap.reader.make_reader(f).iter_messages(log_time_order=False)`` and
   ``ParseFromString`` of every message into its runtime protobuf class from
@@ -29,6 +32,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import subprocess
 import sys
 import time
@@ -181,6 +186,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1_000_000)
     ap.add_argument("--rewrite", action="store_true", help="write the log again even if cached")
+    ap.add_argument("--repeats", type=int, default=3, help="alternated runs of each (medians)")
     args = ap.parse_args()
 
     path = cached_log(args.steps, args.rewrite)
@@ -192,16 +198,29 @@ def main() -> None:
     from hacaudit.audit import audit_log
 
     path.read_bytes()  # warm the page cache
-    t0 = time.perf_counter()
-    n = bare_decode(path)
-    t_bare = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    report = audit_log(path)
-    t_report = time.perf_counter() - t0
-    print(f"bare decode (mcap make_reader + ParseFromString): {t_bare:6.2f} s  ({n:,} messages)")
-    print(f"report (hacaudit.audit.audit_log):                {t_report:6.2f} s  "
+    wall: dict[str, list[float]] = {"bare": [], "report": []}
+    cpu: dict[str, list[float]] = {"bare": [], "report": []}
+    for _ in range(args.repeats):  # alternated, so a change of load hits both alike
+        for name, fn in (("bare", bare_decode), ("report", audit_log)):
+            w0, c0 = time.perf_counter(), time.process_time()
+            out = fn(path)
+            wall[name].append(time.perf_counter() - w0)
+            cpu[name].append(time.process_time() - c0)
+            if name == "bare":
+                n = out
+            else:
+                report = out
+    med = {k: {n_: statistics.median(v) for n_, v in d.items()} for k, d in (("wall", wall), ("cpu", cpu))}
+    print(f"medians of {args.repeats} alternated runs; load average {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores")
+    print(f"bare decode (mcap make_reader + ParseFromString): wall {med['wall']['bare']:6.2f} s, "
+          f"CPU {med['cpu']['bare']:6.2f} s  ({n:,} messages)")
+    print(f"report (hacaudit.audit.audit_log):                wall {med['wall']['report']:6.2f} s, "
+          f"CPU {med['cpu']['report']:6.2f} s  "
           f"({report.meta.episodes:,} episodes, {report.reliability.plans:,} plans)")
-    print(f"ratio report / bare decode: {t_report / t_bare:.2f}x (target <= 1.5x)")
+    print(f"ratio report / bare decode: CPU {med['cpu']['report'] / med['cpu']['bare']:.2f}x, "
+          f"wall {med['wall']['report'] / med['wall']['bare']:.2f}x (target <= 1.5x; CPU time is the "
+          "figure to trust on a loaded machine: both are one thread)")
     hwm = f", VmHWM {hwm_mb:.0f} MB" if hwm_mb else ""
     print(f"peak RSS of report in a fresh process: ru_maxrss {rss_mb:.0f} MB{hwm} "
           f"(target < 300 MB; that run took {dt_sub:.2f} s)")

@@ -188,3 +188,31 @@ def test_in_order_chain_on_hand_made_states():
     empty = M.plan_goals_in_order(states[:1], cum[:1], np.array([0]), goals[:1], rewards[:1],
                                         np.array([3]), 1, np.array([0.5]))
     assert empty[0].tolist() == [[-1, -1, -1]]
+
+
+def test_plan_chains_of_many_episodes_equal_each_on_its_own():
+    """The batched chains (the report's fast path) are exactly the one-episode chains, on
+    random episodes of different lengths (one of 0 steps), plan widths and reward demands,
+    with states that come near the goals often enough for long chains."""
+    rng = np.random.default_rng(5)
+    thr = np.array([0.3, 0.2])
+    H = 4
+    episodes = []
+    for T in (0, 1, 7, 30, 55, 12, 40, 80, 25, 64):
+        walk = np.cumsum(rng.normal(0, 0.15, (T + 1, 2)), axis=0)
+        cum = np.concatenate([[0.0], np.cumsum(rng.normal(0.1, 1.0, T))])
+        P, n = int(rng.integers(0, 9)), int(rng.integers(1, 6))
+        times = np.sort(rng.integers(0, T + 1, P))
+        G = walk[np.clip(times[:, None] + H * np.arange(1, n + 1)[None, :], 0, T)] + rng.normal(0, 0.1, (P, n, 2))
+        R = np.where(rng.random((P, n)) < 0.5, np.nan, rng.normal(0, 1.0, (P, n)))
+        lengths = rng.integers(1, n + 1, P)
+        episodes.append((walk, cum, times, G, R, lengths))
+    many = M.plan_goals_in_order_many(episodes, H, thr)
+    realised = 0
+    for ep, (tau, tau_s) in zip(episodes, many):
+        one, one_s = M.plan_goals_in_order(*ep, H, thr)
+        np.testing.assert_array_equal(tau, one)
+        np.testing.assert_array_equal(tau_s, one_s)
+        realised += int((one_s[:, 1:] >= 0).sum()) if one_s.size else 0
+    assert realised > 10  # chains past the first goal occur, so the comparison has teeth
+    assert M.plan_goals_in_order_many([], H, thr) == []

@@ -10,7 +10,9 @@ plan horizon, stability), each a module with its own accumulator. An episode cou
 only when its summary is in the log, so a truncated log gives a report of exactly its
 complete episodes.
 
-Memory is one episode's events plus a few bytes per episode, per goal and per plan
+Complete episodes wait in a batch of at most :data:`BATCH_EPISODES` before the figures see
+them, so that the plan chains of many episodes are computed in one call. Memory is one
+batch of episodes' events plus a few bytes per episode, per goal and per plan
 (the arrays whose quartiles the report gives). Sensitivity (Appendix D.2) is folded
 from ``/probe`` messages by :class:`~hacaudit.audit.figures.sensitivity.Sensitivity`.
 """
@@ -21,12 +23,11 @@ import dataclasses
 import json
 import math
 import os
-from array import array
-from collections import Counter
 from typing import Any
 
 import numpy as np
 
+from hacaudit.audit import metrics
 from hacaudit.audit.figures import ALL_FIGURES, Context, EpisodeView
 from hacaudit.audit.figures.base import plan_arrays
 from hacaudit.audit.figures.sensitivity import (
@@ -35,18 +36,13 @@ from hacaudit.audit.figures.sensitivity import (
     Sensitivity,
     read_probe_log,
 )
-from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import (
     EpisodeSeries,
     EvalSummary,
-    HindsightReport,
     Meta,
-    PlanLengthReport,
     Report,
     SensitivityReport,
-    Share,
 )
-from hacaudit.audit.stats import describe
 from hacaudit.errors import LogError
 from hacaudit.events import (
     Actor,
@@ -58,12 +54,16 @@ from hacaudit.events import (
     HindsightAction,
     HindsightGoal,
     Plan,
-    PlanEnd,
-    PlanStop,
     RunStarted,
     SubgoalPenalty,
 )
 from hacaudit.recording import TOPICS, LogReader
+
+#: Complete episodes are handed to the figures in batches of at most this many episodes
+#: (or plans), so the plan chains of many short episodes cost one batched call; memory
+#: stays bounded by one batch.
+BATCH_EPISODES = 64
+BATCH_PLANS = 20_000
 
 _ENV = TOPICS[EnvStep]
 _PLAN = TOPICS[Plan]
@@ -78,21 +78,11 @@ _EVAL = TOPICS[EvalResult]
 #: The topics the report reads (TrainMetrics and RunStarted are not needed).
 READ_TOPICS = (_ENV, _PLAN, _PROPOSED, _OUTCOME, _HS_ACTION, _HS_GOAL, _PENALTY, _SUMMARY, _EVAL)
 
-_STABILISED = int(PlanStop.STABILISED)
-
-
 def _proposer_name(v: int) -> str:
     try:
         return Actor(v).name.lower()
     except ValueError:
         return f"actor{v}"
-
-
-def _end_name(v: int) -> str:
-    try:
-        return PlanEnd(v).name.lower()
-    except ValueError:
-        return "unknown"
 
 
 class _Episode:
@@ -140,17 +130,11 @@ class Auditor:
         self.H = H
         self._max_used = 0
         self.open: dict[int, _Episode] = {}
+        self._pending: list[EpisodeView] = []  # complete episodes not yet given to the figures
+        self._pending_plans = 0
         self.figures = [cls() for cls in ALL_FIGURES]
         self.steps = self.episodes = 0
         self.abs_reward = 0.0
-        self.goals_by: dict[str, int] = {}  # proposer -> goals with an outcome
-        self.replaced_sums, self.test_sums = ClusterSums(), ClusterSums()
-        self.replaced_by: dict[str, int] = {}
-        self.hs_distances = array("d")
-        self.hindsight_goals = self.tested = self.test_failures = 0
-        self.stops: Counter[int] = Counter()
-        self.plan_lengths: Counter[int] = Counter()
-        self.ends: Counter[int] = Counter()
         self.eval_count = 0
         self.last_eval: Any = None
         self.sensitivity = Sensitivity()
@@ -229,32 +213,33 @@ class Auditor:
         self.steps += T
         self.episodes += 1
         self.abs_reward += float(np.abs(np.asarray(buf.rewards)).sum()) if buf.rewards else 0.0
-        tested = sum(1 for p in buf.proposals if p[3])
-        self.tested += tested
-        self.test_failures += buf.penalties
-        self.test_sums.add(tested, buf.penalties)
-        self.replaced_sums.add(len(buf.outcomes), len(buf.hindsight))
-        self.hindsight_goals += buf.hindsight_goals
-        proposer_of = {p[0]: p[2] for p in buf.proposals}
-        self._goals(buf)
-        for gi, dist in buf.hindsight:
-            name = _proposer_name(proposer_of.get(gi, Actor.AGENT))
-            self.replaced_by[name] = self.replaced_by.get(name, 0) + 1
-            self.hs_distances.append(dist)
-        for p in buf.plans:
-            self.plan_lengths[p[2]] += 1
-            self.stops[p[3]] += 1
-            self.ends[p[5]] += 1
-        view = self._view(buf, start, T, s)
-        for fig in self.figures:
-            fig.add(view)
-
-    def _goals(self, buf: _Episode) -> None:
         for o in buf.outcomes:
-            name = _proposer_name(o[3])
-            self.goals_by[name] = self.goals_by.get(name, 0) + 1
             if o[8] > self._max_used:
                 self._max_used = int(o[8])
+        view = self._view(buf, start, T, s)
+        self._pending.append(view)
+        self._pending_plans += int(view.plan_times.size)
+        if len(self._pending) >= BATCH_EPISODES or self._pending_plans >= BATCH_PLANS:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Hand the pending episodes to every figure, in log order, after computing their
+        plan chains (the costliest figure input) in one batched call per ``H``."""
+        by_H: dict[int, list[EpisodeView]] = {}
+        for v in self._pending:
+            if v.has_plans:
+                by_H.setdefault(v.H, []).append(v)
+        for H, views in by_H.items():
+            chains = metrics.plan_goals_in_order_many(
+                [(v.states, v.cum_rewards, v.plan_times, v.goal_states, v.goal_rewards, v.plan_lengths)
+                 for v in views], H, self.thr)
+            for v, (tau, tau_s) in zip(views, chains):
+                v.set_taus(tau, tau_s)
+        for v in self._pending:
+            for fig in self.figures:
+                fig.add(v)
+        self._pending.clear()
+        self._pending_plans = 0
 
     def _view(self, buf: _Episode, start: int, T: int, summary: Any) -> EpisodeView:
         H = self.H if self.H is not None else (self._max_used or None)
@@ -271,38 +256,26 @@ class Auditor:
                     for o in buf.outcomes]
         return EpisodeView(T, bool(summary.terminated), states, cum, H, self.thr, times, G, R,
                            lengths, stops, skipped, proposals, outcomes, summary,
-                           tuple(int(g) for g in self.dims))
+                           tuple(int(g) for g in self.dims), buf.hindsight, buf.penalties,
+                           buf.hindsight_goals, [(p[2], p[3], p[5]) for p in buf.plans])
 
     # ------------------------------------------------------------------ the report
-    def _array(self, a: array, dtype) -> np.ndarray:
-        return np.frombuffer(a, dtype=dtype) if a else np.zeros(0, dtype=dtype)
-
     def finish(self, *, truncated: bool = False, stop_reason: str | None = None) -> Report:
         """The report of every complete episode fed so far."""
+        self._flush()
         steps = self.steps
         ctx = Context(H=self.H if self.H is not None else (self._max_used or None),
                       thresholds=self.thr, confidence=self.confidence,
                       reward_scale=self.abs_reward / steps if steps and self.abs_reward else None)
         fig = {f.name: f.result(ctx) for f in self.figures}
-        goals = sum(self.goals_by.values())
-        hindsight = HindsightReport(
-            replaced=Share.of(sum(self.replaced_by.values()), goals),
-            replaced_by_proposer={k: Share.of(self.replaced_by.get(k, 0), n)
-                                  for k, n in sorted(self.goals_by.items())},
-            distance=describe(self._array(self.hs_distances, np.float64)),
-            hindsight_goals=self.hindsight_goals,
-            subgoal_test_failures=Share.of(self.test_failures, self.tested),
-            replaced_estimate=self.replaced_sums.share(self.confidence),
-            subgoal_test_failures_estimate=self.test_sums.share(self.confidence),
-        )
         by_name = {f.name: f for f in self.figures}
         returns, lengths = by_name["episodes"].arrays()
         series = EpisodeSeries(by_name["reach"].agent_rates().copy(), returns.copy(), lengths.copy(),
                                by_name["teacher"].end_steps().copy())
         return Report(self._meta(ctx.H, steps, self.episodes, truncated, stop_reason), fig["reach"],
                       fig["reward"], fig["goal_lead"], fig["reward_tightness"], fig["reliability"],
-                      fig["plan_horizon"], fig["stability"], self._plan_length(),
-                      self.sensitivity.report("log", where="the log"), hindsight, fig["teacher"],
+                      fig["plan_horizon"], fig["stability"], fig["plan_length"],
+                      self.sensitivity.report("log", where="the log"), fig["hindsight"], fig["teacher"],
                       fig["episodes"], self._evals(), series)
 
     def _meta(self, H: int | None, steps: int, episodes: int, truncated: bool,
@@ -316,16 +289,6 @@ class Auditor:
             H_source=self.H_source if H is not None else "unknown",
             env_steps=steps, episodes=episodes, incomplete_episodes=incomplete,
             truncated=bool(truncated), stop_reason=stop_reason,
-        )
-
-    def _plan_length(self) -> PlanLengthReport:
-        n_plans = sum(self.plan_lengths.values())
-        stabilised = int(self.stops.get(_STABILISED, 0))
-        return PlanLengthReport(
-            plans=n_plans, stabilised=stabilised, max_goals=n_plans - stabilised,
-            lengths={int(k): int(v) for k, v in sorted(self.plan_lengths.items())},
-            mean=(sum(k * v for k, v in self.plan_lengths.items()) / n_plans) if n_plans else None,
-            ends={_end_name(k): int(v) for k, v in sorted(self.ends.items())},
         )
 
     def _evals(self) -> EvalSummary:

@@ -185,6 +185,50 @@ def plan_goals_in_order(
     return tau, tau_s
 
 
+def plan_goals_in_order_many(episodes: list[tuple], H: int,
+                             thresholds: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`plan_goals_in_order` of several episodes in one pass (same ``H`` and thresholds).
+
+    ``episodes`` are ``(states, cum_rewards, plan_times, goal_states, goal_rewards, lengths)``
+    as the single-episode function takes them; the result is its ``(tau, tau_state)`` for
+    each, exactly as if each episode were computed on its own. The episodes are laid end to
+    end with a gap of NaN states (and NaN rewards) as long as the longest window, so no
+    window reaches into the next episode and a NaN is never within a threshold. One call
+    over many short episodes costs a few numpy calls per goal position instead of a few
+    per goal position *and episode*.
+    """
+    if not episodes:
+        return []
+    d = np.asarray(episodes[0][0]).shape[1]
+    n_max = max(np.asarray(e[3]).shape[1] for e in episodes)
+    gap = (n_max + 1) * H
+    states, cums, times, G, R, lengths, offsets = [], [], [], [], [], [], []
+    nan_states, nan_cum = np.full((gap, d), np.nan), np.full(gap, np.nan)
+    offset = 0
+    for s, c, t, g, r, n in episodes:
+        s = np.asarray(s, dtype=np.float64)
+        g, r = np.asarray(g, dtype=np.float64), np.asarray(r, dtype=np.float64)
+        P, n_e = g.shape[:2]
+        states += [s, nan_states]
+        cums += [np.asarray(c, dtype=np.float64), nan_cum]
+        times.append(np.asarray(t, dtype=np.int64) + offset)
+        G.append(np.pad(g, ((0, 0), (0, n_max - n_e), (0, 0)), constant_values=np.nan))
+        R.append(np.pad(r, ((0, 0), (0, n_max - n_e)), constant_values=np.nan))
+        lengths.append(np.asarray(n, dtype=np.int64))
+        offsets.append(offset)
+        offset += s.shape[0] + gap
+    tau, tau_s = plan_goals_in_order(np.concatenate(states), np.concatenate(cums), np.concatenate(times),
+                                     np.concatenate(G), np.concatenate(R), np.concatenate(lengths), H,
+                                     thresholds)
+    out, row = [], 0
+    for (_, _, _, g, _, _), o in zip(episodes, offsets):
+        P, n_e = np.asarray(g).shape[:2]
+        a, b = tau[row:row + P, :n_e], tau_s[row:row + P, :n_e]
+        out.append((np.where(a >= 0, a - o, -1), np.where(b >= 0, b - o, -1)))
+        row += P
+    return out
+
+
 def plan_goals_evaluated(
     plan_times: np.ndarray, lengths: np.ndarray, n: int, H: int, T: int, terminated: bool
 ) -> np.ndarray:
@@ -298,6 +342,7 @@ __all__ = [
     "goal_in_force",
     "plan_goals_evaluated",
     "plan_goals_in_order",
+    "plan_goals_in_order_many",
     "plan_goals_realised",
     "reach_rate",
     "state_jumps",

@@ -9,20 +9,7 @@ from __future__ import annotations
 from hacaudit.audit.figures import FIGURES, LATE_FIGURES
 from hacaudit.audit.gate import CheckResult, Comparison
 from hacaudit.audit.report import Report, SensitivityReport
-from hacaudit.audit.tables import DASH, Section, Table, est_share, num, pct, share, share_ci
-
-
-def _bar(count: int, top: int, width: int = 24) -> str:
-    return "█" * (round(width * count / top) if top else 0)
-
-
-_END_LABEL = {
-    "fixed_point": "a fixed point (Appendix E)",
-    "ends_episode": "a goal that ends the episode",
-    "max_goals": "the goal limit",
-    "fixed_k": "a fixed number of goals",
-    "unknown": "unknown (a log older than schema 1.2)",
-}
+from hacaudit.audit.tables import DASH, Section, Table, est_share, num, pct, share_ci
 
 
 def headline_section(r: Report) -> Section:
@@ -65,48 +52,14 @@ def report_sections(r: Report) -> list[Section]:
     for cls in FIGURES:
         out += cls().sections(getattr(r, cls.name))
 
-    pl = r.plan_length
-    sec = Section("Plan length (Appendix E)")
-    sec.tables.append(Table(["", ""], [
-        ["plans", f"{pl.plans:,}"],
-        ["stopped: stabilised", f"{pl.stabilised:,}" + (f" ({pct(pl.stabilised / pl.plans)})" if pl.plans else "")],
-        ["stopped: max goals", f"{pl.max_goals:,}"],
-        ["mean goals per plan", num(pl.mean, 2)],
-    ]))
-    if pl.ends:
-        sec.tables.append(Table(["how plans ended", "plans", "share"], [
-            [_END_LABEL.get(k, k), f"{v:,}", pct(v / pl.plans) if pl.plans else DASH]
-            for k, v in pl.ends.items()]))
-    if pl.lengths:
-        top = max(pl.lengths.values())
-        sec.tables.append(Table(["goals", "plans", ""], [
-            [str(k), f"{v:,}", _bar(v, top)] for k, v in pl.lengths.items()
-        ]))
-    out.append(sec)
-
     out.append(sensitivity_section(r.sensitivity))
-
-    h = r.hindsight
-    sec = Section("Hindsight and subgoal tests")
-    rows = [["goals replaced by a hindsight action",
-             est_share(h.replaced_estimate) if h.replaced_estimate else share(h.replaced)]]
-    rows += [[f"  proposed by {k}", share(v)] for k, v in h.replaced_by_proposer.items()]
-    rows += [
-        ["hindsight distance, mean / median / max",
-         f"{num(h.distance.mean)} / {num(h.distance.median)} / {num(h.distance.max)}"],
-        ["hindsight-goal relabellings", f"{h.hindsight_goals:,}"],
-        ["subgoal tests failed", est_share(h.subgoal_test_failures_estimate)
-         if h.subgoal_test_failures_estimate else share(h.subgoal_test_failures)],
-    ]
-    sec.tables.append(Table(["", ""], rows))
-    if r.evals.results:
-        ev = r.evals
-        sec.notes.append(f"{ev.results} EvalResult(s); last: mean return {num(ev.last_mean_return, 2)}, "
-                         f"reach {pct(ev.last_mean_reach_rate)}, "
-                         f"{'solved' if ev.last_solved else 'not solved'}")
-    out.append(sec)
     for cls in LATE_FIGURES:
         out += cls().sections(getattr(r, cls.name))
+    if r.evals.results:
+        ev = r.evals
+        out.append(Section("Evaluations during training", notes=[
+            f"{ev.results} EvalResult(s); last: mean return {num(ev.last_mean_return, 2)}, "
+            f"reach {pct(ev.last_mean_reach_rate)}, {'solved' if ev.last_solved else 'not solved'}"]))
     return out
 
 

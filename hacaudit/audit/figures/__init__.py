@@ -12,7 +12,9 @@ all of them, and stores ``result(ctx)`` in the report under the class's ``name``
 from hacaudit.audit.figures.base import Context, EpisodeView, Figure
 from hacaudit.audit.figures.episodes import Episodes
 from hacaudit.audit.figures.goal_lead import GoalLead
+from hacaudit.audit.figures.hindsight import Hindsight
 from hacaudit.audit.figures.plan_horizon import PlanHorizon
+from hacaudit.audit.figures.plan_length import PlanLength
 from hacaudit.audit.figures.plan_reliability import PlanReliability
 from hacaudit.audit.figures.reach import Reach, Reward
 from hacaudit.audit.figures.reward_tightness import RewardTightness
@@ -20,9 +22,10 @@ from hacaudit.audit.figures.stability import Stability
 from hacaudit.audit.figures.teacher import Teacher
 
 #: The per-episode figures shown after the reach rate and reward, in report order.
-FIGURES = (Reach, Reward, GoalLead, RewardTightness, PlanReliability, PlanHorizon, Stability)
-#: The per-episode figures shown at the end of the report.
-LATE_FIGURES = (Teacher, Episodes)
+FIGURES = (Reach, Reward, GoalLead, RewardTightness, PlanReliability, PlanHorizon, Stability,
+           PlanLength)
+#: The per-episode figures shown after sensitivity (which comes from probes, not episodes).
+LATE_FIGURES = (Hindsight, Teacher, Episodes)
 #: Every per-episode figure the streaming pass feeds.
 ALL_FIGURES = FIGURES + LATE_FIGURES
 

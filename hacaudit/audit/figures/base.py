@@ -46,7 +46,7 @@ class EpisodeView:
     ``(goal index, time, proposer, subgoal test, lead)`` where *lead* is the goal's
     distance from the state it was proposed from, in threshold units; ``outcomes``
     ``(goal index, time, level, proposer, reached, reached dims, reward met, margin,
-    steps used)``.
+    steps used)``; ``hindsight`` the episode's hindsight actions.
     """
 
     T: int
@@ -65,6 +65,11 @@ class EpisodeView:
     outcomes: list[tuple] = field(default_factory=list)
     summary: Any = None  #: the episode's ``EpisodeSummary`` (protobuf message or event)
     goal_dims: tuple[int, ...] = ()  #: the state dims of the goals
+    hindsight: list[tuple[int, float]] = field(default_factory=list)  #: (goal index, distance)
+    penalties: int = 0  #: SubgoalPenalty events (failed subgoal tests)
+    hindsight_goals: int = 0  #: HindsightGoal events (bottom-level relabellings)
+    #: (goals, stop, end) of every logged plan, also those left out of the arrays above
+    plan_records: list[tuple[int, int, int]] = field(default_factory=list)
 
     @property
     def has_plans(self) -> bool:
@@ -73,6 +78,10 @@ class EpisodeView:
     def tau(self, use_reward: bool) -> np.ndarray:
         """:func:`~hacaudit.audit.metrics.plan_goals_in_order`, computed once per episode."""
         return self._taus[0] if use_reward else self._taus[1]
+
+    def set_taus(self, tau: np.ndarray, tau_state: np.ndarray) -> None:
+        """Give the episode its plan chains, computed elsewhere (batched over episodes)."""
+        self.__dict__["_taus"] = (tau, tau_state)
 
     @cached_property
     def _taus(self) -> tuple[np.ndarray, np.ndarray]:

@@ -36,22 +36,22 @@ class _Stab:
         """``dist``: (pairs, J) distances of one episode, NaN where not compared."""
         if dist.size == 0:
             return
-        while len(self.clusters) < dist.shape[1]:
-            self.clusters.append(ClusterSums())
-        valid, out = ~np.isnan(dist), dist >= 1.0
-        for j, (n, b) in enumerate(zip(valid.sum(axis=0), out.sum(axis=0))):
-            self.clusters[j].add(int(n), int(b))
         J = dist.shape[1]
+        while len(self.clusters) < J:
+            self.clusters.append(ClusterSums())
+        valid = ~np.isnan(dist)
+        n, beyond = valid.sum(axis=0), (dist >= 1.0).sum(axis=0)
+        for j, (nj, bj) in enumerate(zip(n.tolist(), beyond.tolist())):
+            self.clusters[j].add(nj, bj)
         if J > self.n.size:
             grow = J - self.n.size
             self.n = np.concatenate([self.n, np.zeros(grow, dtype=np.int64)])
             self.sum = np.concatenate([self.sum, np.zeros(grow)])
             self.beyond = np.concatenate([self.beyond, np.zeros(grow, dtype=np.int64)])
             self.max = np.concatenate([self.max, np.full(grow, -np.inf)])
-        valid = ~np.isnan(dist)
-        self.n[:J] += valid.sum(axis=0)
+        self.n[:J] += n
         self.sum[:J] += np.where(valid, dist, 0.0).sum(axis=0)
-        self.beyond[:J] += (dist >= 1.0).sum(axis=0)
+        self.beyond[:J] += beyond
         self.max[:J] = np.maximum(self.max[:J], np.where(valid, dist, -np.inf).max(axis=0))
 
     def report(self, confidence: float) -> tuple[StabilityAtJ, ...]:
