@@ -27,7 +27,7 @@ def make_results(sweeps: list[Path], out: Path, command: str = "") -> list[Path]
     folders = find_runs(sweeps)
     if not folders:
         raise HacauditError(f"no run folders (with a train.mcap) in {', '.join(map(str, sweeps))}")
-    summaries = [summarize_run(f) for f in folders]
+    summaries = [summarize_run(f, explain=True) for f in folders]
     out.parent.mkdir(parents=True, exist_ok=True)
     written, figures = [], {}
     for env in learning_curves(summaries):

@@ -238,6 +238,7 @@ def test_results_page_is_the_same_byte_for_byte(sweep_dir, tmp_path):
     md = files[0][0].read_text()
     assert "| hac-general-teacher | 0 / 1 |" in md and "| hac | 0 / 1 |" in md
     assert f"Budget per run: {TINY.max_env_steps:,} env steps" in md
+    assert "Explanations (final evaluation):" in md and "| reliability k = 2 |" in md
     r = subprocess.run([sys.executable, str(script), str(tmp_path / "nothing")], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1
 
@@ -300,3 +301,21 @@ def test_a_sweep_of_a_built_in_env_uses_its_per_env_defaults(tmp_path, monkeypat
     got = TrainConfig.from_json(planned[0].config_json)
     assert got.hac == want.hac and got.env == want.env and got.eval == want.eval
     assert got.max_env_steps == 1000
+
+
+def test_explanation_figures_are_those_of_the_report():
+    """A results row's explanation figures are the evaluation report's, agent goals only."""
+    from samples import MOUNTAINCAR
+
+    from hacaudit.audit import audit_log
+    from hacaudit.audit.runs import explanation_of
+
+    log = MOUNTAINCAR / "eval.mcap"
+    r, e = audit_log(log), explanation_of(log)
+    agent = r.goal_lead.by_proposer["agent"]
+    assert e.nontrivial_reach == agent.reach_nontrivial.value
+    assert e.not_trivial == 1.0 - agent.trivial.value
+    at = {a.k: a.realised.value for a in r.reliability.per_k}
+    assert (e.reliability_k2, e.reliability_k3) == (at.get(2), at.get(3))
+    assert e.horizon_median == r.plan_horizon.steps.median
+    assert e.goal_moved is None  # no probe log beside the sample

@@ -34,6 +34,31 @@ def _mean_std(values: Sequence[float], fmt: str) -> str:
     return f"{format(statistics.fmean(values), fmt)} ± {format(statistics.pstdev(values), fmt)}"
 
 
+def _iqm(values: Sequence[float], fmt: str, unit: str = "") -> str:
+    """IQM [95% stratified bootstrap interval] (n runs), or a dash without values."""
+    from hacaudit.audit.seeds import iqm_interval
+
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return "—"
+    e = iqm_interval([vals])
+    if e.low is None:
+        return f"{format(e.value, fmt)}{unit} (n = 1)"
+    return f"{format(e.value, fmt)}{unit} [{format(e.low, fmt)}, {format(e.high, fmt)}] (n = {e.n})"
+
+
+def explanation_row(algorithm: str, runs: Sequence[RunSummary]) -> list[str]:
+    """One row of the explanation table: each figure's IQM over the runs that have it."""
+    ex = [r.explanation for r in runs if r.explanation is not None]
+
+    def col(name: str, scale: float = 100.0, fmt: str = ".1f", unit: str = "%") -> str:
+        vals = [getattr(x, name) for x in ex]
+        return _iqm([v * scale for v in vals if v is not None], fmt, unit)
+
+    return [algorithm, col("nontrivial_reach"), col("not_trivial"), col("reliability_k2"),
+            col("reliability_k3"), col("horizon_median", 1.0, ".0f", ""), col("goal_moved")]
+
+
 def _order(algorithm: str) -> tuple[int, str]:
     return (ALGORITHMS.index(algorithm) if algorithm in ALGORITHMS else len(ALGORITHMS), algorithm)
 
@@ -57,6 +82,7 @@ def algorithm_row(algorithm: str, runs: Sequence[RunSummary]) -> list[str]:
         _median_range(steps, ",.0f"),
         _median_range(walls, ".0f"),
         _mean_std(returns, ".1f"),
+        _iqm(returns, ".1f"),
         _mean_std(reach, ".1f") + ("%" if reach else ""),
     ]
 
@@ -109,7 +135,17 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         "  the in-training evaluations, not the final one), measured while other work shared the",
         "  machine: compare it within a sweep, not across machines.",
         "- **Final return** and **goal reach**: the final evaluation of each run (of its last",
-        "  weights, solved or not): mean ± std over runs.",
+        "  weights, solved or not): mean ± std over runs, and for the return the interquartile",
+        "  mean (IQM: the mean of the middle half of the runs) with its 95% stratified bootstrap",
+        "  interval (`hacaudit/audit/seeds.py`; with 5 runs it covers the true IQM about 90% of",
+        "  the time, `tests/test_seeds.py`).",
+        "- **Explanations**: `hacaudit report` of each run's final evaluation, the agent's own",
+        "  goals: reach of goals at least one threshold away when proposed, the share of goals",
+        "  that were not already satisfied, plan reliability at goals 2 and 3 (in order, in time,",
+        "  window inside the episode or the episode terminated), the median plan horizon in env",
+        "  steps, and (where a probe log is beside the evaluation) the share of probes at noise",
+        "  0.25 thresholds that moved the first goal by a threshold or more; IQM [95% interval]",
+        "  over the runs that have the figure. See docs/auditing.md for each definition.",
         f"- **Curves**: mean ± std over runs of the in-training evaluations; {CARRY_RULE}.",
     ]
     for env_id in sorted(by_env):
@@ -121,9 +157,14 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
                 f"Budget per run: {_budget(runs)} env steps.", ""]
         out += _table(
             ["algorithm", "runs solved", "env steps to solve, median (range)",
-             "wall s to solve, median (range)", "final return", "goal reach"],
+             "wall s to solve, median (range)", "final return", "final return, IQM [95%]", "goal reach"],
             [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
         )
+        if any(r.explanation is not None for r in runs):
+            out += ["", "Explanations (final evaluation):", ""]
+            out += _table(["algorithm", "non-trivial reach", "goals not trivial", "reliability k = 2",
+                           "reliability k = 3", "plan horizon (steps)", "first goal moved at 0.25"],
+                          [explanation_row(a, [r for r in runs if r.algorithm == a]) for a in algos])
         if env_id in figures:
             out += ["", f"![Learning curves on {env_id}]({figures[env_id]})"]
         out += ["", "Per run:", ""]

@@ -36,6 +36,39 @@ class CurvePoint:
 
 
 @dataclass(frozen=True)
+class Explanation:
+    """The explanation figures of a run's final evaluation (``hacaudit report`` of eval.mcap).
+
+    Each is ``None`` where the log has no data for it (or too little for the report to
+    give a value): the agent's own goals only.
+    """
+
+    nontrivial_reach: float | None  #: reach of goals at least one threshold away when proposed
+    not_trivial: float | None  #: share of goals not already satisfied at proposal
+    reliability_k2: float | None  #: goal 2 of a plan realised, in order and in time
+    reliability_k3: float | None  #: likewise goal 3
+    horizon_median: float | None  #: env steps a plan explains before it first breaks (median)
+    goal_moved: float | None  #: probes at noise 0.25 thresholds whose first goal moved >= 1 threshold
+
+
+def explanation_of(eval_log: Path) -> Explanation:
+    """The explanation figures of an evaluation log (its companion probe log, if any, for
+    sensitivity). A LogError if the log cannot be read."""
+    from hacaudit.audit.aggregate import audit_log
+
+    r = audit_log(eval_log, companion=True)
+    lead = r.goal_lead.by_proposer.get("agent")
+    at = {a.k: a.realised.value for a in r.reliability.per_k}
+    moved = next((s.goal_beyond.share for s in r.sensitivity.per_scale
+                  if abs(s.noise_scale - 0.25) < 1e-9), None) if r.sensitivity.available else None
+    return Explanation(
+        nontrivial_reach=lead.reach_nontrivial.value if lead else None,
+        not_trivial=(1.0 - lead.trivial.value) if lead and lead.trivial.value is not None else None,
+        reliability_k2=at.get(2), reliability_k3=at.get(3),
+        horizon_median=r.plan_horizon.steps.median, goal_moved=moved)
+
+
+@dataclass(frozen=True)
 class RunSummary:
     """A run as its logs tell it."""
 
@@ -48,6 +81,7 @@ class RunSummary:
     ended: RunEnded | None  #: the training log's last record, None if it has none
     curve: tuple[CurvePoint, ...] = field(default=())  #: one point per evaluated step
     final: EvalResult | None = None  #: eval.mcap's result, None without one
+    explanation: Explanation | None = None  #: eval.mcap's explanation figures, None without one
 
     @property
     def finished(self) -> bool:
@@ -83,10 +117,12 @@ def learning_curve(evals: list[EvalResult]) -> tuple[CurvePoint, ...]:
     return tuple(by_step[s] for s in sorted(by_step))
 
 
-def summarize_run(folder: Path) -> RunSummary:
+def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
     """The summary of the run in ``folder``; a LogError if its training log is missing or unreadable.
 
-    A missing or unreadable ``eval.mcap`` only leaves ``final`` as None.
+    A missing or unreadable ``eval.mcap`` only leaves ``final`` (and ``explanation``) as
+    None. With ``explain``, the evaluation log is also audited for its explanation figures
+    (a full read of it).
     """
     from hacaudit.algo.names import algorithm_name
     from hacaudit.config import TrainConfig
@@ -107,16 +143,18 @@ def summarize_run(folder: Path) -> RunSummary:
         elif isinstance(ev, RunEnded):
             ended = ev
     final: EvalResult | None = None
+    explanation: Explanation | None = None
     if (folder / EVAL_LOG).is_file():
         try:
             results = [e for e in LogReader(folder / EVAL_LOG).events(EvalResult) if isinstance(e, EvalResult)]
             final = results[-1] if results else None
+            explanation = explanation_of(folder / EVAL_LOG) if explain else None
         except LogError:
-            final = None
+            final = explanation = None
     return RunSummary(
         folder=folder, env_id=cfg.env.env_id, algorithm=algorithm_name(cfg), seed=cfg.seed,
         config_json=meta.config_json, solved_return=float(cfg.env.solved_return), ended=ended,
-        curve=learning_curve(evals), final=final,
+        curve=learning_curve(evals), final=final, explanation=explanation,
     )
 
 
