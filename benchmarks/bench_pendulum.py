@@ -2,8 +2,8 @@
 
 Pendulum has neither an end goal nor a terminal state: every episode is 200
 steps of swinging up and balancing. This trains HAC-General with Pendulum's
-built-in config (its spec and its ENV_DEFAULTS, as ``hacaudit train --env
-Pendulum-v1`` does) and the heuristic teacher for a fixed env-step budget
+built-in config (its spec and defaults, hacaudit/envs/pendulum.py, as ``hacaudit train
+--env Pendulum-v1`` does) and the heuristic teacher for a fixed env-step budget
 (teacher steps count; never stopped early: stop_when_solved is off, and there is
 no wall-clock cap unless --max-wall gives one, so a loaded machine takes longer
 but measures the same thing), then evaluates the agent deterministically,
@@ -30,7 +30,7 @@ import numpy as np
 
 from hacaudit import run
 from hacaudit.config import TrainConfig, config_for_env, with_settings
-from hacaudit.envs.spec import PENDULUM
+from hacaudit.envs.pendulum import PENDULUM
 from hacaudit.events import GoalOutcome, GoalProposed, RunStarted
 from hacaudit.teachers import make_teacher
 

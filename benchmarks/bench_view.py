@@ -41,9 +41,9 @@ except ImportError:  # run from a checkout that is not pip-installed
 from bench_report import CACHE, bare_decode, cached_log  # noqa: E402
 
 import hacaudit.viz.convert as convert  # noqa: E402
+from hacaudit.envs.mountain_car import SCENE as MOUNTAIN_CAR  # noqa: E402
 from hacaudit.recording import LogReader  # noqa: E402
 from hacaudit.viz import convert_log, new_recording  # noqa: E402
-from hacaudit.viz.scenes import MOUNTAIN_CAR  # noqa: E402
 
 
 def view(log: Path, out: Path):

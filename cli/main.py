@@ -89,8 +89,9 @@ def train(
 
     def body():
         from hacaudit import run
-        from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
-        from hacaudit.envs.spec import spec_from_arg as spec_for
+        from hacaudit.config import TrainConfig, config_for_env, with_settings
+        from hacaudit.config_files import load_config_file
+        from hacaudit.envs.registry import spec_from_arg as spec_for
 
         if resume is not None:
             given = [name for name, v in (
@@ -217,11 +218,11 @@ def config_show(
 
     def body():
         from hacaudit import run
-        from hacaudit.config import to_toml
+        from hacaudit.config_files import to_toml
 
         factory = entry_point
         if not factory and env and ":" in env:
-            from hacaudit.envs.spec import spec_from_arg
+            from hacaudit.envs.registry import spec_from_arg
 
             factory = spec_from_arg(env).entry_point or None  # a registry id stays env
         if factory:

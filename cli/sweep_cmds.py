@@ -94,8 +94,9 @@ def sweep_cmd(
 
         from hacaudit import run, sweep
         from hacaudit.algo.names import parse_algorithms
-        from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
-        from hacaudit.envs.spec import spec_from_arg as spec_for
+        from hacaudit.config import TrainConfig, config_for_env, with_settings
+        from hacaudit.config_files import load_config_file
+        from hacaudit.envs.registry import spec_from_arg as spec_for
         from hacaudit.errors import ConfigError
 
         if seeds <= 0:

@@ -150,7 +150,8 @@ def starting_config(env_id: str, entry_point: str = "", teacher: str | None = No
     would derive it (from the observation space and a seeded rollout), so the
     result is a complete starting file; its teacher is "none" unless given.
     """
-    from hacaudit.envs.spec import EnvSpec, spec_for
+    from hacaudit.envs.registry import spec_for
+    from hacaudit.envs.spec import EnvSpec
 
     spec = EnvSpec(env_id=env_id or entry_point, entry_point=entry_point) if entry_point else spec_for(env_id)
     builtin = spec.complete

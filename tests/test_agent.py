@@ -5,7 +5,7 @@ import torch
 from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.agent.networks import Actor, NumpyActor
 from hacaudit.config import HACConfig
-from hacaudit.envs.spec import MOUNTAIN_CAR
+from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.events import PlanEnd, PlanStop
 
 

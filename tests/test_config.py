@@ -3,8 +3,10 @@ import math
 
 import pytest
 
-from hacaudit.config import HACConfig, LearnerConfig, TrainConfig, from_dict, to_dict
-from hacaudit.envs.spec import builtin_spec, with_overrides
+from hacaudit.config import HACConfig, LearnerConfig, TrainConfig
+from hacaudit.config_data import from_dict, to_dict
+from hacaudit.envs.registry import builtin_spec
+from hacaudit.envs.spec import with_overrides
 from hacaudit.errors import ConfigError
 
 

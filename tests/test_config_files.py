@@ -9,8 +9,11 @@ from cli_helpers import invoke, one_line_error
 from typer.testing import CliRunner
 
 from hacaudit.checkpoint import load_checkpoint
-from hacaudit.config import TrainConfig, config_for_env, config_from_data, load_config_file, to_toml
-from hacaudit.envs.spec import BUILTIN, LUNAR_LANDER, PENDULUM
+from hacaudit.config import TrainConfig, config_for_env
+from hacaudit.config_files import config_from_data, load_config_file, to_toml
+from hacaudit.envs.lunar_lander import LUNAR_LANDER
+from hacaudit.envs.pendulum import PENDULUM
+from hacaudit.envs.registry import BUILTIN
 
 try:
     import tomllib
@@ -28,10 +31,10 @@ def test_config_show_round_trips(env_id, tmp_path):
     r = invoke("config", "show", env_id)
     assert r.exit_code == 0, r.output
     assert r.stdout.startswith("# hacaudit training config for")
-    assert config_from_data(tomllib.loads(r.stdout)) == config_for_env(BUILTIN[env_id])
+    assert config_from_data(tomllib.loads(r.stdout)) == config_for_env(BUILTIN[env_id].spec)
     path = tmp_path / "run.toml"
     path.write_text(r.stdout)
-    assert load_config_file(path) == config_for_env(BUILTIN[env_id])
+    assert load_config_file(path) == config_for_env(BUILTIN[env_id].spec)
 
 
 def test_config_show_without_an_env_is_the_default_run():
@@ -44,7 +47,7 @@ def test_config_show_without_an_env_is_the_default_run():
 @pytest.mark.parametrize("env_id", sorted(EXAMPLES))
 def test_the_examples_are_the_built_in_configs(env_id):
     path = ROOT / "examples" / EXAMPLES[env_id]
-    assert load_config_file(path) == config_for_env(BUILTIN[env_id]), (
+    assert load_config_file(path) == config_for_env(BUILTIN[env_id].spec), (
         f"regenerate: hacaudit config show {env_id} > examples/{EXAMPLES[env_id]}")
 
 

@@ -10,7 +10,9 @@ from rollouts import episode_return
 from hacaudit import run
 from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.envs.derive import complete_spec
-from hacaudit.envs.spec import PENDULUM, EnvSpec, builtin_spec, spec_for
+from hacaudit.envs.pendulum import PENDULUM
+from hacaudit.envs.registry import builtin_spec, spec_for
+from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
 from hacaudit.teachers import make_teacher
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from cli_helpers import invoke, one_line_error
 
-from hacaudit.envs.spec import spec_from_arg
+from hacaudit.envs.registry import spec_from_arg
 from hacaudit.errors import ConfigError
 from hacaudit.recording import LogReader
 

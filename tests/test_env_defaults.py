@@ -1,4 +1,4 @@
-"""Per-env defaults (config.ENV_DEFAULTS) and the LunarLander options they set."""
+"""Per-env defaults (each built-in env module's DEFAULTS) and the LunarLander options they set."""
 
 from __future__ import annotations
 
@@ -14,16 +14,15 @@ from typer.testing import CliRunner
 from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.agent.learner import Learner
 from hacaudit.algo.transitions import Window, bottom_transitions
-from hacaudit.config import (
-    ENV_DEFAULTS,
-    HACConfig,
-    LearnerConfig,
-    TrainConfig,
-    config_for_env,
-    config_from_data,
-    to_dict,
-)
-from hacaudit.envs.spec import BUILTIN, LUNAR_LANDER, MOUNTAIN_CAR, PENDULUM, EnvSpec
+from hacaudit.config import HACConfig, LearnerConfig, TrainConfig, config_for_env
+from hacaudit.config_data import to_dict
+from hacaudit.config_files import config_from_data
+from hacaudit.envs import lunar_lander, pendulum
+from hacaudit.envs.lunar_lander import LUNAR_LANDER
+from hacaudit.envs.mountain_car import MOUNTAIN_CAR
+from hacaudit.envs.pendulum import PENDULUM
+from hacaudit.envs.registry import BUILTIN
+from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
 from hacaudit.events import Actor, GoalOutcome, RunEnded, RunStarted
 from hacaudit.recording import LogReader
@@ -37,9 +36,8 @@ runner = CliRunner()
 
 
 def test_every_entry_names_a_built_in_env_and_real_keys():
-    for env_id in ENV_DEFAULTS:
-        assert env_id in BUILTIN
-        config_for_env(BUILTIN[env_id])  # unknown keys or bad values would raise
+    for env in BUILTIN.values():
+        config_for_env(env.spec)  # unknown keys or bad values would raise
 
 
 def test_mountain_car_keeps_the_plain_defaults():
@@ -48,7 +46,7 @@ def test_mountain_car_keeps_the_plain_defaults():
 
 def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():
     cfg = config_for_env(LUNAR_LANDER)
-    want = ENV_DEFAULTS["LunarLander-v3"]
+    want = lunar_lander.DEFAULTS
     assert cfg.env == LUNAR_LANDER
     assert cfg.hac.H == want["hac"]["H"] and cfg.hac.teacher_prob == want["hac"]["teacher_prob"]
     plain = to_dict(TrainConfig(env=LUNAR_LANDER))
@@ -59,7 +57,7 @@ def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():
 
 def test_pendulum_gets_its_defaults_and_a_solved_return():
     cfg = config_for_env(PENDULUM)
-    want = ENV_DEFAULTS["Pendulum-v1"]
+    want = pendulum.DEFAULTS
     assert math.isfinite(cfg.env.solved_return) and cfg.env.solved_return == PENDULUM.solved_return
     assert cfg.hac.H == want["hac"]["H"] and cfg.hac.teacher_prob == want["hac"]["teacher_prob"]
     assert cfg.hac.top.bc_weight > 0 and cfg.hac.bottom.bc_weight > 0
@@ -77,9 +75,9 @@ def test_config_show_prints_pendulums_defaults():
     assert r.exit_code == 0, r.output
     data = tomllib.loads(r.stdout)
     assert data["env"]["solved_return"] == PENDULUM.solved_return
-    assert data["hac"]["H"] == ENV_DEFAULTS["Pendulum-v1"]["hac"]["H"]
-    assert data["hac"]["top"]["bc_weight"] == ENV_DEFAULTS["Pendulum-v1"]["hac"]["top"]["bc_weight"]
-    assert data["eval"]["min_reach_rate"] == ENV_DEFAULTS["Pendulum-v1"]["eval"]["min_reach_rate"]
+    assert data["hac"]["H"] == pendulum.DEFAULTS["hac"]["H"]
+    assert data["hac"]["top"]["bc_weight"] == pendulum.DEFAULTS["hac"]["top"]["bc_weight"]
+    assert data["eval"]["min_reach_rate"] == pendulum.DEFAULTS["eval"]["min_reach_rate"]
     assert config_from_data(data) == config_for_env(PENDULUM)
 
 
@@ -109,7 +107,7 @@ def test_an_entry_point_env_with_a_built_in_name_gets_no_defaults():
 def test_a_config_file_naming_the_env_starts_from_its_defaults_and_wins():
     cfg = config_from_data({"env": {"env_id": "LunarLanderContinuous-v3"}, "hac": {"H": 30}})
     assert cfg.hac.H == 30  # the file's own key
-    assert cfg.hac.teacher_prob == ENV_DEFAULTS["LunarLander-v3"]["hac"]["teacher_prob"]
+    assert cfg.hac.teacher_prob == lunar_lander.DEFAULTS["hac"]["teacher_prob"]
     assert config_from_data({"env": {"env_id": "LunarLander-v3"}}) == config_for_env(LUNAR_LANDER)
     assert config_from_data({}) == TrainConfig()
 
@@ -117,7 +115,7 @@ def test_a_config_file_naming_the_env_starts_from_its_defaults_and_wins():
 def test_config_show_prints_the_defaults():
     r = runner.invoke(app, ["config", "show", "LunarLander-v3"])
     assert r.exit_code == 0, r.output
-    assert f"H = {ENV_DEFAULTS['LunarLander-v3']['hac']['H']}" in r.stdout
+    assert f"H = {lunar_lander.DEFAULTS['hac']['H']}" in r.stdout
     assert config_from_data(tomllib.loads(r.stdout)) == config_for_env(LUNAR_LANDER)
 
 

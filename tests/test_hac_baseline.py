@@ -17,7 +17,8 @@ from hacaudit.algo.names import algorithm_name, with_algorithm
 from hacaudit.algo.transitions import Window, bottom_transitions, window_reached
 from hacaudit.config import EvalConfig, PlanConfig, TrainConfig
 from hacaudit.envs.goals import goal_reached, reward_met
-from hacaudit.envs.spec import MOUNTAIN_CAR, PENDULUM
+from hacaudit.envs.mountain_car import MOUNTAIN_CAR
+from hacaudit.envs.pendulum import PENDULUM
 from hacaudit.errors import ConfigError
 from hacaudit.events import (
     EvalResult,

@@ -4,7 +4,9 @@
   recording, the audit, the viewer or the command layer: they emit events and do no I/O;
 * nothing under ``hacaudit/`` imports the command layer (``hacaudit_cli``);
 * the audit never imports torch, the agent or checkpoints, except its sensitivity probe,
-  which must run the policy.
+  which must run the policy;
+* the env modules import neither config nor the viewer (both read them), and no module
+  outside ``hacaudit/envs/`` writes a built-in env's id: they look it up in the registry.
 """
 
 from __future__ import annotations
@@ -72,3 +74,29 @@ def test_the_library_never_imports_the_command_layer(module):
 def test_the_audit_reads_logs_without_torch(module):
     bad = sorted(i for i in MODULES[module] if within(i, AUDIT_MAY_NOT))
     assert not bad, f"{module} imports {bad}"
+
+
+# --------------------------------------------------------------------------- envs
+ENVS_MAY_NOT = ("hacaudit.config", "hacaudit.config_data", "hacaudit.config_files", "hacaudit.viz")
+
+
+@pytest.mark.parametrize("module", [m for m in MODULES if within(m, ("hacaudit.envs",))])
+def test_envs_hold_data_not_the_rooms_that_read_it(module):
+    """The env modules describe an env (its scene as plain data): config and viz read them."""
+    bad = sorted(i for i in MODULES[module] if within(i, ENVS_MAY_NOT))
+    assert not bad, f"{module} imports {bad}"
+
+
+def test_no_env_id_is_written_outside_the_env_modules():
+    """Config, teachers and viewer look an env up in the registry; none names one."""
+    from hacaudit.envs.registry import ALIASES, BUILTIN
+
+    ids = set(BUILTIN) | set(ALIASES)
+    found = []
+    for path in sorted(ROOT.rglob("*.py")):
+        if within(module_name(path), ("hacaudit.envs",)):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and node.value in ids:
+                found.append(f"{module_name(path)}:{node.lineno} {node.value!r}")
+    assert not found, found

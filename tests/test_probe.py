@@ -22,7 +22,7 @@ from hacaudit.audit.probe import companion_path, parse_noise_scales, probe, rese
 from hacaudit.checkpoint import save_checkpoint
 from hacaudit.config import TrainConfig
 from hacaudit.envs.goals import goal_distance
-from hacaudit.envs.spec import MOUNTAIN_CAR
+from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.errors import ConfigError, LogError, OutputExistsError
 from hacaudit.events import EnvStep, ProbeResult, RunStarted
 from hacaudit.explain import explain_state

@@ -289,7 +289,7 @@ def test_a_sweep_of_a_built_in_env_uses_its_per_env_defaults(tmp_path, monkeypat
     """hacaudit sweep --env LunarLander-v3 trains what hacaudit train --env LunarLander-v3 trains."""
     import hacaudit.sweep as sweep_module
     from hacaudit.config import config_for_env
-    from hacaudit.envs.spec import spec_for
+    from hacaudit.envs.registry import spec_for
 
     planned = []
     monkeypatch.setattr(sweep_module, "run_sweep", lambda runs, **kw: planned.extend(runs) or [])

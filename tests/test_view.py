@@ -29,6 +29,8 @@ from hacaudit import run
 from hacaudit.algo.hac_general import TrainProgress
 from hacaudit.checkpoint import save_checkpoint
 from hacaudit.config import TrainConfig
+from hacaudit.envs.lunar_lander import LANDER
+from hacaudit.envs.mountain_car import hill
 from hacaudit.errors import ConfigError
 from hacaudit.events import (
     Actor,
@@ -45,7 +47,6 @@ from hacaudit.events import (
 )
 from hacaudit.recording import LogReader, McapRecorder
 from hacaudit.viz import convert_log, new_recording, parse_episodes
-from hacaudit.viz.scenes import hill, lander_outlines
 from hacaudit.viz.send import AGENT_GOAL, MISSED, REACHED, TEACHER_GOAL, plan_colors
 
 rr = pytest.importorskip("rerun", reason="pip install 'hacaudit[rerun]'")  # in the dev extra
@@ -428,7 +429,7 @@ def test_lunar_lander_scene(tmp_path):
         # the hull's bottom edge (points 2 -> 3), back in world proportions, is at the angle
         d = (hull[3] - hull[2]) * np.array([10.0, 20.0 / 3.0])
         assert np.arctan2(d[1], d[0]) == pytest.approx(s[4], abs=1e-5)
-        np.testing.assert_allclose(hull, lander_outlines(s[:1], s[1:2], s[4:5])[0, :7], rtol=1e-5)
+        np.testing.assert_allclose(hull, LANDER.outlines(np.asarray(s)[None])["hull"][0, 0], rtol=1e-5)
         legs = rrd.at("/scene/world/lander/legs", "LineStrips2D:strips", t)
         assert len(legs) == 2
     # every goal dim of LunarLander is a series too

@@ -7,16 +7,10 @@ from collections.abc import Callable
 import numpy as np
 
 from hacaudit.envs.entry_points import load_object
+from hacaudit.envs.registry import builtin
 from hacaudit.errors import ConfigError
-from hacaudit.teachers.heuristics import LunarLanderHeuristic, MountainCarPump, PendulumSwingUp
 
 Teacher = Callable[[np.ndarray], np.ndarray]
-
-_HEURISTICS: dict[str, Callable[[object], Teacher]] = {
-    "MountainCarContinuous-v0": lambda env: MountainCarPump(),
-    "LunarLander-v3": lambda env: LunarLanderHeuristic(env),
-    "Pendulum-v1": lambda env: PendulumSwingUp(env),
-}
 
 SPECS = "heuristic, none or module:callable (or sb3:PATH.zip)"
 
@@ -25,7 +19,7 @@ def make_teacher(name: str, env_id: str, env, warn: Callable[[str], None] | None
     """The teacher called ``name`` for ``env``.
 
     * ``"none"``: no teacher;
-    * ``"heuristic"``: the env's built-in teacher;
+    * ``"heuristic"``: the built-in env's own teacher (its module under ``hacaudit/envs/``);
     * ``"module:callable"``: a function taking an observation, an object with
       ``__call__(obs)``, or a class (instantiated with no argument) whose
       instances are such callables;
@@ -37,13 +31,13 @@ def make_teacher(name: str, env_id: str, env, warn: Callable[[str], None] | None
     if name == "none":
         return None
     if name == "heuristic":
-        try:
-            return _HEURISTICS[env_id](env)
-        except KeyError:
+        known = builtin(env_id)
+        if known is None or known.teacher is None:
             raise ConfigError(
                 f"no built-in heuristic teacher for {env_id!r}; use --teacher none, module:callable "
                 "or sb3:PATH.zip"
-            ) from None
+            )
+        return known.teacher(env)
     if name.startswith("sb3:"):
         from hacaudit.teachers.sb3 import load_sb3_teacher
 

@@ -5,14 +5,16 @@
   here calls ``rr.init`` or touches a global recording).
 * :class:`RerunSink` streams a live run the same way (``hacaudit eval --rerun``).
 * :mod:`hacaudit.viz.layout` declares the entity paths and the blueprint as data;
-  :mod:`hacaudit.viz.scenes` the env pictures; :mod:`hacaudit.viz.send` what is drawn.
+  :mod:`hacaudit.viz.scenes` picks an env's pictures (declared as data by its
+  module under ``hacaudit/envs/``); :mod:`hacaudit.viz.send` what is drawn.
 
 rerun-sdk is a dependency of hacaudit. This package still imports without it
 (a broken or hand-made environment), and the functions that need it raise
 :class:`RerunMissing` with the install command.
 """
 
-from hacaudit.viz.collect import Collector, Columns, parse_episodes
+from hacaudit.viz.collect import Collector, parse_episodes
+from hacaudit.viz.columns import Columns
 from hacaudit.viz.convert import (
     APPLICATION_ID,
     INSTALL_HINT,
@@ -25,7 +27,7 @@ from hacaudit.viz.convert import (
     recording_id,
 )
 from hacaudit.viz.live import RerunSink, grpc_url, target_sink
-from hacaudit.viz.scenes import Scene, scene_for
+from hacaudit.viz.scenes import scene_for
 
 __all__ = [
     "APPLICATION_ID",
@@ -34,7 +36,6 @@ __all__ = [
     "Columns",
     "RerunMissing",
     "RerunSink",
-    "Scene",
     "ViewResult",
     "blueprint_for",
     "convert_log",

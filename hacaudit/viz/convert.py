@@ -8,12 +8,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hacaudit.envs.scene import Scene
 from hacaudit.errors import HacauditError
 from hacaudit.events import RunStarted
 from hacaudit.recording.reader import LogReader, check_episodes
 from hacaudit.viz.collect import VIEW_TOPICS, Collector, parse_episodes
 from hacaudit.viz.layout import layout, to_blueprint
-from hacaudit.viz.scenes import Scene, scene_for
+from hacaudit.viz.scenes import scene_for
 from hacaudit.viz.send import Sender
 
 #: Application id of every hacaudit recording.

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Union
 
-from hacaudit.viz.scenes import Scene
+from hacaudit.envs.scene import Scene
 
 # --------------------------------------------------------------------------- entity paths
 REWARD = "/plots/reward"
@@ -27,7 +27,7 @@ DIMS = "/dims"  #: /dims/<name>/{state,goal,low,high}
 EVENTS = "/events"
 RUN_INFO = "/run"
 
-#: Entities under each plane's ``world`` (see :class:`hacaudit.viz.scenes.Plane`).
+#: Entities under each plane's ``world`` (see :class:`hacaudit.envs.scene.Plane`).
 GOAL = "goal"
 GOAL_LABEL = "goal/label"  #: who proposed the goal and its desired minimum reward
 PLAN = "plan"

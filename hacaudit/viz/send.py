@@ -1,4 +1,4 @@
-"""Send :class:`~hacaudit.viz.collect.Columns` into an ``rr.RecordingStream``.
+"""Send :class:`~hacaudit.viz.columns.Columns` into an ``rr.RecordingStream``.
 
 Everything that varies over time goes through ``send_columns`` (one call per entity
 and batch, never a per-step ``log``); only the static parts (the hill, the ground,
@@ -31,19 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from hacaudit.envs.scene import Box, Plane, Scene
 from hacaudit.events import Actor, RunStarted
 from hacaudit.viz import layout as L
-from hacaudit.viz.collect import Columns, ragged_indices
-from hacaudit.viz.scenes import (
-    LL_GROUND_Y,
-    LL_PAD_X,
-    MC_FLAG_X,
-    MC_X,
-    Plane,
-    Scene,
-    hill,
-    lander_outlines,
-)
+from hacaudit.viz.columns import Columns, ragged_indices
 
 
 def rgba(r: int, g: int, b: int, a: int = 255) -> int:
@@ -63,6 +54,8 @@ TRAJECTORY = rgba(110, 160, 255, 200)
 GROUND = rgba(160, 125, 85)
 GUIDE = rgba(90, 90, 90)
 PAD = rgba(245, 200, 20)
+#: The colors a scene's decorations name by role.
+PALETTE = {"ground": GROUND, "guide": GUIDE, "pad": PAD}
 
 
 #: Plan goals get PLAN_SHADES shades of green (goals beyond get the darkest), the same
@@ -138,46 +131,27 @@ class Sender:
                 self._static(f"{w}/{L.GOAL_LABEL}", rr.Points2D.from_fields(
                     radii=ui(0.5), draw_order=31.0, show_labels=True))
             self._static(f"{w}/{p.agent}", rr.Points2D.from_fields(radii=ui(7.0), draw_order=40.0))
-        if self.scene.name == "mountain_car":
-            self._mountain_car_static()
-        elif self.scene.name == "lunar_lander":
-            self._lunar_lander_static()
+        self._decorations()
         self._series_styles()
         self._static(L.RUN_INFO, rr.TextDocument(_run_text(meta, source), media_type="text/markdown"))
 
-    def _mountain_car_static(self) -> None:
+    def _decorations(self) -> None:
+        """The scene's fixed parts, then the static styles of its bodies' outlines."""
         rr = self.rr
         ui = rr.Radius.ui_points
-        x = np.linspace(MC_X[0], MC_X[1], 200)
-        self._static("/hill/world/ground", rr.LineStrips2D(
-            [np.column_stack([x, hill(x)])], colors=[GROUND], radii=ui(2.5), draw_order=5.0))
-        top = float(hill(MC_FLAG_X))
-        self._static("/hill/world/flag", rr.LineStrips2D(
-            [[[MC_FLAG_X, top], [MC_FLAG_X, top + 0.12]],
-             [[MC_FLAG_X, top + 0.12], [MC_FLAG_X + 0.06, top + 0.10], [MC_FLAG_X, top + 0.08]]],
-            colors=[PAD], radii=ui(1.5)))
-        self._static("/phase/world/bounds", rr.Boxes2D(
-            mins=[[MC_X[0], -0.07]], sizes=[[MC_X[1] - MC_X[0], 0.14]], colors=[GUIDE],
-            radii=ui(1.0)))
-        self._static("/phase/world/axes", rr.LineStrips2D(
-            [[[MC_X[0], 0.0], [MC_X[1], 0.0]], [[MC_FLAG_X, -0.07], [MC_FLAG_X, 0.07]]],
-            colors=[GUIDE, PAD], radii=ui(0.8)))
-
-    def _lunar_lander_static(self) -> None:
-        rr = self.rr
-        ui = rr.Radius.ui_points
-        y = LL_GROUND_Y
-        self._static("/scene/world/ground", rr.LineStrips2D(
-            [[[-1.0, y], [1.0, y]]], colors=[GROUND], radii=ui(2.0), draw_order=5.0,
-            labels=["ground (drawn flat: the log holds no terrain)"], show_labels=False))
-        a, b = LL_PAD_X
-        self._static("/scene/world/pad", rr.LineStrips2D(
-            [[[a, y], [b, y]], [[a, y], [a, y + 0.25]], [[b, y], [b, y + 0.25]]],
-            colors=[PAD], radii=ui(2.5)))
-        self._static("/scene/world/lander/hull", rr.LineStrips2D.from_fields(
-            radii=ui(1.5), draw_order=35.0))
-        self._static("/scene/world/lander/legs", rr.LineStrips2D.from_fields(
-            radii=ui(1.5), draw_order=35.0))
+        for d in self.scene.decorations:
+            if isinstance(d, Box):
+                self._static(d.path, rr.Boxes2D(mins=[list(d.min)], sizes=[list(d.size)],
+                                                colors=[PALETTE[d.color]], radii=ui(d.radius)))
+                continue
+            self._static(d.path, rr.LineStrips2D(
+                list(d.strips), colors=[PALETTE[c] for c in d.colors], radii=ui(d.radius),
+                draw_order=d.draw_order, labels=None if d.label is None else [d.label],
+                show_labels=None if d.label is None else False))
+        for body in self.scene.bodies:
+            for name, _ in body.parts:
+                self._static(f"{body.path}/{name}", rr.LineStrips2D.from_fields(
+                    radii=ui(body.radius), draw_order=body.draw_order))
 
     def _series_styles(self) -> None:
         rr = self.rr
@@ -211,8 +185,8 @@ class Sender:
         ng = c.next_state[:, gd] if c.n_steps else np.zeros((0, len(gd)))
         for p in self.scene.planes:
             self._plane(p, c, sg, ng)
-        if self.scene.name == "lunar_lander" and c.n_steps:
-            self._lander(c)
+        if self.scene.bodies and c.n_steps:
+            self._bodies(c)
         self._plots(c, ng)
         self._dims(c, sg)
         self._events(c)
@@ -268,15 +242,17 @@ class Sender:
             self._send(f"{w}/{L.OUTCOMES}", c.out_step, c.out_episode, rr.Points2D.columns(
                 positions=pos, colors=colors).partition(lengths))
 
-    def _lander(self, c: Columns) -> None:
+    def _bodies(self, c: Columns) -> None:
         rr = self.rr
-        shapes = lander_outlines(c.state[:, 0], c.state[:, 1], c.state[:, 4])
         colors = ACTOR_COLORS[np.clip(c.actor, 0, 2)]
-        self._send("/scene/world/lander/hull", c.step, c.episode, rr.LineStrips2D.columns(
-            strips=shapes[:, :7], colors=colors))
-        legs = shapes[:, 7:].reshape(-1, 2, 2)  # left, right per step
-        self._send("/scene/world/lander/legs", c.step, c.episode, rr.LineStrips2D.columns(
-            strips=legs, colors=np.repeat(colors, 2)).partition(np.full(c.n_steps, 2)))
+        for body in self.scene.bodies:
+            for name, pts in body.outlines(c.state).items():
+                n_lines = pts.shape[1]
+                cols = (rr.LineStrips2D.columns(strips=pts[:, 0], colors=colors) if n_lines == 1
+                        else rr.LineStrips2D.columns(
+                            strips=pts.reshape(-1, *pts.shape[2:]), colors=np.repeat(colors, n_lines)
+                        ).partition(np.full(c.n_steps, n_lines)))
+                self._send(f"{body.path}/{name}", c.step, c.episode, cols)
 
     def _plots(self, c: Columns, ng: np.ndarray) -> None:
         rr = self.rr

@@ -1,0 +1,132 @@
+"""LunarLander-v3 (continuous): its goal space, training defaults, teacher and picture."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hacaudit.envs.builtin import BuiltinEnv
+from hacaudit.envs.scene import Body, Lines, Plane, Scene
+from hacaudit.envs.spec import EnvSpec
+
+# The paper's thresholds, but a goal box around the states a flight visits (x beyond +-1
+# ends the episode; the heuristic teacher's states lie well inside, and 99% of a learning
+# agent's). The paper's box, [-2,-5,-3,-3,-5,-5,0,0]..[2,5,3,3,5,5,1,1], is 3-6x wider in y
+# and the velocities: a goal's y then has to be given to 1/50 of its range, which the top
+# level does not learn (measured: y and vy were the dims its goals missed most).
+LUNAR_LANDER = EnvSpec(
+    env_id="LunarLander-v3",
+    env_kwargs={"continuous": True},
+    goal_dims=(0, 1, 2, 3, 4, 5, 6, 7),
+    goal_low=(-1.0, -0.2, -2.0, -2.0, -1.5, -2.0, 0.0, 0.0),
+    goal_high=(1.0, 1.6, 2.0, 1.0, 1.5, 2.0, 1.0, 1.0),
+    thresholds=(0.2, 0.1, 0.2, 0.1, 0.3, 0.5, 1.0, 1.0),
+    # Desired rewards for goals of H = 10 steps (DEFAULTS below): the teacher's windows
+    # collect -19..+36 (5-95%: -14..+36), a crash about -100 and a landing +100, so goals
+    # ask for -200..+100. The paper's [-1000, 200] (for H = 40) left the top level asking
+    # for up to +200 in 10 steps, and 27% of its goals missed on the reward alone.
+    reward_low=-200.0,
+    reward_high=100.0,
+    reward_scale=0.01,
+    solved_return=200.0,
+    end_goal=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
+    # landed: both legs down, low, slow and level (the env ends an episode once the lander
+    # comes to rest)
+    terminal_low=(-1.0, -0.2, -0.1, -0.1, -0.2, -0.5, 0.5, 0.5),
+    terminal_high=(1.0, 0.2, 0.1, 0.1, 0.2, 0.5, 1.0, 1.0),
+    rest_dims=(2, 3, 5),  # the velocities and the angular velocity
+)
+
+# benchmarks/bench_train.py --env LunarLander-v3: the paper's teacher probability and
+# subgoal penalty (FACTS.md), and what learning needed on top of them:
+# - bottom_terminal_reward: a crash ends the episode; at -1 it was the bottom level's
+#   cheapest way out of -1 per step, and it learnt to crash within ~100 steps.
+# - state_half_width / goal_offset_thresholds: the observation box is +-10 for the
+#   velocities (seen: +-1), and goal offsets in goal-box units put a y threshold at 0.02.
+# - bc_weight at both levels: cloning the teacher's actions and the goals it reached.
+#   Without it (H = 40), no agent goal was reached in 40k steps; with cloning at the
+#   bottom level only, none in 87k. At the top level 5: at 1 the
+#   Q term pulled the goals' desired reward well above what 10 steps collect.
+# - 2x256 networks (the paper's size): with 2x64 the goals' y and vy were too coarse
+#   for 85% reach on some seeds.
+# - H = 10, not the paper's 40: goals 10 steps ahead are predicted within the thresholds
+#   (40 steps ahead: reach 0% in training); the teacher then acts for 8-10 steps.
+# - min_reach_rate 0.85: the issue's bar (the paper's agent: 74% mean; its shipped
+#   checkpoint on LunarLander-v3: 61%).
+DEFAULTS = {
+    "max_env_steps": 1_000_000,
+    "hac": {
+        "H": 10,
+        "teacher_prob": 0.5,
+        "subgoal_penalty": -10.0,
+        "top_updates_per_goal": 2.0,
+        "bottom_terminal_reward": -10.0,
+        "state_half_width": [1.0, 1.0, 2.0, 2.0, 1.0, 2.0, 0.5, 0.5],
+        "goal_offset_thresholds": 10.0,
+        "top": {"bc_weight": 5.0, "hidden": [256, 256]},
+        "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
+    },
+    "eval": {"min_reach_rate": 0.85},
+}
+
+
+class LunarLanderHeuristic:
+    """gymnasium's own LunarLander heuristic, in its continuous-action form."""
+
+    def __init__(self, env):
+        from gymnasium.envs.box2d.lunar_lander import heuristic
+
+        self._heuristic = heuristic
+        self._env = env.unwrapped
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.asarray(self._heuristic(self._env, obs), dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- picture
+# gymnasium's LunarLander, in its pixel units: SCALE px per world unit, a viewport of
+# 600 x 400 px. Observation x = (pos.x - W/2) / (W/2); y = (pos.y - pad_y - 18/SCALE) / (H/2).
+_SCALE = 30.0
+HALF_W = 600.0 / _SCALE / 2  # world units per observation unit along x (10)
+HALF_H = 400.0 / _SCALE / 2  # ... along y (6.667)
+#: Observation y of the pad surface (and of the flat ground drawn: the log holds no terrain).
+GROUND_Y = -(18.0 / _SCALE) / HALF_H
+#: Observation x of the pad's ends.
+PAD_X = (-0.2, 0.2)
+# The lander's hull (px, body frame, y up), then its two legs as segments.
+_HULL = np.array([(-14, 17), (-17, 0), (-17, -10), (17, -10), (17, 0), (14, 17), (-14, 17)],
+                 dtype=np.float64)
+_LEGS = np.array([[(-12, -8), (-20, -18)], [(12, -8), (20, -18)]], dtype=np.float64)
+
+LANDER = Body(
+    path="/scene/world/lander",
+    state_cols=(0, 1, 4),  # x, y, angle
+    parts=(("hull", _HULL[None] / _SCALE), ("legs", _LEGS / _SCALE)),
+    half=(HALF_W, HALF_H),
+    radius=1.5,
+    draw_order=35.0,
+)
+
+
+def _decorations() -> tuple[Lines, ...]:
+    y = GROUND_Y
+    a, b = PAD_X
+    return (
+        Lines("/scene/world/ground", (np.array([[-1.0, y], [1.0, y]]),), ("ground",), 2.0,
+              draw_order=5.0, label="ground (drawn flat: the log holds no terrain)"),
+        Lines("/scene/world/pad", (np.array([[a, y], [b, y]]), np.array([[a, y], [a, y + 0.25]]),
+                                   np.array([[b, y], [b, y + 0.25]])), ("pad",), 2.5),
+    )
+
+
+SCENE = Scene(
+    "lunar_lander",
+    (Plane(path="/scene", title="lander (x, y)", x_col=0, y_col=1, half_cols=(0, 1),
+           scale=(HALF_W, -HALF_H), x_range=(-11.0, 11.0), y_range=(-10.5, 1.5),
+           agent="lander"),),
+    ("x", "y", "vx", "vy", "angle", "angular_velocity", "left_leg", "right_leg"),
+    decorations=_decorations(),
+    bodies=(LANDER,),
+)
+
+ENV = BuiltinEnv(spec=LUNAR_LANDER, aliases=("LunarLanderContinuous-v3",), defaults=DEFAULTS,
+                 teacher=LunarLanderHeuristic, scene=SCENE)
