@@ -1,9 +1,11 @@
 """Send :class:`~hacaudit.viz.columns.Columns` into an ``rr.RecordingStream``.
 
 Everything that varies over time goes through ``send_columns`` (one call per entity
-and batch, never a per-step ``log``); only the static parts (the hill, the ground,
-series styles, the run's description) are ``log(..., static=True)`` calls. Every row
-is on two timelines: ``step`` (the log's env-step clock) and ``episode``.
+and batch, never a per-step ``log``); only the static parts (the scene's decorations,
+such as the hill or the ground, series styles, the run's description) are
+``log(..., static=True)`` calls. Every row is on two timelines: ``step`` (the log's
+env-step clock) and ``episode``. The scene is the env's plain data
+(:mod:`hacaudit.envs.scene`); nothing here knows an env by name.
 
 What is drawn (entity paths in :mod:`hacaudit.viz.layout`), in each plane of the scene:
 
@@ -14,7 +16,9 @@ What is drawn (entity paths in :mod:`hacaudit.viz.layout`), in each plane of the
 * ``plan``: at each :class:`Plan`, its goals, progressively darker green;
 * ``trajectory``: the whole path of the episode, one line strip set at its first step;
 * ``outcomes``: where each goal of the episode so far ended, cyan if reached, magenta
-  if missed (one batch per :class:`GoalOutcome`, holding the episode's outcomes so far).
+  if missed (one batch per :class:`GoalOutcome`, holding the episode's outcomes so far);
+* each body of the scene (LunarLander's lander): its outline at each step, colored by
+  who acted.
 
 Plots: reward; reward collected since the goal was set vs the goal's desired minimum;
 the distance after the step to the goal in force (max over goal dims of
