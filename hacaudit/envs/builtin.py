@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,7 +20,7 @@ class BuiltinEnv:
     """The goal space, thresholds and scales (``spec.env_id`` is the registered gymnasium id)."""
     aliases: tuple[str, ...] = ()
     """Other ids that name this env (they resolve to ``spec.env_id``)."""
-    defaults: Mapping[str, Any] = field(default_factory=dict)
+    defaults: dict[str, Any] = field(default_factory=dict)
     """Settings that differ from the TrainConfig defaults for this env, as nested tables of
     config keys (like a config file's). They apply wherever a run of the env starts from
     its built-in config: ``hacaudit train --env ID``, ``hacaudit config show ID`` and a
