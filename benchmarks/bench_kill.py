@@ -35,9 +35,9 @@ import time
 from pathlib import Path
 
 from hacaudit.events import EpisodeSummary
+from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 from hacaudit.recording import LogReader
 from hacaudit.recording.compare import event_stream, first_difference
-from hacaudit.resume import RESUME_STATE, load_resume_state
 
 
 def hacaudit(*args: str) -> list[str]:

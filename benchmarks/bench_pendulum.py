@@ -28,7 +28,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from hacaudit import run
+from hacaudit import runs
 from hacaudit.config import TrainConfig, config_for_env, with_settings
 from hacaudit.envs.spec import PENDULUM
 from hacaudit.events import GoalOutcome, GoalProposed, RunStarted
@@ -106,7 +106,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = args.record or Path(tmp)
         goals = FinalEvalGoals()
-        outcome = run.train(cfg, out, record=args.record is not None, overwrite=True, final_eval=True,
+        outcome = runs.train(cfg, out, record=args.record is not None, overwrite=True, final_eval=True,
                             watchers=(goals,))
     wall = time.perf_counter() - t0
     p, ev = outcome.progress, outcome.final_eval

@@ -54,14 +54,14 @@ def target() -> None:
 def write_seeds(folder: Path) -> list[Path]:
     """Small real logs: the start of a training run and of an evaluation (zstd), and the
     training run's start uncompressed with its chunk CRCs zeroed."""
-    from hacaudit import run
+    from hacaudit import runs
     from hacaudit.config import EvalConfig, PlanConfig, TrainConfig
     from hacaudit.recording import LogReader, McapRecorder
 
     cfg = TrainConfig(seed=0, max_env_steps=120, eval=EvalConfig(episodes=1, every_episodes=1000),
                       plan=PlanConfig(every_train_steps=40))
-    run.train(cfg, folder / "run", final_eval=False, warn=None)
-    run.evaluate_checkpoint(folder / "run" / "checkpoint.pt", folder / "run" / "eval.mcap", episodes=1)
+    runs.train(cfg, folder / "run", final_eval=False, warn=None)
+    runs.evaluate_checkpoint(folder / "run" / "checkpoint.pt", folder / "run" / "eval.mcap", episodes=1)
     seeds = []
     for name, source, compression in (("train", "train.mcap", "zstd"), ("eval", "eval.mcap", "zstd"),
                                       ("plain", "train.mcap", "none")):

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import torch
 
-from hacaudit import run
-from hacaudit.checkpoint import load_checkpoint
+from hacaudit import runs
 from hacaudit.events import EvalResult
+from hacaudit.persist.checkpoint import load_checkpoint
 from hacaudit.recording import LogReader
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
@@ -30,12 +30,12 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     args = ap.parse_args()
     torch.set_num_threads(1)
-    print(f"held-out seeds {run.HELD_OUT_SEEDS:,} + i, {args.episodes} episodes; load {os.getloadavg()[0]:.2f}")
+    print(f"held-out seeds {runs.HELD_OUT_SEEDS:,} + i, {args.episodes} episodes; load {os.getloadavg()[0]:.2f}")
     for folder in sorted(p for p in SAMPLES.iterdir() if (p / "checkpoint.pt").is_file()):
         cfg, _ = load_checkpoint(folder / "checkpoint.pt")
         logged = [e for e in LogReader(folder / "eval.mcap").events(EvalResult)][-1]
-        held = run.evaluate_checkpoint(folder / "checkpoint.pt", None, episodes=args.episodes, record=False,
-                                       plans=False, seed_offset=run.HELD_OUT_SEEDS)
+        held = runs.evaluate_checkpoint(folder / "checkpoint.pt", None, episodes=args.episodes, record=False,
+                                       plans=False, seed_offset=runs.HELD_OUT_SEEDS)
         print(f"{folder.name:<12} logged ({logged.episodes} ep., seeds {cfg.eval.seed_offset:,} + i): return "
               f"{logged.mean_return:8.2f} ± {logged.std_return:6.2f}, goal reach {logged.mean_reach_rate:6.1%}")
         print(f"{'':<12} held out ({held.episodes} ep.):                  return "

@@ -19,7 +19,7 @@ from hacaudit.audit.curves import learning_curves, plot_curves
 from hacaudit.audit.results import results_markdown
 from hacaudit.audit.runs import find_runs, summarize_run
 from hacaudit.errors import HacauditError
-from hacaudit.sweep import env_slug
+from hacaudit.runs.folders import env_slug
 
 
 def make_results(sweeps: list[Path], out: Path, command: str = "") -> list[Path]:

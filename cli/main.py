@@ -88,9 +88,10 @@ def train(
     """
 
     def body():
-        from hacaudit import run
+        from hacaudit import runs as run
         from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
         from hacaudit.envs.spec import spec_from_arg as spec_for
+        from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 
         if resume is not None:
             given = [name for name, v in (
@@ -104,7 +105,7 @@ def train(
                                   f"leave out {', '.join(given)}")
             if not resume.is_dir():
                 raise ConfigError(f"--resume {resume}: not a run folder")
-            cfg, _ = run.load_resume_state(resume / run.RESUME_STATE)
+            cfg, _ = load_resume_state(resume / RESUME_STATE)
             folder, record = resume, True
         else:
             changes = {}
@@ -115,7 +116,7 @@ def train(
             else:  # the built-in config of the env, its per-env defaults included
                 cfg = config_for_env(spec_for(env)) if env is not None else TrainConfig()
             if algo is not None:
-                from hacaudit.algo.names import with_algorithm
+                from hacaudit.algo.registry import with_algorithm
 
                 cfg = with_algorithm(dataclasses.replace(cfg, **changes), algo)
                 changes = {}
@@ -189,7 +190,7 @@ def _warn(message: str) -> None:
 def _tensorboard_sink(folder: Path | None):
     if folder is None:
         return None
-    from hacaudit.tensorboard import TensorBoardSink
+    from hacaudit.sinks.tensorboard import TensorBoardSink
 
     return TensorBoardSink(folder)
 
@@ -216,7 +217,7 @@ def config_show(
     """
 
     def body():
-        from hacaudit import run
+        from hacaudit import runs as run
         from hacaudit.config import to_toml
 
         factory = entry_point
@@ -255,7 +256,7 @@ def eval_cmd(
     """
 
     def body():
-        from hacaudit import run
+        from hacaudit import runs as run
 
         watchers = () if quiet else (_progress(episodes, "eval", per_episode=True),)
         if rerun_to:
@@ -290,7 +291,7 @@ def explain(
     def body():
         import json
 
-        from hacaudit.explain import explain_state, parse_state
+        from hacaudit.runs.explanation import explain_state, parse_state
 
         plan, cfg = explain_state(checkpoint, parse_state(state), goals, stop_when_stable=not no_stop)
         dims = list(cfg.env.goal_dims)

@@ -1,6 +1,6 @@
 """Sweep and curves commands: registered on the main app by ``register``.
 
-Thin wrappers over :mod:`hacaudit.sweep` and :mod:`hacaudit.audit.curves`.
+Thin wrappers over :mod:`hacaudit.runs.sweep` and :mod:`hacaudit.audit.curves`.
 """
 
 from __future__ import annotations
@@ -92,11 +92,12 @@ def sweep_cmd(
     def body():
         import dataclasses
 
-        from hacaudit import run, sweep
-        from hacaudit.algo.names import parse_algorithms
+        from hacaudit import runs as run
+        from hacaudit.algo.registry import parse_algorithms
         from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
         from hacaudit.envs.spec import spec_from_arg as spec_for
         from hacaudit.errors import ConfigError
+        from hacaudit.runs import sweep
 
         if seeds <= 0:
             raise ConfigError(f"--seeds must be positive, not {seeds}")

@@ -20,10 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hacaudit.algo.registry import trainers
 from hacaudit.envs.spec import BUILTIN, MOUNTAIN_CAR, EnvSpec
 from hacaudit.errors import ConfigError
-
-ALGOS = ("hac-general", "hac")  #: values of TrainConfig.algo
 
 
 @dataclass(frozen=True)
@@ -213,9 +212,11 @@ class TrainConfig:
     """Training episodes between the resume states written to resume.pt, from which
     ``hacaudit train --resume`` continues a killed run exactly (0 = never)."""
     algo: str = "hac-general"
-    """"hac-general" (goals are a state and a minimum reward; the teacher is its own switch)
-    or "hac" (the original HAC baseline: state-only goals, the top level given env.end_goal,
-    reward -1 per step, env reward ignored; no teacher)."""
+    """The trainer (:mod:`hacaudit.algo.registry`), not an algorithm name: "hac-general" (goals
+    are a state and a minimum reward; the teacher is its own switch) or "hac" (the original HAC
+    baseline: state-only goals, the top level given env.end_goal, reward -1 per step, env reward
+    ignored; no teacher). The algorithm names (hac-general-teacher, hac-general, hac) combine it
+    with the teacher."""
 
     def __post_init__(self) -> None:
         _positive(self, "max_env_steps", "torch_threads")
@@ -223,8 +224,8 @@ class TrainConfig:
             raise ConfigError("max_wall_s must be positive")
         if self.resume_every_episodes < 0:
             raise ConfigError("resume_every_episodes must be 0 (never) or positive")
-        if self.algo not in ALGOS:
-            raise ConfigError(f"algo must be one of {', '.join(ALGOS)}, not {self.algo!r}")
+        if self.algo not in trainers():
+            raise ConfigError(f"algo must be one of {', '.join(trainers())}, not {self.algo!r}")
         if self.algo == "hac":
             if self.teacher_enabled:
                 raise ConfigError(f"algo 'hac' trains without a teacher; set teacher = \"none\" (not {self.teacher!r})")

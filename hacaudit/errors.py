@@ -31,7 +31,7 @@ class RecordingError(HacauditError, OSError):
 class CheckpointError(HacauditError):
     """A file that is not a hacaudit checkpoint, or one of an unknown version.
 
-    Defined here, not in :mod:`hacaudit.checkpoint`, so that the command layer can map
+    Defined here, not in :mod:`hacaudit.persist.checkpoint`, so that the command layer can map
     it to an exit code without importing torch.
     """
 

@@ -35,23 +35,23 @@ LUNAR_LANDER = dict(env="LunarLander-v3", folder="lunarlander", seed=0, eval_epi
 
 def make(spec: dict, out_root: Path, keep_train_log: bool, steps: int | None = None) -> dict:
     """Train ``spec['env']`` on its built-in config; keep the checkpoint and the logs asked for."""
-    from hacaudit import run
+    from hacaudit import runs
 
-    cfg = dataclasses.replace(run.starting_config(spec["env"]), seed=spec["seed"])
+    cfg = dataclasses.replace(runs.starting_config(spec["env"]), seed=spec["seed"])
     if steps is not None:
         cfg = dataclasses.replace(cfg, max_env_steps=steps)
     folder = out_root / spec["folder"]
     with tempfile.TemporaryDirectory() as tmp:
-        outcome = run.train(cfg, Path(tmp), overwrite=True, final_eval=False)
+        outcome = runs.train(cfg, Path(tmp), overwrite=True, final_eval=False)
         if outcome.fault or outcome.interrupted:
             raise SystemExit(f"error: training {spec['env']} stopped: {outcome.fault or 'interrupted'}")
         if folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
-        shutil.copy(outcome.checkpoint, folder / run.CHECKPOINT)
+        shutil.copy(outcome.checkpoint, folder / runs.CHECKPOINT)
         if keep_train_log:
-            shutil.copy(Path(tmp) / run.TRAIN_LOG, folder / run.TRAIN_LOG)
-    result = run.evaluate_checkpoint(folder / run.CHECKPOINT, folder / run.EVAL_LOG,
+            shutil.copy(Path(tmp) / runs.TRAIN_LOG, folder / runs.TRAIN_LOG)
+    result = runs.evaluate_checkpoint(folder / runs.CHECKPOINT, folder / runs.EVAL_LOG,
                                      episodes=spec["eval_episodes"], overwrite=True)
     p = outcome.progress
     return dict(env=spec["env"], folder=spec["folder"], seed=cfg.seed, steps=p.env_steps, budget=cfg.max_env_steps,
@@ -61,9 +61,9 @@ def make(spec: dict, out_root: Path, keep_train_log: bool, steps: int | None = N
 
 def describe(folder: Path) -> str:
     """A README line about one sample folder, read from its files."""
-    from hacaudit.algo.names import algorithm_name
-    from hacaudit.checkpoint import load_checkpoint
+    from hacaudit.algo.registry import algorithm_name
     from hacaudit.events import EvalResult
+    from hacaudit.persist.checkpoint import load_checkpoint
     from hacaudit.recording import LogReader
 
     cfg, state = load_checkpoint(folder / "checkpoint.pt")

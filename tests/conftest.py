@@ -22,8 +22,8 @@ import pytest
 
 @dataclasses.dataclass(frozen=True)
 class ShortRun:
-    cfg: object  #: the TrainConfig given to hacaudit.run.train
-    outcome: object  #: hacaudit.run.TrainOutcome
+    cfg: object  #: the TrainConfig given to hacaudit.runs.train
+    outcome: object  #: hacaudit.runs.TrainOutcome
 
     @property
     def folder(self) -> Path:
@@ -46,9 +46,9 @@ def short_config():
 
 @pytest.fixture(scope="session")
 def short_run(tmp_path_factory) -> ShortRun:
-    from hacaudit import run
+    from hacaudit import runs
 
     cfg = short_config()
-    outcome = run.train(cfg, tmp_path_factory.mktemp("short_run") / "run", final_eval=True)
+    outcome = runs.train(cfg, tmp_path_factory.mktemp("short_run") / "run", final_eval=True)
     return ShortRun(cfg, outcome)
 

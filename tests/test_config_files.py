@@ -8,9 +8,9 @@ import pytest
 from cli_helpers import invoke, one_line_error
 from typer.testing import CliRunner
 
-from hacaudit.checkpoint import load_checkpoint
 from hacaudit.config import TrainConfig, config_for_env, config_from_data, load_config_file, to_toml
 from hacaudit.envs.spec import BUILTIN, LUNAR_LANDER, PENDULUM
+from hacaudit.persist.checkpoint import load_checkpoint
 
 try:
     import tomllib

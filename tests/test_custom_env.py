@@ -146,18 +146,18 @@ def test_the_starting_file_of_a_factory_env_round_trips(tmp_path):
     ("fake_envs_missing:teacher", "cannot import module"),
 ])
 def test_teacher_objects_and_bad_teachers(tmp_path, teacher, words):
-    from hacaudit import run
+    from hacaudit import runs
     from hacaudit.config import config_from_data
     from hacaudit.errors import ConfigError
 
     cfg = config_from_data({"teacher": teacher, "env": {"env_id": "PM", "entry_point": "fake_envs:make_env"}})
     if words is None:
-        cfg2, env, eval_env, t = run.prepare(cfg, warn=None)
+        cfg2, env, eval_env, t = runs.prepare(cfg, warn=None)
         assert t is not None and cfg2.env.complete
         assert np.asarray(t(np.zeros(2))).shape == (2,)
         return
     with pytest.raises(ConfigError, match=words.replace("(", r"\(").replace(")", r"\)")):
-        run.prepare(cfg, warn=None)
+        runs.prepare(cfg, warn=None)
 
 
 @pytest.mark.parametrize("env_table, words", [
@@ -183,8 +183,8 @@ def test_a_nan_observation_stops_training_with_a_checkpoint_and_a_record(tmp_pat
     from hacaudit_cli.main import app
     from typer.testing import CliRunner
 
-    from hacaudit.checkpoint import load_checkpoint
     from hacaudit.events import EnvStep, RunEnded
+    from hacaudit.persist.checkpoint import load_checkpoint
     from hacaudit.recording import LogReader
 
     cfg = tmp_path / "broken.toml"

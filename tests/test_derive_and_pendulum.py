@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from rollouts import episode_return
 
-from hacaudit import run
+from hacaudit import runs
 from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.envs.derive import complete_spec
 from hacaudit.envs.spec import PENDULUM, EnvSpec, builtin_spec, spec_for
@@ -82,9 +82,9 @@ def test_a_derived_run_records_its_goal_space(tmp_path):
     cfg = TrainConfig(env=EnvSpec(env_id="PM", entry_point="fake_envs:make_env"), teacher="fake_envs:teacher",
                       max_env_steps=60)
     messages = []
-    outcome = run.train(cfg, tmp_path / "run", record=False, final_eval=False, warn=messages.append)
+    outcome = runs.train(cfg, tmp_path / "run", record=False, final_eval=False, warn=messages.append)
     assert len(messages) == 1 and outcome.config.env.complete
-    from hacaudit.checkpoint import load_checkpoint
+    from hacaudit.persist.checkpoint import load_checkpoint
 
     saved, _ = load_checkpoint(outcome.checkpoint)
     assert saved == outcome.config
@@ -94,9 +94,9 @@ def test_tensorboard_without_the_package_is_a_one_line_usage_error(tmp_path, mon
     from hacaudit_cli.main import app
     from typer.testing import CliRunner
 
-    import hacaudit.tensorboard
+    import hacaudit.sinks.tensorboard
 
-    monkeypatch.setattr(hacaudit.tensorboard, "tensorboard_available", lambda: False)
+    monkeypatch.setattr(hacaudit.sinks.tensorboard, "tensorboard_available", lambda: False)
     r = CliRunner().invoke(app, ["train", "--steps", "50", "--tensorboard", str(tmp_path / "tb"),
                                  "--out", str(tmp_path / "run"), "-q"])
     assert r.exit_code == 2

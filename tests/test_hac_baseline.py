@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from hacaudit import run
+from hacaudit import runs
 from hacaudit.agent.end_goal import EndGoalAgent
-from hacaudit.algo.hac import HAC, hindsight_indices, top_reward, trainer_for
+from hacaudit.algo.hac import HAC, hindsight_indices, top_reward
 from hacaudit.algo.hac_general import HACGeneral
-from hacaudit.algo.names import algorithm_name, with_algorithm
+from hacaudit.algo.registry import algorithm_name, trainer_class, with_algorithm
 from hacaudit.algo.transitions import Window, bottom_transitions, window_reached
 from hacaudit.config import EvalConfig, PlanConfig, TrainConfig
 from hacaudit.envs.goals import goal_reached, reward_met
@@ -68,8 +68,8 @@ def test_top_reward_and_hindsight_indices():
 
 def _agent(spec=MOUNTAIN_CAR):
     cfg = TrainConfig(env=spec, algo="hac", teacher="none")
-    env = run.make_env(cfg)
-    return run.build_agent(cfg, env), cfg
+    env = runs.make_env(cfg)
+    return runs.build_agent(cfg, env), cfg
 
 
 def test_the_end_goal_agent_sees_the_end_goal_and_makes_state_only_goals():
@@ -126,7 +126,7 @@ def test_algorithm_names():
     assert algorithm_name(with_algorithm(hac, "hac-general-teacher")) == "hac-general-teacher"
     with pytest.raises(ConfigError, match="unknown algorithm"):
         with_algorithm(base, "ppo")
-    assert trainer_for(hac) is HAC and trainer_for(base) is HACGeneral
+    assert trainer_class(hac) is HAC and trainer_class(base) is HACGeneral
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def hac_run(tmp_path_factory):
     cfg = with_algorithm(TrainConfig(seed=1, max_env_steps=2500, eval=EvalConfig(episodes=2, every_episodes=1),
                                      plan=PlanConfig(every_train_steps=100)), "hac")
     cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, warmup_steps=500))
-    outcome = run.train(cfg, out, overwrite=True, warn=None)
+    outcome = runs.train(cfg, out, overwrite=True, warn=None)
     return outcome, out
 
 
@@ -160,10 +160,10 @@ def test_hac_trains_and_logs_to_the_same_topics(hac_run):
 
 def test_hac_buffers_hold_top_level_hindsight_goals(tmp_path):
     cfg = with_algorithm(TrainConfig(seed=0, max_env_steps=999, eval=EvalConfig(every_episodes=1000)), "hac")
-    env = run.make_env(cfg)
-    agent = run.build_agent(cfg, env)
+    env = runs.make_env(cfg)
+    agent = runs.build_agent(cfg, env)
     sink = ListSink()
-    trainer = HAC(cfg, agent, env, run.make_env(cfg), None, sink)
+    trainer = HAC(cfg, agent, env, runs.make_env(cfg), None, sink)
     trainer._episode()
     goals = len(sink.of(GoalOutcome))
     per_goal = 1 + cfg.hac.hindsight_goals + int(cfg.hac.final_hindsight_goal)
@@ -205,7 +205,7 @@ def test_the_user_can_give_the_end_goal():
     from hacaudit.config import with_settings
 
     cfg = with_settings(with_algorithm(TrainConfig(), "hac"), ["env.end_goal=[0.3, 0.0]"])
-    agent = run.build_agent(cfg, run.make_env(cfg))
+    agent = runs.build_agent(cfg, runs.make_env(cfg))
     assert agent.end_goal.tolist() == [0.3, 0.0]
     s = np.array([-0.5, 0.0])
     assert np.allclose(agent.top_input(s)[2:], (np.array([0.3, 0.0]) - s) / agent.goal_half)

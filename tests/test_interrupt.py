@@ -7,8 +7,8 @@ import sys
 import pytest
 from progress import episodes_in, wait_for
 
-from hacaudit.checkpoint import load_checkpoint
 from hacaudit.events import EnvStep, EpisodeSummary
+from hacaudit.persist.checkpoint import load_checkpoint
 from hacaudit.recording import LogReader
 
 

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1] / "hacaudit"
 ALGORITHM = ("hacaudit.envs", "hacaudit.agent", "hacaudit.algo", "hacaudit.teachers", "hacaudit.replay",
              "hacaudit.numerics")
 IO_AND_UP = ("hacaudit.recording", "hacaudit.audit", "hacaudit.viz", "hacaudit_cli")
-AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.checkpoint", "hacaudit.resume")
+AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.persist", "hacaudit.runs")
 AUDIT_PROBES = ("hacaudit.audit.probe",)
 
 
@@ -53,7 +53,7 @@ def within(name: str, rooms: tuple[str, ...]) -> bool:
 
 
 def test_the_rules_see_every_module():
-    assert {"hacaudit.run", "hacaudit.audit.report", "hacaudit.agent.learner", "hacaudit.numerics"} <= set(MODULES)
+    assert {"hacaudit.runs.training", "hacaudit.audit.report", "hacaudit.agent.learner", "hacaudit.numerics"} <= set(MODULES)
     assert "torch" in MODULES["hacaudit.agent.learner"]  # the reader does find imports
 
 

@@ -14,19 +14,19 @@ from synth_logs import run_started as synth_run_started
 from synth_logs import write_log as write_synth_log
 from typer.testing import CliRunner
 
-from hacaudit import run
-from hacaudit.algo.hac_general import TrainProgress
+from hacaudit import runs
+from hacaudit.algo.progress import TrainProgress
 from hacaudit.audit import audit_log
 from hacaudit.audit.aggregate import read_probe_log
 from hacaudit.audit.probe import companion_path, parse_noise_scales, probe, reservoir
-from hacaudit.checkpoint import save_checkpoint
 from hacaudit.config import TrainConfig
 from hacaudit.envs.goals import goal_distance
 from hacaudit.envs.spec import MOUNTAIN_CAR
 from hacaudit.errors import ConfigError, LogError, OutputExistsError
 from hacaudit.events import EnvStep, ProbeResult, RunStarted
-from hacaudit.explain import explain_state
+from hacaudit.persist.checkpoint import save_checkpoint
 from hacaudit.recording import LogReader, McapRecorder
+from hacaudit.runs.explanation import explain_state
 
 runner = CliRunner()
 
@@ -34,13 +34,13 @@ runner = CliRunner()
 def make_run(folder: Path, cfg: TrainConfig) -> tuple[Path, Path]:
     """An untrained agent saved as a checkpoint, and a real 1-episode eval log of it."""
     folder.mkdir(parents=True, exist_ok=True)
-    env = run.make_env(cfg)
-    agent = run.build_agent(cfg, env)
+    env = runs.make_env(cfg)
+    agent = runs.build_agent(cfg, env)
     env.close()
     ckpt = folder / "checkpoint.pt"
     save_checkpoint(ckpt, cfg, agent, TrainProgress())
     log = folder / "eval.mcap"
-    run.evaluate_checkpoint(ckpt, log, episodes=1, overwrite=True, plans=False)
+    runs.evaluate_checkpoint(ckpt, log, episodes=1, overwrite=True, plans=False)
     return ckpt, log
 
 

@@ -27,9 +27,9 @@ from progress import episodes_in, wait_for
 from typer.testing import CliRunner
 
 from hacaudit.events import EpisodeSummary, EvalResult
+from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 from hacaudit.recording import LogReader
 from hacaudit.recording.compare import event_stream, first_difference
-from hacaudit.resume import RESUME_STATE, load_resume_state
 
 # The budget can be changed to try the test at other machine speeds: a 4x smaller budget is
 # like a 4x faster machine (the kills are placed by progress, never by time).
@@ -246,7 +246,7 @@ class CtrlCAfter:
 
 @pytest.mark.slow
 def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_path):
-    from hacaudit import run as hrun
+    from hacaudit import runs as hrun
     from hacaudit.config import EvalConfig, TrainConfig
 
     cfg = TrainConfig(seed=0, max_env_steps=4000, eval=EvalConfig(episodes=3), resume_every_episodes=1)
@@ -261,7 +261,7 @@ def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_pa
 
 @pytest.mark.slow
 def test_the_hac_baseline_resumes_too(tmp_path):
-    from hacaudit import run as hrun
+    from hacaudit import runs as hrun
     from hacaudit.config import EvalConfig, TrainConfig
 
     cfg = TrainConfig(algo="hac", teacher="none", seed=1, max_env_steps=2500, eval=EvalConfig(episodes=2),
@@ -279,7 +279,7 @@ def test_demonstration_buffers_resume_too(tmp_path):
     """With behaviour cloning on (LunarLander's defaults), the teacher's buffers are saved and restored."""
     import dataclasses
 
-    from hacaudit import run as hrun
+    from hacaudit import runs as hrun
     from hacaudit.config import EvalConfig, TrainConfig
 
     cfg = TrainConfig(seed=3, max_env_steps=2500, eval=EvalConfig(episodes=2), resume_every_episodes=1)

@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
-from hacaudit import run
+from hacaudit import runs
 from hacaudit.agent.learner import Learner
 from hacaudit.agent.networks import LOG_STD_MAX, LOG_STD_MIN, GaussianActor, NumpyActor
 from hacaudit.config import LearnerConfig, TrainConfig, with_settings
@@ -81,7 +81,7 @@ def test_a_run_with_sac_at_both_levels_is_deterministic(tmp_path):
     cfg = with_settings(TrainConfig(seed=4, max_env_steps=1500),
                         ["hac.top.algo=sac", "hac.bottom.algo=sac", "eval.episodes=2"])
     for name in ("a", "b"):
-        out = run.train(cfg, tmp_path / name, final_eval=True, warn=None)
+        out = runs.train(cfg, tmp_path / name, final_eval=True, warn=None)
         assert out.progress.env_steps == 1500 and out.final_eval is not None
     for log in ("train.mcap", "eval.mcap"):
         assert first_difference(event_stream(tmp_path / "a" / log), event_stream(tmp_path / "b" / log)) is None

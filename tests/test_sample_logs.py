@@ -10,7 +10,7 @@ import pytest
 from cli_helpers import invoke
 from samples import LUNARLANDER, MOUNTAINCAR, SAMPLES
 
-from hacaudit import run
+from hacaudit import runs
 from hacaudit.config import TrainConfig
 from hacaudit.events import EnvStep, EpisodeSummary, EvalResult, Plan, RunEnded
 from hacaudit.recording import LogReader
@@ -63,7 +63,7 @@ def test_the_checkpoint_made_the_evaluation_log(folder, tmp_path):
     """Evaluating the sample checkpoint again gives the logged first episode, step for step."""
     logged = [e for e in LogReader(folder / "eval.mcap").events([EpisodeSummary, EnvStep])]
     first = [e for e in logged if e.episode == 0]
-    run.evaluate_checkpoint(folder / "checkpoint.pt", tmp_path / "again.mcap", episodes=1)
+    runs.evaluate_checkpoint(folder / "checkpoint.pt", tmp_path / "again.mcap", episodes=1)
     again = [e for e in LogReader(tmp_path / "again.mcap").events([EpisodeSummary, EnvStep])]
     assert len(again) == len(first)
     for a, b in zip(again, first):
@@ -77,7 +77,7 @@ def test_the_checkpoint_made_the_evaluation_log(folder, tmp_path):
 def test_held_out_evaluation_uses_seeds_training_never_drew(tmp_path):
     """--seed-offset 2**31: episode i resets with seed 2**31 + i, above every training seed."""
     out = tmp_path / "held_out.mcap"
-    r = invoke("eval", MC / "checkpoint.pt", "--episodes", "3", "--seed-offset", str(run.HELD_OUT_SEEDS),
+    r = invoke("eval", MC / "checkpoint.pt", "--episodes", "3", "--seed-offset", str(runs.HELD_OUT_SEEDS),
                "--out", out, "-q")
     assert r.exit_code == 0, r.output
     log = LogReader(out)

@@ -26,7 +26,7 @@ from hacaudit.audit.runs import (
 from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import EvalResult, RunEnded
-from hacaudit.sweep import RunResult, SweepRun, plan_runs, run_state, run_sweep
+from hacaudit.runs.sweep import RunResult, SweepRun, plan_runs, run_state, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -78,7 +78,7 @@ def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
     out, runs, bad, results, seen = sweep_dir
     assert [r.status for r in results] == ["done", "done", "failed"]
     assert sorted(r.name for r in seen) == sorted(r.name for r in results)
-    assert results[2].message.startswith("exit 2: error:") and "no_such_module_xyz" in results[2].message
+    assert results[2].error == "ConfigError" and "no_such_module_xyz" in results[2].message
     for r in runs:
         s = summarize_run(r.folder)
         assert s.finished and s.ended.reason == "env steps" and s.final.episodes == 1
@@ -100,7 +100,7 @@ def test_rerunning_skips_finished_runs_and_refuses_other_configs(sweep_dir):
 
 
 def test_an_interrupted_run_is_not_finished(tmp_path):
-    from hacaudit import run as hrun
+    from hacaudit import runs as hrun
     from hacaudit.recording import open_recorder
 
     folder = tmp_path / "r"
@@ -256,7 +256,7 @@ def test_an_interrupted_run_is_resumed_not_restarted(tmp_path):
     import os
     import signal
 
-    from hacaudit import run as hrun
+    from hacaudit import runs as hrun
     from hacaudit.events import EpisodeSummary
     from hacaudit.recording.compare import event_stream, first_difference
 
@@ -287,7 +287,7 @@ def test_an_interrupted_run_is_resumed_not_restarted(tmp_path):
 
 def test_a_sweep_of_a_built_in_env_uses_its_per_env_defaults(tmp_path, monkeypatch):
     """hacaudit sweep --env LunarLander-v3 trains what hacaudit train --env LunarLander-v3 trains."""
-    import hacaudit.sweep as sweep_module
+    import hacaudit.runs.sweep as sweep_module
     from hacaudit.config import config_for_env
     from hacaudit.envs.spec import spec_for
 

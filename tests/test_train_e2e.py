@@ -6,7 +6,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from hacaudit import run
+from hacaudit import runs
 from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.events import (
     Actor,
@@ -108,8 +108,8 @@ def test_eval_log_has_a_plan_at_every_step(trained):
 
 def test_evaluation_is_deterministic(trained, tmp_path):
     _, outcome = trained
-    a = run.evaluate_checkpoint(outcome.checkpoint, tmp_path / "a.mcap", episodes=2)
-    b = run.evaluate_checkpoint(outcome.checkpoint, tmp_path / "b.mcap", episodes=2)
+    a = runs.evaluate_checkpoint(outcome.checkpoint, tmp_path / "a.mcap", episodes=2)
+    b = runs.evaluate_checkpoint(outcome.checkpoint, tmp_path / "b.mcap", episodes=2)
     assert a.returns.tolist() == b.returns.tolist()
     ea = [e for e in events_of(tmp_path / "a.mcap") if not isinstance(e, RunStarted)]
     eb = [e for e in events_of(tmp_path / "b.mcap") if not isinstance(e, RunStarted)]
@@ -125,9 +125,9 @@ def test_same_seed_trains_the_same(trained, tmp_path):
     from hacaudit.recording.compare import event_stream, first_difference
 
     cfg, outcome = trained
-    again = run.train(cfg, tmp_path / "again", final_eval=False)
+    again = runs.train(cfg, tmp_path / "again", final_eval=False)
     assert first_difference(event_stream(outcome.train_log), event_stream(again.train_log)) is None
-    other = run.train(dataclasses.replace(cfg, seed=cfg.seed + 1), tmp_path / "other", final_eval=False)
+    other = runs.train(dataclasses.replace(cfg, seed=cfg.seed + 1), tmp_path / "other", final_eval=False)
     assert first_difference(event_stream(outcome.train_log), event_stream(other.train_log)) is not None
 
 
@@ -151,8 +151,8 @@ def test_a_non_finite_loss_rolls_back_and_stops(tmp_path, monkeypatch):
     import torch
 
     from hacaudit.agent.learner import Learner
-    from hacaudit.checkpoint import load_checkpoint
     from hacaudit.events import RunEnded
+    from hacaudit.persist.checkpoint import load_checkpoint
 
     def exploding_train(self, n_updates):
         with torch.no_grad():
@@ -164,7 +164,7 @@ def test_a_non_finite_loss_rolls_back_and_stops(tmp_path, monkeypatch):
     monkeypatch.setattr(Learner, "train", exploding_train)
     cfg = TrainConfig(seed=0, max_env_steps=3000, eval=EvalConfig(episodes=1, every_episodes=1000))
     cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, warmup_steps=100))
-    outcome = run.train(cfg, tmp_path / "run", final_eval=False)
+    outcome = runs.train(cfg, tmp_path / "run", final_eval=False)
     assert outcome.progress.stop_reason == "non-finite"
     assert "level" in outcome.fault and "rolled back" in outcome.fault
     _, state = load_checkpoint(outcome.checkpoint)

@@ -25,9 +25,8 @@ from cli_helpers import invoke
 from system_deps import require_vulkan
 from typer.testing import CliRunner
 
-from hacaudit import run
-from hacaudit.algo.hac_general import TrainProgress
-from hacaudit.checkpoint import save_checkpoint
+from hacaudit import runs
+from hacaudit.algo.progress import TrainProgress
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError
 from hacaudit.events import (
@@ -43,6 +42,7 @@ from hacaudit.events import (
     RunStarted,
     SubgoalPenalty,
 )
+from hacaudit.persist.checkpoint import save_checkpoint
 from hacaudit.recording import LogReader, McapRecorder
 from hacaudit.viz import convert_log, new_recording, parse_episodes
 from hacaudit.viz.scenes import hill, lander_outlines
@@ -471,8 +471,8 @@ def test_without_rerun_the_command_says_how_to_install_it(tmp_path, monkeypatch)
 
 def test_eval_rerun_streams_the_same_recording_live(tmp_path):
     cfg = TrainConfig(seed=3)
-    env = run.make_env(cfg)
-    agent = run.build_agent(cfg, env)
+    env = runs.make_env(cfg)
+    agent = runs.build_agent(cfg, env)
     env.close()
     ckpt = tmp_path / "checkpoint.pt"
     save_checkpoint(ckpt, cfg, agent, TrainProgress())

@@ -6,6 +6,8 @@ evaluations of the same weights see the same episodes and give the same figures.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from hacaudit.config import TrainConfig
@@ -38,73 +40,20 @@ def evaluate(
     With ``stop_below``, stop after the first episode whose return is below it
     (a cheap screen: the result then covers fewer episodes).
     """
-    dims, thr = agent.goal.dims, agent.goal.thresholds
-    H = cfg.hac.H
     returns, reach_rates = [], []
-    t_global = 0
     # An episode's events are held until it ends, so that its plans (one per step)
     # can be made in one batch and slotted in before their steps. The log is
     # flushed at each episode end anyway: a crash loses at most this episode.
-    episode_events = _EpisodeBuffer(agent, cfg, sink, plans)
+    episode = _Episode(agent, env, cfg, _EpisodeBuffer(agent, cfg, sink, plans) if sink is not None else None)
     for ep in range(episodes):
-        obs, _ = env.reset(seed=cfg.eval.seed_offset + ep)
-        state = np.asarray(obs, dtype=np.float64)
-        ep_ret, t, goals, reached_n = 0.0, 0, 0, 0
-        terminated = truncated = False
-        while not (terminated or truncated):
-            goal = agent.propose(state)
-            if sink is not None:
-                episode_events.emit(GoalProposed(step=t_global, episode=ep, goal_index=goals, level=1, state=state,
-                                       goal_state=goal.state, goal_reward=goal.reward,
-                                       proposer=Actor.AGENT, subgoal_test=False))
-            collected, used = 0.0, 0
-            for _ in range(H):
-                if sink is not None:
-                    episode_events.plan_here(t_global, ep, state)
-                a = agent.act(state, goal, goal.reward - collected)
-                action = agent.env_action(a)
-                obs, r, terminated, truncated, _ = env.step(action.astype(np.float32))
-                nxt = np.asarray(obs, dtype=np.float64)
-                r = float(r)
-                if sink is not None:
-                    episode_events.emit(EnvStep(step=t_global, episode=ep, t=t, state=state, action=action, reward=r,
-                                      next_state=nxt, terminated=bool(terminated), truncated=bool(truncated),
-                                      actor=Actor.AGENT, goal_index=goals, goal_state=goal.state,
-                                      goal_reward=goal.reward))
-                state = nxt
-                collected += r
-                ep_ret += r
-                t += 1
-                t_global += 1
-                used += 1
-                if terminated or truncated:
-                    break
-                if goal_reached(state[dims], goal.state, thr, collected, goal.reward):
-                    break
-            per_dim = np.abs(state[dims] - goal.state) < thr
-            met = bool(reward_met(collected, goal.reward))
-            reached = bool(per_dim.all() and met)
-            if sink is not None:
-                episode_events.emit(GoalOutcome(step=t_global, episode=ep, goal_index=goals, level=1,
-                                      proposer=Actor.AGENT, goal_state=goal.state, goal_reward=goal.reward,
-                                      reached=reached, reached_dims=per_dim, reward_met=met,
-                                      state_reached=state[dims].copy(), reward_collected=collected,
-                                      steps_used=used))
-            goals += 1
-            reached_n += int(reached)
+        ep_ret, reach_rate = episode.run(ep)
         returns.append(ep_ret)
-        reach_rates.append(reached_n / max(goals, 1))
-        summary = EpisodeSummary(step=t_global, episode=ep, mode=Mode.EVAL, episode_return=ep_ret, length=t,
-                                 goals=goals, goals_reached=reached_n, agent_steps=t, teacher_steps=0,
-                                 random_steps=0, terminated=bool(terminated), truncated=bool(truncated))
-        if sink is not None:
-            episode_events.emit(summary)
-            episode_events.release()
+        reach_rates.append(reach_rate)
         if stop_below is not None and ep_ret < stop_below:
             break
     rets = np.array(returns)
     return EvalResult(
-        step=t_global,
+        step=episode.t_global,
         episodes=len(rets),
         mean_return=float(rets.mean()),
         std_return=float(rets.std()),
@@ -113,6 +62,106 @@ def evaluate(
         returns=rets,
         train_steps=train_steps,
     )
+
+
+def passes(result: EvalResult, solved_return: float, min_reach_rate: float) -> bool:
+    """Whether an evaluation solves the env: its mean return and its goal reach rate are high enough."""
+    return result.mean_return >= solved_return and result.mean_reach_rate >= min_reach_rate
+
+
+def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: EventSink) -> bool:
+    """Quick screen; if it passes, a full evaluation. True when training should stop (solved).
+
+    Both results are told to ``sink`` stamped with the training step (the
+    screens are the learning curve); ``progress`` (a TrainProgress) is updated.
+    """
+    p = progress
+    solved_at = cfg.env.solved_return
+    screen = evaluate(agent, eval_env, cfg, episodes=cfg.eval.screen_episodes,
+                      train_steps=p.env_steps, stop_below=solved_at)
+    sink.emit(dataclasses.replace(screen, step=p.env_steps))
+    if (not cfg.eval.stop_when_solved or screen.episodes < cfg.eval.screen_episodes
+            or not passes(screen, solved_at, cfg.eval.min_reach_rate)):
+        return False
+    full = evaluate(agent, eval_env, cfg, episodes=cfg.eval.episodes, train_steps=p.env_steps)
+    full = dataclasses.replace(full, step=p.env_steps)  # stamped on the training clock
+    sink.emit(full)
+    p.last_eval = full
+    if passes(full, solved_at, cfg.eval.min_reach_rate):
+        p.solved_at_step = p.env_steps
+        p.stop_reason = "solved"
+        return True
+    return False
+
+
+class _Episode:
+    """One deterministic episode at a time; ``t_global`` counts env steps across them."""
+
+    def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None):
+        self.agent, self.env, self.cfg, self.events = agent, env, cfg, events
+        self.t_global = 0
+
+    def run(self, ep: int) -> tuple[float, float]:
+        """Play episode ``ep``; its return and its goal reach rate."""
+        agent, events = self.agent, self.events
+        obs, _ = self.env.reset(seed=self.cfg.eval.seed_offset + ep)
+        state = np.asarray(obs, dtype=np.float64)
+        self.ep_ret, self.t, goals, reached_n = 0.0, 0, 0, 0
+        self.terminated = self.truncated = False
+        while not (self.terminated or self.truncated):
+            goal = agent.propose(state)
+            if events is not None:
+                events.emit(GoalProposed(step=self.t_global, episode=ep, goal_index=goals, level=1, state=state,
+                                         goal_state=goal.state, goal_reward=goal.reward,
+                                         proposer=Actor.AGENT, subgoal_test=False))
+            state, reached = self._window(ep, state, goal, goals)
+            goals += 1
+            reached_n += int(reached)
+        t = self.t
+        if events is not None:
+            events.emit(EpisodeSummary(step=self.t_global, episode=ep, mode=Mode.EVAL, episode_return=self.ep_ret,
+                                       length=t, goals=goals, goals_reached=reached_n, agent_steps=t,
+                                       teacher_steps=0, random_steps=0, terminated=bool(self.terminated),
+                                       truncated=bool(self.truncated)))
+            events.release()
+        return self.ep_ret, reached_n / max(goals, 1)
+
+    def _window(self, ep: int, state: np.ndarray, goal, goal_index: int) -> tuple[np.ndarray, bool]:
+        """At most H steps of the bottom level towards ``goal``; the state reached and whether it was."""
+        agent, events = self.agent, self.events
+        dims, thr = agent.goal.dims, agent.goal.thresholds
+        collected, used = 0.0, 0
+        for _ in range(self.cfg.hac.H):
+            if events is not None:
+                events.plan_here(self.t_global, ep, state)
+            action = agent.env_action(agent.act(state, goal, goal.reward - collected))
+            obs, r, terminated, truncated, _ = self.env.step(action.astype(np.float32))
+            self.terminated, self.truncated = terminated, truncated
+            nxt = np.asarray(obs, dtype=np.float64)
+            r = float(r)
+            if events is not None:
+                events.emit(EnvStep(step=self.t_global, episode=ep, t=self.t, state=state, action=action, reward=r,
+                                    next_state=nxt, terminated=bool(terminated), truncated=bool(truncated),
+                                    actor=Actor.AGENT, goal_index=goal_index, goal_state=goal.state,
+                                    goal_reward=goal.reward))
+            state = nxt
+            collected += r
+            self.ep_ret += r
+            self.t += 1
+            self.t_global += 1
+            used += 1
+            if terminated or truncated or goal_reached(state[dims], goal.state, thr, collected, goal.reward):
+                break
+        per_dim = np.abs(state[dims] - goal.state) < thr
+        met = bool(reward_met(collected, goal.reward))
+        reached = bool(per_dim.all() and met)
+        if events is not None:
+            events.emit(GoalOutcome(step=self.t_global, episode=ep, goal_index=goal_index, level=1,
+                                    proposer=Actor.AGENT, goal_state=goal.state, goal_reward=goal.reward,
+                                    reached=reached, reached_dims=per_dim, reward_met=met,
+                                    state_reached=state[dims].copy(), reward_collected=collected,
+                                    steps_used=used))
+        return state, reached
 
 
 class _EpisodeBuffer:

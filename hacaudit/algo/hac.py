@@ -80,6 +80,7 @@ class HAC(HACGeneral):
     """Trainer of an :class:`~hacaudit.agent.end_goal.EndGoalAgent` with the original HAC."""
 
     agent: EndGoalAgent
+    agent_class = EndGoalAgent
 
     def __init__(self, cfg: TrainConfig, agent: EndGoalAgent, env, eval_env, teacher, sink, clock=None):
         super().__init__(cfg, agent, env, eval_env, None, sink, clock)
@@ -143,8 +144,3 @@ class HAC(HACGeneral):
                 r, discount = top_reward(st.next_state[self.dims], g, self.thr, hac.top.gamma)
                 agent.top.buffer.add(agent.top_input(st.state, g), st.action, r,
                                      agent.top_input(st.next_state, g), discount)
-
-
-def trainer_for(cfg: TrainConfig) -> type[HACGeneral]:
-    """The trainer class of ``cfg.algo``."""
-    return HAC if cfg.algo == "hac" else HACGeneral

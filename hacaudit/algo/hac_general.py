@@ -12,20 +12,20 @@ This module does no I/O: everything it does is told to an ``EventSink``.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from hacaudit.agent.hierarchy import Goal, HierarchicalAgent
-from hacaudit.algo.evaluate import evaluate
+from hacaudit.algo.evaluate import evaluate_during_training
+from hacaudit.algo.progress import TrainProgress
 from hacaudit.algo.transitions import (
     Window,
     achieved_goal,
     bottom_transitions,
     hindsight_goal,
     window_reached,
+    with_goal,
 )
 from hacaudit.config import TrainConfig
 from hacaudit.envs.goals import goal_distance, goal_reached
@@ -34,7 +34,6 @@ from hacaudit.events import (
     Actor,
     EnvStep,
     EpisodeSummary,
-    EvalResult,
     EventSink,
     GoalOutcome,
     GoalProposed,
@@ -47,19 +46,10 @@ from hacaudit.events import (
 )
 
 
-@dataclass
-class TrainProgress:
-    """Counters of a training run (all that a resume would need besides the weights)."""
-
-    env_steps: int = 0
-    episodes: int = 0
-    solved_at_step: int | None = None
-    last_eval: EvalResult | None = None
-    stop_reason: str = ""
-
-
 class HACGeneral:
     """Trainer of a :class:`HierarchicalAgent` with HAC-General (with teacher)."""
+
+    agent_class: type[HierarchicalAgent] = HierarchicalAgent  #: the agent this trainer trains
 
     def __init__(
         self,
@@ -101,38 +91,10 @@ class HACGeneral:
         """Training wall time so far, across resumes (what ``max_wall_s`` limits)."""
         return self.clock() - self._start_wall if self.clock else 0.0
 
-    def state_dict(self) -> dict:
-        """What the trainer adds to the agent's state for an exact resume: counters and
-        every random generator (the algorithm's, the env seeds', the replay sampling's and
-        the learners' noise generators)."""
-        p = self.progress
-        return {
-            "progress": {"env_steps": p.env_steps, "episodes": p.episodes,
-                         "solved_at_step": -1 if p.solved_at_step is None else p.solved_at_step},
-            "wall_s": self.wall_s,
-            "rng": self.rng.bit_generator.state,
-            "env_rng": self.env_rng.bit_generator.state,
-            "replay_rng": {"top": self.agent.top.buffer.rng.bit_generator.state,
-                           "bottom": self.agent.bottom.buffer.rng.bit_generator.state},
-            "learner_rng": {"top": self.agent.top.generator_state(),
-                            "bottom": self.agent.bottom.generator_state()},
-        }
-
-    def load_state_dict(self, state: dict) -> None:
-        """Undo :meth:`state_dict` (the agent's weights and buffers are loaded separately)."""
-        prog = state["progress"]
-        self.progress = TrainProgress(
-            env_steps=int(prog["env_steps"]), episodes=int(prog["episodes"]),
-            solved_at_step=None if int(prog["solved_at_step"]) < 0 else int(prog["solved_at_step"]),
-        )
+    def set_wall_s(self, seconds: float) -> None:
+        """Go on from ``seconds`` of training wall time (a resumed run)."""
         if self.clock:
-            self._start_wall = self.clock() - float(state["wall_s"])
-        self.rng.bit_generator.state = state["rng"]
-        self.env_rng.bit_generator.state = state["env_rng"]
-        self.agent.top.buffer.rng.bit_generator.state = state["replay_rng"]["top"]
-        self.agent.bottom.buffer.rng.bit_generator.state = state["replay_rng"]["bottom"]
-        self.agent.top.set_generator_state(state["learner_rng"]["top"])
-        self.agent.bottom.set_generator_state(state["learner_rng"]["bottom"])
+            self._start_wall = self.clock() - seconds
 
     # ---- the outer loop ------------------------------------------------------
 
@@ -300,7 +262,7 @@ class HACGeneral:
                          proposer=Actor.TEACHER, subgoal_test=False)
         )
         for ev in events:
-            self.sink.emit(_with_goal(ev, goal))
+            self.sink.emit(with_goal(ev, goal))
         return w, goal, False, terminated, truncated
 
     # ---- storing transitions ---------------------------------------------------------
@@ -416,32 +378,4 @@ class HACGeneral:
 
     def _evaluate_and_maybe_stop(self) -> bool:
         """Quick screen; if it passes, a full evaluation. True when training should stop."""
-        cfg, p = self.cfg, self.progress
-        solved_at = cfg.env.solved_return
-        screen = evaluate(self.agent, self.eval_env, cfg, episodes=cfg.eval.screen_episodes,
-                          train_steps=p.env_steps, stop_below=solved_at)
-        self.sink.emit(dataclasses.replace(screen, step=p.env_steps))  # the learning curve
-        if (not cfg.eval.stop_when_solved or screen.episodes < cfg.eval.screen_episodes
-                or not _passes(screen, solved_at, cfg.eval.min_reach_rate)):
-            return False
-        full = evaluate(self.agent, self.eval_env, cfg, episodes=cfg.eval.episodes, train_steps=p.env_steps)
-        full = dataclasses.replace(full, step=p.env_steps)  # stamped on the training clock
-        self.sink.emit(full)
-        p.last_eval = full
-        if _passes(full, solved_at, cfg.eval.min_reach_rate):
-            p.solved_at_step = p.env_steps
-            p.stop_reason = "solved"
-            return True
-        return False
-
-
-def _passes(result: EvalResult, solved_return: float, min_reach_rate: float) -> bool:
-    return result.mean_return >= solved_return and result.mean_reach_rate >= min_reach_rate
-
-
-def _with_goal(ev: EnvStep, goal: Goal) -> EnvStep:
-    return EnvStep(
-        step=ev.step, episode=ev.episode, t=ev.t, state=ev.state, action=ev.action, reward=ev.reward,
-        next_state=ev.next_state, terminated=ev.terminated, truncated=ev.truncated, actor=ev.actor,
-        goal_index=ev.goal_index, goal_state=goal.state, goal_reward=goal.reward,
-    )
+        return evaluate_during_training(self.agent, self.eval_env, self.cfg, self.progress, self.sink)

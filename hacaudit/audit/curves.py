@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hacaudit.algo.names import ALGORITHMS
+from hacaudit.algo.registry import names as algorithm_names
 from hacaudit.audit.runs import RunSummary
 
 CARRY_RULE = "a solved run stays at the return of its solving evaluation; an unsolved run ends where it stopped"
@@ -95,7 +95,7 @@ def learning_curves(summaries: list[RunSummary], points: int = 200) -> list[EnvC
     by_env: dict[str, list[RunSummary]] = {}
     for s in summaries:
         by_env.setdefault(s.env_id, []).append(s)
-    order = {a: i for i, a in enumerate(ALGORITHMS)}
+    order = {a: i for i, a in enumerate(algorithm_names())}
     out = []
     for env_id in sorted(by_env):
         runs = by_env[env_id]

@@ -128,12 +128,12 @@ def reservoir(items: Iterator, k: int, rng: np.random.Generator) -> list[tuple[i
 
 def _load_agent(checkpoint: Path):
     """The checkpoint's config, agent and training progress, rebuilt without the env."""
-    from hacaudit.agent.factory import make_agent
-    from hacaudit.checkpoint import load_checkpoint
+    from hacaudit.persist.checkpoint import load_checkpoint
+    from hacaudit.runs.setup import new_agent
 
     cfg, ckpt = load_checkpoint(checkpoint)
     shapes = ckpt["shapes"]
-    agent = make_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
+    agent = new_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
                        np.random.default_rng(0))
     agent.load_state_dict(ckpt["agent"])
     return cfg, agent
@@ -175,7 +175,7 @@ def probe(
     ``out_path`` defaults to :func:`companion_path` of ``log_path``. See the module
     docstring for the method. No env is made and no env step is taken.
 
-    Raises :class:`~hacaudit.checkpoint.CheckpointError` (unreadable checkpoint),
+    Raises :class:`~hacaudit.errors.CheckpointError` (unreadable checkpoint),
     :class:`~hacaudit.errors.LogError` (unreadable log, or one without env steps),
     :class:`~hacaudit.errors.ConfigError` (bad arguments, or a log and a checkpoint of
     different envs or goal spaces) and :class:`~hacaudit.errors.OutputExistsError`
@@ -183,7 +183,7 @@ def probe(
     state has been probed, so a failure leaves no partial probe log.
     """
     from hacaudit.recording import LogReader, McapRecorder
-    from hacaudit.run import package_versions
+    from hacaudit.runs.setup import package_versions
 
     checkpoint, log_path = Path(checkpoint), Path(log_path)
     out = Path(out_path) if out_path is not None else companion_path(log_path)

@@ -12,7 +12,7 @@ import json
 import statistics
 from collections.abc import Sequence
 
-from hacaudit.algo.names import ALGORITHMS
+from hacaudit.algo.registry import names as algorithm_names
 from hacaudit.audit.curves import CARRY_RULE
 from hacaudit.audit.runs import RunSummary
 
@@ -35,7 +35,8 @@ def _mean_std(values: Sequence[float], fmt: str) -> str:
 
 
 def _order(algorithm: str) -> tuple[int, str]:
-    return (ALGORITHMS.index(algorithm) if algorithm in ALGORITHMS else len(ALGORITHMS), algorithm)
+    known = algorithm_names()
+    return (known.index(algorithm) if algorithm in known else len(known), algorithm)
 
 
 def _budget(runs: Sequence[RunSummary]) -> str:

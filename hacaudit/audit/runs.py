@@ -88,7 +88,7 @@ def summarize_run(folder: Path) -> RunSummary:
 
     A missing or unreadable ``eval.mcap`` only leaves ``final`` as None.
     """
-    from hacaudit.algo.names import algorithm_name
+    from hacaudit.algo.registry import algorithm_name
     from hacaudit.config import TrainConfig
     from hacaudit.recording import LogReader
 

@@ -1,9 +1,10 @@
 """Sweeps: many training runs (algorithms x seeds), one process each, on a pool or on Ray.
 
-Each run is ``hacaudit train`` in a child process of its own (one torch thread,
-one BLAS thread), writing into its own folder ``OUT/<env>-<algorithm>-s<seed>/``:
+Each run is trained in a child process of its own (:mod:`hacaudit.runs.sweep_worker`:
+one torch thread, one BLAS thread), writing into its own folder ``OUT/<env>-<algorithm>-s<seed>/``:
 ``config.json`` (the exact config asked for), ``train.mcap``, ``checkpoint.pt``,
-``eval.mcap`` and ``train.out`` (what the child printed).
+``eval.mcap`` and ``train.out`` (what the child printed: warnings). The child
+tells its outcome, an error included, as data (a small JSON file).
 
 * **local** engine: at most ``jobs`` children at a time, started by a thread pool.
 * **ray** engine: one Ray task per run (``num_cpus=1``), on a local Ray cluster
@@ -14,32 +15,34 @@ one BLAS thread), writing into its own folder ``OUT/<env>-<algorithm>-s<seed>/``
 A run is skipped when its folder already holds a finished run of the same config
 (:mod:`hacaudit.audit.runs` defines "finished"); a finished run of a different
 config is a conflict, reported and left alone. A run that was killed or
-interrupted, and left a resume state of the same config, is continued with
-``hacaudit train --resume`` (and started over if that cannot be done). A run
-that fails (its process exits non-zero) is reported with the last line it
-printed; the others go on.
+interrupted, and left a resume state of the same config, is continued from it
+(and started over if that cannot be done). A run that fails is reported with its
+error (or, if its process died, its exit status and the last line it printed);
+the others go on.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
-import re
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from hacaudit.algo.names import algorithm_name, with_algorithm
+from hacaudit.algo.registry import algorithm_name, with_algorithm
 from hacaudit.audit.runs import same_config, summarize_run
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError, LogError
+from hacaudit.runs.folders import TRAIN_LOG, env_slug
+from hacaudit.runs.sweep_worker import CONFIG_FILE
 
 ENGINES = ("local", "ray")
-CONFIG_FILE = "config.json"
 OUTPUT_FILE = "train.out"
 
 #: Child processes get one thread for every math library, not only torch.
@@ -65,15 +68,11 @@ class RunResult:
     status: str  #: "done" (trained now), "skipped" (finished before), "failed" or "conflict"
     message: str = ""  #: why, for failed and conflicting runs; "resumed" for a run continued from its resume state
     wall_s: float = 0.0  #: wall time of the child process (0 when skipped)
+    error: str = ""  #: the class of the error a failed run raised (e.g. "ConfigError"), "" if none
 
     @property
     def ok(self) -> bool:
         return self.status in ("done", "skipped")
-
-
-def env_slug(env_id: str) -> str:
-    """A short folder-name form of an env id: ``MountainCarContinuous-v0`` -> ``mountaincarcontinuous``."""
-    return re.sub(r"[^a-z0-9_]+", "_", env_id.split("-")[0].lower()).strip("_") or "env"
 
 
 def plan_runs(base: TrainConfig, algorithms: Sequence[str], seeds: Sequence[int], out: Path) -> list[SweepRun]:
@@ -94,7 +93,7 @@ def plan_runs(base: TrainConfig, algorithms: Sequence[str], seeds: Sequence[int]
 
 def run_state(run: SweepRun) -> tuple[str, str]:
     """``("finished" | "todo" | "conflict", why)`` for a run, from its folder's logs."""
-    if not (run.folder / "train.mcap").is_file():
+    if not (run.folder / TRAIN_LOG).is_file():
         return "todo", "not run yet"
     try:
         s = summarize_run(run.folder)
@@ -104,24 +103,21 @@ def run_state(run: SweepRun) -> tuple[str, str]:
         return "todo", "not finished"
     if not same_config(run.config_json, s.config_json):
         return "conflict", (f"{run.folder} holds a finished run of another config; "
-                            "use another --out or remove the folder")
+                            "use another sweep folder or remove this one")
     return "finished", s.ended.reason if s.ended else ""
 
 
-def train_command(folder: Path, resume: bool = False) -> list[str]:
-    """The child process of one run: ``hacaudit train`` on the folder's config.json, or its resume."""
-    if resume:
-        return [sys.executable, "-m", "hacaudit_cli.main", "train", "--resume", str(folder), "--quiet"]
-    return [sys.executable, "-m", "hacaudit_cli.main", "train", "--config", str(folder / CONFIG_FILE),
-            "--out", str(folder), "--overwrite", "--quiet"]
+def worker_command(folder: Path, mode: str, result: Path) -> list[str]:
+    """The child process of one run: train the folder's config.json (``mode`` "train") or resume it."""
+    return [sys.executable, "-m", "hacaudit.runs.sweep_worker", str(folder), mode, str(result)]
 
 
 def resumable(run: SweepRun) -> bool:
     """Whether the run's folder holds a log and a resume state of the run's own config."""
-    from hacaudit.checkpoint import CheckpointError
-    from hacaudit.resume import RESUME_STATE, load_resume_state
+    from hacaudit.errors import CheckpointError
+    from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 
-    if not (run.folder / "train.mcap").is_file():
+    if not (run.folder / TRAIN_LOG).is_file():
         return False
     try:
         cfg, _ = load_resume_state(run.folder / RESUME_STATE)
@@ -134,22 +130,30 @@ def execute(run: SweepRun) -> RunResult:
     """Train one run in a child process, waiting for it. Safe to call in a Ray task."""
     run.folder.mkdir(parents=True, exist_ok=True)
     (run.folder / CONFIG_FILE).write_text(run.config_json + "\n", encoding="utf-8")
-    env = {**os.environ, **ONE_THREAD}
     t0 = time.perf_counter()
     resumed = resumable(run)
-
-    def child(resume: bool) -> int:
-        with open(run.folder / OUTPUT_FILE, "ab" if resume else "wb") as out:
-            return subprocess.call(train_command(run.folder, resume), stdout=out, stderr=subprocess.STDOUT,
-                                   env=env, stdin=subprocess.DEVNULL)
-
-    code = child(resume=True) if resumed else 1
-    if code != 0:  # not resumable, or the resume was refused: start over
-        resumed, code = False, child(resume=False)
+    outcome = _child(run.folder, "resume") if resumed else None
+    if outcome is None or outcome["status"] != "done":  # not resumable, or the resume was refused: start over
+        resumed, outcome = False, _child(run.folder, "train")
     wall = time.perf_counter() - t0
-    if code == 0:
+    if outcome["status"] == "done":
         return RunResult(run.name, "done", "resumed" if resumed else "", wall)
-    return RunResult(run.name, "failed", f"exit {code}: {_last_line(run.folder / OUTPUT_FILE)}", wall)
+    return RunResult(run.name, "failed", outcome["message"], wall, error=outcome["error"])
+
+
+def _child(folder: Path, mode: str) -> dict:
+    """Run the worker in a child process; its outcome (the worker's JSON, or how the process died)."""
+    env = {**os.environ, **ONE_THREAD}
+    with tempfile.TemporaryDirectory(prefix="hacaudit-sweep-") as tmp:
+        result = Path(tmp) / "result.json"
+        with open(folder / OUTPUT_FILE, "ab" if mode == "resume" else "wb") as out:
+            code = subprocess.call(worker_command(folder, mode, result), stdout=out, stderr=subprocess.STDOUT,
+                                   env=env, stdin=subprocess.DEVNULL)
+        try:
+            return json.loads(result.read_text(encoding="utf-8"))
+        except (OSError, ValueError):  # the process died before it could tell
+            return {"status": "failed", "error": "",
+                    "message": f"exit {code}: {_last_line(folder / OUTPUT_FILE)}"}
 
 
 def _last_line(path: Path) -> str:
@@ -157,8 +161,7 @@ def _last_line(path: Path) -> str:
         lines = [ln.strip() for ln in path.read_text(encoding="utf-8", errors="replace").splitlines()]
     except OSError:
         return "no output"
-    errors = [ln for ln in lines if ln.startswith("error:")]
-    return (errors or [ln for ln in lines if ln] or ["no output"])[-1]
+    return ([ln for ln in lines if ln] or ["no output"])[-1]
 
 
 def run_sweep(
@@ -171,11 +174,11 @@ def run_sweep(
 ) -> list[RunResult]:
     """Run every run that is not finished yet; results in the order of ``runs``."""
     if engine not in ENGINES:
-        raise ConfigError(f"--engine must be one of {', '.join(ENGINES)}, not {engine!r}")
+        raise ConfigError(f"the engine must be one of {', '.join(ENGINES)}, not {engine!r}")
     if jobs <= 0:
-        raise ConfigError(f"--jobs must be positive, not {jobs}")
+        raise ConfigError(f"the number of jobs at a time must be positive, not {jobs}")
     if address and engine != "ray":
-        raise ConfigError("--address is for --engine ray")
+        raise ConfigError("a cluster address is for the ray engine")
     results: dict[str, RunResult] = {}
 
     def report(r: RunResult) -> None:
@@ -216,11 +219,11 @@ def _run_on_ray(runs: Sequence[SweepRun], jobs: int, address: str | None,
     try:
         import ray
     except ImportError:
-        raise ConfigError('--engine ray needs Ray: pip install "hacaudit[ray]"') from None
+        raise ConfigError('the ray engine needs Ray: pip install "hacaudit[ray]"') from None
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if address:
         ray.init(address=address, log_to_driver=False)
-    else:  # a local cluster for this sweep, sized to --jobs
+    else:  # a local cluster for this sweep, sized to jobs
         ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(execute)

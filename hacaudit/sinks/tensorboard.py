@@ -1,7 +1,7 @@
 """TensorBoard scalars of a run, for dashboards that live there. MCAP stays the source of truth.
 
 :class:`TensorBoardSink` is an :class:`~hacaudit.events.EventSink`: hand it to
-``run.train(watchers=...)`` and it writes, on the training env-step clock,
+``hacaudit.runs.train(watchers=...)`` and it writes, on the training env-step clock,
 
 * per training episode: ``train/episode_return``, ``train/episode_length``,
   ``train/goal_reach_rate`` (all goals), ``train/agent_goal_reach_rate`` (the
@@ -35,10 +35,10 @@ class TensorBoardSink:
 
     def __init__(self, logdir: str | Path) -> None:
         if not tensorboard_available():
-            raise ConfigError(f"--tensorboard needs the tensorboard package: {INSTALL_HINT}")
+            raise ConfigError(f"TensorBoard logging needs the tensorboard package: {INSTALL_HINT}")
         self.logdir = Path(logdir)
         if self.logdir.exists() and not self.logdir.is_dir():
-            raise ConfigError(f"--tensorboard {self.logdir} exists and is not a folder")
+            raise ConfigError(f"the TensorBoard folder {self.logdir} exists and is not a folder")
         self._writer = None  # made at the first event, so a run that fails early writes nothing
         self._agent_goals = 0
         self._agent_reached = 0

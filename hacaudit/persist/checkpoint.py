@@ -3,7 +3,7 @@
 A checkpoint holds what acting, planning and evaluating need: both levels' actors
 and critics, the config and the spaces' bounds. The optimisers, target networks
 and replay buffers, which only training needs, are in the run's resume state
-(:mod:`hacaudit.resume`). A checkpoint holds only tensors, numbers, strings, lists
+(:mod:`hacaudit.persist.resume_state`). A checkpoint holds only tensors, numbers, strings, lists
 and dicts, so loading one never unpickles code.
 """
 

@@ -7,7 +7,7 @@ optimisers, both replay buffers, the trainer's counters and every random
 generator's state, and ``log_events``: how many events ``train.mcap`` held when
 it was saved (the log is synced first, so the file never lacks one of them).
 
-``hacaudit train --resume RUN`` (:func:`hacaudit.run.resume`) loads it, keeps the
+``hacaudit train --resume RUN`` (:func:`hacaudit.runs.resume`) loads it, keeps the
 first ``log_events`` events of the log, and trains on. Training is deterministic
 for a seed, so the resumed run writes the same events an uninterrupted one would.
 
@@ -21,8 +21,9 @@ from pathlib import Path
 
 import torch
 
-from hacaudit.checkpoint import CheckpointError, atomic_save, safe_load
+from hacaudit.algo.progress import load_trainer_state, trainer_state
 from hacaudit.config import TrainConfig
+from hacaudit.persist.checkpoint import CheckpointError, atomic_save, safe_load
 
 RESUME_STATE = "resume.pt"
 FORMAT = "hacaudit-resume"
@@ -38,7 +39,7 @@ def resume_state(cfg: TrainConfig, trainer, log_events: int) -> dict:
         "config_json": cfg.to_json(),
         "agent": agent.state_dict(),
         "buffers": {name: _tensors(buf.state_dict()) for name, buf in _buffers(agent).items()},
-        "trainer": trainer.state_dict(),
+        "trainer": trainer_state(trainer),
         "log_events": int(log_events),
     }
 
@@ -83,6 +84,6 @@ def restore(trainer, state: dict) -> None:
             raise ValueError(f"the state holds buffers {sorted(state['buffers'])}, the run has {sorted(buffers)}")
         for name, buf in buffers.items():
             buf.load_state_dict(state["buffers"][name])
-        trainer.load_state_dict(state["trainer"])
+        load_trainer_state(trainer, state["trainer"])
     except (KeyError, ValueError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"the resume state does not fit this run: {type(e).__name__}: {e}") from None

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hacaudit.checkpoint import load_checkpoint
+from hacaudit.persist.checkpoint import load_checkpoint
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError
 from hacaudit.events import PlanEnd
@@ -26,9 +26,9 @@ def parse_state(text: str) -> np.ndarray:
     try:
         values = [float(v) for v in text.replace(" ", "").split(",") if v]
     except ValueError:
-        raise ConfigError(f"--state must be comma-separated numbers, not {text!r}") from None
+        raise ConfigError(f"a state must be comma-separated numbers, not {text!r}") from None
     if not values or not np.all(np.isfinite(values)):
-        raise ConfigError(f"--state must be finite numbers, not {text!r}")
+        raise ConfigError(f"a state must be finite numbers, not {text!r}")
     return np.array(values)
 
 
@@ -44,15 +44,15 @@ def explain_state(
     checkpoint: Path, state: np.ndarray, max_goals: int, stop_when_stable: bool = True
 ) -> tuple[Explanation, TrainConfig]:
     """Load the agent of ``checkpoint`` and plan from ``state``. No env step is taken."""
-    from hacaudit.agent.factory import make_agent
+    from hacaudit.runs.setup import new_agent
 
     if max_goals <= 0:
-        raise ConfigError("--goals must be positive")
+        raise ConfigError(f"the number of goals must be positive, not {max_goals}")
     cfg, ckpt = load_checkpoint(checkpoint)
     shapes = ckpt["shapes"]
     if len(state) != len(shapes["obs_low"]):
-        raise ConfigError(f"--state has {len(state)} values; {cfg.env.env_id} observations have {len(shapes['obs_low'])}")
-    agent = make_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
+        raise ConfigError(f"the state has {len(state)} values; {cfg.env.env_id} observations have {len(shapes['obs_low'])}")
+    agent = new_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
                        np.random.default_rng(0))
     agent.load_state_dict(ckpt["agent"])
     plan = agent.plan(state, max_goals, stop_when_stable)
