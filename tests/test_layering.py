@@ -1,7 +1,12 @@
 """The layering rules, read from every module's imports (module level and inside functions):
 
 * the algorithm's rooms (envs, agent, algo, teachers, replay, numerics) never import the
-  recording, the audit, the viewer or the command layer: they emit events and do no I/O;
+  recording, the audit, the viewer, the runs, persistence, sinks or the command layer: they
+  emit events and do no I/O;
+* persistence (checkpoints, resume states) and the sinks never import the runs, the
+  recording, the audit or the viewer: runs use them, not the other way round;
+* the algorithm registry and the config load no torch (checked in a subprocess), so that
+  reading a config or a log's algorithm name stays light;
 * nothing under ``hacaudit/`` imports the command layer (``hacaudit_cli``);
 * the audit never imports torch, the agent or checkpoints, except its sensitivity probe,
   which must run the policy.
@@ -17,7 +22,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "hacaudit"
 ALGORITHM = ("hacaudit.envs", "hacaudit.agent", "hacaudit.algo", "hacaudit.teachers", "hacaudit.replay",
              "hacaudit.numerics")
-IO_AND_UP = ("hacaudit.recording", "hacaudit.audit", "hacaudit.viz", "hacaudit_cli")
+IO_AND_UP = ("hacaudit.recording", "hacaudit.audit", "hacaudit.viz", "hacaudit.runs", "hacaudit.persist",
+             "hacaudit.sinks", "hacaudit_cli")
+BELOW_RUNS = ("hacaudit.persist", "hacaudit.sinks")
+ABOVE_PERSIST = ("hacaudit.runs", "hacaudit.recording", "hacaudit.audit", "hacaudit.viz")
 AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.persist", "hacaudit.runs")
 AUDIT_PROBES = ("hacaudit.audit.probe",)
 
@@ -72,3 +80,18 @@ def test_the_library_never_imports_the_command_layer(module):
 def test_the_audit_reads_logs_without_torch(module):
     bad = sorted(i for i in MODULES[module] if within(i, AUDIT_MAY_NOT))
     assert not bad, f"{module} imports {bad}"
+
+
+@pytest.mark.parametrize("module", [m for m in MODULES if within(m, BELOW_RUNS)])
+def test_persistence_and_sinks_sit_below_the_runs(module):
+    bad = sorted(i for i in MODULES[module] if within(i, ABOVE_PERSIST))
+    assert not bad, f"{module} imports {bad}"
+
+
+def test_the_registry_and_the_config_load_no_torch():
+    import subprocess
+    import sys
+
+    code = "import sys, hacaudit.config, hacaudit.algo.registry; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
