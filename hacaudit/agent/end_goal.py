@@ -45,7 +45,7 @@ class EndGoalAgent(HierarchicalAgent):
         if spec.end_goal is None:
             raise ConfigError(
                 f"env {spec.env_id!r} has no end goal; the HAC baseline needs one: "
-                "set env.end_goal (its goal dims only), e.g. --set env.end_goal=[0.48,0.04]"
+                "set env.end_goal (its goal dims only), e.g. env.end_goal = [0.48, 0.04]"
             )
         if len(spec.end_goal) != len(spec.goal_dims):
             raise ConfigError(
