@@ -164,8 +164,9 @@ def test_a_non_finite_loss_rolls_back_and_stops(tmp_path, monkeypatch):
     monkeypatch.setattr(Learner, "train", exploding_train)
     cfg = TrainConfig(seed=0, max_env_steps=3000, eval=EvalConfig(episodes=1, every_episodes=1000))
     cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, warmup_steps=100))
-    outcome = runs.train(cfg, tmp_path / "run", final_eval=False)
+    outcome = runs.train(cfg, tmp_path / "run", final_eval=True)
     assert outcome.progress.stop_reason == "non-finite"
+    assert outcome.final_eval is None and not (tmp_path / "run" / runs.EVAL_LOG).exists(), "no final evaluation"
     assert "level" in outcome.fault and "rolled back" in outcome.fault
     _, state = load_checkpoint(outcome.checkpoint)
     for level in ("top", "bottom"):
@@ -173,3 +174,26 @@ def test_a_non_finite_loss_rolls_back_and_stops(tmp_path, monkeypatch):
             assert torch.isfinite(tensor).all()
     end = list(LogReader(outcome.train_log).events(RunEnded))
     assert len(end) == 1 and end[0].reason == "non-finite"
+
+
+def test_the_final_evaluation_follows_training_with_its_own_watchers(tmp_path):
+    seen = []
+
+    class Watch:
+        def __init__(self, name):
+            self.name = name
+
+        def emit(self, event):
+            seen.append((self.name, type(event).__name__))
+
+        def close(self):
+            pass
+
+    cfg = TrainConfig(seed=0, max_env_steps=300, eval=EvalConfig(episodes=1, every_episodes=1000))
+    final = runs.FinalEval(watchers=(Watch("eval"),),
+                           on_trained=lambda o: seen.append(("trained", o.progress.env_steps)))
+    outcome = runs.train(cfg, tmp_path / "run", final_eval=final, watchers=(Watch("train"),), warn=None)
+    i = seen.index(("trained", 300))
+    assert {n for n, _ in seen[:i]} == {"train"} and seen[i - 1] == ("train", "RunEnded")
+    assert {n for n, _ in seen[i + 1:]} == {"eval"} and seen[-1] == ("eval", "EvalResult")
+    assert outcome.final_eval is not None and outcome.eval_log == tmp_path / "run" / runs.EVAL_LOG
