@@ -1,0 +1,58 @@
+"""One run of a sweep in a process of its own: ``python -m hacaudit.runs.sweep_worker FOLDER MODE RESULT``.
+
+MODE ``train`` trains the folder's config.json from scratch (replacing what is
+there); ``resume`` continues the run in the folder from its resume state. Both end
+with the final evaluation. The outcome is written to the file RESULT as JSON,
+``{"status": "done" | "failed", "error": <error class or "">, "message": <why>}``,
+so that the sweep reads errors as data. Warnings and a one-line summary go to
+stderr and stdout (the sweep keeps them in train.out).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from hacaudit.errors import HacauditError
+
+CONFIG_FILE = "config.json"
+MODES = ("train", "resume")
+
+
+def run_one(folder: Path, mode: str) -> dict:
+    """Train or resume the run in ``folder``; its outcome as a JSON-ready dict."""
+    from hacaudit.config import TrainConfig
+    from hacaudit.runs import resume, train
+
+    try:
+        if mode == "resume":
+            outcome = resume(folder)
+        else:
+            cfg = TrainConfig.from_json((folder / CONFIG_FILE).read_text(encoding="utf-8"))
+            outcome = train(cfg, folder, overwrite=True)
+    except HacauditError as e:
+        return {"status": "failed", "error": type(e).__name__, "message": str(e)}
+    if outcome.fault:
+        return {"status": "failed", "error": "NonFiniteError", "message": f"training stopped: {outcome.fault}"}
+    if outcome.interrupted:
+        return {"status": "failed", "error": "", "message": "interrupted"}
+    p, r = outcome.progress, outcome.final_eval
+    print(f"trained to {p.env_steps:,} env steps, {p.episodes} episodes (stopped: {p.stop_reason}); "
+          f"final evaluation: mean return {r.mean_return:.2f} over {r.episodes} episodes")
+    return {"status": "done", "error": "", "message": ""}
+
+
+def main(argv: list[str]) -> int:
+    folder, mode, result = Path(argv[0]), argv[1], Path(argv[2])
+    if mode not in MODES:
+        raise SystemExit(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
+    outcome = run_one(folder, mode)
+    if outcome["status"] != "done":
+        print(f"{outcome['error'] or 'failed'}: {outcome['message']}", file=sys.stderr)
+    result.write_text(json.dumps(outcome), encoding="utf-8")
+    return 0 if outcome["status"] == "done" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
