@@ -124,7 +124,7 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
     None. With ``explain``, the evaluation log is also audited for its explanation figures
     (a full read of it).
     """
-    from hacaudit.algo.names import algorithm_name
+    from hacaudit.algo.registry import algorithm_name
     from hacaudit.config import TrainConfig
     from hacaudit.recording import LogReader
 
