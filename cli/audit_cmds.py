@@ -1,131 +1,38 @@
-"""Audit commands (report, check, compare, probe): registered on the main app by ``register``.
+"""The audit commands: ``report``, ``check``, ``compare`` and ``probe``.
 
 Thin wrappers over :mod:`hacaudit.audit`: read the log(s), render, pick the exit code.
-The helpers of :mod:`hacaudit_cli.main` are imported when a command runs, not at
-import time, because ``main`` imports this module while it is being set up.
 """
 
 from __future__ import annotations
 
-import enum
 import json
 import sys
 from pathlib import Path
 
 import typer
+from hacaudit_cli.audit_output import (
+    Format,
+    check_out,
+    print_sections,
+    say_truncated,
+    selected_episodes,
+)
+from hacaudit_cli.terminal import (
+    EXIT_CHECK_FAILED,
+    EXIT_USAGE,
+    EXIT_WRITE_FAILED,
+    err,
+    exit_codes,
+    fail,
+    out,
+)
 
 
-class Format(str, enum.Enum):
-    text = "text"
-    json = "json"
-    markdown = "markdown"
-    html = "html"
-
-
-
-
-def _main():
-    from hacaudit_cli import main
-
-    return main
-
-
-def _say_truncated(report) -> None:
-    m = report.meta
-    if m.truncated:
-        _main().err.print(
-            f"warning: {m.path} is truncated (a killed run?): using its {m.episodes} complete "
-            f"episodes, {m.incomplete_episodes} incomplete left out", soft_wrap=True)
-
-
-def _check_out(out: Path | None, fmt: Format) -> None:
-    """``--out``: a file that can be written (else exit 5, one line), not with text output."""
-    m = _main()
-    if out is None:
-        return
-    if fmt is Format.text:
-        m.fail("--out goes with --format json, markdown or html", m.EXIT_USAGE)
-    import os
-
-    parent = out.parent if str(out.parent) else Path(".")
-    if out.is_dir():
-        m.fail(f"cannot write {out}: it is a directory", m.EXIT_WRITE_FAILED)
-    if not parent.is_dir():
-        m.fail(f"cannot write {out}: folder {parent} does not exist", m.EXIT_WRITE_FAILED)
-    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        m.fail(f"cannot write {out}: permission denied", m.EXIT_WRITE_FAILED)
-
-
-def _write_out(out: Path, text: str) -> None:
-    """Write ``text`` to ``out`` whole or not at all (a temporary file, then a rename)."""
-    import os
-    import tempfile
-
-    m = _main()
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=out.parent if str(out.parent) else ".", prefix=f".{out.name}.")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary new file, not mkstemp's 0600
-        os.replace(tmp, out)
-    except OSError as e:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-        m.fail(f"cannot write {out}: {e.strerror or e}", m.EXIT_WRITE_FAILED)
-    m.err.print(f"wrote {out} ({len(text.encode()) / 1e3:,.0f} kB)", soft_wrap=True, markup=False,
-                highlight=False)
-
-
-def _print_sections(sections, fmt: Format, title: str, data, out: Path | None = None,
-                    html_of=None) -> None:
-    from hacaudit.audit.render import to_markdown, to_rich
-
-    text = None
-    if fmt is Format.json:
-        text = json.dumps(data, allow_nan=False) + "\n"
-    elif fmt is Format.markdown:
-        text = to_markdown(sections, title) + "\n"
-    elif fmt is Format.html:
-        text = html_of(data, title)
-    if text is not None:
-        if out is not None:
-            _write_out(out, text)
-        else:
-            sys.stdout.write(text)
-    else:
-        out = _main().out
-        out.print(title, style="bold")
-        for r in to_rich(sections):
-            out.print(r)
-
-
-def _selected_episodes(log: Path, episodes: str | None) -> frozenset[int] | None:
-    """``--episodes``: the set, checked against the log (none there: exit 2 naming its range)."""
-    if episodes is None:
-        return None
-    from hacaudit.recording import LogReader
-    from hacaudit.recording.reader import check_episodes
-    from hacaudit.viz.collect import parse_episodes
-
-    selected = parse_episodes(episodes)
-    reader = LogReader(log)
-    if reader.episode_index() is None:
-        return selected  # checked after the report, which reads the log anyway
-    missing = check_episodes(reader, selected)
-    if missing:
-        _main().err.print(f"warning: {len(missing)} selected episodes are not in {log}: "
-                          f"{', '.join(map(str, missing[:8]))}{', ...' if len(missing) > 8 else ''}",
-                          soft_wrap=True, markup=False, highlight=False)
-    return selected
-
-
+@exit_codes
 def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
     fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/2), markdown (CI job summary) or html (one self-contained page: summary, sections, figures)."),
-    out: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
+    out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
     probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),
     episodes: str | None = typer.Option(None, "--episodes", help="Only these episodes, e.g. 0-4,9: read through the log's index, so a few episodes of a long log are quick. Evaluation results are then left out."),
@@ -151,43 +58,39 @@ def report_cmd(
     log (missing, not MCAP, not a hacaudit log, unknown schema version, a
     probe log of another env), 5 --out cannot be written.
     """
-    m = _main()
+    from hacaudit.audit import audit_log, to_json_dict
+    from hacaudit.audit.plots import matplotlib_available, write_plots
+    from hacaudit.audit.render import report_sections
 
-    def body():
-        from hacaudit.audit import audit_log, to_json_dict
-        from hacaudit.audit.plots import matplotlib_available, write_plots
-        from hacaudit.audit.render import report_sections
+    if plots is not None and not matplotlib_available():
+        fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
+             "(or the 'plots' extra of hacaudit)", EXIT_USAGE)
+    check_out(out_path, fmt)
+    selected = selected_episodes(log, episodes)
+    report = audit_log(log, probe=probe, companion=True, episodes=selected)
+    if selected is not None and report.meta.episodes == 0:
+        from hacaudit.recording import LogReader
+        from hacaudit.recording.reader import check_episodes
 
-        if plots is not None and not matplotlib_available():
-            m.fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
-                   "(or the 'plots' extra of hacaudit)", m.EXIT_USAGE)
-        _check_out(out, fmt)
-        selected = _selected_episodes(log, episodes)
-        report = audit_log(log, probe=probe, companion=True, episodes=selected)
-        if selected is not None and report.meta.episodes == 0:
-            from hacaudit.recording import LogReader
-            from hacaudit.recording.reader import check_episodes
+        check_episodes(LogReader(log), selected)  # a log without an index: raises, naming its range
+    say_truncated(report)
+    if report.sensitivity.problem:
+        err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)
+    from hacaudit.audit.html import report_html
 
-            check_episodes(LogReader(log), selected)  # a log without an index: raises, naming its range
-        _say_truncated(report)
-        if report.sensitivity.problem:
-            m.err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)
-        from hacaudit.audit.html import report_html
-
-        title = f"hacaudit report: {log}" + (f" (episodes {episodes})" if episodes else "")
-        _print_sections(report_sections(report), fmt, title,
-                        to_json_dict(report) if fmt in (Format.json, Format.html) else None,
-                        out, report_html)
-        if plots is not None:
-            try:
-                paths = write_plots(report, plots)
-            except OSError as e:
-                m.fail(f"cannot write figures to {plots}: {e.strerror or e}", m.EXIT_USAGE)
-            m.err.print(f"wrote {len(paths)} figures to {plots}")
-
-    m.guarded(body)
+    title = f"hacaudit report: {log}" + (f" (episodes {episodes})" if episodes else "")
+    print_sections(report_sections(report), fmt, title,
+                    to_json_dict(report) if fmt in (Format.json, Format.html) else None,
+                   out_path, report_html)
+    if plots is not None:
+        try:
+            paths = write_plots(report, plots)
+        except OSError as e:
+            fail(f"cannot write figures to {plots}: {e.strerror or e}", EXIT_USAGE)
+        err.print(f"wrote {len(paths)} figures to {plots}")
 
 
+@exit_codes
 def check_cmd(
     log: Path = typer.Argument(..., help="The log to gate, usually an eval.mcap."),
     min_reach_rate: float | None = typer.Option(None, "--min-reach-rate", help="Pass only if the lower confidence bound of the mean per-episode reach rate of the agent's goals is at least this (0 to 1)."),
@@ -219,43 +122,38 @@ def check_cmd(
     Exit codes: 0 pass, 1 check failed, 2 usage error (a bad policy or rule,
     named), 3 unreadable log or baseline, 5 --junit could not be written.
     """
-    m = _main()
+    from hacaudit.audit import audit_log, load_baseline
 
-    def body():
-        from hacaudit.audit import audit_log, load_baseline
-
-        if fmt is Format.html:
-            m.fail("check prints text, json or markdown; for a page use: hacaudit report --format html",
-                   m.EXIT_USAGE)
-        _check_options(m, min_reach_rate, confidence, baseline, max_drop, policy, rules)
-        chosen, level = _policy_rules(policy, rules, question, min_reach_rate, max_drop)
-        level = confidence if confidence is not None else (level or 0.95)
-        base = load_baseline(baseline) if baseline is not None else None
-        report = audit_log(log)
-        _say_truncated(report)
-        if chosen is None:
-            passed = _legacy_check(m, report, min_reach_rate, level, base, max_drop, fmt, junit)
-        else:
-            passed = _policy_check(m, report, chosen, level, base, fmt, junit)
-        if not passed:
-            raise typer.Exit(m.EXIT_CHECK_FAILED)
-
-    m.guarded(body)
+    if fmt is Format.html:
+        fail("check prints text, json or markdown; for a page use: hacaudit report --format html",
+             EXIT_USAGE)
+    _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules)
+    chosen, level = _policy_rules(policy, rules, question, min_reach_rate, max_drop)
+    level = confidence if confidence is not None else (level or 0.95)
+    base = load_baseline(baseline) if baseline is not None else None
+    report = audit_log(log)
+    say_truncated(report)
+    if chosen is None:
+        passed = _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit)
+    else:
+        passed = _policy_check(report, chosen, level, base, fmt, junit)
+    if not passed:
+        raise typer.Exit(EXIT_CHECK_FAILED)
 
 
-def _check_options(m, min_reach_rate, confidence, baseline, max_drop, policy, rules) -> None:
+def _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules) -> None:
     if min_reach_rate is None and policy is None and not rules:
-        m.fail("give --min-reach-rate, --rule or --policy", m.EXIT_USAGE)
+        fail("give --min-reach-rate, --rule or --policy", EXIT_USAGE)
     if min_reach_rate is not None and not 0.0 <= min_reach_rate <= 1.0:
-        m.fail(f"--min-reach-rate must be between 0 and 1, got {min_reach_rate:g}", m.EXIT_USAGE)
+        fail(f"--min-reach-rate must be between 0 and 1, got {min_reach_rate:g}", EXIT_USAGE)
     if confidence is not None and not 0.0 < confidence < 1.0:
-        m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
+        fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", EXIT_USAGE)
     if max_drop is not None and baseline is None:
-        m.fail("--max-drop needs --baseline", m.EXIT_USAGE)
+        fail("--max-drop needs --baseline", EXIT_USAGE)
     if baseline is not None and max_drop is None and policy is None and not rules:
-        m.fail("--baseline and --max-drop go together", m.EXIT_USAGE)
+        fail("--baseline and --max-drop go together", EXIT_USAGE)
     if max_drop is not None and max_drop < 0:
-        m.fail(f"--max-drop must be >= 0, got {max_drop:g}", m.EXIT_USAGE)
+        fail(f"--max-drop must be >= 0, got {max_drop:g}", EXIT_USAGE)
 
 
 def _policy_rules(policy, rules, question, min_reach_rate, max_drop):
@@ -273,7 +171,7 @@ def _policy_rules(policy, rules, question, min_reach_rate, max_drop):
     return chosen, level
 
 
-def _write_junit(m, junit, results) -> None:
+def _write_junit(junit, results) -> None:
     from hacaudit.audit.policy import junit_xml
 
     if junit is None:
@@ -281,16 +179,16 @@ def _write_junit(m, junit, results) -> None:
     try:
         junit.write_text(junit_xml(results), encoding="utf-8")
     except OSError as e:
-        m.fail(f"cannot write {junit}: {e.strerror or e}", m.EXIT_WRITE_FAILED)
+        fail(f"cannot write {junit}: {e.strerror or e}", EXIT_WRITE_FAILED)
 
 
-def _policy_check(m, report, chosen, level, base, fmt, junit) -> bool:
+def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
     from hacaudit.audit import to_json_dict
     from hacaudit.audit.policy import evaluate
 
     results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
     passed = all(r.passed for r in results)
-    _write_junit(m, junit, results)
+    _write_junit(junit, results)
     if fmt is Format.json:
         rows = [{"name": r.rule.name, "figure": r.rule.figure, "op": r.rule.op,
                  "threshold": r.rule.threshold, "question": r.rule.question, "passed": r.passed,
@@ -304,21 +202,21 @@ def _policy_check(m, report, chosen, level, base, fmt, junit) -> bool:
         sys.stdout.write("\n".join(lines) + "\n")
     else:
         for r in results:
-            m.out.print(r.line, soft_wrap=True, markup=False)
+            out.print(r.line, soft_wrap=True, markup=False)
     return passed
 
 
-def _legacy_check(m, report, min_reach_rate, level, base, max_drop, fmt, junit) -> bool:
+def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit) -> bool:
     from hacaudit.audit import check
     from hacaudit.audit.policy import RuleResult, parse_rule
     from hacaudit.audit.render import check_markdown
 
     result = check(report, min_reach_rate, level, base, max_drop)
     rule = parse_rule(f"reach >= {min_reach_rate!r}", "noninferior")
-    _write_junit(m, junit, [RuleResult(rule, result.passed, result.reason,
-                                       result.figures.get("mean"),
-                                       result.figures.get("lower_bound"),
-                                       int(result.figures.get("episodes") or 0))])
+    _write_junit(junit, [RuleResult(rule, result.passed, result.reason,
+                                    result.figures.get("mean"),
+                                    result.figures.get("lower_bound"),
+                                    int(result.figures.get("episodes") or 0))])
     if fmt is Format.json:
         sys.stdout.write(json.dumps({"schema": "hacaudit.check/1", "passed": result.passed,
                                      "reason": result.reason, "figures": result.figures},
@@ -326,18 +224,19 @@ def _legacy_check(m, report, min_reach_rate, level, base, max_drop, fmt, junit) 
     elif fmt is Format.markdown:
         sys.stdout.write(check_markdown(result))
     else:
-        m.out.print(result.reason, soft_wrap=True, markup=False)
-        m.out.print("  " + "  ".join(f"{k}={_fig(v)}" for k, v in result.figures.items()),
-                    soft_wrap=True, markup=False)
+        out.print(result.reason, soft_wrap=True, markup=False)
+        out.print("  " + "  ".join(f"{k}={_fig(v)}" for k, v in result.figures.items()),
+                  soft_wrap=True, markup=False)
     return result.passed
 
 
+@exit_codes
 def compare_cmd(
     a: Path = typer.Argument(..., help="Log A (e.g. the baseline)."),
     b: Path = typer.Argument(..., help="Log B (e.g. the candidate)."),
     confidence: float = typer.Option(0.95, help="Confidence level of the two-sided intervals."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json, markdown or html."),
-    out: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
+    out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
 ) -> None:
     """The headline figures of two logs side by side: B - A, with Welch-t intervals.
 
@@ -346,31 +245,27 @@ def compare_cmd(
 
     Exit codes: 0 ok, 2 usage error, 3 unreadable log, 5 --out cannot be written.
     """
-    m = _main()
+    from dataclasses import asdict
 
-    def body():
-        from dataclasses import asdict
+    from hacaudit.audit import audit_log, compare
+    from hacaudit.audit.render import comparison_sections
 
-        from hacaudit.audit import audit_log, compare
-        from hacaudit.audit.render import comparison_sections
+    if not 0.0 < confidence < 1.0:
+        fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", EXIT_USAGE)
+    check_out(out_path, fmt)
+    ra = audit_log(a)
+    rb = audit_log(b)
+    say_truncated(ra)
+    say_truncated(rb)
+    c = compare(ra, rb, confidence)
+    data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
+    from hacaudit.audit.html import compare_html
 
-        if not 0.0 < confidence < 1.0:
-            m.fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", m.EXIT_USAGE)
-        _check_out(out, fmt)
-        ra = audit_log(a)
-        rb = audit_log(b)
-        _say_truncated(ra)
-        _say_truncated(rb)
-        c = compare(ra, rb, confidence)
-        data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
-        from hacaudit.audit.html import compare_html
-
-        _print_sections(comparison_sections(c), fmt, f"hacaudit compare: A={a} B={b}", data, out,
-                        compare_html)
-
-    m.guarded(body)
+    print_sections(comparison_sections(c), fmt, f"hacaudit compare: A={a} B={b}", data, out_path,
+                   compare_html)
 
 
+@exit_codes
 def probe_cmd(
     checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
     log: Path = typer.Argument(..., help="The log whose logged states are probed (eval.mcap or train.mcap)."),
@@ -394,50 +289,37 @@ def probe_cmd(
     Exit codes: 0 ok, 2 usage error (bad option, output exists, a log and a
     checkpoint of different envs), 3 unreadable log or checkpoint.
     """
-    m = _main()
+    from hacaudit.audit.aggregate import Sensitivity
+    from hacaudit.audit.probe import companion_path, parse_noise_scales
+    from hacaudit.audit.probe import probe as run_probe
+    from hacaudit.audit.render import Section, sensitivity_section, to_rich
 
-    def body():
-        from hacaudit.audit.aggregate import Sensitivity
-        from hacaudit.audit.probe import companion_path, parse_noise_scales
-        from hacaudit.audit.probe import probe as run_probe
-        from hacaudit.audit.render import Section, sensitivity_section, to_rich
-
-        if samples <= 0:
-            m.fail(f"--samples must be positive, got {samples}", m.EXIT_USAGE)
-        if seed < 0:
-            m.fail(f"--seed must be >= 0, got {seed}", m.EXIT_USAGE)
-        outcome = run_probe(checkpoint, log, out_path, samples=samples,
-                            noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite)
-        if outcome.log_truncated:
-            m.err.print(f"warning: {log} is truncated: sampled from its complete chunks",
-                        soft_wrap=True, markup=False)
-        acc = Sensitivity()
-        for r in outcome.results:
-            acc.add(r)
-        sens = acc.report(str(outcome.path))
-        m.out.print(f"probed {outcome.samples:,} of {outcome.env_steps:,} logged states at noise "
-                    f"scales {', '.join(f'{s:g}' for s in outcome.noise_scales)} (threshold units)",
-                    soft_wrap=True, markup=False)
-        sec = sensitivity_section(sens)
-        for r in to_rich([Section(sec.title, sec.tables)]):
-            m.out.print(r)
-        m.out.print(f"wrote {outcome.path}", soft_wrap=True, markup=False)
-        same = outcome.path.resolve() == companion_path(log).resolve()
-        m.out.print(f"next: hacaudit report {log}" + ("" if same else f" --probe {outcome.path}"),
-                    soft_wrap=True, markup=False)
-
-    m.guarded(body)
+    if samples <= 0:
+        fail(f"--samples must be positive, got {samples}", EXIT_USAGE)
+    if seed < 0:
+        fail(f"--seed must be >= 0, got {seed}", EXIT_USAGE)
+    outcome = run_probe(checkpoint, log, out_path, samples=samples,
+                        noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite)
+    if outcome.log_truncated:
+        err.print(f"warning: {log} is truncated: sampled from its complete chunks",
+                  soft_wrap=True, markup=False)
+    acc = Sensitivity()
+    for r in outcome.results:
+        acc.add(r)
+    sens = acc.report(str(outcome.path))
+    out.print(f"probed {outcome.samples:,} of {outcome.env_steps:,} logged states at noise "
+              f"scales {', '.join(f'{s:g}' for s in outcome.noise_scales)} (threshold units)",
+              soft_wrap=True, markup=False)
+    sec = sensitivity_section(sens)
+    for r in to_rich([Section(sec.title, sec.tables)]):
+        out.print(r)
+    out.print(f"wrote {outcome.path}", soft_wrap=True, markup=False)
+    same = outcome.path.resolve() == companion_path(log).resolve()
+    out.print(f"next: hacaudit report {log}" + ("" if same else f" --probe {outcome.path}"),
+              soft_wrap=True, markup=False)
 
 
 def _fig(v) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
     return "n/a" if v is None else str(v)
-
-
-def register(app: typer.Typer) -> None:
-    """Add the audit commands to ``app``."""
-    app.command("report")(report_cmd)
-    app.command("check")(check_cmd)
-    app.command("compare")(compare_cmd)
-    app.command("probe")(probe_cmd)

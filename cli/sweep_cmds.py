@@ -1,10 +1,11 @@
-"""Sweep and curves commands: registered on the main app by ``register``.
+"""``sweep`` and ``curves``: many runs, and their learning curves.
 
 Thin wrappers over :mod:`hacaudit.sweep` and :mod:`hacaudit.audit.curves`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import json
 import os
@@ -12,6 +13,10 @@ import sys
 from pathlib import Path
 
 import typer
+from hacaudit_cli.flags import config_from_flags
+from hacaudit_cli.terminal import EXIT_CHECK_FAILED, err, exit_codes, out, say
+
+DEFAULT_ENV = "MountainCarContinuous-v0"
 
 
 class Engine(str, enum.Enum):
@@ -22,12 +27,6 @@ class Engine(str, enum.Enum):
 class Format(str, enum.Enum):
     text = "text"
     json = "json"
-
-
-def _main():
-    from hacaudit_cli import main
-
-    return main
 
 
 def _fmt(x, spec: str) -> str:
@@ -60,8 +59,9 @@ def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
     return rows
 
 
+@exit_codes
 def sweep_cmd(
-    env: str = typer.Option("MountainCarContinuous-v0", help="Env id (built-in, or any gymnasium env with Box spaces)."),
+    env: str = typer.Option(DEFAULT_ENV, help="Env id (built-in, or any gymnasium env with Box spaces)."),
     algo: str = typer.Option("hac-general-teacher,hac-general,hac", "--algo", help="Comma-separated: hac-general-teacher, hac-general, hac."),
     seeds: int = typer.Option(5, help="Seeds 0 .. N-1 for every algorithm (with --seed-start S: S .. S+N-1)."),
     seed_start: int = typer.Option(0, help="First seed."),
@@ -87,71 +87,65 @@ def sweep_cmd(
 
     Example: hacaudit sweep --seeds 3 --engine ray --address auto --out /shared/runs
     """
-    m = _main()
+    from hacaudit import run, sweep
+    from hacaudit.algo.names import parse_algorithms
+    from hacaudit.config import TrainConfig, with_settings
 
-    def body():
-        import dataclasses
+    _check_sweep_options(seeds, jobs, engine, address)
+    names = parse_algorithms(algo)
+    # with --config, the default --env keeps the file's env
+    cfg = config_from_flags(config, None if config is not None and env == DEFAULT_ENV else env,
+                            steps=steps, max_wall=max_wall, eval_episodes=eval_episodes)
+    runs = sweep.plan_runs(cfg, names, range(seed_start, seed_start + seeds), out_dir)
+    # every run's settings, checked before anything starts
+    checked = [with_settings(TrainConfig.from_json(r.config_json), settings) for r in runs]
+    runs = [dataclasses.replace(r, config_json=c.to_json()) for r, c in zip(runs, checked)]
+    run.make_env(checked[0]).close()
+    if engine is Engine.ray:
+        _import_ray()
+    err.print(f"sweep: {len(runs)} runs into {out_dir} ({engine.value}, {jobs} at a time)",
+              markup=False, highlight=False)
+    results = sweep.run_sweep(runs, jobs=jobs, engine=engine.value, address=address, on_result=_said)
+    rows = summary_rows([r.folder for r in runs], {r.name: r.status for r in results})
+    failed = [r for r in results if not r.ok]
+    if fmt is Format.json:
+        sys.stdout.write(json.dumps({"schema": "hacaudit.sweep/1", "runs": rows,
+                                     "failed": [r.name for r in failed]}, allow_nan=False) + "\n")
+    else:
+        _print_table(rows)
+        out.print(f"{len(results) - len(failed)} of {len(results)} runs finished"
+                  + (f"; failed: {', '.join(r.name for r in failed)}" if failed else ""))
+        out.print(f"next: hacaudit curves {out_dir} --out {out_dir}/curves.png")
+    if failed:
+        raise typer.Exit(EXIT_CHECK_FAILED)
 
-        from hacaudit import run, sweep
-        from hacaudit.algo.names import parse_algorithms
-        from hacaudit.config import TrainConfig, config_for_env, load_config_file, with_settings
-        from hacaudit.envs.spec import spec_from_arg as spec_for
-        from hacaudit.errors import ConfigError
 
-        if seeds <= 0:
-            raise ConfigError(f"--seeds must be positive, not {seeds}")
-        if jobs <= 0:
-            raise ConfigError(f"--jobs must be positive, not {jobs}")
-        if address and engine is not Engine.ray:
-            raise ConfigError("--address is for --engine ray")
-        names = parse_algorithms(algo)
-        if config is not None:
-            cfg = load_config_file(config)
-            changes: dict = {"env": spec_for(env)} if env != "MountainCarContinuous-v0" else {}
-        else:  # the built-in config of the env, its per-env defaults included (as hacaudit train --env)
-            cfg, changes = config_for_env(spec_for(env)), {}
-        if steps is not None:
-            changes["max_env_steps"] = steps
-        if max_wall is not None:
-            changes["max_wall_s"] = max_wall
-        if eval_episodes is not None:
-            changes["eval"] = dataclasses.replace(cfg.eval, episodes=eval_episodes)
-        cfg = dataclasses.replace(cfg, **changes) if changes else cfg
-        runs = sweep.plan_runs(cfg, names, range(seed_start, seed_start + seeds), out_dir)
-        # every run's settings, checked before anything starts
-        checked = [with_settings(TrainConfig.from_json(r.config_json), settings) for r in runs]
-        runs = [dataclasses.replace(r, config_json=c.to_json()) for r, c in zip(runs, checked)]
-        run.make_env(checked[0]).close()
-        if engine is Engine.ray:
-            try:
-                import ray  # noqa: F401
-            except ImportError:
-                raise ConfigError('--engine ray needs Ray: pip install "hacaudit[ray]"') from None
+def _check_sweep_options(seeds: int, jobs: int, engine: Engine, address: str | None) -> None:
+    from hacaudit.errors import ConfigError
 
-        def said(r):
-            line = f"{r.name}: {r.status}" + (f" ({r.wall_s:.0f} s)" if r.wall_s else "")
-            if r.message and r.status != "skipped":
-                line += f": {r.message}"
-            m.err.print(line, soft_wrap=True, markup=False, highlight=False)
+    if seeds <= 0:
+        raise ConfigError(f"--seeds must be positive, not {seeds}")
+    if jobs <= 0:
+        raise ConfigError(f"--jobs must be positive, not {jobs}")
+    if address and engine is not Engine.ray:
+        raise ConfigError("--address is for --engine ray")
 
-        m.err.print(f"sweep: {len(runs)} runs into {out_dir} ({engine.value}, {jobs} at a time)",
-                    markup=False, highlight=False)
-        results = sweep.run_sweep(runs, jobs=jobs, engine=engine.value, address=address, on_result=said)
-        statuses = {r.name: r.status for r in results}
-        rows = summary_rows([r.folder for r in runs], statuses)
-        failed = [r for r in results if not r.ok]
-        if fmt is Format.json:
-            sys.stdout.write(json.dumps({"schema": "hacaudit.sweep/1", "runs": rows,
-                                         "failed": [r.name for r in failed]}, allow_nan=False) + "\n")
-        else:
-            _print_table(rows)
-            m.out.print(f"{len(results) - len(failed)} of {len(results)} runs finished"
-                        + (f"; failed: {', '.join(r.name for r in failed)}" if failed else ""))
-            m.out.print(f"next: hacaudit curves {out_dir} --out {out_dir}/curves.png")
-        if failed:
-            raise typer.Exit(m.EXIT_CHECK_FAILED)
 
-    m.guarded(body)
+def _import_ray() -> None:
+    from hacaudit.errors import ConfigError
+
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise ConfigError('--engine ray needs Ray: pip install "hacaudit[ray]"') from None
+
+
+def _said(result) -> None:
+    """One line on stderr as each run ends."""
+    line = f"{result.name}: {result.status}" + (f" ({result.wall_s:.0f} s)" if result.wall_s else "")
+    if result.message and result.status != "skipped":
+        line += f": {result.message}"
+    say(err, line)
 
 
 def _print_table(rows: list[dict]) -> None:
@@ -168,9 +162,10 @@ def _print_table(rows: list[dict]) -> None:
     from rich.console import Console
 
     # at least 120 columns, so that a pipe or a log file gets whole numbers
-    Console(width=max(_main().out.width, 120), highlight=False).print(t)
+    Console(width=max(out.width, 120), highlight=False).print(t)
 
 
+@exit_codes
 def curves_cmd(
     paths: list[Path] = typer.Argument(..., help="Run folders, logs inside them, or folders holding run folders (a sweep's --out)."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the figure (PNG) here; needs matplotlib: pip install \"hacaudit\\[plots]\"."),
@@ -186,49 +181,39 @@ def curves_cmd(
 
     Example: hacaudit curves runs/mc/*/train.mcap --format json > curves.json
     """
-    m = _main()
+    from hacaudit.audit.curves import CARRY_RULE, curves_json, learning_curves, plot_curves
+    from hacaudit.audit.runs import find_runs, summarize_run
+    from hacaudit.errors import ConfigError, LogError
 
-    def body():
-        from hacaudit.audit.curves import CARRY_RULE, curves_json, learning_curves, plot_curves
-        from hacaudit.audit.runs import find_runs, summarize_run
-        from hacaudit.errors import ConfigError, LogError
-
-        if points < 2:
-            raise ConfigError(f"--points must be at least 2, not {points}")
-        if out_path is not None:
-            try:
-                import matplotlib  # noqa: F401
-            except ImportError:
-                raise ConfigError('--out needs matplotlib: pip install "hacaudit[plots]"') from None
-        folders = find_runs(paths)
-        if not folders:
-            raise LogError(f"no run folders (with a train.mcap) in {', '.join(map(str, paths))}")
-        envs = learning_curves([summarize_run(f) for f in folders], points)
-        if out_path is not None:
-            plot_curves(envs, out_path)
-        if fmt is Format.json:
-            sys.stdout.write(json.dumps(curves_json(envs), allow_nan=False) + "\n")
-            return
-        for e in envs:
-            m.out.print(f"{e.env_id} (solved at {e.solved_return:g})", style="bold")
-            for c in e.curves:
-                last = c.mean[~_isnan(c.mean)]
-                m.out.print(f"  {c.algorithm}: {c.runs} runs, {c.solved} solved, "
-                            f"mean return at {int(c.steps[-1]):,} steps: "
-                            f"{_fmt(float(last[-1]) if len(last) else None, '.2f')}")
-        m.out.print(f"carried forward: {CARRY_RULE}")
-        if out_path is not None:
-            m.out.print(f"figure: {out_path}")
-
-    m.guarded(body)
+    if points < 2:
+        raise ConfigError(f"--points must be at least 2, not {points}")
+    if out_path is not None:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise ConfigError('--out needs matplotlib: pip install "hacaudit[plots]"') from None
+    folders = find_runs(paths)
+    if not folders:
+        raise LogError(f"no run folders (with a train.mcap) in {', '.join(map(str, paths))}")
+    envs = learning_curves([summarize_run(f) for f in folders], points)
+    if out_path is not None:
+        plot_curves(envs, out_path)
+    if fmt is Format.json:
+        sys.stdout.write(json.dumps(curves_json(envs), allow_nan=False) + "\n")
+        return
+    for e in envs:
+        out.print(f"{e.env_id} (solved at {e.solved_return:g})", style="bold")
+        for c in e.curves:
+            last = c.mean[~_isnan(c.mean)]
+            out.print(f"  {c.algorithm}: {c.runs} runs, {c.solved} solved, "
+                        f"mean return at {int(c.steps[-1]):,} steps: "
+                        f"{_fmt(float(last[-1]) if len(last) else None, '.2f')}")
+    out.print(f"carried forward: {CARRY_RULE}")
+    if out_path is not None:
+        out.print(f"figure: {out_path}")
 
 
 def _isnan(a):
     import numpy as np
 
     return np.isnan(a)
-
-
-def register(app: typer.Typer) -> None:
-    app.command("sweep")(sweep_cmd)
-    app.command("curves")(curves_cmd)

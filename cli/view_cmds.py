@@ -1,7 +1,7 @@
 """``hacaudit view``: a log as a Rerun recording; and the live sink of ``eval --rerun``.
 
-Registered on the main app by ``register``. rerun-sdk is optional: it is imported when
-a command runs, and its absence is one line saying how to install it (exit 2).
+rerun-sdk is imported when a command runs, not with this module; its absence is one
+line saying how to install it (exit 2).
 """
 
 from __future__ import annotations
@@ -10,14 +10,10 @@ import time
 from pathlib import Path
 
 import typer
+from hacaudit_cli.terminal import EXIT_USAGE, err, exit_codes, fail, out, say
 
 
-def _main():
-    from hacaudit_cli import main
-
-    return main
-
-
+@exit_codes
 def view_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
     save: Path | None = typer.Option(None, "--save", help="Write the recording to this .rrd file (open it later with: rerun OUT.rrd)."),
@@ -52,84 +48,102 @@ def view_cmd(
 
     Exit codes: 0 ok, 2 usage error (or rerun-sdk not installed), 3 unreadable log.
     """
-    m = _main()
+    from hacaudit.viz import convert_log, import_rerun, new_recording, parse_episodes
+    from hacaudit.viz.convert import open_log
 
-    def body():
-        from hacaudit.errors import OutputExistsError
-        from hacaudit.viz import convert_log, grpc_url, import_rerun, new_recording, parse_episodes
-        from hacaudit.viz.convert import open_log
+    _check_view_options(save, spawn, connect, serve, bind)
+    import_rerun()
+    selected = parse_episodes(episodes)
+    reader, _scene, _why = open_log(log)
+    if selected is not None and reader.episode_index() is not None:
+        from hacaudit.recording.reader import check_episodes
 
-        chosen = [name for name, on in (("--save", save is not None), ("--spawn", spawn),
-                                        ("--connect", connect is not None), ("--serve", serve)) if on]
-        if len(chosen) > 1:
-            m.fail(f"choose one of --save, --spawn, --connect, --serve (got {', '.join(chosen)})",
-                   m.EXIT_USAGE)
-        if bind is not None and not serve:
-            m.fail("--bind goes with --serve", m.EXIT_USAGE)
-        import_rerun()
-        selected = parse_episodes(episodes)
-        reader, _scene, _why = open_log(log)
-        if selected is not None and reader.episode_index() is not None:
-            from hacaudit.recording.reader import check_episodes
+        check_episodes(reader, selected)  # before anything is written (cheap with an index)
+    if save is not None:
+        _check_save(save, overwrite)
+    existed = save is not None and save.exists()
+    rec = new_recording(reader.metadata, extra=episodes or "")
+    where, server, addr = _send_to(rec, save, connect, serve, bind, grpc_port, web_port)
+    t0 = time.perf_counter()
+    try:
+        result = convert_log(log, rec, episodes=selected)
+    except BaseException:
+        if server is not None:
+            server.stop()
+        if save is not None and not existed:  # no half recording left behind
+            rec.disconnect()
+            save.unlink(missing_ok=True)
+        raise
+    for w in result.warnings:
+        say(err, f"warning: {w}")
+    rec.flush()
+    rec.disconnect()  # a saved file gets its footer; a viewer or the server keeps what it got
+    say(out, f"{result.env_steps:,} env steps, {result.episodes} episodes, "
+             f"{result.goals:,} goals, {result.plans:,} plans of {log} "
+             f"→ {where} in {time.perf_counter() - t0:.1f} s")
+    if server is not None:
+        _serve_until_stopped(server, addr)
 
-            check_episodes(reader, selected)  # before anything is written (cheap with an index)
-        if save is not None:
-            if save.is_dir():
-                raise OutputExistsError(f"{save} is a directory, not a recording file")
-            if save.exists() and not overwrite:
-                raise OutputExistsError(f"{save} exists (pass --overwrite to replace it)")
-            if not save.parent.exists():
-                m.fail(f"cannot write {save}: folder {save.parent} does not exist", m.EXIT_USAGE)
-        existed = save is not None and save.exists()
-        rec = new_recording(reader.metadata, extra=episodes or "")
-        if save is not None:
-            rec.save(str(save))
-            where = str(save)
-        elif connect is not None:
-            url = grpc_url(connect)
-            rec.connect_grpc(url)
-            where = f"the viewer at {url}"
-        elif serve:
-            from hacaudit.viz.serve import DEFAULT_BIND, check_bind, sharing_notice, start_server
 
-            addr = check_bind(bind or DEFAULT_BIND)
-            notice = sharing_notice(addr)
-            if notice:
-                m.err.print(f"warning: {notice}", soft_wrap=True, markup=False, highlight=False)
-            server = start_server(addr, grpc_port=grpc_port, web_port=web_port)
-            rec.connect_grpc(server.grpc_url)
-            where = f"{server.grpc_url} (web viewer: {server.web_url})"
-        else:
-            rec.spawn()
-            where = "a new Rerun viewer"
-        t0 = time.perf_counter()
-        try:
-            result = convert_log(log, rec, episodes=selected)
-        except BaseException:
-            if serve:
-                server.stop()
-            if save is not None and not existed:  # no half recording left behind
-                rec.disconnect()
-                save.unlink(missing_ok=True)
-            raise
-        for w in result.warnings:
-            m.err.print(f"warning: {w}", soft_wrap=True, markup=False, highlight=False)
-        rec.flush()
-        rec.disconnect()  # a saved file gets its footer; a viewer or the server keeps what it got
-        m.out.print(f"{result.env_steps:,} env steps, {result.episodes} episodes, "
-                    f"{result.goals:,} goals, {result.plans:,} plans of {log} "
-                    f"→ {where} in {time.perf_counter() - t0:.1f} s", soft_wrap=True, markup=False)
-        if serve:
-            m.out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
-            try:
-                code = server.wait()
-                m.fail(f"the Rerun server stopped by itself (exit code {code})", m.EXIT_USAGE)
-            except KeyboardInterrupt:
-                m.out.print("stopped", markup=False)
-            finally:
-                server.stop()
+def _check_view_options(save, spawn, connect, serve, bind) -> None:
+    """At most one of the four ways to send a recording; ``--bind`` only with ``--serve``."""
+    chosen = [name for name, on in (("--save", save is not None), ("--spawn", spawn),
+                                    ("--connect", connect is not None), ("--serve", serve)) if on]
+    if len(chosen) > 1:
+        fail(f"choose one of --save, --spawn, --connect, --serve (got {', '.join(chosen)})", EXIT_USAGE)
+    if bind is not None and not serve:
+        fail("--bind goes with --serve", EXIT_USAGE)
 
-    m.guarded(body)
+
+def _check_save(save: Path, overwrite: bool) -> None:
+    """``--save``: a file that may be written, in a folder that exists."""
+    from hacaudit.errors import OutputExistsError
+
+    if save.is_dir():
+        raise OutputExistsError(f"{save} is a directory, not a recording file")
+    if save.exists() and not overwrite:
+        raise OutputExistsError(f"{save} exists (pass --overwrite to replace it)")
+    if not save.parent.exists():
+        fail(f"cannot write {save}: folder {save.parent} does not exist", EXIT_USAGE)
+
+
+def _send_to(rec, save: Path | None, connect: str | None, serve: bool, bind: str | None,
+             grpc_port: int, web_port: int):
+    """Point the recording at its destination: (where, in words; the server and its address
+    when serving, else None and None)."""
+    if save is not None:
+        rec.save(str(save))
+        return str(save), None, None
+    if connect is not None:
+        from hacaudit.viz import grpc_url
+
+        url = grpc_url(connect)
+        rec.connect_grpc(url)
+        return f"the viewer at {url}", None, None
+    if serve:
+        from hacaudit.viz.serve import DEFAULT_BIND, check_bind, sharing_notice, start_server
+
+        addr = check_bind(bind or DEFAULT_BIND)
+        notice = sharing_notice(addr)
+        if notice:
+            say(err, f"warning: {notice}")
+        server = start_server(addr, grpc_port=grpc_port, web_port=web_port)
+        rec.connect_grpc(server.grpc_url)
+        return f"{server.grpc_url} (web viewer: {server.web_url})", server, addr
+    rec.spawn()
+    return "a new Rerun viewer", None, None
+
+
+def _serve_until_stopped(server, addr: str) -> None:
+    """Keep serving until Ctrl-C; a server that stops by itself is an error (exit 2)."""
+    out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
+    try:
+        code = server.wait()
+        fail(f"the Rerun server stopped by itself (exit code {code})", EXIT_USAGE)
+    except KeyboardInterrupt:
+        out.print("stopped", markup=False)
+    finally:
+        server.stop()
 
 
 def rerun_watcher(target: str, overwrite: bool = False):
@@ -148,8 +162,3 @@ def rerun_watcher(target: str, overwrite: bool = False):
         if not p.parent.exists():
             raise ConfigError(f"cannot write {p}: folder {p.parent} does not exist")
     return RerunSink(target_sink(t))
-
-
-def register(app: typer.Typer) -> None:
-    """Add the view command to ``app``."""
-    app.command("view")(view_cmd)

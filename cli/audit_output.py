@@ -1,0 +1,105 @@
+"""What the audit commands share: the output formats, ``--out`` files, ``--episodes``, warnings."""
+
+from __future__ import annotations
+
+import enum
+import json
+import sys
+from pathlib import Path
+
+from hacaudit_cli.terminal import EXIT_USAGE, EXIT_WRITE_FAILED, err, fail, out, say
+
+
+class Format(str, enum.Enum):
+    text = "text"
+    json = "json"
+    markdown = "markdown"
+    html = "html"
+
+
+def say_truncated(report) -> None:
+    """A warning on stderr when the report's log is truncated."""
+    m = report.meta
+    if m.truncated:
+        err.print(
+            f"warning: {m.path} is truncated (a killed run?): using its {m.episodes} complete "
+            f"episodes, {m.incomplete_episodes} incomplete left out", soft_wrap=True)
+
+
+def check_out(path: Path | None, fmt: Format) -> None:
+    """``--out``: a file that can be written (else exit 5, one line), not with text output."""
+    if path is None:
+        return
+    if fmt is Format.text:
+        fail("--out goes with --format json, markdown or html", EXIT_USAGE)
+    import os
+
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        fail(f"cannot write {path}: it is a directory", EXIT_WRITE_FAILED)
+    if not parent.is_dir():
+        fail(f"cannot write {path}: folder {parent} does not exist", EXIT_WRITE_FAILED)
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        fail(f"cannot write {path}: permission denied", EXIT_WRITE_FAILED)
+
+
+def write_out(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all (a temporary file, then a rename)."""
+    import os
+    import tempfile
+
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary new file, not mkstemp's 0600
+        os.replace(tmp, path)
+    except OSError as e:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        fail(f"cannot write {path}: {e.strerror or e}", EXIT_WRITE_FAILED)
+    say(err, f"wrote {path} ({len(text.encode()) / 1e3:,.0f} kB)")
+
+
+def print_sections(sections, fmt: Format, title: str, data, path: Path | None = None,
+                   html_of=None) -> None:
+    """The report's sections in ``fmt``: on the terminal, on stdout, or into ``path``."""
+    from hacaudit.audit.render import to_markdown, to_rich
+
+    text = None
+    if fmt is Format.json:
+        text = json.dumps(data, allow_nan=False) + "\n"
+    elif fmt is Format.markdown:
+        text = to_markdown(sections, title) + "\n"
+    elif fmt is Format.html:
+        text = html_of(data, title)
+    if text is None:
+        out.print(title, style="bold")
+        for r in to_rich(sections):
+            out.print(r)
+    elif path is not None:
+        write_out(path, text)
+    else:
+        sys.stdout.write(text)
+
+
+def selected_episodes(log: Path, episodes: str | None) -> frozenset[int] | None:
+    """``--episodes``: the set, checked against the log (none there: exit 2 naming its range)."""
+    if episodes is None:
+        return None
+    from hacaudit.recording import LogReader
+    from hacaudit.recording.reader import check_episodes
+    from hacaudit.viz.collect import parse_episodes
+
+    selected = parse_episodes(episodes)
+    reader = LogReader(log)
+    if reader.episode_index() is None:
+        return selected  # checked after the report, which reads the log anyway
+    missing = check_episodes(reader, selected)
+    if missing:
+        say(err, f"warning: {len(missing)} selected episodes are not in {log}: "
+                 f"{', '.join(map(str, missing[:8]))}{', ...' if len(missing) > 8 else ''}")
+    return selected

@@ -1,0 +1,53 @@
+"""The flags of ``train`` and ``sweep`` mapped onto a run's config, in one place.
+
+The library is imported when a config is built, not when this module is imported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+#: Each config flag's keyword (typer's parameter name) and the TrainConfig field it sets.
+FIELDS = {
+    "teacher": "teacher",
+    "seed": "seed",
+    "steps": "max_env_steps",
+    "max_wall": "max_wall_s",
+    "threads": "torch_threads",
+    "eval_episodes": "eval.episodes",
+}
+
+
+def config_from_flags(config: Path | None, env: str | None, algo: str | None = None, **flags):
+    """The TrainConfig that ``--config``, ``--env``, ``--algo`` and the ``FIELDS`` flags give.
+
+    Without ``--config``, ``--env`` picks the built-in config of the env (its per-env
+    defaults included); with it, ``--env`` replaces the file's env. ``--algo`` comes next,
+    then every flag that was given (``None``: left as it is). ``--set`` is applied by the
+    caller, last.
+    """
+    from hacaudit.config import TrainConfig, config_for_env, load_config_file
+    from hacaudit.envs.spec import spec_from_arg
+
+    changes: dict = {}
+    if config is not None:
+        cfg = load_config_file(config)
+        if env is not None:
+            changes["env"] = spec_from_arg(env)
+    else:
+        cfg = config_for_env(spec_from_arg(env)) if env is not None else TrainConfig()
+    if algo is not None:
+        from hacaudit.algo.names import with_algorithm
+
+        cfg, changes = with_algorithm(dataclasses.replace(cfg, **changes), algo), {}
+    for flag, value in flags.items():
+        if value is None:
+            continue
+        field = FIELDS[flag]
+        if "." in field:
+            group, name = field.split(".")
+            changes[group] = dataclasses.replace(getattr(cfg, group), **{name: value})
+        else:
+            changes[field] = value
+    return dataclasses.replace(cfg, **changes) if changes else cfg

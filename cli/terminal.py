@@ -1,0 +1,78 @@
+"""What every command shares: the consoles, the exit codes and the one error decorator.
+
+Command modules import from here, never from :mod:`hacaudit_cli.main`, which only
+assembles them. Importing this module loads typer and rich, not the library: ``--help``
+answers without numpy, and the log-only commands start without torch.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_UNREADABLE, EXIT_FAULT, EXIT_WRITE_FAILED = 0, 1, 2, 3, 4, 5
+EXIT_INTERRUPTED = 130
+
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+def fail(message: str, code: int) -> None:
+    """End the command with ``error: MESSAGE`` on stderr and exit code ``code``."""
+    err.print(f"[red]error:[/red] {escape(message)}", soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def warn(message: str) -> None:
+    """``warning: MESSAGE`` on stderr; the command goes on."""
+    err.print(f"[yellow]warning:[/yellow] {escape(message)}", soft_wrap=True)
+
+
+def say(console: Console, text: str) -> None:
+    """One line of plain text: no markup, no highlighting, never wrapped."""
+    console.print(text, soft_wrap=True, markup=False, highlight=False)
+
+
+def exit_code(error: BaseException) -> int | None:
+    """The exit code that ends a command on ``error``; None for an error hacaudit did not raise.
+
+    The first match wins: a ``RecordingError`` is an ``OSError`` too, every one of them a
+    ``HacauditError``, the usage error that remains.
+    """
+    from hacaudit import errors
+
+    for kind, code in ((errors.ConfigError, EXIT_USAGE), (errors.OutputExistsError, EXIT_USAGE),
+                       (errors.LogError, EXIT_UNREADABLE), (errors.CheckpointError, EXIT_UNREADABLE),
+                       (errors.RecordingError, EXIT_WRITE_FAILED), (errors.HacauditError, EXIT_USAGE)):
+        if isinstance(error, kind):
+            return code
+    return None
+
+
+def exit_codes(command):
+    """Decorate a command so that hacaudit's errors end it as one line and their exit code.
+
+    ``hacaudit.errors`` is imported when an error comes, so that ``--help`` never loads the library.
+    """
+
+    @functools.wraps(command)
+    def guarded(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except Exception as e:
+            code = exit_code(e)
+            if code is None:
+                raise
+            fail(str(e), code)
+
+    return guarded
+
+
+def progress(total: int, name: str, per_episode: bool = False):
+    """The live progress bar on stderr: ``total`` env steps, or episodes when ``per_episode``."""
+    from hacaudit_cli.progress import ProgressSink
+
+    return ProgressSink(total, name, per_episode=per_episode, console=err)

@@ -1,0 +1,183 @@
+"""``train`` and ``config show``: a run's config from its flags, training, and the summary."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import typer
+from hacaudit_cli.flags import config_from_flags
+from hacaudit_cli.terminal import (
+    EXIT_FAULT,
+    EXIT_INTERRUPTED,
+    err,
+    exit_codes,
+    out,
+    progress,
+    warn,
+)
+from rich.markup import escape
+
+
+@exit_codes
+def train(
+    config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
+    env: str | None = typer.Option(None, help="Env id: a built-in one, any registered gymnasium env with Box spaces (its goal space is then derived; module:Name-v0 imports module first), or module:factory, a function of yours that makes the env. Default: MountainCarContinuous-v0."),
+    teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip[?vecnormalize=STATS.pkl] (a Stable-Baselines3 model, loaded without running code from it). Default: heuristic."),
+    algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (default), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher)."),
+    seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
+    steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
+    max_wall: float | None = typer.Option(None, help="Training budget in wall-clock seconds."),
+    out_dir: Path | None = typer.Option(None, "--out", help="Run folder (default: a new folder under runs/)."),
+    eval_episodes: int | None = typer.Option(None, help="Episodes of the final evaluation."),
+    no_log: bool = typer.Option(False, "--no-log", help="Do not record train.mcap / eval.mcap."),
+    overwrite: bool = typer.Option(False, help="Replace existing outputs in the run folder."),
+    threads: int | None = typer.Option(None, help="torch threads (one per process is fastest on small CPUs). Default: 1."),
+    settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable; applied last)."),
+    tensorboard: Path | None = typer.Option(None, "--tensorboard", help="Also write TensorBoard scalars into this folder (needs: pip install \"hacaudit\\[tensorboard]\")."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
+    resume: Path | None = typer.Option(None, "--resume", help="Continue the killed or interrupted run in this folder from its last resume.pt, with its own config (no other option but --quiet and --tensorboard)."),
+) -> None:
+    """Train HAC-General with Teacher (or --algo); write train.mcap, checkpoint.pt and eval.mcap.
+
+    Example: hacaudit train --env MountainCarContinuous-v0 --teacher heuristic --seed 0
+
+    Example: hacaudit train --algo hac --steps 100000
+
+    Example: hacaudit train --config run.toml --seed 3
+
+    Example: hacaudit train --resume runs/x   (after a crash or Ctrl-C)
+    """
+    from hacaudit import run
+
+    if resume is not None:
+        _check_resume_alone(resume, {
+            "--config": config, "--env": env, "--teacher": teacher, "--seed": seed, "--steps": steps,
+            "--max-wall": max_wall, "--out": out_dir, "--eval-episodes": eval_episodes,
+            "--threads": threads, "--set": settings or None, "--algo": algo,
+            "--no-log": no_log or None, "--overwrite": overwrite or None})
+        cfg, _ = run.load_resume_state(resume / run.RESUME_STATE)
+        folder, record = resume, True
+    else:
+        from hacaudit.config import with_settings
+
+        cfg = with_settings(config_from_flags(
+            config, env, algo, teacher=teacher, seed=seed, steps=steps, max_wall=max_wall,
+            threads=threads, eval_episodes=eval_episodes), settings)
+        folder, record = out_dir or run.new_run_dir(Path("runs"), cfg), not no_log
+    tb = _tensorboard(tensorboard)  # before the progress bar starts: it may fail
+    watchers = (*(() if quiet else (progress(cfg.max_env_steps, "train"),)), *tb)
+    if resume is not None:
+        outcome = run.resume(folder, final_eval=False, watchers=watchers, warn=warn)
+    else:
+        outcome = run.train(cfg, folder, record=record, overwrite=overwrite, final_eval=False,
+                            watchers=watchers, warn=warn)
+    if _say_how_training_ended(outcome, folder):
+        eval_watchers = () if quiet else (progress(cfg.eval.episodes, "eval", per_episode=True),)
+        _final_evaluation(outcome, folder, cfg.eval.episodes, no_log,
+                          (*eval_watchers, *_tensorboard(tensorboard)), tensorboard)
+
+
+def _check_resume_alone(resume: Path, given: dict[str, object]) -> None:
+    """``--resume`` takes no config flag (a ``ConfigError`` names the ones given), and a run folder."""
+    from hacaudit.errors import ConfigError
+
+    named = [flag for flag, value in given.items() if value is not None]
+    if named:
+        raise ConfigError(f"--resume continues a run with the config it was started with; "
+                          f"leave out {', '.join(named)}")
+    if not resume.is_dir():
+        raise ConfigError(f"--resume {resume}: not a run folder")
+
+
+def _tensorboard(folder: Path | None) -> tuple:
+    """A TensorBoard sink writing into ``folder``, or none when no folder is given."""
+    if folder is None:
+        return ()
+    from hacaudit.tensorboard import TensorBoardSink
+
+    return (TensorBoardSink(folder),)
+
+
+def _say_how_training_ended(outcome, folder: Path) -> bool:
+    """Print how training ended; True when the final evaluation is still to run.
+
+    A fault ends the command with exit code 4, an interruption with 130.
+    """
+    p = outcome.progress
+    if outcome.complete:
+        out.print(f"nothing to resume: the run in {folder} ended ({p.stop_reason}) at "
+                  f"{p.env_steps:,} env steps and was evaluated ({outcome.eval_log})", soft_wrap=True)
+        return False
+    if outcome.trained:
+        out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
+                  f"(stopped: {p.stop_reason})")
+    else:
+        out.print(f"training had ended ({p.stop_reason}) at {p.env_steps:,} env steps; "
+                  "running its final evaluation")
+    if outcome.fault:
+        err.print(f"[red]error:[/red] training stopped: {escape(outcome.fault)}", soft_wrap=True)
+        out.print(f"checkpoint (from before the fault): {outcome.checkpoint}")
+    elif outcome.interrupted:
+        out.print(f"checkpoint: {outcome.checkpoint}")
+    else:
+        return True
+    if outcome.train_log:
+        out.print(f"log:        {outcome.train_log}")
+    raise typer.Exit(EXIT_FAULT if outcome.fault else EXIT_INTERRUPTED)
+
+
+def _final_evaluation(outcome, folder: Path, episodes: int, no_log: bool, watchers: tuple,
+                      tensorboard: Path | None) -> None:
+    """Evaluate the run's checkpoint into its eval.mcap (unless ``--no-log``) and say where all went."""
+    from hacaudit import run
+
+    eval_log = None if no_log else folder / run.EVAL_LOG
+    result = run.evaluate_checkpoint(outcome.checkpoint, eval_log, episodes=episodes,
+                                     overwrite=True, record=not no_log, watchers=watchers)
+    out.print(f"evaluation: mean return {result.mean_return:.2f} ± {result.std_return:.2f} over "
+              f"{result.episodes} episodes, goal reach {result.mean_reach_rate:.1%}, "
+              f"{'solved' if result.solved else 'not solved'}")
+    if outcome.train_log:
+        out.print(f"log:        {outcome.train_log}")
+    out.print(f"checkpoint: {outcome.checkpoint}")
+    if eval_log:
+        out.print(f"evaluation: {eval_log}")
+    if tensorboard is not None:
+        out.print(f"tensorboard: {tensorboard}")
+    out.print(f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out my_eval.mcap")
+
+
+@exit_codes
+def config_show(
+    env: str | None = typer.Argument(None, help="A built-in env id, or any registered gymnasium env with Box spaces (default: MountainCarContinuous-v0)."),
+    entry_point: str | None = typer.Option(None, "--entry-point", help="An env made by module:factory instead (ENV is then its name)."),
+    teacher: str | None = typer.Option(None, help="Teacher to put in the file (default: heuristic for built-in envs, else none)."),
+    no_comments: bool = typer.Option(False, "--no-comments", help="Leave out the comment above each key."),
+) -> None:
+    """Print the full configuration of a run of ENV as a TOML file to start from.
+
+    For a built-in env (MountainCarContinuous-v0, LunarLander-v3, Pendulum-v1)
+    this is its built-in configuration. For any other env the goal space is
+    derived, as training would derive it, from the observation space and a short
+    seeded rollout (said on stderr).
+
+    Example: hacaudit config show Pendulum-v1 > pendulum.toml && hacaudit train --config pendulum.toml
+    """
+    from hacaudit import run
+    from hacaudit.config import to_toml
+
+    factory = entry_point
+    if not factory and env and ":" in env:
+        from hacaudit.envs.spec import spec_from_arg
+
+        factory = spec_from_arg(env).entry_point or None  # a registry id stays env
+    if factory:
+        cfg = run.starting_config(env or "", factory, teacher, warn=warn)
+    else:
+        cfg = run.starting_config(env or "MountainCarContinuous-v0", "", teacher, warn=warn)
+    name = factory or cfg.env.env_id
+    header = (f"hacaudit training config for {name}: hacaudit train --config THIS_FILE\n"
+              "Printed by hacaudit config show. Every key is optional (left out, it keeps its default);\n"
+              "command-line options override the file.")
+    sys.stdout.write(to_toml(cfg, header=header, comments=not no_comments))
