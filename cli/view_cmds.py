@@ -136,8 +136,8 @@ def _send_to(rec, save: Path | None, connect: str | None, serve: bool, bind: str
 
 def _serve_until_stopped(server, addr: str) -> None:
     """Keep serving until Ctrl-C; a server that stops by itself is an error (exit 2)."""
-    out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
-    try:
+    try:  # a Ctrl-C right after the line below, before the wait, stops the server too
+        out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
         code = server.wait()
         fail(f"the Rerun server stopped by itself (exit code {code})", EXIT_USAGE)
     except KeyboardInterrupt:
