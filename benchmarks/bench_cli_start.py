@@ -3,10 +3,11 @@
     python benchmarks/bench_cli_start.py [--runs 11]
 
 Each run is a fresh subprocess, timed from start to exit: ``python -m hacaudit_cli.main
-report --help`` (what the ``hacaudit`` script runs) and ``python -c pass`` (the
-interpreter alone), interleaved so that both see the same load. Prints the median of
-each (wall clock, and the child's CPU time, which the machine's load moves less), their
-ratio, the command's own start time, and the load average.
+report --help`` (what the ``hacaudit`` script runs), ``python -c pass`` (the interpreter
+alone) and a bare typer app of one command answering ``--help`` (what typer itself
+costs), interleaved so that all see the same load. Prints the median of each (wall
+clock, and the child's CPU time, which the machine's load moves less), the ratios, and
+the load average.
 
 Target: ``report --help`` under 0.5 s.
 """
@@ -22,8 +23,21 @@ import sys
 import time
 
 TARGET_S = 0.5
+#: A typer app of one command with one option: what typer itself costs to answer --help.
+BARE_TYPER = """
+import typer
+app = typer.Typer(add_completion=False)
+@app.command()
+def report(x: int = typer.Option(1, help="x")):
+    pass
+@app.command()
+def other():
+    pass
+app()
+"""
 COMMANDS = {
     "python -c pass": [sys.executable, "-c", "pass"],
+    "bare typer app --help": [sys.executable, "-c", BARE_TYPER, "report", "--help"],
     "hacaudit report --help": [sys.executable, "-m", "hacaudit_cli.main", "report", "--help"],
 }
 
@@ -56,8 +70,8 @@ def main() -> None:
     for name in COMMANDS:
         print(f"{name:<24} median {statistics.median(walls[name]):.3f} s wall "
               f"(min {min(walls[name]):.3f} s), {statistics.median(cpus[name]):.3f} s CPU")
-    bare, cli = (statistics.median(walls[name]) for name in COMMANDS)
-    print(f"ratio {cli / bare:.1f}x; the command's own start {cli - bare:.3f} s; "
+    bare, framework, cli = (statistics.median(walls[name]) for name in COMMANDS)
+    print(f"ratio to python -c pass {cli / bare:.1f}x, to the bare typer app {cli / framework:.2f}x; "
           f"target under {TARGET_S} s: {'met' if cli < TARGET_S else 'missed'}")
 
 
