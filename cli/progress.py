@@ -11,7 +11,11 @@ from hacaudit.events import EpisodeSummary, EvalResult, Mode
 
 
 class ProgressSink:
-    """Shows episodes, env steps/s, last return, goal-reach rate and teacher share."""
+    """Shows episodes, env steps/s, last return, goal-reach rate and teacher share.
+
+    The bar appears with the first event, so a command can make the bar of a later phase
+    (the final evaluation) before the first phase has ended.
+    """
 
     def __init__(self, total: int, description: str, *, per_episode: bool = False,
                  console: Console | None = None):
@@ -26,16 +30,20 @@ class ProgressSink:
             console=self.console,
             transient=False,
         )
-        self.task = self.progress.add_task(description, total=total, stats="")
+        self.description, self.total = description, total
+        self.task = None
         self.per_episode = per_episode
-        self.start = time.perf_counter()
+        self.start = 0.0
         self.steps = 0
         self.episodes = 0
         self.teacher = 0
         self.eval_line = ""
-        self.progress.start()
 
     def emit(self, event) -> None:
+        if self.task is None:
+            self.task = self.progress.add_task(self.description, total=self.total, stats="")
+            self.start = time.perf_counter()
+            self.progress.start()
         if isinstance(event, EpisodeSummary):
             self.episodes += 1
             self.steps += event.length
@@ -55,4 +63,5 @@ class ProgressSink:
             self.eval_line = f"  | eval {event.mean_return:.1f}, reach {event.mean_reach_rate:.0%}"
 
     def close(self) -> None:
-        self.progress.stop()
+        if self.task is not None:
+            self.progress.stop()
