@@ -52,6 +52,15 @@ def exit_code(error: BaseException) -> int | None:
     return None
 
 
+def _worded(error: Exception) -> str:
+    """The one line of an error, with the flag that would get past it where there is one."""
+    from hacaudit.errors import OutputExistsError
+
+    if isinstance(error, OutputExistsError) and error.replaceable and str(error).endswith(" exists"):
+        return f"{error} (pass --overwrite to replace it)"
+    return str(error)
+
+
 def exit_codes(command):
     """Decorate a command so that hacaudit's errors end it as one line and their exit code.
 
@@ -66,7 +75,7 @@ def exit_codes(command):
             code = exit_code(e)
             if code is None:
                 raise
-            fail(str(e), code)
+            fail(_worded(e), code)
 
     return guarded
 

@@ -100,9 +100,9 @@ def _check_save(save: Path, overwrite: bool) -> None:
     from hacaudit.errors import OutputExistsError
 
     if save.is_dir():
-        raise OutputExistsError(f"{save} is a directory, not a recording file")
+        raise OutputExistsError(f"{save} is a directory, not a recording file", replaceable=False)
     if save.exists() and not overwrite:
-        raise OutputExistsError(f"{save} exists (pass --overwrite to replace it)")
+        raise OutputExistsError(f"{save} exists")
     if not save.parent.exists():
         fail(f"cannot write {save}: folder {save.parent} does not exist", EXIT_USAGE)
 
@@ -158,7 +158,7 @@ def rerun_watcher(target: str, overwrite: bool = False):
     if t.endswith(".rrd"):
         p = Path(t)
         if p.exists() and not overwrite:
-            raise OutputExistsError(f"{p} exists (pass --overwrite to replace it)")
+            raise OutputExistsError(f"{p} exists")
         if not p.parent.exists():
             raise ConfigError(f"cannot write {p}: folder {p.parent} does not exist")
     return RerunSink(target_sink(t))

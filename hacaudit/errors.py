@@ -14,7 +14,15 @@ class LogError(HacauditError):
 
 
 class OutputExistsError(HacauditError):
-    """An output path exists and overwriting was not asked for."""
+    """An output path exists and overwriting was not asked for.
+
+    ``replaceable`` says whether asking to overwrite would replace it (not so for a
+    folder where a file is to go); the command layer then says how to ask.
+    """
+
+    def __init__(self, message: str, replaceable: bool = True) -> None:
+        super().__init__(message)
+        self.replaceable = replaceable
 
 
 class NonFiniteError(HacauditError):

@@ -200,7 +200,7 @@ def probe(
     n_obs = int(agent.obs_low.size)
     _check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
     if out.exists() and not overwrite:  # checked again, atomically, by the recorder
-        raise OutputExistsError(f"{out} exists (use --overwrite to replace it)")
+        raise OutputExistsError(f"{out} exists")
 
     sample_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(2))
     counter = [0]

@@ -37,7 +37,7 @@ def check_outputs(paths: list[Path], overwrite: bool) -> None:
         return
     for p in paths:
         if p.exists():
-            raise OutputExistsError(f"{p} exists; pass --overwrite to replace it")
+            raise OutputExistsError(f"{p} exists")
 
 
 def make_folder(path: Path) -> None:
