@@ -160,6 +160,60 @@ def _distance(a: np.ndarray, b: np.ndarray, thr: np.ndarray) -> float:
     return float(np.max(np.abs(a - b) / thr))
 
 
+def _sample_states(reader, samples: int, rng: np.random.Generator) -> tuple[list[tuple], int]:
+    """``samples`` logged states drawn uniformly (reservoir), in log order, and the steps read.
+
+    Each is ``(index in the log, step, episode, state)``; only what is needed of a chosen
+    message is kept (the message itself may pin its chunk)."""
+    counter = [0]
+
+    def steps() -> Iterator:
+        for _topic, m in reader.messages(EnvStep):
+            counter[0] += 1
+            yield m
+
+    chosen = [(i, int(m.step), int(m.episode), np.array(m.state[:], dtype=np.float64))
+              for i, m in reservoir(steps(), samples, rng)]
+    chosen.sort(key=lambda c: c[0])
+    return chosen, counter[0]
+
+
+def _probe_state(agent, cfg, state: np.ndarray, scales: tuple[float, ...], noise_rng: np.random.Generator,
+                 index: int, source_step: int, episode: int) -> list[ProbeResult]:
+    """The probes of one logged state: one noise direction, every noise scale along it."""
+    dims = agent.dims
+    thr = np.asarray(agent.goal.thresholds, dtype=np.float64)
+    max_goals, stop = int(cfg.plan.max_goals), bool(cfg.plan.stop_when_stable)
+    goal = agent.propose(state)
+    plan = agent.plan(state, max_goals, stop)
+    z = noise_rng.standard_normal(dims.size)
+    base = state[dims]
+    lo, hi = np.minimum(agent.obs_low[dims], base), np.maximum(agent.obs_high[dims], base)
+    out = []
+    for scale in scales:
+        perturbed = state.copy()
+        perturbed[dims] = np.clip(base + scale * thr * z, lo, hi)
+        p_goal = agent.propose(perturbed)
+        p_plan = agent.plan(perturbed, max_goals, stop)
+        k = min(len(plan.goal_states), len(p_plan.goal_states))
+        goal_change = _distance(p_goal.state, goal.state, thr)
+        out.append(ProbeResult(
+            step=index, source_step=source_step, episode=episode, noise_scale=float(scale),
+            state=state, perturbed_state=perturbed,
+            goal_state=np.asarray(goal.state, dtype=np.float64), goal_reward=float(goal.reward),
+            perturbed_goal_state=np.asarray(p_goal.state, dtype=np.float64),
+            perturbed_goal_reward=float(p_goal.reward),
+            goal_change=goal_change, plan_goals=int(k),
+            plan_change=_distance(p_plan.goal_states[:k], plan.goal_states[:k], thr),
+            beyond_threshold=bool(goal_change >= 1.0),
+            perturbation=_distance(perturbed[dims], base, thr),
+            plan_goals_original=len(plan.goal_states), plan_goals_perturbed=len(p_plan.goal_states),
+            plan_reward_change=float(np.max(np.abs(p_plan.goal_rewards[:k] - plan.goal_rewards[:k])))
+            if k else 0.0,
+        ))
+    return out
+
+
 def probe(
     checkpoint: str | os.PathLike[str],
     log_path: str | os.PathLike[str],
@@ -203,66 +257,17 @@ def probe(
         raise OutputExistsError(f"{out} exists")
 
     sample_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(2))
-    counter = [0]
-
-    def steps() -> Iterator:
-        for _topic, m in reader.messages(EnvStep):
-            counter[0] += 1
-            yield m
-
-    # Keep only what is needed of a chosen message (not the message: it may pin its chunk).
-    chosen = [
-        (i, int(m.step), int(m.episode), np.array(m.state[:], dtype=np.float64))
-        for i, m in reservoir(steps(), int(samples), sample_rng)
-    ]
-    n_steps = counter[0]
+    chosen, n_steps = _sample_states(reader, int(samples), sample_rng)
     if not chosen:
         raise LogError(f"{log_path} has no env steps to probe")
-    chosen.sort(key=lambda c: c[0])
     for _, step, _, state in chosen:
         if state.size != n_obs:
             raise ConfigError(f"{log_path}: the state at step {step} has {state.size} values; "
                               f"checkpoint {checkpoint} expects {n_obs}")
-
-    dims = agent.dims
     thr = np.asarray(agent.goal.thresholds, dtype=np.float64)
-    obs_lo, obs_hi = agent.obs_low[dims], agent.obs_high[dims]
-    max_goals, stop = int(cfg.plan.max_goals), bool(cfg.plan.stop_when_stable)
     results: list[ProbeResult] = []
     for index, (_, source_step, episode, state) in enumerate(chosen):
-        goal = agent.propose(state)
-        plan = agent.plan(state, max_goals, stop)
-        z = noise_rng.standard_normal(dims.size)
-        base = state[dims]
-        lo, hi = np.minimum(obs_lo, base), np.maximum(obs_hi, base)
-        for scale in scales:
-            perturbed = state.copy()
-            perturbed[dims] = np.clip(base + scale * thr * z, lo, hi)
-            p_goal = agent.propose(perturbed)
-            p_plan = agent.plan(perturbed, max_goals, stop)
-            k = min(len(plan.goal_states), len(p_plan.goal_states))
-            goal_change = _distance(p_goal.state, goal.state, thr)
-            results.append(ProbeResult(
-                step=index,
-                source_step=source_step,
-                episode=episode,
-                noise_scale=float(scale),
-                state=state,
-                perturbed_state=perturbed,
-                goal_state=np.asarray(goal.state, dtype=np.float64),
-                goal_reward=float(goal.reward),
-                perturbed_goal_state=np.asarray(p_goal.state, dtype=np.float64),
-                perturbed_goal_reward=float(p_goal.reward),
-                goal_change=goal_change,
-                plan_goals=int(k),
-                plan_change=_distance(p_plan.goal_states[:k], plan.goal_states[:k], thr),
-                beyond_threshold=bool(goal_change >= 1.0),
-                perturbation=_distance(perturbed[dims], base, thr),
-                plan_goals_original=len(plan.goal_states),
-                plan_goals_perturbed=len(p_plan.goal_states),
-                plan_reward_change=float(np.max(np.abs(p_plan.goal_rewards[:k] - plan.goal_rewards[:k])))
-                if k else 0.0,
-            ))
+        results += _probe_state(agent, cfg, state, scales, noise_rng, index, source_step, episode)
 
     run = RunStarted(
         step=0, kind="probe", config_json=cfg.to_json(), seed=int(seed), versions=package_versions(),
