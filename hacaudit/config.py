@@ -225,7 +225,7 @@ class TrainConfig:
                 raise ConfigError(f"algo 'hac' trains without a teacher; set teacher = \"none\" (not {self.teacher!r})")
             if self.env.end_goal is None:
                 raise ConfigError(f"algo 'hac' needs an end goal, and env {self.env.env_id!r} has none: "
-                                  "set env.end_goal (goal dims only), e.g. --set env.end_goal=[0.48,0.04]")
+                                  "set env.end_goal (goal dims only), e.g. env.end_goal = [0.48, 0.04]")
             if self.env.goal_dims and len(self.env.end_goal) != len(self.env.goal_dims):
                 raise ConfigError(f"env.end_goal has {len(self.env.end_goal)} values; "
                                   f"goal_dims has {len(self.env.goal_dims)}")

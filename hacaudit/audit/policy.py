@@ -268,7 +268,7 @@ def _decide(rule: Rule, report: dict, c: float, baseline: dict | None) -> RuleRe
         return RuleResult(rule, False, f"FAIL {head}: not enough data (n={est.n})", None, None, est.n)
     if rule.op == "drop<=":
         if baseline is None:
-            raise PolicyError(f"rule {rule.name!r} compares with a baseline: give --baseline")
+            raise PolicyError(f"rule {rule.name!r} compares with a baseline, and none was given")
         return _decide_drop(rule, fig, est, fig.get(baseline, arg), c, head, lvl)
     floor = rule.op == ">="
     low, high = bound(est, c, "lower"), bound(est, c, "upper")

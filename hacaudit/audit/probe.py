@@ -75,8 +75,8 @@ def parse_noise_scales(text: str) -> tuple[float, ...]:
     try:
         values = tuple(float(v) for v in text.replace(" ", "").split(",") if v)
     except ValueError:
-        raise ConfigError(f"--noise must be comma-separated numbers, not {text!r}") from None
-    return _check_scales(values, "--noise")
+        raise ConfigError(f"noise scales must be comma-separated numbers, not {text!r}") from None
+    return _check_scales(values, "noise scales")
 
 
 def _check_scales(values: Iterable[float], name: str = "noise_scales") -> tuple[float, ...]:

@@ -92,7 +92,7 @@ def spec_from_arg(arg: str) -> EnvSpec:
         if callable(factory):
             return EnvSpec(env_id=arg, entry_point=arg)
         factory_why = f"env factory {arg!r} is not callable"
-    raise ConfigError(f"--env {arg!r} is neither a gymnasium env ({registry_why}) "
+    raise ConfigError(f"env {arg!r} is neither a gymnasium env ({registry_why}) "
                       f"nor a module:factory ({factory_why})")
 
 

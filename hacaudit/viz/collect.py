@@ -54,9 +54,9 @@ def parse_episodes(spec: str | None) -> frozenset[int] | None:
         lo = int(m.group(1))
         hi = int(m.group(2)) if m.group(2) is not None else lo
         if hi < lo:
-            raise ConfigError(f"--episodes {spec!r}: range {part!r} runs backwards")
+            raise ConfigError(f"episodes {spec!r}: range {part!r} runs backwards")
         if hi - lo > 10_000_000:
-            raise ConfigError(f"--episodes {spec!r}: range {part!r} is too large")
+            raise ConfigError(f"episodes {spec!r}: range {part!r} is too large")
         out.update(range(lo, hi + 1))
     return frozenset(out)
 

@@ -42,7 +42,7 @@ def check_bind(addr: str) -> str:
     try:
         return str(ipaddress.ip_address(addr.strip().strip("[]")))
     except ValueError:
-        raise ConfigError(f"--bind {addr!r} is not an IP address (e.g. 127.0.0.1, 0.0.0.0, ::)") \
+        raise ConfigError(f"bind address {addr!r} is not an IP address (e.g. 127.0.0.1, 0.0.0.0, ::)") \
             from None
 
 
