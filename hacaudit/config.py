@@ -59,6 +59,14 @@ class LearnerConfig:
     in TD3+BC. At the bottom level the teacher's actions are cloned (under the goals its
     windows reached), at the top level the goals it reached. 0 (the default, and the
     paper): the teacher's steps are ordinary transitions."""
+    smooth_weight: float = 0.0
+    """Top level only: weight of a smoothness term in the actor loss, the mean squared change
+    of the goal it picks when its input state moves by Gaussian noise of ``smooth_noise``
+    reach thresholds in each goal dim (a spatial smoothness term, as in CAPS). It asks the
+    goal-picker not to move its goal for a change of state the goals cannot resolve
+    (Appendix D.2 sensitivity). 0: off."""
+    smooth_noise: float = 0.25
+    """Std of that input noise, in reach thresholds per goal dim."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("td3", "ddpg", "sac"):
@@ -68,6 +76,10 @@ class LearnerConfig:
         _positive(self, "lr_actor", "lr_critic", "tau", "batch_size", "policy_delay", "buffer_size")
         if not (self.bc_weight >= 0 and math.isfinite(self.bc_weight)):
             raise ConfigError(f"bc_weight must be finite and not negative, not {self.bc_weight}")
+        for name in ("smooth_weight", "smooth_noise"):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ConfigError(f"{name} must be finite and not negative, not {v}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"gamma must be in [0, 1], not {self.gamma}")
         if not self.hidden or any(h <= 0 for h in self.hidden):
@@ -140,6 +152,8 @@ class HACConfig:
                 raise ConfigError(f"{name} must not be negative, not {getattr(self, name)}")
         if any(not (w > 0 and math.isfinite(w)) for w in self.state_half_width):
             raise ConfigError("state_half_width must list positive, finite widths")
+        if self.bottom.smooth_weight > 0:
+            raise ConfigError("bottom.smooth_weight: the smoothness term is the goal-picker's (top level) only")
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,31 @@ GOLDEN = Path(__file__).parent / "golden" / "files"
 #: fields that say when, where or with what a file was written, not what happened
 WALL_FIELDS = {"wall_time_unix", "wall_s", "versions"}
 REPORT_WALL_KEYS = {"wall_s", "wall_time_unix", "versions", "elapsed_s"}
+#: Config fields added since the golden logs were recorded, each with a default that keeps
+#: the old behaviour (a logged config has them; a golden one does not). Left out of the
+#: comparison of ``RunStarted.config_json`` on both sides; everything else in it counts.
+ADDED_CONFIG_KEYS = (
+    ("hac", "top", "smooth_weight"), ("hac", "top", "smooth_noise"),
+    ("hac", "bottom", "smooth_weight"), ("hac", "bottom", "smooth_noise"),
+)
+
+
+def without_added_keys(config_json: str) -> dict:
+    cfg = json.loads(config_json)
+    for path in ADDED_CONFIG_KEYS:
+        table = cfg
+        for key in path[:-1]:
+            table = table.get(key, {}) if isinstance(table, dict) else {}
+        if isinstance(table, dict):
+            table.pop(path[-1], None)
+    return cfg
 
 
 def masked(value):
     """``value`` with the wall-clock and version fields replaced by a marker."""
+    if type(value).__name__ == "RunStarted":
+        value = dataclasses.replace(value, config_json=json.dumps(without_added_keys(value.config_json),
+                                                                  sort_keys=True))
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {type(value).__name__: {f.name: "<wall>" if f.name in WALL_FIELDS else masked(getattr(value, f.name))
                                        for f in dataclasses.fields(value)}}

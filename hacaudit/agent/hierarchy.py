@@ -101,7 +101,9 @@ class HierarchicalAgent:
         self.top_out = n_goal + 1
         self.bottom_in = n_obs + n_goal + 1
         self.bottom_out = len(self.act_low)
-        self.top = Learner(self.top_in, self.top_out, hac.top, rng)
+        noise = np.zeros(n_obs)  # the smoothness term's input noise: goal dims, in thresholds
+        noise[self.dims] = hac.top.smooth_noise * self.goal.thresholds / self.obs_half[self.dims]
+        self.top = Learner(self.top_in, self.top_out, hac.top, rng, input_noise=noise)
         self.bottom = Learner(
             self.bottom_in, self.bottom_out, hac.bottom, rng, q_low=-float(hac.H), q_high=0.0
         )

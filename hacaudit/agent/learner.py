@@ -36,8 +36,12 @@ class Learner:
         rng: np.random.Generator,
         q_low: float = -np.inf,
         q_high: float = np.inf,
+        input_noise: np.ndarray | None = None,
     ):
         self.cfg = cfg
+        # Std per input dim (normalised units) of the smoothness term's noise (smooth_weight).
+        self._input_noise = None if input_noise is None else torch.from_numpy(
+            np.asarray(input_noise, dtype=np.float32))
         self.action_dim = action_dim
         self.q_low, self.q_high = q_low, q_high
         n_heads = 1 if cfg.algo == "ddpg" else 2
@@ -109,6 +113,8 @@ class Learner:
                     a_loss = -q_pi.mean()
                 if cfg.preact_penalty > 0:
                     a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
+                if cfg.smooth_weight > 0 and self._input_noise is not None:
+                    a_loss = a_loss + cfg.smooth_weight * self._smoothness(obs)
                 self.actor_opt.zero_grad(set_to_none=True)
                 a_loss.backward()
                 self.actor_opt.step()
@@ -124,6 +130,11 @@ class Learner:
             "q_min": q_min,
             "q_max": q_max,
         }
+
+    def _smoothness(self, obs: torch.Tensor) -> torch.Tensor:
+        """Mean squared change of the deterministic action under input noise (smooth_weight)."""
+        noise = torch.randn(obs.shape, generator=self._torch_gen, dtype=obs.dtype) * self._input_noise
+        return (self.actor(obs + noise) - self.actor(obs)).pow(2).sum(dim=1).mean()
 
     def _next_value(self, nobs: torch.Tensor) -> torch.Tensor:
         """The bootstrapped value of the next inputs: min over the target critics of
