@@ -32,6 +32,7 @@ from hacaudit.events import (
     RunStarted,
 )
 from hacaudit.recording import STEP_NS, LogReader, McapRecorder, iter_events
+from hacaudit.recording import codec
 from hacaudit.recording import schema as schema_mod
 from hacaudit.recording import writer as writer_mod
 from hacaudit.recording.schema import EVENT_TYPES, MESSAGE_NAMES, TOPICS, schema_dir
@@ -189,8 +190,8 @@ def test_round_trip_every_event_type(tmp_path):
     assert [t for t, _ in pairs] == [TOPICS[type(e)] for e in events]
     assert [m.DESCRIPTOR.full_name for _, m in pairs] == [MESSAGE_NAMES[type(e)] for e in events]
     for (_, m), e in zip(pairs, events, strict=True):
-        assert_same_event(schema_mod.from_message(m), e)
-        assert_same_event(schema_mod.decode(type(e), m.SerializeToString()), e)
+        assert_same_event(codec.from_message(m), e)
+        assert_same_event(codec.decode(type(e), m.SerializeToString()), e)
     # iter_events convenience
     assert len(list(iter_events(path))) == len(events)
 

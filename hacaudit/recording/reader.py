@@ -39,6 +39,7 @@ from mcap.stream_reader import StreamReader
 
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, Event, RunStarted
+from hacaudit.recording.codec import DECODERS
 from hacaudit.recording.prefix import (
     Prefix,
     define_record,
@@ -46,7 +47,6 @@ from hacaudit.recording.prefix import (
     parse_metadata_record,
 )
 from hacaudit.recording.schema import (
-    DECODERS,
     EVENT_BY_MESSAGE_NAME,
     MESSAGE_CLASSES,
     MESSAGE_ENCODING,

@@ -44,8 +44,8 @@ from mcap.writer import CompressionType, Writer
 from hacaudit import __version__
 from hacaudit.errors import LogError, OutputExistsError, RecordingError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, EvalResult, Event, RunStarted
+from hacaudit.recording.codec import ENCODERS
 from hacaudit.recording.schema import (
-    ENCODERS,
     MESSAGE_CLASSES,
     MESSAGE_ENCODING,
     MESSAGE_NAMES,
