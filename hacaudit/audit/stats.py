@@ -1,11 +1,10 @@
-"""Small statistics, written out so that the audit needs numpy only (no scipy).
+"""Small statistics for the audit (numpy, and scipy.stats for Student's t).
 
 * :func:`describe`: count, mean, sample std, min, quartiles, max of a sample.
   Quartiles use numpy's default (linear interpolation between order statistics,
   "type 7"), so the median of ``[0, 0.5, 1, 1]`` is ``0.75``.
 * :func:`histogram`: fixed bins over ``[low, high]``, the last bin closed.
-* :func:`t_cdf` / :func:`t_quantile`: Student's t, via the regularised incomplete
-  beta function (continued fraction, modified Lentz).
+* :func:`t_cdf` / :func:`t_quantile`: Student's t (``scipy.stats.t``).
 * :func:`mean_lower_bound`: the one-sided Student-t lower confidence bound on a mean.
 * :func:`welch`: the Welch t interval for a difference of two means.
 * :func:`slope`: the least-squares slope of ``y`` against ``0, 1, ..., n - 1``.
@@ -90,80 +89,24 @@ def slope(y: Sequence[float] | np.ndarray) -> float | None:
 # --------------------------------------------------------------------------- Student t
 
 
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta function (modified Lentz)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 500):
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-15:
-            break
-    return h
-
-
-def betainc(a: float, b: float, x: float) -> float:
-    """The regularised incomplete beta function ``I_x(a, b)``."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    ln_front = (
-        math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    )
-    front = math.exp(ln_front)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return front * _betacf(a, b, x) / a
-    return 1.0 - front * _betacf(b, a, 1.0 - x) / b
-
-
 def t_cdf(t: float, df: float) -> float:
     """``P(T <= t)`` for Student's t with ``df`` degrees of freedom (``df > 0``, may be fractional)."""
     if df <= 0:
         raise ValueError(f"degrees of freedom must be positive, got {df}")
-    if math.isinf(df):
-        return 0.5 * math.erfc(-t / math.sqrt(2.0))
-    tail = 0.5 * betainc(df / 2.0, 0.5, df / (df + t * t))
-    return 1.0 - tail if t > 0 else tail
+    import scipy.stats  # here, not at the top: it takes a third of a second to import
+
+    return float(scipy.stats.t.cdf(t, df))
 
 
 def t_quantile(p: float, df: float) -> float:
-    """The ``p`` quantile of Student's t (bisection on :func:`t_cdf`, to ~1e-12)."""
+    """The ``p`` quantile of Student's t (``df > 0``, may be fractional or infinite)."""
     if not 0.0 < p < 1.0:
         raise ValueError(f"p must be in (0, 1), got {p}")
-    if p == 0.5:
-        return 0.0
-    if p < 0.5:
-        return -t_quantile(1.0 - p, df)
-    lo, hi = 0.0, 1.0
-    while t_cdf(hi, df) < p:
-        lo, hi = hi, hi * 2.0
-        if hi > 1e12:
-            return math.inf
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if t_cdf(mid, df) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-12 * max(1.0, hi):
-            break
-    return 0.5 * (lo + hi)
+    if df <= 0:
+        raise ValueError(f"degrees of freedom must be positive, got {df}")
+    import scipy.stats
+
+    return float(scipy.stats.t.ppf(p, df))
 
 
 def mean_lower_bound(mean: float, std: float, n: int, confidence: float) -> float | None:
@@ -213,7 +156,6 @@ __all__ = [
     "Difference",
     "Distribution",
     "Histogram",
-    "betainc",
     "describe",
     "histogram",
     "mean_lower_bound",
