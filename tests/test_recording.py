@@ -347,39 +347,24 @@ def test_truncated_before_run_metadata(tmp_path):
             LogReader(path)
 
 
-def test_end_chunk_public_and_private_paths():
-    """end_chunk writes the open chunk out, through Writer.flush or its private fallback."""
-    for hide_public in (False, True):
-        stream = io.BytesIO()
-        writer = Writer(stream)
-        if hide_public:
-            writer.flush = None  # as on mcap < 1.5: forces the name-mangled fallback
-            assert hasattr(writer, "_Writer__finalize_chunk")
-        writer.start()
-        sid = writer.register_schema("s", "jsonschema", b"{}")
-        cid = writer.register_channel("/t", "json", sid)
-        for i in range(3):
-            writer.add_message(cid, i, b"{}", i)
-        before = len(stream.getvalue())
-        end_chunk(writer, stream)
-        data = stream.getvalue()
-        assert len(data) > before
-        msgs = []
-        with pytest.raises(EndOfFile):  # no footer yet
-            for rec in StreamReader(io.BytesIO(data)).records:
-                msgs.append(rec)
-        assert sum(type(r).__name__ == "Message" for r in msgs) == 3
-
-
-# --------------------------------------------------------------------------- bad input
-
-
-def _assert_one_line_log_error(path) -> str:
-    with pytest.raises(LogError) as info:
-        LogReader(path)
-    msg = str(info.value)
-    assert msg and "\n" not in msg
-    return msg
+def test_end_chunk_writes_the_open_chunk():
+    """end_chunk writes the open chunk out (Writer.flush), so a reader sees its messages."""
+    stream = io.BytesIO()
+    writer = Writer(stream)
+    writer.start()
+    sid = writer.register_schema("s", "jsonschema", b"{}")
+    cid = writer.register_channel("/t", "json", sid)
+    for i in range(3):
+        writer.add_message(cid, i, b"{}", i)
+    before = len(stream.getvalue())
+    end_chunk(writer, stream)
+    data = stream.getvalue()
+    assert len(data) > before
+    msgs = []
+    with pytest.raises(EndOfFile):  # no footer yet
+        for rec in StreamReader(io.BytesIO(data)).records:
+            msgs.append(rec)
+    assert sum(type(r).__name__ == "Message" for r in msgs) == 3
 
 
 def test_missing_file(tmp_path):

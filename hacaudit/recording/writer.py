@@ -84,20 +84,10 @@ _FLUSH_AFTER = (RunStarted, EpisodeSummary, EvalResult)
 def end_chunk(writer: Writer, stream: IO[bytes]) -> None:
     """Write ``writer``'s open chunk (if it holds a message) to ``stream`` and flush ``stream``.
 
-    The mcap ``Writer`` buffers messages in a chunk and writes it only once it
-    exceeds ``chunk_size`` or at ``finish()``. mcap >= 1.5 has the public
-    ``Writer.flush()`` for ending the chunk early. Older versions (the project
-    allows mcap >= 1.2) only have the private, name-mangled
-    ``Writer.__finalize_chunk()``, which compresses the chunk, writes it and its
-    message indexes to the stream and starts an empty chunk, exactly what
-    ``flush()`` does. That private call is confined to this function and tested
-    in ``tests/test_recording.py``; drop it once the dependency floor is mcap >= 1.5.
+    The mcap ``Writer`` buffers messages in a chunk and writes it once it exceeds
+    ``chunk_size``; ``Writer.flush()`` (mcap >= 1.5) ends it early.
     """
-    flush = getattr(writer, "flush", None)
-    if flush is not None:
-        flush()
-    else:  # mcap < 1.5
-        writer._Writer__finalize_chunk()  # type: ignore[attr-defined]
+    writer.flush()
     stream.flush()
 
 

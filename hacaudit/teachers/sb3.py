@@ -60,16 +60,8 @@ from __future__ import annotations
 
 import base64
 import binascii
-import io
-import json
-import lzma
 import math
 import re
-import stat
-import struct
-import warnings
-import zipfile
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,24 +70,20 @@ import numpy as np
 
 from hacaudit.errors import ConfigError
 from hacaudit.numerics import matmul
+from hacaudit.teachers.sb3_archive import (
+    DEFAULT_ACTIVATION,
+    Description,
+    describe,
+    load_weights,
+    read_archive,
+    read_data,
+)
 from hacaudit.teachers.vecnormalize import (
     PICKLE_ERRORS,
     VecNormalizeStats,
-    first_line,
     load_vecnormalize,
     restricted_loads,
 )
-
-# What zipfile, zlib, lzma and bz2 raise on a damaged archive: BadZipFile (also for
-# a bad CRC, found when a member is read to its end), zlib.error and LZMAError from
-# the decompressors, EOFError for a member cut short, OSError from bz2 and seeks,
-# ValueError/struct.error/OverflowError from nonsense offsets and sizes,
-# NotImplementedError for an unknown compression method, RuntimeError for an
-# encrypted member, KeyError for a name in the directory that the archive lacks.
-_ARCHIVE_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, lzma.LZMAError, EOFError, OSError,
-                   ValueError, struct.error, OverflowError, NotImplementedError, RuntimeError, KeyError,
-                   IndexError, MemoryError)
-_MAX_MEMBER = 256 * 2**20  # bytes a member may declare; an MLP policy is far smaller
 
 
 def _erf(x):
@@ -114,16 +102,6 @@ _ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "Sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
     "Identity": lambda x: x,
 }
-
-# policy_class.__module__ -> the family of policy, and the MLP classes of that module
-_FAMILIES = {
-    "stable_baselines3.sac.policies": ("sac", {"SACPolicy", "MlpPolicy"}),
-    "stable_baselines3.td3.policies": ("td3", {"TD3Policy", "MlpPolicy"}),
-    "stable_baselines3.common.policies": ("ppo", {"ActorCriticPolicy"}),
-    "stable_baselines3.dqn.policies": ("dqn", {"DQNPolicy", "MlpPolicy"}),
-}
-_DEFAULT_ACTIVATION = {"sac": "ReLU", "td3": "ReLU", "ppo": "Tanh"}
-
 
 @dataclass
 class SB3Actor:
@@ -190,10 +168,10 @@ def load_sb3_actor(path: str | Path, observation_space, action_space, spec: str 
     read with a restricted unpickler. Every problem is a one-line ConfigError.
     """
     name = spec or f"sb3:{path}"
-    blobs = _read_archive(Path(path), name)
-    data = _read_data(blobs["data"], name)
-    desc = _describe(data, name)
-    state = _load_weights(blobs["policy.pth"], name)
+    blobs = read_archive(Path(path), name)
+    data = read_data(blobs["data"], name)
+    desc = describe(data, name)
+    state = load_weights(blobs["policy.pth"], name)
     actor = _build(state, desc, name)
     n_obs = int(np.prod(observation_space.shape))
     if desc.obs_shape is not None and int(np.prod(desc.obs_shape)) != n_obs:
@@ -219,187 +197,6 @@ def load_sb3_actor(path: str | Path, observation_space, action_space, spec: str 
 # --- the archive ------------------------------------------------------------------------------
 
 
-def _read_archive(path: Path, name: str) -> dict[str, bytes]:
-    """The ``data`` and ``policy.pth`` members of the zip, every damage a ConfigError."""
-    where = str(path)
-    try:
-        if not path.is_file():
-            what = "is not a file" if path.exists() else "does not exist"
-            raise ConfigError(f"teacher {name!r}: no such file {where!r} (it {what})")
-        try:
-            path.open("rb").close()
-        except OSError as e:  # is_zipfile would call an unreadable file "not a zip"
-            raise ConfigError(f"teacher {name!r}: {where!r} cannot be read: {e.strerror or first_line(e)}") from None
-        if not zipfile.is_zipfile(path):
-            raise ConfigError(f"teacher {name!r}: {where!r} is not a zip archive (SB3 saves models as .zip)")
-        with zipfile.ZipFile(path) as zf:
-            infos = zf.infolist()
-            if infos and min(i.header_offset for i in infos) != 0:
-                # the last directory in a cut file can be that of policy.pth, itself a zip, found inside
-                raise ConfigError(f"teacher {name!r}: {where!r} is a damaged zip archive: its directory covers "
-                                  f"only a part of the file (cut short, or an archive inside another)")
-            out = {}
-            for member in ("data", "policy.pth"):
-                found = [i for i in infos if i.filename == member]
-                if not found:
-                    dirs = [i for i in infos if i.filename.rstrip("/") == member]
-                    what = "as a directory" if dirs else "at all"
-                    raise ConfigError(f"teacher {name!r}: the archive has no {member} file ({what}), "
-                                      f"so it is not an SB3 model")
-                if len(found) > 1:
-                    raise ConfigError(f"teacher {name!r}: the archive holds {member} {len(found)} times")
-                out[member] = _read_member(zf, found[0], name)
-            return out
-    except ConfigError:
-        raise
-    except _ARCHIVE_ERRORS as e:
-        raise ConfigError(f"teacher {name!r}: {where!r} is a damaged zip archive: {first_line(e)}") from None
-
-
-def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> bytes:
-    kind = stat.S_IFMT(info.external_attr >> 16)
-    if info.is_dir() or (kind and kind != stat.S_IFREG):
-        raise ConfigError(f"teacher {name!r}: {info.filename} in the archive is not a plain file")
-    if info.flag_bits & 0x1:
-        raise ConfigError(f"teacher {name!r}: {info.filename} in the archive is encrypted")
-    if info.file_size > _MAX_MEMBER:
-        raise ConfigError(f"teacher {name!r}: {info.filename} in the archive claims {info.file_size} bytes")
-    return zf.read(info)  # checks the CRC: a BadZipFile on a mismatch
-
-
-def _read_data(blob: bytes, name: str) -> dict:
-    """The ``data`` file as plain JSON; its cloudpickled fields stay base64 text."""
-    try:
-        data = json.loads(blob.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
-        raise ConfigError(f"teacher {name!r}: the archive's data file is not JSON: {first_line(e)}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"teacher {name!r}: the archive's data file is not a JSON object (SB3 writes one)")
-    return data
-
-
-# --- what data says ---------------------------------------------------------------------------
-
-
-@dataclass
-class _Description:
-    family: str  #: "sac", "td3" or "ppo"
-    use_sde: bool
-    kwargs: dict
-    act_shape: tuple[int, ...]
-    act_low: np.ndarray | None
-    act_high: np.ndarray | None
-    obs_shape: tuple[int, ...] | None
-    obs_low: np.ndarray | None
-    obs_high: np.ndarray | None
-
-
-def _describe(data: dict, name: str) -> _Description:
-    pc = data.get("policy_class")
-    module = pc.get("__module__") if isinstance(pc, dict) else None
-    if not isinstance(module, str):
-        raise ConfigError(f"teacher {name!r}: the archive's data names no policy class, so it is not an SB3 model")
-    cls = _class_name(pc)
-    family, mlp = _FAMILIES.get(module, (None, set()))
-    if family is None or (cls is not None and cls not in mlp):
-        raise ConfigError(f"teacher {name!r}: the policy is {module}.{cls or '?'}; supported are SB3's MLP "
-                          f"policies of SAC, TD3/DDPG and PPO/A2C")
-    act = data.get("action_space")
-    kind = _space_kind(act)
-    if kind != "Box":
-        if kind is None:
-            raise ConfigError(f"teacher {name!r}: the archive's data has no readable action_space")
-        n = act.get("n") if kind == "Discrete" else act.get("nvec", act.get("n"))
-        size = f"({n})" if isinstance(n, (int, str, list)) else ""
-        raise ConfigError(f"teacher {name!r}: the policy chooses among discrete actions (its data names a "
-                          f"{kind}{size} action space); a teacher must give the env's continuous Box actions")
-    act_shape = _shape(act.get("_shape"))
-    if act_shape is None:
-        raise ConfigError(f"teacher {name!r}: the archive's action_space has no readable _shape")
-    obs = data.get("observation_space")
-    obs_kind = _space_kind(obs)
-    if obs_kind not in (None, "Box"):
-        raise ConfigError(f"teacher {name!r}: the policy observes a {obs_kind} space; an MLP teacher needs a Box")
-    obs_shape = _shape(obs.get("_shape")) if obs_kind else None
-    use_sde = data.get("use_sde", False)
-    if not isinstance(use_sde, bool):
-        raise ConfigError(f"teacher {name!r}: the archive's data has use_sde = {use_sde!r}, not true or false")
-    kwargs = data.get("policy_kwargs", {})
-    if not isinstance(kwargs, dict):
-        raise ConfigError(f"teacher {name!r}: the archive's policy_kwargs is not an object")
-    extractor = kwargs.get("features_extractor_class")
-    if extractor is not None and "FlattenExtractor" not in str(extractor):
-        raise ConfigError(f"teacher {name!r}: only MLP policies are supported (features extractor {extractor})")
-    obs_low, obs_high = (_bound(obs, "observation_space", k, obs_shape, name) if obs_kind else None
-                         for k in ("low", "high"))
-    return _Description(family, use_sde, kwargs, act_shape, _bound(act, "action_space", "low", act_shape, name),
-                        _bound(act, "action_space", "high", act_shape, name), obs_shape, obs_low, obs_high)
-
-
-def _class_name(pc: dict) -> str | None:
-    """The class name in ``__init__``'s text, ``"<function SACPolicy.__init__ at 0x...>"``."""
-    m = re.match(r"<function (\w+)\.__init__ at ", str(pc.get("__init__", "")))
-    return m.group(1) if m else None
-
-
-def _space_kind(space) -> str | None:
-    """``"Box"``, ``"Discrete"``, ...: the class in ``:type:``, ``"<class 'gymnasium.spaces.box.Box'>"``."""
-    if not isinstance(space, dict):
-        return None
-    m = re.fullmatch(r"<class '(?:gymnasium|gym)\.spaces\.\w+\.(\w+)'>", str(space.get(":type:", "")))
-    return m.group(1) if m else None
-
-
-def _shape(value) -> tuple[int, ...] | None:
-    if isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value):
-        return tuple(value)
-    return None
-
-
-def _bound(space: dict, what: str, key: str, shape, name: str) -> np.ndarray | None:
-    """A space's bound, written by SB3 as numpy's text ("[-1. -1. -8.]") or as a list; None if absent."""
-    value = space.get(key)
-    if shape is None or value is None:
-        return None
-    try:
-        if isinstance(value, str):
-            tokens = value.replace("[", " ").replace("]", " ").split()
-            arr = np.array([float(t) for t in tokens], dtype=np.float64)
-        else:
-            arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (ValueError, TypeError, OverflowError):
-        arr = None
-    if arr is None or arr.size != int(np.prod(shape)):
-        raise ConfigError(f"teacher {name!r}: the archive's {what}.{key} {str(value)[:60]!r} is not "
-                          f"{int(np.prod(shape))} numbers")
-    return arr
-
-
-# --- the weights ------------------------------------------------------------------------------
-
-
-def _load_weights(blob: bytes, name: str) -> dict[str, np.ndarray]:
-    import torch
-
-    try:
-        with warnings.catch_warnings():  # a deprecation warning would be a second line on stderr
-            warnings.simplefilter("ignore")
-            state = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
-    except Exception as e:  # torch's unpickler and zip reader raise many kinds; all mean "not loadable safely"
-        raise ConfigError(f"teacher {name!r}: policy.pth does not load as weights only: {first_line(e)}") from None
-    if not isinstance(state, dict):
-        raise ConfigError(f"teacher {name!r}: policy.pth is not a state dict of tensors")
-    out = {}
-    for k, v in state.items():
-        if not isinstance(k, str) or not isinstance(v, torch.Tensor):
-            raise ConfigError(f"teacher {name!r}: policy.pth is not a state dict of tensors")
-        if v.layout != torch.strided or v.is_quantized or not v.dtype.is_floating_point:
-            raise ConfigError(f"teacher {name!r}: policy.pth holds {k} as a {v.dtype} {v.layout} tensor, "
-                              f"not plain floats")
-        out[k] = v.detach().to(torch.float64).numpy()
-    return out
-
-
 def _chain(state: dict[str, np.ndarray], prefix: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """The Linear layers ``prefix.{i}.weight`` / ``.bias`` of an nn.Sequential, in order."""
     pat = re.compile(re.escape(prefix) + r"\.(\d+)\.weight$")
@@ -412,7 +209,7 @@ def _linear(state, prefix):
     return w, state.get(f"{prefix}.bias", np.zeros(w.shape[:1]))
 
 
-def _build(state: dict[str, np.ndarray], desc: _Description, name: str) -> SB3Actor:
+def _build(state: dict[str, np.ndarray], desc: Description, name: str) -> SB3Actor:
     extractor = [k for k in state if "features_extractor" in k]
     if extractor:
         raise ConfigError(f"teacher {name!r}: only MLP policies are supported (the policy has a trained features "
@@ -439,7 +236,7 @@ def _build(state: dict[str, np.ndarray], desc: _Description, name: str) -> SB3Ac
             raise ConfigError(f"teacher {name!r}: policy_kwargs.squash_output = {squash!r} is not true or false")
         hidden = _chain(state, "mlp_extractor.shared_net") + _chain(state, "mlp_extractor.policy_net")
         head = _linear(state, "action_net")
-    activation = _activation(kwargs.get("activation_fn"), _DEFAULT_ACTIVATION[family], name)
+    activation = _activation(kwargs.get("activation_fn"), DEFAULT_ACTIVATION[family], name)
     _check_shapes(hidden, head, name)
     _check_net_arch(kwargs.get("net_arch"), hidden, name)
     if squash and (desc.act_low is None or desc.act_high is None or
@@ -487,7 +284,7 @@ def _activation(value, default: str, name: str) -> str:
     return m.group(1)
 
 
-def _use_action_box(actor: SB3Actor, desc: _Description, action_space, name: str) -> None:
+def _use_action_box(actor: SB3Actor, desc: Description, action_space, name: str) -> None:
     """The model's action box (it rescales or clips to it), which must be the env's."""
     low = np.asarray(action_space.low, dtype=np.float64).reshape(-1)
     high = np.asarray(action_space.high, dtype=np.float64).reshape(-1)
@@ -512,7 +309,7 @@ def _apply_statistics(actor: SB3Actor, stats: VecNormalizeStats, n_obs: int, nam
         actor.clip_obs = stats.clip_obs
 
 
-def _normalisation_hint(data: dict, desc: _Description) -> str | None:
+def _normalisation_hint(data: dict, desc: Description) -> str | None:
     """What in ``data`` suggests the model was trained on normalised observations, if anything.
 
     PPO and A2C set ``_last_original_obs`` only under VecNormalize. SAC and TD3
