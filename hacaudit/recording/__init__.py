@@ -7,8 +7,9 @@
 * :data:`STEP_NS`: MCAP log time per env step (1 ms): ``log_time = step * STEP_NS``.
 """
 
+from hacaudit.recording.piped import PipedRecorder, open_recorder
 from hacaudit.recording.reader import LogReader, iter_events
 from hacaudit.recording.schema import TOPICS
-from hacaudit.recording.writer import STEP_NS, McapRecorder, PipedRecorder, open_recorder
+from hacaudit.recording.writer import STEP_NS, McapRecorder
 
 __all__ = ["STEP_NS", "TOPICS", "LogReader", "McapRecorder", "PipedRecorder", "iter_events", "open_recorder"]

@@ -1,0 +1,90 @@
+"""The episode index of a complete log: which chunks hold which episodes.
+
+The recorder writes, at ``close()``, a metadata record
+(:data:`~hacaudit.recording.writer.EPISODES_METADATA`) with every finished episode's
+number and the span of log times of its messages. Together with the chunk index of
+the MCAP summary it says which chunks to read for a few episodes of a long log.
+Both are read with mcap's public reader (:class:`mcap.reader.SeekingReader`).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from typing import IO
+
+import numpy as np
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from hacaudit.recording.writer import EPISODES_METADATA
+
+
+@dataclass
+class EpisodeIndex:
+    """A complete log's episode index (:data:`EPISODES_METADATA`) and chunk index."""
+
+    episodes: np.ndarray  #: episode numbers, in order
+    first_ns: np.ndarray  #: first log time of each episode's messages
+    last_ns: np.ndarray  #: last log time (its summary's)
+    chunk_start: np.ndarray  #: per chunk: file offset, length, first and last log time
+    chunk_length: np.ndarray
+    chunk_first_ns: np.ndarray
+    chunk_last_ns: np.ndarray
+    schemas: list[Schema]
+    channels: list[Channel]
+
+    def chunks_of(self, episodes: frozenset[int]) -> list[tuple[int, int]]:
+        """(offset, length) of every chunk whose times meet those of ``episodes``, in file
+        order, and the first chunk (``RunStarted``, alone in it)."""
+        mask = np.isin(self.episodes, np.fromiter(episodes, dtype=np.int64, count=len(episodes)))
+        take = np.zeros(len(self.chunk_start), dtype=bool)
+        take[np.argmin(self.chunk_start)] = True
+        for lo, hi in zip(self.first_ns[mask], self.last_ns[mask]):
+            take |= (self.chunk_first_ns <= hi) & (self.chunk_last_ns >= lo)
+        order = np.argsort(self.chunk_start[take], kind="stable")
+        return list(zip(self.chunk_start[take][order].tolist(), self.chunk_length[take][order].tolist()))
+
+
+def _ints(text: str) -> np.ndarray:
+    return np.array(text.split(",") if text else [], dtype=np.int64)
+
+
+def record_at(f: IO[bytes], offset: int, size_limit: int) -> object:
+    """The one record that starts at ``offset`` of the MCAP file ``f``."""
+    f.seek(offset, io.SEEK_SET)
+    return next(StreamReader(f, skip_magic=True, emit_chunks=True, record_size_limit=size_limit).records)
+
+
+def read_index(f: IO[bytes], size_limit: int) -> EpisodeIndex | None:
+    """The episode index of the complete log ``f``, or ``None`` when it has none.
+
+    Raises what mcap raises on a damaged summary; ``size_limit`` bounds every record read.
+    """
+    summary = SeekingReader(f, record_size_limit=size_limit).get_summary()
+    if summary is None or not summary.chunk_indexes:
+        return None
+    found = next((m for m in summary.metadata_indexes if m.name == EPISODES_METADATA), None)
+    if found is None:
+        return None
+    record = record_at(f, found.offset, size_limit)
+    if not isinstance(record, Metadata):
+        return None
+    data = record.metadata
+    if data.get("version") != "1":
+        return None
+    eps, lo, hi = _ints(data.get("episodes", "")), _ints(data.get("first_ns", "")), _ints(data.get("last_ns", ""))
+    if not (len(eps) == len(lo) == len(hi)):
+        return None
+    c = np.array(sorted((ci.chunk_start_offset, ci.chunk_length, ci.message_start_time, ci.message_end_time)
+                        for ci in summary.chunk_indexes), dtype=np.int64).reshape(-1, 4)
+    return EpisodeIndex(
+        episodes=eps, first_ns=lo, last_ns=hi, chunk_start=c[:, 0], chunk_length=c[:, 1],
+        chunk_first_ns=c[:, 2], chunk_last_ns=c[:, 3],
+        schemas=[summary.schemas[k] for k in sorted(summary.schemas)],
+        channels=[summary.channels[k] for k in sorted(summary.channels)],
+    )
+
+
+__all__ = ["EpisodeIndex", "read_index", "record_at"]
