@@ -10,27 +10,34 @@ CRC, to find the channels it defines and to read the episode numbers of its
 chunk (a log written some other way), that chunk's first messages are handed back
 to be written one by one.
 
-The mcap ``Writer`` has no way to continue a file, so :func:`continue_writer` sets the
-state that ``Writer.finish()`` puts into the summary (chunk, metadata, schema and
-channel indexes, statistics). Those are private attributes of mcap's ``Writer``
-(1.2 to 1.6); :func:`can_continue` says whether this mcap has them, and the caller
-falls back to decoding and re-encoding when it does not.
+The records are read with mcap's public record classes (``Chunk.read``,
+``Schema.read``, ``Channel.read``) and decompressed by :mod:`hacaudit.recording.chunks`.
+The one private use of mcap left in hacaudit is here: mcap's ``Writer`` has no public
+way to continue a file (to start after records already in its stream, with their
+chunk, schema, channel and metadata indexes and statistics in the summary it writes at
+``finish()``), so :func:`continue_writer` sets those name-mangled attributes of the
+``Writer`` (mcap 1.2 to 1.6; the constraints pin 1.6.0). :func:`can_continue` says
+whether this mcap has them, and the caller falls back to decoding and re-encoding every
+kept event when it does not (``McapRecorder._keep_by_decoding``; it gives the same log,
+about ten times slower: ``benchmarks/bench_resume.py``).
 """
 
 from __future__ import annotations
 
+import io
 import os
 import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, ChunkIndex, MetadataIndex, Schema
 
 from hacaudit.errors import LogError
 from hacaudit.events import EpisodeSummary
+from hacaudit.recording.chunks import BrokenChunk, chunk_data
 from hacaudit.recording.schema import MESSAGE_CLASSES, TOPICS
 
 _MAGIC = b"\x89MCAP0\r\n"
@@ -51,35 +58,17 @@ def _str(buf: bytes, pos: int) -> tuple[str, int]:
     return str(buf[pos + 4 : pos + 4 + n], "utf-8"), pos + 4 + n
 
 
-def parse_chunk_record(record: bytes) -> Chunk:
+def _record(cls: type, body: bytes) -> Any:
+    """An mcap record of class ``cls`` (Chunk, Schema, Channel) from its body."""
+    return cls.read(ReadDataStream(io.BytesIO(body)))
+
+
+def _chunk(record: bytes) -> Chunk:
     """A whole Chunk record (opcode, length, body) as mcap's :class:`Chunk`."""
     op, length = _op_len.unpack_from(record, 0)
     if op != _OP_CHUNK or len(record) != 9 + length:
         raise ValueError(f"not a whole chunk record (opcode {op:#x}, {len(record)} bytes)")
-    start, end, usize, crc = _chunk_head.unpack_from(record, 9)
-    compression, pos = _str(record, 9 + _chunk_head.size)
-    (dlen,) = _u64(record, pos)
-    if pos + 8 + dlen > len(record):
-        raise ValueError("a chunk record shorter than its data")
-    return Chunk(message_start_time=start, message_end_time=end, uncompressed_size=usize,
-                 uncompressed_crc=crc, compression=compression,
-                 data=record[pos + 8 : pos + 8 + dlen])
-
-
-def parse_metadata_record(record: bytes) -> dict[str, str]:
-    """The key-value map of a whole Metadata record."""
-    op, _length = _op_len.unpack_from(record, 0)
-    if op != _OP_METADATA:
-        raise ValueError(f"not a metadata record (opcode {op:#x})")
-    _name, pos = _str(record, 9)
-    (n,) = _u32(record, pos)
-    end, pos = pos + 4 + n, pos + 4
-    out = {}
-    while pos < end:
-        k, pos = _str(record, pos)
-        v, pos = _str(record, pos)
-        out[k] = v
-    return out
+    return _record(Chunk, record[9:])
 
 
 @dataclass
@@ -177,7 +166,7 @@ def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
                     p.metadata_indexes.append(MetadataIndex(offset=out.tell(), length=9 + length, name=name))
                     out.write(head + body)
             elif op in (_OP_SCHEMA, _OP_CHANNEL):
-                define_record(p, op, body)
+                _define(p, op, body)
                 out.write(head + body)
             else:  # DataEnd, summary: the data section is over
                 break
@@ -189,53 +178,27 @@ def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
     return p
 
 
-def define_record(p: Prefix, op: int, body: bytes) -> None:
+def _define(p: Prefix, op: int, body: bytes) -> None:
     """A Schema or Channel record's body, into ``p.schemas`` / ``p.channels``."""
     if op == _OP_SCHEMA:
-        (sid,) = _u16(body, 0)
-        name, pos = _str(body, 2)
-        encoding, pos = _str(body, pos)
-        (n,) = _u32(body, pos)
-        p.schemas[sid] = Schema(id=sid, name=name, encoding=encoding, data=bytes(body[pos + 4 : pos + 4 + n]))
+        schema = _record(Schema, body)
+        p.schemas[schema.id] = schema
     else:
-        cid, sid = struct.unpack_from("<HH", body, 0)
-        topic, pos = _str(body, 4)
-        encoding, pos = _str(body, pos)
-        (mlen,) = _u32(body, pos)
-        meta: dict[str, str] = {}
-        end = pos + 4 + mlen
-        pos += 4
-        while pos < end:
-            k, pos = _str(body, pos)
-            v, pos = _str(body, pos)
-            meta[k] = v
-        p.channels[cid] = Channel(id=cid, schema_id=sid, topic=topic, message_encoding=encoding,
-                                  metadata=meta)
+        channel = _record(Channel, body)
+        p.channels[channel.id] = channel
 
 
 def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[bytes],
                 out: IO[bytes], n_events: int, zstd: Any, src: Path) -> None:
     """Copy one chunk (and its indexes) whole, or hand back its first messages."""
-    chunk = parse_chunk_record(record)
-    start, end, usize, crc = (chunk.message_start_time, chunk.message_end_time,
-                              chunk.uncompressed_size, chunk.uncompressed_crc)
-    compression, data = chunk.compression, chunk.data
-    dlen = len(data)
-    if compression == "zstd":
-        buf = zstd.decompress(data, max_output_size=usize)
-    elif compression == "":
-        buf = data
-    else:
-        import lz4.frame
-
-        buf = lz4.frame.decompress(data)
-    if len(buf) != usize or (crc and zlib.crc32(buf) != crc):
-        raise LogError(f"{src}: a chunk among the events to keep is damaged (CRC or size)")
+    chunk = _chunk(record)
+    start, end = chunk.message_start_time, chunk.message_end_time
+    try:
+        buf = chunk_data(chunk, zstd, src)
+    except BrokenChunk:
+        raise LogError(f"{src}: a chunk among the events to keep is damaged (CRC or size)") from None
     n = sum(counts.values())
     whole = p.events + n <= n_events
-    summaries: list[tuple[int, int]] = []  # (episode, log time), in file order
-    rest: list[tuple[int, int, bytes]] = []
-    want = n_events - p.events
     here = Prefix()  # what this chunk defines
     if not whole or any(c not in p.channels for c in counts):
         _scan_definitions(here, buf)
@@ -248,28 +211,7 @@ def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[by
         p.channels.update(here.channels)
         p.schemas.update(here.schemas)
     if not whole:
-        pos, seen = 0, 0
-        while pos < len(buf) and seen < want:
-            op, length = _op_len.unpack_from(buf, pos)
-            body = pos + 9
-            if op == _OP_MESSAGE:
-                seen += 1
-                (cid,) = _u16(buf, body)
-                (t,) = _u64(buf, body + 6)
-                rest.append((cid, t, bytes(buf[body + 22 : body + length])))
-            pos = body + length
-    summary_cid = _summary_channel(p)
-    if whole and summary_cid in counts:
-        for rec in index:  # the summaries' offsets, from their message index
-            if _u16(rec, 9)[0] != summary_cid:
-                continue
-            entries = rec[9 + 6 :]
-            for i in range(0, len(entries), 16):
-                t, off = struct.unpack_from("<QQ", entries, i)
-                (mlen,) = _u64(buf, off + 1)
-                msg = MESSAGE_CLASSES[EpisodeSummary].FromString(buf[off + 9 + 22 : off + 9 + mlen])
-                summaries.append((int(msg.episode), t))
-    if not whole:
+        rest = _first_messages(buf, n_events - p.events)
         # This chunk is not copied: what it defines is defined again as its messages are
         # written one by one (with the same ids, the next free ones).
         from hacaudit.recording.schema import EVENT_BY_MESSAGE_NAME
@@ -292,8 +234,8 @@ def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[by
     p.chunk_indexes.append(ChunkIndex(
         message_start_time=start, message_end_time=end, chunk_start_offset=offset,
         chunk_length=len(record), message_index_offsets=offsets,
-        message_index_length=out.tell() - index_start, compression=compression,
-        compressed_size=dlen, uncompressed_size=usize))
+        message_index_length=out.tell() - index_start, compression=chunk.compression,
+        compressed_size=len(chunk.data), uncompressed_size=chunk.uncompressed_size))
     for cid, c in counts.items():
         p.channel_counts[cid] = p.channel_counts.get(cid, 0) + c
     p.events += n
@@ -303,12 +245,45 @@ def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[by
     # times belong to the span of the next summary at or after it.
     lo, hi = p.open_span or (start, end)
     lo, hi = min(lo, start), max(hi, end)
+    summary_cid = _summary_channel(p)
+    summaries = _summaries(buf, index, summary_cid) if summary_cid in counts else []
     if summaries:
-        for ep, _t in summaries:
+        for ep in summaries:
             p.episodes.append((ep, lo, hi))
         p.open_span = None
     else:
         p.open_span = (lo, hi)
+
+
+def _first_messages(buf: bytes, want: int) -> list[tuple[int, int, bytes]]:
+    """(channel id, log time, data) of the first ``want`` messages of a decompressed chunk."""
+    rest: list[tuple[int, int, bytes]] = []
+    pos = 0
+    while pos < len(buf) and len(rest) < want:
+        op, length = _op_len.unpack_from(buf, pos)
+        body = pos + 9
+        if op == _OP_MESSAGE:
+            (cid,) = _u16(buf, body)
+            (t,) = _u64(buf, body + 6)
+            rest.append((cid, t, bytes(buf[body + 22 : body + length])))
+        pos = body + length
+    return rest
+
+
+def _summaries(buf: bytes, index: list[bytes], summary_cid: int | None) -> list[int]:
+    """The episodes of a chunk's ``EpisodeSummary`` messages, in file order, found through
+    the chunk's message index records."""
+    episodes = []
+    for rec in index:
+        if _u16(rec, 9)[0] != summary_cid:
+            continue
+        entries = rec[9 + 6 :]
+        for i in range(0, len(entries), 16):
+            _t, off = struct.unpack_from("<QQ", entries, i)
+            (mlen,) = _u64(buf, off + 1)
+            msg = MESSAGE_CLASSES[EpisodeSummary].FromString(buf[off + 9 + 22 : off + 9 + mlen])
+            episodes.append(int(msg.episode))
+    return episodes
 
 
 def _scan_definitions(p: Prefix, buf: bytes) -> None:
@@ -317,7 +292,7 @@ def _scan_definitions(p: Prefix, buf: bytes) -> None:
     while pos < len(buf):
         op, length = _op_len.unpack_from(buf, pos)
         if op in (_OP_SCHEMA, _OP_CHANNEL):
-            define_record(p, op, buf[pos + 9 : pos + 9 + length])
+            _define(p, op, buf[pos + 9 : pos + 9 + length])
         pos += 9 + length
 
 
@@ -325,10 +300,7 @@ def _rescan(p: Prefix, src: Path, zstd: Any) -> None:
     with open(src, "rb") as f:
         for offset, length in p.copied_from[:-1]:
             f.seek(offset)
-            chunk = parse_chunk_record(f.read(length))
-            buf = chunk.data if chunk.compression == "" else zstd.decompress(
-                chunk.data, max_output_size=chunk.uncompressed_size)
-            _scan_definitions(p, buf)
+            _scan_definitions(p, chunk_data(_chunk(f.read(length)), zstd, src))
 
 
 def _summary_channel(p: Prefix) -> int | None:
@@ -338,5 +310,4 @@ def _summary_channel(p: Prefix) -> int | None:
     return None
 
 
-__all__ = ["Prefix", "can_continue", "continue_writer", "copy_prefix", "define_record",
-           "parse_chunk_record", "parse_metadata_record"]
+__all__ = ["Prefix", "can_continue", "continue_writer", "copy_prefix"]
