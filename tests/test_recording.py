@@ -31,8 +31,7 @@ from hacaudit.events import (
     PlanStop,
     RunStarted,
 )
-from hacaudit.recording import STEP_NS, LogReader, McapRecorder, iter_events
-from hacaudit.recording import codec
+from hacaudit.recording import STEP_NS, LogReader, McapRecorder, codec, iter_events
 from hacaudit.recording import schema as schema_mod
 from hacaudit.recording import writer as writer_mod
 from hacaudit.recording.schema import EVENT_TYPES, MESSAGE_NAMES, TOPICS, schema_dir
@@ -365,6 +364,17 @@ def test_end_chunk_writes_the_open_chunk():
         for rec in StreamReader(io.BytesIO(data)).records:
             msgs.append(rec)
     assert sum(type(r).__name__ == "Message" for r in msgs) == 3
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _assert_one_line_log_error(path) -> str:
+    with pytest.raises(LogError) as info:
+        LogReader(path)
+    msg = str(info.value)
+    assert msg and "\n" not in msg
+    return msg
 
 
 def test_missing_file(tmp_path):
