@@ -8,7 +8,8 @@ reader hands each message's bytes straight to its channel's converter.
 :func:`chunk_data` decompresses a chunk (mcap's :class:`~mcap.records.Chunk`, as
 mcap's ``StreamReader`` gives it) no larger than :data:`MAX_CHUNK_BYTES` and checks
 its size and CRC; :mod:`hacaudit.recording.prefix` uses it as well. :class:`BoundedFile`
-keeps every read of a file within the file's size.
+keeps every read of a file within the file's size; :data:`BROKEN_RECORD_ERRORS` is what
+a cut or damaged record raises, :func:`has_footer` whether a file was finished.
 """
 
 from __future__ import annotations
@@ -17,10 +18,12 @@ import os
 import struct
 import zlib
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import IO, Any
 
 import zstandard
 from google.protobuf.message import DecodeError
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Chunk
 
@@ -47,6 +50,38 @@ _unpack_u16_u16 = struct.Struct("<HH").unpack_from
 _unpack_u32 = struct.Struct("<I").unpack_from
 # In a Message record: channel_id u16, sequence u32, log_time u64, publish_time u64, data.
 _MESSAGE_DATA_OFFSET = 2 + 4 + 8 + 8
+
+
+MAGIC = b"\x89MCAP0\r\n"
+# Footer record: opcode 0x02, u64 length 20, summary_start u64, summary_offset_start u64, crc u32.
+_FOOTER_TAIL_SIZE = 1 + 8 + 20 + len(MAGIC)
+
+# What mcap (and the decompressors) raise on a cut or damaged record. A killed writer
+# leaves a partial record, which shows up as any of these, even a bare struct.error.
+BROKEN_RECORD_ERRORS: tuple[type[BaseException], ...] = (
+    McapError,
+    struct.error,
+    ValueError,  # includes mcap's CRCValidationError and UnicodeDecodeError
+    EOFError,
+    OverflowError,
+    zstandard.ZstdError,
+    RuntimeError,  # lz4.frame on damaged data
+    MemoryError,  # a damaged length that still fits the file but not in memory
+)
+
+
+
+def has_footer(path: Path) -> bool:
+    """Whether the file ends with a Footer record and the closing magic."""
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+        if size < len(MAGIC) + _FOOTER_TAIL_SIZE:
+            return False
+        f.seek(size - _FOOTER_TAIL_SIZE)
+        tail = f.read(_FOOTER_TAIL_SIZE)
+    opcode, length = _unpack_op_len(tail, 0)
+    return opcode == int(Opcode.FOOTER) and length == 20 and tail.endswith(MAGIC)
 
 
 class BrokenChunk(ValueError):
@@ -90,6 +125,7 @@ class BoundedFile:
     def __init__(self, f: IO[bytes], size: int) -> None:
         self._f = f
         self._size = size
+        self.size = size  #: the file's size
 
     def read(self, n: int = -1) -> bytes:
         left = self._size - self._f.tell()
@@ -181,4 +217,4 @@ def chunk_items(buf: bytes, ch: Channels) -> Iterator[Any]:
         raise LogError(f"{ch._path}: a chunk's records overrun its data")
 
 
-__all__ = ["MAX_CHUNK_BYTES", "SKIP", "BoundedFile", "BrokenChunk", "Channels", "chunk_data", "chunk_items"]
+__all__ = ["BROKEN_RECORD_ERRORS", "MAGIC", "MAX_CHUNK_BYTES", "SKIP", "BoundedFile", "BrokenChunk", "has_footer", "Channels", "chunk_data", "chunk_items"]

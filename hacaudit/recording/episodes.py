@@ -10,15 +10,23 @@ Both are read with mcap's public reader (:class:`mcap.reader.SeekingReader`).
 from __future__ import annotations
 
 import io
+import os
+import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import IO
+from pathlib import Path
+from typing import IO, TypeVar
 
 import numpy as np
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Metadata, Schema
+from mcap.records import Channel, DataEnd, Footer, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from mcap.summary import Summary
 
+from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS, MAX_CHUNK_BYTES, BoundedFile
 from hacaudit.recording.writer import EPISODES_METADATA
+
+T = TypeVar("T")
 
 
 @dataclass
@@ -51,24 +59,78 @@ def _ints(text: str) -> np.ndarray:
     return np.array(text.split(",") if text else [], dtype=np.int64)
 
 
-def record_at(f: IO[bytes], offset: int, size_limit: int) -> object:
-    """The one record that starts at ``offset`` of the MCAP file ``f``."""
+def record_at(f: IO[bytes], offset: int) -> object:
+    """The one record that starts at ``offset`` of the MCAP file ``f`` (a chunk whole)."""
     f.seek(offset, io.SEEK_SET)
-    return next(StreamReader(f, skip_magic=True, emit_chunks=True, record_size_limit=size_limit).records)
+    return next(StreamReader(f, skip_magic=True, emit_chunks=True, record_size_limit=MAX_CHUNK_BYTES).records)
 
 
-def read_index(f: IO[bytes], size_limit: int) -> EpisodeIndex | None:
-    """The episode index of the complete log ``f``, or ``None`` when it has none.
+_FOOTER_AND_MAGIC = 9 + 20 + 8  # Footer record (opcode, length, 20-byte body), closing magic
+_DATA_END = 9 + 4  # DataEnd record: opcode, length, data section CRC
 
-    Raises what mcap raises on a damaged summary; ``size_limit`` bounds every record read.
-    """
-    summary = SeekingReader(f, record_size_limit=size_limit).get_summary()
-    if summary is None or not summary.chunk_indexes:
+
+def opened(path: Path, read: Callable[[IO[bytes]], T], failed: T) -> T:
+    """``read`` of the file at ``path`` (reads bounded by the file's size, records by
+    :data:`MAX_CHUNK_BYTES`), or ``failed`` when a record is cut or damaged."""
+    try:
+        with open(path, "rb") as f:
+            return read(BoundedFile(f, os.fstat(f.fileno()).st_size))
+    except BROKEN_RECORD_ERRORS:
+        return failed
+
+
+def summary_of(path: Path) -> Summary | None:
+    """The summary of the complete log at ``path`` (``None``: none, or damaged)."""
+    return opened(path, read_summary, None)
+
+
+def intact(path: Path) -> bool:
+    """Whether the data section of the complete log at ``path`` matches its CRC."""
+    return opened(path, data_section_intact, False)
+
+
+def index_of(path: Path, summary: Summary) -> EpisodeIndex | None:
+    """The episode index of the complete log at ``path`` (``None``: none, or damaged)."""
+    return opened(path, lambda f: read_index(f, summary), None)
+
+
+def data_section_intact(f: BoundedFile) -> bool:
+    """Whether the data section of the complete log ``f`` matches the CRC its
+    DataEnd record holds (``False`` without one): a read through the chunk index skips the
+    message indexes, and this is how their damage is still found."""
+    footer = record_at(f, f.size - _FOOTER_AND_MAGIC)
+    if not isinstance(footer, Footer) or footer.summary_start < _DATA_END:
+        return False
+    end = footer.summary_start - _DATA_END
+    data_end = record_at(f, end)
+    if not isinstance(data_end, DataEnd) or data_end.data_section_crc == 0:
+        return False
+    f.seek(0, io.SEEK_SET)
+    crc, left = 0, end
+    while left > 0:
+        block = f.read(min(left, 1 << 20))
+        if not block:
+            return False
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    return crc == data_end.data_section_crc
+
+
+def read_summary(f: IO[bytes]) -> Summary | None:
+    """The summary section of the complete log ``f`` (``None`` when it has none).
+    Raises what mcap raises on a damaged summary."""
+    return SeekingReader(f, record_size_limit=MAX_CHUNK_BYTES).get_summary()
+
+
+def read_index(f: IO[bytes], summary: Summary) -> EpisodeIndex | None:
+    """The episode index of the complete log ``f`` whose summary is ``summary``, or
+    ``None`` when it has none. Raises what mcap raises on a damaged record."""
+    if not summary.chunk_indexes:
         return None
     found = next((m for m in summary.metadata_indexes if m.name == EPISODES_METADATA), None)
     if found is None:
         return None
-    record = record_at(f, found.offset, size_limit)
+    record = record_at(f, found.offset)
     if not isinstance(record, Metadata):
         return None
     data = record.metadata
@@ -87,4 +149,4 @@ def read_index(f: IO[bytes], size_limit: int) -> EpisodeIndex | None:
     )
 
 
-__all__ = ["EpisodeIndex", "read_index", "record_at"]
+__all__ = ["EpisodeIndex", "index_of", "intact", "record_at", "summary_of"]

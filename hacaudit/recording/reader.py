@@ -22,30 +22,31 @@ an unknown schema major version, or a log that ends before its ``RunStarted``.
 from __future__ import annotations
 
 import os
-import struct
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import zstandard
-from mcap.exceptions import McapError
-from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from mcap.summary import Summary
 
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, Event, RunStarted
+from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS as _BROKEN
 from hacaudit.recording.chunks import (
+    MAGIC,
     MAX_CHUNK_BYTES,
     SKIP,
     BoundedFile,
     Channels,
     chunk_data,
     chunk_items,
+    has_footer,
 )
 from hacaudit.recording.codec import DECODERS
-from hacaudit.recording.episodes import EpisodeIndex, read_index, record_at
+from hacaudit.recording.episodes import EpisodeIndex, index_of, intact, record_at, summary_of
 from hacaudit.recording.schema import (
     EVENT_BY_MESSAGE_NAME,
     MESSAGE_CLASSES,
@@ -57,39 +58,6 @@ from hacaudit.recording.writer import METADATA_NAME
 
 #: Schema major versions this reader decodes.
 KNOWN_MAJOR_VERSIONS = frozenset({int(SCHEMA_VERSION.split(".")[0])})
-
-_MAGIC = b"\x89MCAP0\r\n"
-# Footer record: opcode 0x02, u64 length 20, summary_start u64, summary_offset_start u64, crc u32.
-_FOOTER_TAIL_SIZE = 1 + 8 + 20 + len(_MAGIC)
-
-# What mcap (and the decompressors) raise on a cut or damaged record. A killed writer
-# leaves a partial record, which shows up as any of these, even a bare struct.error.
-_BROKEN_RECORD_ERRORS: tuple[type[BaseException], ...] = (
-    McapError,
-    struct.error,
-    ValueError,  # includes mcap's CRCValidationError and UnicodeDecodeError
-    EOFError,
-    OverflowError,
-    zstandard.ZstdError,
-    RuntimeError,  # lz4.frame on damaged data
-    MemoryError,  # a damaged length that still fits the file but not in memory
-)
-
-_unpack_op_len = struct.Struct("<BQ").unpack_from
-
-
-def _has_footer(path: Path) -> bool:
-    """Whether the file ends with a Footer record and the closing magic."""
-    with open(path, "rb") as f:
-        f.seek(0, os.SEEK_END)
-        size = f.tell()
-        if size < len(_MAGIC) + _FOOTER_TAIL_SIZE:
-            return False
-        f.seek(size - _FOOTER_TAIL_SIZE)
-        tail = f.read(_FOOTER_TAIL_SIZE)
-    opcode, length = _unpack_op_len(tail, 0)
-    return opcode == int(Opcode.FOOTER) and length == 20 and tail.endswith(_MAGIC)
-
 
 def _topic_set(topics: str | type | Iterable[str | type] | None) -> frozenset[str] | None:
     if topics is None:
@@ -107,8 +75,7 @@ def _topic_set(topics: str | type | Iterable[str | type] | None) -> frozenset[st
     return frozenset(out)
 
 
-# Converter factories: build, once per channel, the function applied to each
-# message's bytes.
+# Converter factories: once per channel, the function applied to each message's bytes.
 def _event_conv(event_type: type, topic: str) -> Callable[[bytes], Any]:
     decode = DECODERS[event_type]
     parse = MESSAGE_CLASSES[event_type].FromString
@@ -165,17 +132,19 @@ class LogReader:
         if self.path.is_dir():
             raise LogError(f"{self.path} is a directory, not a log")
         with open(self.path, "rb") as f:
-            magic = f.read(len(_MAGIC))
+            magic = f.read(len(MAGIC))
         if not magic:
             raise LogError(f"{self.path} is empty, not an MCAP log")
-        if magic != _MAGIC:
+        if magic != MAGIC:
             raise LogError(f"{self.path} is not an MCAP file (bad magic)")
-        self.truncated: bool = not _has_footer(self.path)
+        self.truncated: bool = not has_footer(self.path)
         self.stop_reason: str | None = None
         self.library: str | None = None
         self.schema_version: str = ""
         self.kind: str = ""
         self._index: Any = _UNREAD
+        self._summary_read: Any = _UNREAD
+        self._intact_read: Any = _UNREAD
         self._open()
 
     # ------------------------------------------------------------------ public
@@ -207,15 +176,23 @@ class LogReader:
         """The log's episode index and chunk index, or ``None`` when it has none
         (a log from before the index, or a truncated one). Read once, then cached."""
         if self._index is _UNREAD:
-            self._index = None if self.truncated else self._read_index()
+            summary = self._summary()
+            self._index = None if summary is None else self._read_index(summary)
         return self._index
 
-    def _read_index(self) -> EpisodeIndex | None:
-        try:
-            with open(self.path, "rb") as f:
-                return read_index(BoundedFile(f, os.fstat(f.fileno()).st_size), MAX_CHUNK_BYTES)
-        except _BROKEN_RECORD_ERRORS:
-            return None
+    def _summary(self) -> Summary | None:
+        """The MCAP summary of a complete log (``None`` when truncated, damaged or absent)."""
+        if self._summary_read is _UNREAD:
+            self._summary_read = None if self.truncated else summary_of(self.path)
+        return self._summary_read
+
+    def _intact(self) -> bool:
+        if self._intact_read is _UNREAD:
+            self._intact_read = intact(self.path)
+        return self._intact_read
+
+    def _read_index(self, summary: Summary) -> EpisodeIndex | None:
+        return index_of(self.path, summary)
 
     def episode_numbers(self) -> list[int]:
         """The episodes whose ``EpisodeSummary`` is in the log, in order (from the
@@ -307,7 +284,7 @@ class LogReader:
                         rec = chunk_data(rec, zstd, self.path)
                 except StopIteration:
                     return
-                except _BROKEN_RECORD_ERRORS as exc:
+                except _BROKEN as exc:
                     self.truncated = True
                     self.stop_reason = (
                         f"broken or incomplete record after byte {good_end}: "
@@ -317,22 +294,46 @@ class LogReader:
                 good_end = f.tell()
                 yield rec
 
-    def _indexed_records(self, idx: EpisodeIndex, episodes: frozenset[int]) -> Iterator[Any]:
-        """The summary's schemas and channels, then the chunks that hold ``episodes``."""
-        yield from idx.schemas
-        yield from idx.channels
+    def _indexed_records(self, schemas: list[Schema], channels: list[Channel],
+                         chunks: list[tuple[int, int]], *, whole: bool) -> Iterator[Any]:
+        """The summary's schemas and channels, then the chunks at ``chunks`` (offset, length),
+        never the message indexes. A damaged chunk ends a ``whole`` read (every chunk) as it
+        ends a linear one (``truncated``), and a selection with a :class:`LogError`."""
+        yield from schemas
+        yield from channels
         zstd = zstandard.ZstdDecompressor()
         with open(self.path, "rb") as f:
             bounded = BoundedFile(f, os.fstat(f.fileno()).st_size)
-            for start, _length in idx.chunks_of(episodes):
+            for start, _length in chunks:
                 try:
-                    chunk = record_at(bounded, start, MAX_CHUNK_BYTES)
+                    chunk = record_at(bounded, start)
                     if type(chunk) is not Chunk:
                         raise ValueError(f"a {type(chunk).__name__} record where the chunk index has a chunk")
-                    yield chunk_data(chunk, zstd, self.path)
-                except _BROKEN_RECORD_ERRORS as exc:
-                    raise LogError(f"{self.path}: the chunk at byte {start} is damaged: "
-                                   f"{type(exc).__name__}: {exc}") from None
+                    data = chunk_data(chunk, zstd, self.path)
+                except _BROKEN as exc:
+                    what = f"the chunk at byte {start} is damaged: {type(exc).__name__}: {exc}"
+                    if not whole:
+                        raise LogError(f"{self.path}: {what}") from None
+                    self.truncated = True
+                    self.stop_reason = what
+                    return
+                yield data
+
+    def _chosen_records(self, episodes: frozenset[int] | None) -> Iterator[Any]:
+        """The records a read goes through: those of the chunks of ``episodes`` when the log
+        has an episode index, every chunk by the chunk index when it is complete, else
+        every record in file order."""
+        if episodes is not None:
+            idx = self.episode_index()
+            if idx is not None:
+                return self._indexed_records(idx.schemas, idx.channels, idx.chunks_of(episodes), whole=False)
+            return self._records()
+        summary = self._summary()
+        if summary is None or not summary.chunk_indexes or not self._intact():
+            return self._records()
+        chunks = sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
+        return self._indexed_records([summary.schemas[k] for k in sorted(summary.schemas)],
+                                     [summary.channels[k] for k in sorted(summary.channels)], chunks, whole=True)
 
     def _iter(
         self,
@@ -356,12 +357,7 @@ class LogReader:
             return None  # a message of no episode
 
         ch = Channels(make, self.path)
-        records = self._records()
-        if episodes is not None:
-            idx = self.episode_index()
-            if idx is not None:
-                records = self._indexed_records(idx, episodes)
-        for rec in records:
+        for rec in self._chosen_records(episodes):
             if type(rec) is bytes:
                 yield from chunk_items(rec, ch)
             elif isinstance(rec, Message):  # unchunked file
