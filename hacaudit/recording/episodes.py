@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import io
 import os
-import zlib
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +23,7 @@ from mcap.records import Channel, DataEnd, Footer, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 
-from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS, MAX_CHUNK_BYTES, BoundedFile
+from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS, MAGIC, MAX_CHUNK_BYTES, BoundedFile
 from hacaudit.recording.writer import EPISODES_METADATA
 
 T = TypeVar("T")
@@ -67,6 +67,7 @@ def record_at(f: IO[bytes], offset: int) -> object:
 
 _FOOTER_AND_MAGIC = 9 + 20 + 8  # Footer record (opcode, length, 20-byte body), closing magic
 _DATA_END = 9 + 4  # DataEnd record: opcode, length, data section CRC
+_op_len = struct.Struct("<BQ").unpack
 
 
 def opened(path: Path, read: Callable[[IO[bytes]], T], failed: T) -> T:
@@ -85,7 +86,7 @@ def summary_of(path: Path) -> Summary | None:
 
 
 def intact(path: Path) -> bool:
-    """Whether the data section of the complete log at ``path`` matches its CRC."""
+    """Whether the records of the complete log at ``path`` are whole (:func:`data_section_intact`)."""
     return opened(path, data_section_intact, False)
 
 
@@ -95,25 +96,26 @@ def index_of(path: Path, summary: Summary) -> EpisodeIndex | None:
 
 
 def data_section_intact(f: BoundedFile) -> bool:
-    """Whether the data section of the complete log ``f`` matches the CRC its
-    DataEnd record holds (``False`` without one): a read through the chunk index skips the
-    message indexes, and this is how their damage is still found."""
+    """Whether the records of the complete log ``f`` follow one another from the magic to
+    its DataEnd record, each where the length of the one before ends it.
+
+    A read through the chunk index skips the message indexes between the chunks; this is
+    how a damaged length there (which a linear read stops at) is still found. mcap writes
+    no data section CRC by default (``DataEnd.data_section_crc`` is 0), so the check is on
+    the records' lengths: 9 bytes read per record.
+    """
     footer = record_at(f, f.size - _FOOTER_AND_MAGIC)
-    if not isinstance(footer, Footer) or footer.summary_start < _DATA_END:
+    if not isinstance(footer, Footer) or footer.summary_start < len(MAGIC) + _DATA_END:
         return False
     end = footer.summary_start - _DATA_END
-    data_end = record_at(f, end)
-    if not isinstance(data_end, DataEnd) or data_end.data_section_crc == 0:
-        return False
-    f.seek(0, io.SEEK_SET)
-    crc, left = 0, end
-    while left > 0:
-        block = f.read(min(left, 1 << 20))
-        if not block:
+    pos = len(MAGIC)
+    while pos < end:
+        f.seek(pos, io.SEEK_SET)
+        head = f.read(9)
+        if len(head) < 9:
             return False
-        crc = zlib.crc32(block, crc)
-        left -= len(block)
-    return crc == data_end.data_section_crc
+        pos += 9 + _op_len(head)[1]
+    return pos == end and isinstance(record_at(f, end), DataEnd)
 
 
 def read_summary(f: IO[bytes]) -> Summary | None:

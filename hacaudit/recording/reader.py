@@ -304,11 +304,11 @@ class LogReader:
         zstd = zstandard.ZstdDecompressor()
         with open(self.path, "rb") as f:
             bounded = BoundedFile(f, os.fstat(f.fileno()).st_size)
-            for start, _length in chunks:
+            for start, length in chunks:
                 try:
                     chunk = record_at(bounded, start)
-                    if type(chunk) is not Chunk:
-                        raise ValueError(f"a {type(chunk).__name__} record where the chunk index has a chunk")
+                    if type(chunk) is not Chunk or bounded.tell() != start + length:
+                        raise ValueError(f"no chunk of {length} bytes where the chunk index has one")
                     data = chunk_data(chunk, zstd, self.path)
                 except _BROKEN as exc:
                     what = f"the chunk at byte {start} is damaged: {type(exc).__name__}: {exc}"
