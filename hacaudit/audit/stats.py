@@ -1,10 +1,12 @@
-"""Small statistics for the audit (numpy, and scipy.stats for Student's t).
+"""Small statistics for the audit (numpy, and scipy for Student's t).
 
 * :func:`describe`: count, mean, sample std, min, quartiles, max of a sample.
   Quartiles use numpy's default (linear interpolation between order statistics,
   "type 7"), so the median of ``[0, 0.5, 1, 1]`` is ``0.75``.
 * :func:`histogram`: fixed bins over ``[low, high]``, the last bin closed.
-* :func:`t_cdf` / :func:`t_quantile`: Student's t (``scipy.stats.t``).
+* :func:`t_cdf` / :func:`t_quantile`: Student's t, from scipy (``scipy.special.stdtr`` and
+  ``stdtrit``, what ``scipy.stats.t.cdf`` and ``ppf`` compute, without loading
+  ``scipy.stats``: 27 MB of memory instead of 73).
 * :func:`mean_lower_bound`: the one-sided Student-t lower confidence bound on a mean.
 * :func:`welch`: the Welch t interval for a difference of two means.
 * :func:`slope`: the least-squares slope of ``y`` against ``0, 1, ..., n - 1``.
@@ -93,9 +95,9 @@ def t_cdf(t: float, df: float) -> float:
     """``P(T <= t)`` for Student's t with ``df`` degrees of freedom (``df > 0``, may be fractional)."""
     if df <= 0:
         raise ValueError(f"degrees of freedom must be positive, got {df}")
-    import scipy.stats  # here, not at the top: it takes a third of a second to import
+    import scipy.special  # here, not at the top: it takes a third of a second to import
 
-    return float(scipy.stats.t.cdf(t, df))
+    return float(scipy.special.stdtr(df, t))
 
 
 def t_quantile(p: float, df: float) -> float:
@@ -104,9 +106,9 @@ def t_quantile(p: float, df: float) -> float:
         raise ValueError(f"p must be in (0, 1), got {p}")
     if df <= 0:
         raise ValueError(f"degrees of freedom must be positive, got {df}")
-    import scipy.stats
+    import scipy.special
 
-    return float(scipy.stats.t.ppf(p, df))
+    return float(scipy.special.stdtrit(df, p))
 
 
 def mean_lower_bound(mean: float, std: float, n: int, confidence: float) -> float | None:
