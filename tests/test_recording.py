@@ -31,7 +31,7 @@ from hacaudit.events import (
     PlanStop,
     RunStarted,
 )
-from hacaudit.recording import STEP_NS, LogReader, McapRecorder, iter_events
+from hacaudit.recording import STEP_NS, LogReader, McapRecorder, codec, iter_events
 from hacaudit.recording import schema as schema_mod
 from hacaudit.recording import writer as writer_mod
 from hacaudit.recording.schema import EVENT_TYPES, MESSAGE_NAMES, TOPICS, schema_dir
@@ -189,8 +189,8 @@ def test_round_trip_every_event_type(tmp_path):
     assert [t for t, _ in pairs] == [TOPICS[type(e)] for e in events]
     assert [m.DESCRIPTOR.full_name for _, m in pairs] == [MESSAGE_NAMES[type(e)] for e in events]
     for (_, m), e in zip(pairs, events, strict=True):
-        assert_same_event(schema_mod.from_message(m), e)
-        assert_same_event(schema_mod.decode(type(e), m.SerializeToString()), e)
+        assert_same_event(codec.from_message(m), e)
+        assert_same_event(codec.decode(type(e), m.SerializeToString()), e)
     # iter_events convenience
     assert len(list(iter_events(path))) == len(events)
 
@@ -346,28 +346,24 @@ def test_truncated_before_run_metadata(tmp_path):
             LogReader(path)
 
 
-def test_end_chunk_public_and_private_paths():
-    """end_chunk writes the open chunk out, through Writer.flush or its private fallback."""
-    for hide_public in (False, True):
-        stream = io.BytesIO()
-        writer = Writer(stream)
-        if hide_public:
-            writer.flush = None  # as on mcap < 1.5: forces the name-mangled fallback
-            assert hasattr(writer, "_Writer__finalize_chunk")
-        writer.start()
-        sid = writer.register_schema("s", "jsonschema", b"{}")
-        cid = writer.register_channel("/t", "json", sid)
-        for i in range(3):
-            writer.add_message(cid, i, b"{}", i)
-        before = len(stream.getvalue())
-        end_chunk(writer, stream)
-        data = stream.getvalue()
-        assert len(data) > before
-        msgs = []
-        with pytest.raises(EndOfFile):  # no footer yet
-            for rec in StreamReader(io.BytesIO(data)).records:
-                msgs.append(rec)
-        assert sum(type(r).__name__ == "Message" for r in msgs) == 3
+def test_end_chunk_writes_the_open_chunk():
+    """end_chunk writes the open chunk out (Writer.flush), so a reader sees its messages."""
+    stream = io.BytesIO()
+    writer = Writer(stream)
+    writer.start()
+    sid = writer.register_schema("s", "jsonschema", b"{}")
+    cid = writer.register_channel("/t", "json", sid)
+    for i in range(3):
+        writer.add_message(cid, i, b"{}", i)
+    before = len(stream.getvalue())
+    end_chunk(writer, stream)
+    data = stream.getvalue()
+    assert len(data) > before
+    msgs = []
+    with pytest.raises(EndOfFile):  # no footer yet
+        for rec in StreamReader(io.BytesIO(data)).records:
+            msgs.append(rec)
+    assert sum(type(r).__name__ == "Message" for r in msgs) == 3
 
 
 # --------------------------------------------------------------------------- bad input
