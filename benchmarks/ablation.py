@@ -1,0 +1,95 @@
+"""Ablation of the plan-training switches: train each variant on a few seeds, probe the
+final evaluation, and print return, reach and the explanation figures side by side.
+
+    python benchmarks/ablation.py --env MountainCarContinuous-v0 --seeds 0,1,2 \\
+        --variant base= --variant smooth100=hac.top.smooth_weight=100 --out runs/ablation
+
+Each variant is a name and its ``--set`` settings (comma-separated; empty: the defaults).
+Runs go to OUT/<variant>-s<seed>; a run whose eval.mcap and probe log exist is not
+trained again, so an interrupted ablation goes on where it stopped (a killed training
+is resumed with ``hacaudit train --resume``). One run at a time, one torch thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from hacaudit.audit.runs import explanation_of
+from hacaudit.audit.seeds import iqm_interval
+from hacaudit.recording import LogReader
+
+
+def hacaudit(*args: str) -> None:
+    subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], check=True, stdout=subprocess.DEVNULL)
+
+
+def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | None) -> Path:
+    folder = out
+    if not (folder / "eval.mcap").exists():
+        if (folder / "resume.pt").exists():
+            hacaudit("train", "--resume", str(folder), "--quiet")
+        else:
+            args = ["train", "--env", env, "--seed", str(seed), "--out", str(folder), "--quiet"]
+            args += [a for s in settings for a in ("--set", s)]
+            if steps:
+                args += ["--steps", str(steps)]
+            hacaudit(*args)
+    probe = folder / "eval.probe.mcap"
+    if not probe.exists():
+        hacaudit("probe", str(folder / "checkpoint.pt"), str(folder / "eval.mcap"), "--samples", "200",
+                 "--seed", "0", "--out", str(probe))
+    return folder
+
+
+def row(name: str, folders: list[Path]) -> list[str]:
+    from hacaudit.events import EvalResult
+
+    returns, reach, ex = [], [], []
+    for f in folders:
+        res = [e for e in LogReader(f / "eval.mcap").events(EvalResult) if isinstance(e, EvalResult)][-1]
+        returns.append(res.mean_return)
+        reach.append(res.mean_reach_rate * 100)
+        ex.append(explanation_of(f / "eval.mcap"))
+
+    def iqm(vals, fmt=".1f"):
+        vals = [v for v in vals if v is not None]
+        if not vals:
+            return "—"
+        e = iqm_interval([vals])
+        return format(e.value, fmt) if e.low is None else f"{e.value:{fmt}} [{e.low:{fmt}}, {e.high:{fmt}}]"
+
+    pct = lambda attr: iqm([getattr(x, attr) * 100 if getattr(x, attr) is not None else None for x in ex])  # noqa: E731
+    return [name, str(len(folders)), iqm(returns), iqm(reach), pct("nontrivial_reach"), pct("reliability_k2"),
+            pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"), pct("goal_moved")]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="MountainCarContinuous-v0")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--variant", action="append", required=True, help="NAME=key=value,key=value")
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    rows = []
+    for spec in args.variant:
+        name, _, sets = spec.partition("=")
+        settings = [s for s in sets.split(",") if s]
+        folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps) for seed in seeds]
+        rows.append(row(name, folders))
+        print(f"done: {name}", file=sys.stderr)
+    head = ["variant", "seeds", "eval return", "reach %", "non-trivial reach %", "reliability k=2 %",
+            "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
+    print(f"{args.env}; IQM [95% stratified bootstrap] over seeds {args.seeds}")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+
+
+if __name__ == "__main__":
+    main()
