@@ -62,7 +62,7 @@ def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
 @exit_codes
 def sweep_cmd(
     env: str = typer.Option(DEFAULT_ENV, help="Env id (built-in, or any gymnasium env with Box spaces)."),
-    algo: str = typer.Option("hac-general-teacher,hac-general,hac", "--algo", help="Comma-separated: hac-general-teacher, hac-general, hac."),
+    algo: str = typer.Option("hac-general-teacher,hac-general,hac", "--algo", help="Comma-separated: hac-general-teacher, hac-general-teacher+bc, hac-general, hac."),
     seeds: int = typer.Option(5, help="Seeds 0 .. N-1 for every algorithm (with --seed-start S: S .. S+N-1)."),
     seed_start: int = typer.Option(0, help="First seed."),
     out_dir: Path = typer.Option(Path("runs/sweep"), "--out", help="Folder of the sweep: one sub-folder per run."),

@@ -24,7 +24,7 @@ def train(
     config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
     env: str | None = typer.Option(None, help="Env id: a built-in one, any registered gymnasium env with Box spaces (its goal space is then derived; module:Name-v0 imports module first), or module:factory, a function of yours that makes the env. Default: MountainCarContinuous-v0."),
     teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip[?vecnormalize=STATS.pkl] (a Stable-Baselines3 model, loaded without running code from it). Default: heuristic."),
-    algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (default), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher)."),
+    algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (the paper's: no cloning of the teacher), hac-general-teacher+bc (also clones the teacher: the LunarLander and Pendulum defaults), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher). Default: the config's own."),
     seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
     steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
     max_wall: float | None = typer.Option(None, help="Training budget in wall-clock seconds."),
@@ -66,6 +66,10 @@ def train(
         cfg = with_settings(config_from_flags(
             config, env, algo, teacher=teacher, seed=seed, steps=steps, max_wall=max_wall,
             threads=threads, eval_episodes=eval_episodes), settings)
+        if algo is not None:
+            from hacaudit.algo.registry import check_algorithm
+
+            check_algorithm(cfg, algo)
         folder, record = out_dir or runs.new_run_dir(Path("runs"), cfg), not no_log
     tb = _tensorboard(tensorboard)  # before the progress bar starts: it may fail
     watchers = (*(() if quiet else (progress(cfg.max_env_steps, "train"),)), *tb)

@@ -35,7 +35,7 @@ VARIANT = registry.Algorithm("hac-general-norandom", "hac-general-norandom",
 
 
 def test_the_paper_algorithms_and_their_rules():
-    assert registry.names() == ("hac-general-teacher", "hac-general", "hac")
+    assert registry.names() == ("hac-general-teacher", "hac-general-teacher+bc", "hac-general", "hac")
     assert registry.trainers() == ("hac-general", "hac")
     base = TrainConfig(teacher="none")
     teacher = registry.with_algorithm(base, "hac-general-teacher")
@@ -44,11 +44,33 @@ def test_the_paper_algorithms_and_their_rules():
     assert registry.trainer_class(teacher) is HACGeneral
     hac = registry.with_algorithm(TrainConfig(), "hac")
     assert registry.trainer_class(hac) is HAC and HAC.agent_class is not HACGeneral.agent_class
-    assert [registry.algorithm_name(c) for c in (teacher, base, hac)] == list(registry.names())
+    assert [registry.algorithm_name(c) for c in (teacher, base, hac)] == ["hac-general-teacher", "hac-general", "hac"]
     assert registry.parse_algorithms("hac, hac-general,hac") == ("hac", "hac-general")
     for bad in ("", "ppo"):
         with pytest.raises(ConfigError):
             registry.parse_algorithms(bad)
+
+
+def test_cloning_the_teacher_is_its_own_algorithm():
+    """A run that clones the teacher is never labelled as the paper's algorithm: the
+    LunarLander defaults are hac-general-teacher+bc, and naming hac-general-teacher turns
+    cloning off; +bc on a config with no bc weight is refused."""
+    from hacaudit.config import config_for_env
+    from hacaudit.envs.registry import spec_for
+
+    lunar = config_for_env(spec_for("LunarLander-v3"))
+    assert registry.algorithm_name(lunar) == "hac-general-teacher+bc"
+    paper = registry.with_algorithm(lunar, "hac-general-teacher")
+    assert (paper.hac.top.bc_weight, paper.hac.bottom.bc_weight) == (0.0, 0.0)
+    assert paper.hac.H == lunar.hac.H and registry.algorithm_name(paper) == "hac-general-teacher"
+    cloned = registry.with_algorithm(lunar, "hac-general-teacher+bc")
+    assert cloned == lunar
+    registry.check_algorithm(cloned, "hac-general-teacher+bc")
+    mountain = registry.with_algorithm(TrainConfig(), "hac-general-teacher+bc")
+    with pytest.raises(ConfigError, match="no bc_weight"):
+        registry.check_algorithm(mountain, "hac-general-teacher+bc")
+    # without a teacher there is nothing to clone: the name is hac-general, bc weights or not
+    assert registry.algorithm_name(registry.with_algorithm(lunar, "hac-general")) == "hac-general"
 
 
 def test_an_algorithm_variant_is_one_module_and_one_registry_line(tmp_path, monkeypatch):

@@ -287,14 +287,15 @@ def test_an_interrupted_run_is_resumed_not_restarted(tmp_path):
 
 
 def test_a_sweep_of_a_built_in_env_uses_its_per_env_defaults(tmp_path, monkeypatch):
-    """hacaudit sweep --env LunarLander-v3 trains what hacaudit train --env LunarLander-v3 trains."""
+    """hacaudit sweep --env LunarLander-v3 --algo hac-general-teacher+bc trains what hacaudit train
+    --env LunarLander-v3 trains (the built-in defaults clone the teacher)."""
     import hacaudit.runs.sweep as sweep_module
     from hacaudit.config import config_for_env
     from hacaudit.envs.registry import spec_for
 
     planned = []
     monkeypatch.setattr(sweep_module, "run_sweep", lambda runs, **kw: planned.extend(runs) or [])
-    invoke("sweep", "--env", "LunarLander-v3", "--algo", "hac-general-teacher", "--seeds", "1",
+    invoke("sweep", "--env", "LunarLander-v3", "--algo", "hac-general-teacher+bc", "--seeds", "1",
            "--steps", "1000", "--out", tmp_path / "s")
     assert planned, "the sweep planned no run"
     want = config_for_env(spec_for("LunarLander-v3"))

@@ -9,12 +9,19 @@ Two words, two meanings:
   or ``hac``); config files and logs hold it. Whether a teacher helps is the
   config's own ``teacher`` field, which the teacher rule sets.
 
-The algorithms of the paper's Figure 5:
+The algorithms of the paper's Figure 5, and one variant:
 
 * ``hac-general-teacher``: HAC-General with Teacher (the teacher of the config, or
-  the env's heuristic when the config has none);
+  the env's heuristic when the config has none), the paper's: the agent does not
+  clone the teacher (``bc_weight`` 0 at both levels);
+* ``hac-general-teacher+bc``: the same, and each level also clones the teacher
+  (``hac.top.bc_weight``, ``hac.bottom.bc_weight``: at least one above 0). The
+  LunarLander and Pendulum defaults are this variant;
 * ``hac-general``: HAC-General without a teacher;
 * ``hac``: the original HAC baseline (never a teacher).
+
+A config's algorithm is read from it (:func:`algorithm_name`), so a run that clones
+the teacher is never labelled as the paper's algorithm.
 
 A trainer is named as ``"module:Class"`` and loaded only when a run is built, so
 that reading this table (the config does, to check ``TrainConfig.algo``) loads no
@@ -34,6 +41,9 @@ if TYPE_CHECKING:
 
 TEACHER = "teacher"  #: the config's teacher, or the env's heuristic when the config has none
 NO_TEACHER = "none"  #: never a teacher
+CLONE = "clone"  #: cloning the teacher at some level (a bc_weight above 0)
+NO_CLONE = "no clone"  #: no cloning: both bc_weights 0
+ANY = "any"  #: cloning does not apply (no teacher to clone)
 
 
 @dataclass(frozen=True)
@@ -45,10 +55,14 @@ class Algorithm:
     trainer_class: str  #: "module:Class" of the trainer (a HACGeneral or a subclass)
     teacher: str  #: the teacher rule: TEACHER or NO_TEACHER
     folder_tag: str  #: the middle of a default run folder's name: runs/<env>-<tag>-s<seed>-<time>
+    cloning: str = ANY  #: CLONE, NO_CLONE or ANY
 
 
 REGISTRY: tuple[Algorithm, ...] = (
-    Algorithm("hac-general-teacher", "hac-general", "hacaudit.algo.hac_general:HACGeneral", TEACHER, "teacher"),
+    Algorithm("hac-general-teacher", "hac-general", "hacaudit.algo.hac_general:HACGeneral", TEACHER, "teacher",
+              NO_CLONE),
+    Algorithm("hac-general-teacher+bc", "hac-general", "hacaudit.algo.hac_general:HACGeneral", TEACHER,
+              "teacher-bc", CLONE),
     Algorithm("hac-general", "hac-general", "hacaudit.algo.hac_general:HACGeneral", NO_TEACHER, "noteacher"),
     Algorithm("hac", "hac", "hacaudit.algo.hac:HAC", NO_TEACHER, "hac"),
 )
@@ -72,13 +86,33 @@ def by_name(name: str) -> Algorithm:
     raise ConfigError(f"unknown algorithm {name!r}: use one of {', '.join(names())}")
 
 
+def clones(cfg: TrainConfig) -> bool:
+    """Whether ``cfg`` clones the teacher at some level."""
+    return cfg.hac.top.bc_weight > 0 or cfg.hac.bottom.bc_weight > 0
+
+
 def with_algorithm(cfg: TrainConfig, name: str) -> TrainConfig:
-    """``cfg`` set up for the algorithm ``name``: its trainer, and a teacher by its rule."""
+    """``cfg`` set up for the algorithm ``name``: its trainer, a teacher by its rule, and
+    no cloning where the algorithm does not clone (the bc weights of a cloning algorithm
+    are the config's own: :func:`check_algorithm` says when it has none)."""
     a = by_name(name)
     teacher = "none"
     if a.teacher == TEACHER:
         teacher = cfg.teacher if cfg.teacher != "none" else "heuristic"
-    return replace(cfg, algo=a.trainer, teacher=teacher)
+    cfg = replace(cfg, algo=a.trainer, teacher=teacher)
+    if a.cloning == NO_CLONE and clones(cfg):
+        hac = cfg.hac
+        cfg = replace(cfg, hac=replace(hac, top=replace(hac.top, bc_weight=0.0),
+                                       bottom=replace(hac.bottom, bc_weight=0.0)))
+    return cfg
+
+
+def check_algorithm(cfg: TrainConfig, name: str) -> None:
+    """A ConfigError when ``cfg`` (its settings applied) does not train the algorithm ``name``."""
+    got = algorithm_name(cfg)
+    if got != name:
+        why = " (it sets no bc_weight above 0)" if by_name(name).cloning == CLONE else ""
+        raise ConfigError(f"algorithm {name}: the config trains {got}{why}")
 
 
 def algorithm_of(cfg: TrainConfig) -> Algorithm:
@@ -87,7 +121,9 @@ def algorithm_of(cfg: TrainConfig) -> Algorithm:
     if not candidates:
         raise ConfigError(f"no algorithm trains with algo {cfg.algo!r}: use one of {', '.join(trainers())}")
     rule = TEACHER if cfg.teacher_enabled else NO_TEACHER
-    return next((a for a in candidates if a.teacher == rule), candidates[0])
+    cloning = CLONE if clones(cfg) else NO_CLONE
+    return next((a for a in candidates if a.teacher == rule and a.cloning in (cloning, ANY)),
+                next((a for a in candidates if a.teacher == rule), candidates[0]))
 
 
 def algorithm_name(cfg: TrainConfig) -> str:

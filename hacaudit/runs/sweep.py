@@ -35,7 +35,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from hacaudit.algo.registry import algorithm_name, with_algorithm
+from hacaudit.algo.registry import algorithm_name, check_algorithm, with_algorithm
 from hacaudit.audit.runs import same_config, summarize_run
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError, LogError
@@ -86,6 +86,7 @@ def plan_runs(base: TrainConfig, algorithms: Sequence[str], seeds: Sequence[int]
     for name in algorithms:
         for seed in seeds:
             cfg = dataclasses.replace(with_algorithm(base, name), seed=seed)
+            check_algorithm(cfg, name)
             folder_name = f"{env_slug(cfg.env.env_id)}-{algorithm_name(cfg)}-s{seed}"
             runs.append(SweepRun(folder_name, name, seed, Path(out) / folder_name, cfg.to_json()))
     return runs
