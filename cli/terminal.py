@@ -56,7 +56,7 @@ def _worded(error: Exception) -> str:
     """The one line of an error, with the flag that would get past it where there is one."""
     from hacaudit.errors import OutputExistsError
 
-    if isinstance(error, OutputExistsError) and error.replaceable and str(error).endswith(" exists"):
+    if isinstance(error, OutputExistsError) and error.replaceable:
         return f"{error} (pass --overwrite to replace it)"
     return str(error)
 

@@ -75,7 +75,7 @@ def train(
     watchers = (*(() if quiet else (progress(cfg.max_env_steps, "train"),)), *tb)
     eval_watchers = (*(() if quiet else (progress(cfg.eval.episodes, "eval", per_episode=True),)),
                      *_tensorboard(tensorboard))
-    final = runs.FinalEval(watchers=eval_watchers, on_trained=lambda o: _say_how_training_ended(o, folder))
+    final = runs.FinalEval(watchers=eval_watchers, on_trained=_say_how_training_ended)
     if resume is not None:
         outcome = runs.resume(folder, final_eval=final, watchers=watchers, warn=warn)
     else:
@@ -105,7 +105,7 @@ def _tensorboard(folder: Path | None) -> tuple:
     return (TensorBoardSink(folder),)
 
 
-def _say_how_training_ended(outcome, folder: Path) -> None:
+def _say_how_training_ended(outcome) -> None:
     """The line said once training is over, before the final evaluation (if any) starts."""
     p = outcome.progress
     if outcome.trained:

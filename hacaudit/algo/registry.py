@@ -122,8 +122,8 @@ def algorithm_of(cfg: TrainConfig) -> Algorithm:
         raise ConfigError(f"no algorithm trains with algo {cfg.algo!r}: use one of {', '.join(trainers())}")
     rule = TEACHER if cfg.teacher_enabled else NO_TEACHER
     cloning = CLONE if clones(cfg) else NO_CLONE
-    return next((a for a in candidates if a.teacher == rule and a.cloning in (cloning, ANY)),
-                next((a for a in candidates if a.teacher == rule), candidates[0]))
+    matching = [a for a in candidates if a.teacher == rule] or candidates
+    return next((a for a in matching if a.cloning in (cloning, ANY)), matching[0])
 
 
 def algorithm_name(cfg: TrainConfig) -> str:

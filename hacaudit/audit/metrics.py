@@ -208,7 +208,7 @@ def plan_goals_in_order_many(episodes: list[tuple], H: int,
     for s, c, t, g, r, n in episodes:
         s = np.asarray(s, dtype=np.float64)
         g, r = np.asarray(g, dtype=np.float64), np.asarray(r, dtype=np.float64)
-        P, n_e = g.shape[:2]
+        n_e = g.shape[1]
         states += [s, nan_states]
         cums += [np.asarray(c, dtype=np.float64), nan_cum]
         times.append(np.asarray(t, dtype=np.int64) + offset)

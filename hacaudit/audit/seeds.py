@@ -52,7 +52,7 @@ def iqm_interval(strata: Sequence[Sequence[float]], confidence: float = 0.95,
         Empty strata are left out.
     :param seed: seeds the resampling, so the same runs always give the same interval.
     """
-    from scipy.stats import bootstrap
+    from scipy.stats import bootstrap, trim_mean
 
     groups = [np.asarray(s, dtype=np.float64).ravel() for s in strata]
     groups = [g for g in groups if g.size]
@@ -71,8 +71,6 @@ def iqm_interval(strata: Sequence[Sequence[float]], confidence: float = 0.95,
         if fixed is not None:
             shape = parts[0].shape[:-1] + (fixed.size,)
             parts.append(np.broadcast_to(fixed, shape))
-        from scipy.stats import trim_mean
-
         return trim_mean(np.concatenate(parts, axis=-1), TRIM, axis=-1)
 
     res = bootstrap(sampled, statistic, n_resamples=resamples, vectorized=True, paired=False,

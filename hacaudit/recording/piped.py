@@ -159,7 +159,7 @@ def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict)
     try:
         rec = McapRecorder(path, overwrite=overwrite, **kwargs)
     except Exception as e:  # reported to the parent, raised there
-        conn.send(("error", type(e).__name__, str(e)))
+        conn.send(("error", type(e).__name__, str(e), getattr(e, "replaceable", True)))
         return
     conn.send(("ok",))
     status: tuple = ("closed",)
@@ -202,9 +202,9 @@ def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict)
 
 
 def _rebuild_error(status: tuple) -> Exception:
-    _, name, message = status
+    _, name, message, *more = status
     if name == "OutputExistsError":
-        return OutputExistsError(message)
+        return OutputExistsError(message, replaceable=bool(more[0]) if more else True)
     if name in ("ValueError", "TypeError"):
         return {"ValueError": ValueError, "TypeError": TypeError}[name](message)
     if name == "RecordingError":

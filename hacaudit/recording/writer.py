@@ -148,9 +148,9 @@ class McapRecorder:
             raise ValueError(f"unknown compression {compression!r}: use 'zstd', 'lz4' or 'none'")
         self.path = Path(path)
         if self.path.is_dir():
-            raise OutputExistsError(f"{self.path} is a directory, not a log file")
+            raise OutputExistsError(f"{self.path} is a directory, not a log file", replaceable=False)
         if self.path.exists() and not overwrite:
-            raise OutputExistsError(f"{self.path} exists (pass overwrite=True to replace it)")
+            raise OutputExistsError(f"{self.path} exists")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as e:  # a file where a folder should be, no permission, a full disk
@@ -159,9 +159,7 @@ class McapRecorder:
             # "x" makes the no-overwrite check atomic against a concurrent writer.
             self._file: IO[bytes] = open(self.path, "wb" if overwrite else "xb")
         except FileExistsError:
-            raise OutputExistsError(
-                f"{self.path} exists (pass overwrite=True to replace it)"
-            ) from None
+            raise OutputExistsError(f"{self.path} exists") from None
         except OSError as e:
             raise RecordingError(f"cannot write {self.path}: {e.strerror or e}") from None
         # Event type -> [channel id, next sequence, encoder, flush after it].
