@@ -62,8 +62,22 @@ def row(name: str, folders: list[Path]) -> list[str]:
         return format(e.value, fmt) if e.low is None else f"{e.value:{fmt}} [{e.low:{fmt}}, {e.high:{fmt}}]"
 
     pct = lambda attr: iqm([getattr(x, attr) * 100 if getattr(x, attr) is not None else None for x in ex])  # noqa: E731
-    return [name, str(len(folders)), iqm(returns), iqm(reach), pct("nontrivial_reach"), pct("reliability_k2"),
-            pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"), pct("goal_moved")]
+    return [name, str(len(folders)), solved(folders), iqm(returns), iqm(reach), pct("nontrivial_reach"),
+            pct("reliability_k2"), pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"),
+            pct("goal_moved")]
+
+
+def solved(folders: list[Path]) -> str:
+    """How many runs solved, and the range of env steps and training seconds they took."""
+    from hacaudit.audit.runs import summarize_run
+
+    ended = [summarize_run(f).ended for f in folders]
+    done = [e for e in ended if e is not None and e.reason == "solved"]
+    if not done:
+        return f"0/{len(folders)}"
+    steps = sorted(e.solved_at_step for e in done)
+    secs = sorted(e.wall_s for e in done)
+    return f"{len(done)}/{len(folders)} ({steps[0]:,}–{steps[-1]:,} steps, {secs[0]:.0f}–{secs[-1]:.0f} s)"
 
 
 def main() -> None:
@@ -82,7 +96,7 @@ def main() -> None:
         folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps) for seed in seeds]
         rows.append(row(name, folders))
         print(f"done: {name}", file=sys.stderr)
-    head = ["variant", "seeds", "eval return", "reach %", "non-trivial reach %", "reliability k=2 %",
+    head = ["variant", "seeds", "solved", "eval return", "reach %", "non-trivial reach %", "reliability k=2 %",
             "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
     print(f"{args.env}; IQM [95% stratified bootstrap] over seeds {args.seeds}")
     print("| " + " | ".join(head) + " |")

@@ -67,6 +67,20 @@ class LearnerConfig:
     (Appendix D.2 sensitivity). 0: off."""
     smooth_noise: float = 0.25
     """Std of that input noise, in reach thresholds per goal dim."""
+    consistency_weight: float = 0.0
+    """Top level only: weight of a plan-consistency term in the actor loss. Where a window
+    reached its goal, the goal picked from the state reached is pulled towards the goal
+    picked from the goal state itself (what a plan assumes), the gap measured in reach
+    thresholds (hacaudit/agent/plan_terms.py). With it (or lead_weight) on, the Q term is
+    divided by its mean size, so a weight of 1 puts one squared threshold of gap on a par
+    with Q. 0: off."""
+    lead_weight: float = 0.0
+    """Top level only: weight of a term that asks for goals which lie ahead. Where the
+    world moved at least ``min_lead`` thresholds during a window, it is the squared
+    shortfall (in thresholds) of the picked goal's distance from its state below
+    ``min_lead``; where it stood still, "stay here" goals cost nothing. 0: off."""
+    min_lead: float = 1.5
+    """The lead, in reach thresholds (largest over the goal dims), that lead_weight asks of a goal."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("td3", "ddpg", "sac"):
@@ -76,7 +90,7 @@ class LearnerConfig:
         _positive(self, "lr_actor", "lr_critic", "tau", "batch_size", "policy_delay", "buffer_size")
         if not (self.bc_weight >= 0 and math.isfinite(self.bc_weight)):
             raise ConfigError(f"bc_weight must be finite and not negative, not {self.bc_weight}")
-        for name in ("smooth_weight", "smooth_noise"):
+        for name in ("smooth_weight", "smooth_noise", "consistency_weight", "lead_weight", "min_lead"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be finite and not negative, not {v}")
@@ -152,8 +166,9 @@ class HACConfig:
                 raise ConfigError(f"{name} must not be negative, not {getattr(self, name)}")
         if any(not (w > 0 and math.isfinite(w)) for w in self.state_half_width):
             raise ConfigError("state_half_width must list positive, finite widths")
-        if self.bottom.smooth_weight > 0:
-            raise ConfigError("bottom.smooth_weight: the smoothness term is the goal-picker's (top level) only")
+        for name in ("smooth_weight", "consistency_weight", "lead_weight"):
+            if getattr(self.bottom, name) > 0:
+                raise ConfigError(f"bottom.{name}: the term is the goal-picker's (top level) only")
 
 
 @dataclass(frozen=True)

@@ -26,9 +26,9 @@ REPORT_WALL_KEYS = {"wall_s", "wall_time_unix", "versions", "elapsed_s"}
 #: Config fields added since the golden logs were recorded, each with a default that keeps
 #: the old behaviour (a logged config has them; a golden one does not). Left out of the
 #: comparison of ``RunStarted.config_json`` on both sides; everything else in it counts.
-ADDED_CONFIG_KEYS = (
-    ("hac", "top", "smooth_weight"), ("hac", "top", "smooth_noise"),
-    ("hac", "bottom", "smooth_weight"), ("hac", "bottom", "smooth_noise"),
+ADDED_CONFIG_KEYS = tuple(
+    ("hac", level, key) for level in ("top", "bottom")
+    for key in ("smooth_weight", "smooth_noise", "consistency_weight", "lead_weight", "min_lead")
 )
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hacaudit.agent.learner import Learner
+from hacaudit.agent.plan_terms import GoalGeometry
 from hacaudit.config import HACConfig
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
@@ -103,7 +104,11 @@ class HierarchicalAgent:
         self.bottom_out = len(self.act_low)
         noise = np.zeros(n_obs)  # the smoothness term's input noise: goal dims, in thresholds
         noise[self.dims] = hac.top.smooth_noise * self.goal.thresholds / self.obs_half[self.dims]
-        self.top = Learner(self.top_in, self.top_out, hac.top, rng, input_noise=noise)
+        d = self.dims  # where a goal action lies in the normalised input, and in thresholds
+        geometry = GoalGeometry.of(d, self.goal_half / self.obs_half[d],
+                                   (self.goal_centre - self.obs_centre[d]) / self.obs_half[d],
+                                   self.obs_half[d] / self.goal.thresholds)
+        self.top = Learner(self.top_in, self.top_out, hac.top, rng, input_noise=noise, geometry=geometry)
         self.bottom = Learner(
             self.bottom_in, self.bottom_out, hac.bottom, rng, q_low=-float(hac.H), q_high=0.0
         )

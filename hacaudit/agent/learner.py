@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from hacaudit.agent.networks import Actor, Critic, GaussianActor, NumpyActor
+from hacaudit.agent.plan_terms import GoalGeometry, consistency, lead_shortfall
 from hacaudit.config import LearnerConfig
 from hacaudit.replay import ReplayBuffer
 
@@ -37,8 +38,12 @@ class Learner:
         q_low: float = -np.inf,
         q_high: float = np.inf,
         input_noise: np.ndarray | None = None,
+        geometry: GoalGeometry | None = None,
     ):
         self.cfg = cfg
+        # The goal map the plan terms need (consistency_weight, lead_weight): top level only.
+        self._geometry = geometry
+        self._plan_terms = geometry is not None and (cfg.consistency_weight > 0 or cfg.lead_weight > 0)
         # Std per input dim (normalised units) of the smoothness term's noise (smooth_weight).
         self._input_noise = None if input_noise is None else torch.from_numpy(
             np.asarray(input_noise, dtype=np.float32))
@@ -105,12 +110,16 @@ class Learner:
                 else:
                     pi, pre = self.actor.forward_preact(obs)
                     q_pi = self.critic(obs, pi)[0]
-                if self.demos is not None and len(self.demos) >= cfg.batch_size:
-                    d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
-                    bc = (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
-                    a_loss = -q_pi.mean() / q_pi.abs().mean().detach().clamp_min(1e-6) + cfg.bc_weight * bc
+                cloning = self.demos is not None and len(self.demos) >= cfg.batch_size
+                if cloning or self._plan_terms:  # other terms beside Q: Q in units of its mean size
+                    a_loss = -q_pi.mean() / q_pi.abs().mean().detach().clamp_min(1e-6)
                 else:
                     a_loss = -q_pi.mean()
+                if cloning:
+                    d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
+                    a_loss = a_loss + cfg.bc_weight * (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
+                if self._plan_terms:
+                    a_loss = a_loss + self._plan_loss(obs, act, nobs)
                 if cfg.preact_penalty > 0:
                     a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
                 if cfg.smooth_weight > 0 and self._input_noise is not None:
@@ -130,6 +139,16 @@ class Learner:
             "q_min": q_min,
             "q_max": q_max,
         }
+
+    def _plan_loss(self, obs: torch.Tensor, act: torch.Tensor, nobs: torch.Tensor) -> torch.Tensor:
+        """The weighted plan terms of :mod:`hacaudit.agent.plan_terms` on this batch."""
+        cfg, geo = self.cfg, self._geometry
+        loss = obs.new_zeros(())
+        if cfg.consistency_weight > 0:
+            loss = loss + cfg.consistency_weight * consistency(self.actor, geo, obs, act, nobs)
+        if cfg.lead_weight > 0:
+            loss = loss + cfg.lead_weight * lead_shortfall(self.actor, geo, obs, nobs, cfg.min_lead)
+        return loss
 
     def _smoothness(self, obs: torch.Tensor) -> torch.Tensor:
         """Mean squared change of the deterministic action under input noise (smooth_weight)."""
