@@ -8,6 +8,9 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+PRESET_HELP = ("Named settings of the env on top of its defaults: paper (MountainCar, LunarLander) is the "
+               "paper's own setting, e.g. LunarLander at H = 40 without cloning the teacher. Applied before --algo.")
+
 #: Each config flag's keyword (typer's parameter name) and the TrainConfig field it sets.
 FIELDS = {
     "teacher": "teacher",
@@ -19,15 +22,17 @@ FIELDS = {
 }
 
 
-def config_from_flags(config: Path | None, env: str | None, algo: str | None = None, **flags):
-    """The TrainConfig that ``--config``, ``--env``, ``--algo`` and the ``FIELDS`` flags give.
+def config_from_flags(config: Path | None, env: str | None, algo: str | None = None,
+                      preset: str | None = None, **flags):
+    """The TrainConfig that ``--config``, ``--env``, ``--preset``, ``--algo`` and the
+    ``FIELDS`` flags give.
 
     Without ``--config``, ``--env`` picks the built-in config of the env (its per-env
-    defaults included); with it, ``--env`` replaces the file's env. ``--algo`` comes next,
-    then every flag that was given (``None``: left as it is). ``--set`` is applied by the
-    caller, last.
+    defaults included); with it, ``--env`` replaces the file's env. The env's ``--preset``
+    comes next, then ``--algo``, then every flag that was given (``None``: left as it is).
+    ``--set`` is applied by the caller, last.
     """
-    from hacaudit.config import TrainConfig, config_for_env
+    from hacaudit.config import TrainConfig, config_for_env, with_preset
     from hacaudit.config_files import load_config_file
     from hacaudit.envs.registry import spec_from_arg
 
@@ -38,6 +43,8 @@ def config_from_flags(config: Path | None, env: str | None, algo: str | None = N
             changes["env"] = spec_from_arg(env)
     else:
         cfg = config_for_env(spec_from_arg(env)) if env is not None else TrainConfig()
+    if preset is not None:
+        cfg, changes = with_preset(dataclasses.replace(cfg, **changes), preset), {}
     if algo is not None:
         from hacaudit.algo.registry import with_algorithm
 

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 import typer
-from hacaudit_cli.flags import config_from_flags
+from hacaudit_cli.flags import PRESET_HELP, config_from_flags
 from hacaudit_cli.terminal import (
     EXIT_FAULT,
     EXIT_INTERRUPTED,
@@ -25,6 +25,7 @@ def train(
     env: str | None = typer.Option(None, help="Env id: a built-in one, any registered gymnasium env with Box spaces (its goal space is then derived; module:Name-v0 imports module first), or module:factory, a function of yours that makes the env. Default: MountainCarContinuous-v0."),
     teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip[?vecnormalize=STATS.pkl] (a Stable-Baselines3 model, loaded without running code from it). Default: heuristic."),
     algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (the paper's: no cloning of the teacher), hac-general-teacher+bc (also clones the teacher: the LunarLander and Pendulum defaults), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher). Default: the config's own."),
+    preset: str | None = typer.Option(None, "--preset", help=PRESET_HELP),
     seed: int | None = typer.Option(None, help="Seeds the env, the networks and every random choice. Default: 0."),
     steps: int | None = typer.Option(None, help="Training budget in env steps (teacher steps count)."),
     max_wall: float | None = typer.Option(None, help="Training budget in wall-clock seconds."),
@@ -44,6 +45,8 @@ def train(
 
     Example: hacaudit train --algo hac --steps 100000
 
+    Example: hacaudit train --env LunarLander-v3 --preset paper   (H = 40, no cloning)
+
     Example: hacaudit train --config run.toml --seed 3
 
     Example: hacaudit train --resume runs/x   (after a crash or Ctrl-C)
@@ -56,7 +59,7 @@ def train(
         _check_resume_alone(resume, {
             "--config": config, "--env": env, "--teacher": teacher, "--seed": seed, "--steps": steps,
             "--max-wall": max_wall, "--out": out_dir, "--eval-episodes": eval_episodes,
-            "--threads": threads, "--set": settings or None, "--algo": algo,
+            "--threads": threads, "--set": settings or None, "--algo": algo, "--preset": preset,
             "--no-log": no_log or None, "--overwrite": overwrite or None})
         cfg, _ = load_resume_state(resume / RESUME_STATE)
         folder, record = resume, True
@@ -64,7 +67,7 @@ def train(
         from hacaudit.config import with_settings
 
         cfg = with_settings(config_from_flags(
-            config, env, algo, teacher=teacher, seed=seed, steps=steps, max_wall=max_wall,
+            config, env, algo, preset, teacher=teacher, seed=seed, steps=steps, max_wall=max_wall,
             threads=threads, eval_episodes=eval_episodes), settings)
         if algo is not None:
             from hacaudit.algo.registry import check_algorithm
@@ -151,6 +154,7 @@ def config_show(
     env: str | None = typer.Argument(None, help="A built-in env id, or any registered gymnasium env with Box spaces (default: MountainCarContinuous-v0)."),
     entry_point: str | None = typer.Option(None, "--entry-point", help="An env made by module:factory instead (ENV is then its name)."),
     teacher: str | None = typer.Option(None, help="Teacher to put in the file (default: heuristic for built-in envs, else none)."),
+    preset: str | None = typer.Option(None, "--preset", help=PRESET_HELP),
     no_comments: bool = typer.Option(False, "--no-comments", help="Leave out the comment above each key."),
 ) -> None:
     """Print the full configuration of a run of ENV as a TOML file to start from.
@@ -161,6 +165,8 @@ def config_show(
     seeded rollout (said on stderr).
 
     Example: hacaudit config show Pendulum-v1 > pendulum.toml && hacaudit train --config pendulum.toml
+
+    Example: hacaudit config show LunarLander-v3 --preset paper   (the paper's setting)
     """
     from hacaudit import runs as run
     from hacaudit.config_files import to_toml
@@ -174,6 +180,10 @@ def config_show(
         cfg = run.starting_config(env or "", factory, teacher, warn=warn)
     else:
         cfg = run.starting_config(env or "MountainCarContinuous-v0", "", teacher, warn=warn)
+    if preset is not None:
+        from hacaudit.config import with_preset
+
+        cfg = with_preset(cfg, preset)
     name = factory or cfg.env.env_id
     header = (f"hacaudit training config for {name}: hacaudit train --config THIS_FILE\n"
               "Printed by hacaudit config show. Every key is optional (left out, it keeps its default);\n"

@@ -304,6 +304,23 @@ def config_for_env(spec: EnvSpec) -> TrainConfig:
     return from_dict(TrainConfig, with_env_defaults(base))
 
 
+def with_preset(cfg: TrainConfig, name: str) -> TrainConfig:
+    """``cfg`` with the preset ``name`` of its built-in env merged in
+    (:attr:`hacaudit.envs.builtin.BuiltinEnv.presets`); a ConfigError names the known ones.
+
+    >>> from hacaudit.envs.lunar_lander import LUNAR_LANDER
+    >>> paper = with_preset(config_for_env(LUNAR_LANDER), "paper")
+    >>> paper.hac.H, paper.hac.top.bc_weight, paper.hac.bottom.bc_weight
+    (40, 0.0, 0.0)
+    """
+    known = builtin(cfg.env.env_id) if not cfg.env.entry_point else None
+    presets = known.presets if known is not None else {}
+    if name not in presets:
+        names = ", ".join(sorted(presets)) or "none"
+        raise ConfigError(f"{cfg.env.env_id or cfg.env.entry_point} has no preset {name!r} (its presets: {names})")
+    return from_dict(TrainConfig, merge_tables(to_dict(cfg), presets[name]))
+
+
 def with_env_defaults(base: dict) -> dict:
     """``base`` (a config as data) with the defaults of its built-in env merged in, if it has any."""
     env = base.get("env") or {}

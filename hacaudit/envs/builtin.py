@@ -26,6 +26,10 @@ class BuiltinEnv:
     its built-in config: ``hacaudit train --env ID``, ``hacaudit config show ID`` and a
     config file whose ``[env]`` names the built-in ID; whatever the file or ``--set`` says
     wins."""
+    presets: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Named settings on top of ``defaults`` (``hacaudit train --env ID --preset NAME``), as
+    nested tables of config keys. ``"paper"``: the paper's own setting of this env, where
+    the defaults depart from it in what the agent is (docs/deviations.md)."""
     teacher: Callable[[Any], Callable[[np.ndarray], np.ndarray]] | None = None
     """The heuristic teacher: called with the made env, it returns a callable from an
     observation to an action (``--teacher heuristic``); None: the env has none."""

@@ -68,6 +68,14 @@ DEFAULTS = {
     "eval": {"min_reach_rate": 0.85},
 }
 
+# The paper's setting (Appendix B and its code): H = 40 and no cloning of the teacher at
+# either level, which makes the run the algorithm hac-general-teacher. The teacher
+# probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
+# seed 0 had not learnt at 300,000 env steps; the paper's code needed 844,000.
+PRESETS = {
+    "paper": {"hac": {"H": 40, "top": {"bc_weight": 0.0}, "bottom": {"bc_weight": 0.0}}},
+}
+
 
 class LunarLanderHeuristic:
     """gymnasium's own LunarLander heuristic, in its continuous-action form."""
@@ -128,5 +136,5 @@ SCENE = Scene(
     bodies=(LANDER,),
 )
 
-ENV = BuiltinEnv(spec=LUNAR_LANDER, aliases=("LunarLanderContinuous-v3",), defaults=DEFAULTS,
+ENV = BuiltinEnv(spec=LUNAR_LANDER, aliases=("LunarLanderContinuous-v3",), defaults=DEFAULTS, presets=PRESETS,
                  teacher=LunarLanderHeuristic, scene=SCENE)

@@ -86,4 +86,7 @@ SCENE = Scene(
     decorations=_decorations(),
 )
 
-ENV = BuiltinEnv(spec=MOUNTAIN_CAR, teacher=lambda env: MountainCarPump(), scene=SCENE)
+# The paper's setting is the defaults' own (H = 20, C = 0.4, no cloning): the preset
+# changes nothing, so that --preset paper names the same thing on both of the paper's envs.
+ENV = BuiltinEnv(spec=MOUNTAIN_CAR, presets={"paper": {}}, teacher=lambda env: MountainCarPump(),
+                 scene=SCENE)

@@ -1,0 +1,73 @@
+"""Named presets of the built-in envs (``--preset``): the paper's setting, tested."""
+
+from __future__ import annotations
+
+import tomllib
+from cli_helpers import invoke, one_line_error
+
+from hacaudit.config import TrainConfig, config_for_env, with_preset
+from hacaudit.envs.lunar_lander import LUNAR_LANDER
+from hacaudit.envs.registry import spec_for
+
+
+def test_the_paper_preset_of_lunarlander_is_the_papers_setting():
+    cfg = with_preset(config_for_env(LUNAR_LANDER), "paper")
+    defaults = config_for_env(LUNAR_LANDER)
+    assert (cfg.hac.H, cfg.hac.teacher_prob) == (40, 0.5)
+    assert cfg.hac.top.bc_weight == cfg.hac.bottom.bc_weight == 0.0
+    assert cfg.env.thresholds == defaults.env.thresholds == (0.2, 0.1, 0.2, 0.1, 0.3, 0.5, 1.0, 1.0)
+    # nothing else moves: the preset is those three settings on top of the defaults
+    assert with_preset(defaults, "paper").to_json() == cfg.to_json()
+    from hacaudit.algo.registry import algorithm_name
+    assert algorithm_name(cfg) == "hac-general-teacher"
+    assert algorithm_name(defaults) == "hac-general-teacher+bc"
+
+
+def test_the_paper_preset_of_mountaincar_is_its_defaults():
+    cfg = config_for_env(spec_for("MountainCarContinuous-v0"))
+    assert with_preset(cfg, "paper") == cfg == TrainConfig()
+
+
+def test_config_show_prints_the_preset_as_a_file_train_takes(tmp_path):
+    r = invoke("config", "show", "LunarLander-v3", "--preset", "paper")
+    assert r.exit_code == 0, r.output
+    data = tomllib.loads(r.stdout)
+    assert data["hac"]["H"] == 40 and data["hac"]["top"]["bc_weight"] == 0.0
+    path = tmp_path / "paper.toml"
+    path.write_text(r.stdout)
+    from hacaudit.config_files import load_config_file
+    assert load_config_file(path) == with_preset(config_for_env(LUNAR_LANDER), "paper")
+
+
+def test_train_with_the_preset_logs_the_papers_algorithm(tmp_path):
+    from hacaudit.audit.runs import summarize_run
+
+    folder = tmp_path / "run"
+    r = invoke("train", "--env", "LunarLander-v3", "--preset", "paper", "--steps", "120",
+               "--eval-episodes", "1", "--out", folder, "--quiet")
+    assert r.exit_code == 0, r.output
+    summary = summarize_run(folder)
+    assert summary.algorithm == "hac-general-teacher"
+    assert TrainConfig.from_json(summary.config_json).hac.H == 40
+
+
+def test_sweep_runs_start_from_the_preset(tmp_path):
+    from hacaudit_cli.flags import config_from_flags
+
+    from hacaudit.runs import sweep
+
+    cfg = config_from_flags(None, "LunarLander-v3", preset="paper", steps=1000)
+    runs = sweep.plan_runs(cfg, ["hac-general-teacher", "hac-general"], range(2), tmp_path)
+    assert len(runs) == 4
+    assert {TrainConfig.from_json(r.config_json).hac.H for r in runs} == {40}
+
+
+def test_an_unknown_preset_is_one_line_naming_the_known_ones(tmp_path):
+    r = invoke("train", "--env", "LunarLander-v3", "--preset", "fast", "--out", tmp_path / "run")
+    assert r.exit_code == 2 and one_line_error(r)
+    assert "'fast'" in r.stderr and "paper" in r.stderr
+    assert not (tmp_path / "run").exists()
+    r = invoke("config", "show", "Pendulum-v1", "--preset", "paper")
+    assert r.exit_code == 2 and one_line_error(r) and "none" in r.stderr
+    r = invoke("train", "--resume", tmp_path, "--preset", "paper")
+    assert r.exit_code == 2 and one_line_error(r) and "--preset" in r.stderr
