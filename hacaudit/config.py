@@ -71,9 +71,9 @@ class LearnerConfig:
     """Top level only: weight of a plan-consistency term in the actor loss. Where a window
     reached its goal, the goal picked from the state reached is pulled towards the goal
     picked from the goal state itself (what a plan assumes), the gap measured in reach
-    thresholds (hacaudit/agent/plan_terms.py). With it (or lead_weight) on, the Q term is
-    divided by its mean size, so a weight of 1 puts one squared threshold of gap on a par
-    with Q. 0: off."""
+    thresholds (hacaudit/agent/plan_terms.py). Both plan terms are weighed against the
+    mean size of the Q term: a weight of 1 puts one squared threshold of gap on a par with
+    it. 0: off."""
     lead_weight: float = 0.0
     """Top level only: weight of a term that asks for goals which lie ahead. Where the
     world moved at least ``min_lead`` thresholds during a window, it is the squared

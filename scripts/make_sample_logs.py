@@ -77,7 +77,30 @@ def describe(folder: Path) -> str:
     return (f"- `{folder.name}/`: {cfg.env.env_id}, {algorithm_name(cfg)}, seed {cfg.seed}, trained "
             f"{int(prog['env_steps']):,} of {cfg.max_env_steps:,} env steps (stopped: {prog.get('stop_reason', '?')}). "
             f"Evaluation without the teacher over {result.episodes} episodes: mean return "
-            f"{result.mean_return:.2f}, goal reach {result.mean_reach_rate:.1%}.{weak} Files: {files}.")
+            f"{result.mean_return:.2f}, goal reach {result.mean_reach_rate:.1%}.{weak} Files: {files}.\n"
+            f"  {explanations(folder / 'eval.mcap')}")
+
+
+def explanations(eval_log: Path) -> str:
+    """The explanation figures of a sample's evaluation, each share with its interval and n."""
+    from hacaudit.audit.aggregate import audit_log
+
+    r = audit_log(eval_log)
+
+    def share(e) -> str:
+        if e is None or e.value is None:
+            return "not enough data"
+        interval = f" [{e.low:.1%}, {e.high:.1%}]" if e.low is not None else ""
+        return f"{e.value:.1%}{interval} (n = {e.n:,})"
+
+    lead = r.goal_lead.by_proposer.get("agent")
+    at = {a.k: a.realised for a in r.reliability.per_k}
+    horizon = r.plan_horizon.steps.median
+    return (f"Explanations (`hacaudit report`, the agent's goals, 95% intervals): non-trivial goals "
+            f"reached {share(lead.reach_nontrivial if lead else None)}; goals already satisfied when "
+            f"proposed {share(lead.trivial if lead else None)}; plan goal 2 realised in order and in time "
+            f"{share(at.get(2))}, goal 3 {share(at.get(3))}; median plan horizon "
+            f"{'—' if horizon is None else f'{horizon:.0f}'} env steps (H = {r.meta.H}).")
 
 
 README = """# Sample logs

@@ -110,16 +110,17 @@ class Learner:
                 else:
                     pi, pre = self.actor.forward_preact(obs)
                     q_pi = self.critic(obs, pi)[0]
-                cloning = self.demos is not None and len(self.demos) >= cfg.batch_size
-                if cloning or self._plan_terms:  # other terms beside Q: Q in units of its mean size
-                    a_loss = -q_pi.mean() / q_pi.abs().mean().detach().clamp_min(1e-6)
+                q_size = q_pi.abs().mean().detach().clamp_min(1e-6)
+                if self.demos is not None and len(self.demos) >= cfg.batch_size:  # as in TD3+BC
+                    d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
+                    bc = (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
+                    a_loss = -q_pi.mean() / q_size + cfg.bc_weight * bc
+                    q_unit = 1.0  # the Q term is now in units of its mean size
                 else:
                     a_loss = -q_pi.mean()
-                if cloning:
-                    d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
-                    a_loss = a_loss + cfg.bc_weight * (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
-                if self._plan_terms:
-                    a_loss = a_loss + self._plan_loss(obs, act, nobs)
+                    q_unit = q_size
+                if self._plan_terms:  # a weight of 1: a squared threshold costs the Q term's mean size
+                    a_loss = a_loss + q_unit * self._plan_loss(obs, act, nobs)
                 if cfg.preact_penalty > 0:
                     a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
                 if cfg.smooth_weight > 0 and self._input_noise is not None:

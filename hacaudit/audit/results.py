@@ -79,6 +79,7 @@ def algorithm_row(algorithm: str, runs: Sequence[RunSummary]) -> list[str]:
     reach = [f.mean_reach_rate * 100 for f in finals]
     return [
         algorithm,
+        _budget(runs),
         f"{len(solved)} / {len(runs)}",
         _median_range(steps, ",.0f"),
         _median_range(walls, ".0f"),
@@ -155,9 +156,11 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         threshold = runs[0].solved_return
         out += ["", f"## {env_id}", "",
                 f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}. "
-                f"Budget per run: {_budget(runs)} env steps.", ""]
+                + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
+                   else "Budgets differ by algorithm (their column)."),
+                ""]
         out += _table(
-            ["algorithm", "runs solved", "env steps to solve, median (range)",
+            ["algorithm", "budget (env steps)", "runs solved", "env steps to solve, median (range)",
              "wall s to solve, median (range)", "final return", "final return, IQM [95%]", "goal reach"],
             [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
         )
