@@ -258,6 +258,9 @@ class TrainConfig:
             if self.env.goal_dims and len(self.env.end_goal) != len(self.env.goal_dims):
                 raise ConfigError(f"env.end_goal has {len(self.env.end_goal)} values; "
                                   f"goal_dims has {len(self.env.goal_dims)}")
+            for name in ("smooth_weight", "consistency_weight", "lead_weight"):
+                if getattr(self.hac.top, name) > 0:
+                    raise ConfigError(f"algo 'hac' has no plan terms: hac.top.{name} must be 0")
 
     @property
     def teacher_enabled(self) -> bool:

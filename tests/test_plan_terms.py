@@ -165,6 +165,17 @@ def test_the_settings_are_checked():
             HACConfig(bottom=dataclasses.replace(HACConfig().bottom, **{name: 1.0}))
 
 
+def test_the_hac_baseline_refuses_plan_terms_it_would_ignore():
+    from hacaudit.algo.registry import with_algorithm
+    from hacaudit.config import TrainConfig
+
+    base = with_algorithm(TrainConfig(), "hac")
+    for name in ("smooth_weight", "consistency_weight", "lead_weight"):
+        top = dataclasses.replace(base.hac.top, **{name: 1.0})
+        with pytest.raises(ConfigError, match=f"algo 'hac' has no plan terms: hac.top.{name}"):
+            dataclasses.replace(base, hac=dataclasses.replace(base.hac, top=top))
+
+
 def test_a_training_with_both_terms_runs_and_logs_them(tmp_path):
     import json
 
