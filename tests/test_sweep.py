@@ -236,7 +236,7 @@ def test_results_page_is_the_same_byte_for_byte(sweep_dir, tmp_path):
     for a, b in zip(*files):
         assert a.read_bytes() == b.read_bytes(), a.name
     md = files[0][0].read_text()
-    assert "| hac-general-teacher | 1,200 | 0 / 1 |" in md and "| hac | 1,200 | 0 / 1 |" in md
+    assert "| hac-general-teacher | 20 | 1,200 | 0 / 1 |" in md and "| hac | 20 | 1,200 | 0 / 1 |" in md
     assert f"Budget per run: {TINY.max_env_steps:,} env steps" in md
     assert "Explanations (final evaluation):" in md and "| reliability k = 2 |" in md
     r = subprocess.run([sys.executable, str(script), str(tmp_path / "nothing")], capture_output=True, text=True)

@@ -64,6 +64,12 @@ def _order(algorithm: str) -> tuple[int, str]:
     return (known.index(algorithm) if algorithm in known else len(known), algorithm)
 
 
+def _H(runs: Sequence[RunSummary]) -> str:
+    """The runs' steps per goal (``hac.H`` of their logged configs)."""
+    values = sorted({json.loads(r.config_json).get("hac", {}).get("H") for r in runs} - {None})
+    return ", ".join(str(h) for h in values) or "?"
+
+
 def _budget(runs: Sequence[RunSummary]) -> str:
     steps = sorted({json.loads(r.config_json).get("max_env_steps") for r in runs} - {None})
     return ", ".join(f"{s:,}" for s in steps) or "?"
@@ -79,6 +85,7 @@ def algorithm_row(algorithm: str, runs: Sequence[RunSummary]) -> list[str]:
     reach = [f.mean_reach_rate * 100 for f in finals]
     return [
         algorithm,
+        _H(runs),
         _budget(runs),
         f"{len(solved)} / {len(runs)}",
         _median_range(steps, ",.0f"),
@@ -160,7 +167,7 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
                    else "Budgets differ by algorithm (their column)."),
                 ""]
         out += _table(
-            ["algorithm", "budget (env steps)", "runs solved", "env steps to solve, median (range)",
+            ["algorithm", "H", "budget (env steps)", "runs solved", "env steps to solve, median (range)",
              "wall s to solve, median (range)", "final return", "final return, IQM [95%]", "goal reach"],
             [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
         )
