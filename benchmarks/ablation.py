@@ -63,7 +63,7 @@ def row(name: str, folders: list[Path]) -> list[str]:
 
     pct = lambda attr: iqm([getattr(x, attr) * 100 if getattr(x, attr) is not None else None for x in ex])  # noqa: E731
     return [name, str(len(folders)), solved(folders), iqm(returns), iqm(reach), pct("nontrivial_reach"),
-            pct("reliability_k2"), pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"),
+            pct("not_trivial"), pct("reliability_k2"), pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"),
             pct("goal_moved")]
 
 
@@ -96,8 +96,8 @@ def main() -> None:
         folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps) for seed in seeds]
         rows.append(row(name, folders))
         print(f"done: {name}", file=sys.stderr)
-    head = ["variant", "seeds", "solved", "eval return", "reach %", "non-trivial reach %", "reliability k=2 %",
-            "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
+    head = ["variant", "seeds", "solved", "eval return", "reach %", "non-trivial reach %", "goals not trivial %",
+            "reliability k=2 %", "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
     print(f"{args.env}; IQM [95% stratified bootstrap] over seeds {args.seeds}")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
