@@ -61,6 +61,18 @@ def test_same_config_fills_in_derived_goal_spaces():
     assert not same_config(TrainConfig(seed=1).to_json(), TrainConfig().to_json())
 
 
+def test_a_run_logged_before_a_config_field_existed_matches_that_field_at_its_default():
+    import json
+
+    old = json.loads(TrainConfig().to_json())
+    del old["hac"]["top"]["lead_weight"]  # as logged before the field was added
+    assert same_config(TrainConfig().to_json(), json.dumps(old))
+    top = dataclasses.replace(TrainConfig().hac.top, lead_weight=1.0)
+    asked = dataclasses.replace(TrainConfig(), hac=dataclasses.replace(TrainConfig().hac, top=top))
+    assert not same_config(asked.to_json(), json.dumps(old)), "a switch away from its default is another run"
+    assert not same_config(TrainConfig().to_json(), json.dumps(["not", "a", "config"]))
+
+
 @pytest.fixture(scope="module")
 def sweep_dir(tmp_path_factory):
     """A real local sweep: two algorithms, one seed; a third run whose teacher cannot load."""

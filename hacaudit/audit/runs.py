@@ -162,9 +162,18 @@ def same_config(requested_json: str, logged_json: str) -> bool:
     """Whether a logged config is the requested one.
 
     Goal-space fields the request leaves empty (derived at training time) are
-    taken from the log, so a derived env still matches its request.
+    taken from the log, so a derived env still matches its request. A field the log
+    lacks (added to the config after the run) counts at its default, which by the
+    project's rule keeps the old behaviour: a run logged before a new switch existed is
+    the same as one with the switch at its default, and a sweep resumes past it.
     """
+    from hacaudit.config import TrainConfig
+    from hacaudit.config_data import merge_tables
+
     req, got = json.loads(requested_json), json.loads(logged_json)
+    if not isinstance(got, dict) or not isinstance(req, dict):
+        return req == got
+    got = merge_tables(json.loads(TrainConfig().to_json()), got)
     renv, genv = req.get("env", {}), got.get("env", {})
     for key in ("goal_dims", "goal_low", "goal_high", "thresholds"):
         if not renv.get(key) and key in genv:
