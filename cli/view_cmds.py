@@ -6,6 +6,7 @@ line saying how to install it (exit 2).
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -135,8 +136,17 @@ def _send_to(rec, save: Path | None, connect: str | None, serve: bool, bind: str
 
 
 def _serve_until_stopped(server, addr: str) -> None:
-    """Keep serving until Ctrl-C; a server that stops by itself is an error (exit 2)."""
-    try:  # a Ctrl-C right after the line below, before the wait, stops the server too
+    """Keep serving until Ctrl-C or SIGTERM (exit 0, the server stopped with it); a server
+    that stops by itself is an error (exit 2).
+
+    Both signals are handled here, not left to Python's defaults: a command started with
+    SIGINT ignored (as a shell starts a background job) still stops on it, and SIGTERM
+    (``kill``, a CI runner, systemd) does not leave the server running on its own.
+    """
+    def stop_serving(_signum, _frame):
+        raise KeyboardInterrupt
+    previous = {s: signal.signal(s, stop_serving) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:  # a signal right after the line below, before the wait, stops the server too
         out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
         code = server.wait()
         fail(f"the Rerun server stopped by itself (exit code {code})", EXIT_USAGE)
@@ -144,6 +154,8 @@ def _serve_until_stopped(server, addr: str) -> None:
         out.print("stopped", markup=False)
     finally:
         server.stop()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def rerun_watcher(target: str, overwrite: bool = False):

@@ -42,11 +42,16 @@ def free_port(addr: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
-def serve(*extra: str) -> tuple[subprocess.Popen, list[str]]:
-    """Start ``hacaudit view LOG --serve ...`` and return once it says it is serving."""
+def serve(*extra: str, sigint_ignored: bool = False) -> tuple[subprocess.Popen, list[str]]:
+    """Start ``hacaudit view LOG --serve ...`` and return once it says it is serving.
+
+    ``sigint_ignored``: start it as a shell starts a background job, with SIGINT ignored.
+    """
     cmd = [sys.executable, "-c", "from hacaudit_cli.main import run; run()",
            "view", str(LOG), "--episodes", "0", "--serve", *extra]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    disposition = signal.SIG_IGN if sigint_ignored else signal.SIG_DFL
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, disposition))
     lines = []
     for line in proc.stdout:  # waits for progress, not for a fixed time
         lines.append(line)
@@ -56,8 +61,8 @@ def serve(*extra: str) -> tuple[subprocess.Popen, list[str]]:
     raise AssertionError(f"view --serve ended without serving: {lines} {proc.stderr.read()}")
 
 
-def stop(proc: subprocess.Popen) -> tuple[int, str]:
-    proc.send_signal(signal.SIGINT)
+def stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> tuple[int, str]:
+    proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     return proc.returncode, err
 
@@ -84,6 +89,21 @@ def test_served_ports_listen_only_where_asked(bind):
     assert code == 0, err
     assert "warning: sharing" not in err  # loopback is not sharing
     # the server went with the command
+    assert listening_addresses(grpc) == set() and listening_addresses(web) == set()
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT while a shell's background job ignores it"])
+def test_the_server_stops_with_the_command_however_it_is_stopped(how):
+    if not Path("/proc/net/tcp").exists():
+        pytest.skip("needs Linux's /proc/net/tcp")
+    grpc, web = free_port(), free_port()
+    sig = signal.SIGTERM if how == "SIGTERM" else signal.SIGINT
+    proc, _ = serve("--grpc-port", str(grpc), "--web-port", str(web), sigint_ignored=sig == signal.SIGINT)
+    try:
+        assert listening_addresses(grpc) == {"127.0.0.1"}
+    finally:
+        code, err = stop(proc, sig)
+    assert code == 0, err
     assert listening_addresses(grpc) == set() and listening_addresses(web) == set()
 
 
