@@ -22,7 +22,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from hacaudit.audit.probe import _load_agent, _sample_states
+from hacaudit.audit.probe import _load_agent, _sample_states, perturb
 from hacaudit.envs.goals import goal_reached
 from hacaudit.envs.registry import builtin
 from hacaudit.recording import LogReader
@@ -83,11 +83,7 @@ def main() -> None:
     moved = {name: [] for name in behaviours}
     goal_moved = []
     for _i, _step, _ep, state in chosen:
-        z = noise_rng.standard_normal(dims.size)
-        lo = np.minimum(agent.obs_low[dims], state[dims])
-        hi = np.maximum(agent.obs_high[dims], state[dims])
-        perturbed = state.copy()
-        perturbed[dims] = np.clip(state[dims] + args.noise * thr * z, lo, hi)
+        perturbed = perturb(agent, state, args.noise * thr * noise_rng.standard_normal(dims.size))
         for name, make in behaviours.items():
             a, b = future(env, state, H, make), future(env, perturbed, H, make)
             moved[name].append(np.max(np.abs(a[dims] - b[dims]) / thr))

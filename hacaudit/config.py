@@ -100,6 +100,10 @@ class LearnerConfig:
             raise ConfigError("hidden must list positive layer widths")
 
 
+#: LearnerConfig weights of terms only the two-level agent's goal-picker has.
+TOP_LEVEL_TERMS = ("smooth_weight", "consistency_weight", "lead_weight")
+
+
 @dataclass(frozen=True)
 class HACConfig:
     """HAC-General with Teacher: the two-level agent and its training rules."""
@@ -166,7 +170,7 @@ class HACConfig:
                 raise ConfigError(f"{name} must not be negative, not {getattr(self, name)}")
         if any(not (w > 0 and math.isfinite(w)) for w in self.state_half_width):
             raise ConfigError("state_half_width must list positive, finite widths")
-        for name in ("smooth_weight", "consistency_weight", "lead_weight"):
+        for name in TOP_LEVEL_TERMS:
             if getattr(self.bottom, name) > 0:
                 raise ConfigError(f"bottom.{name}: the term is the goal-picker's (top level) only")
 
@@ -258,7 +262,7 @@ class TrainConfig:
             if self.env.goal_dims and len(self.env.end_goal) != len(self.env.goal_dims):
                 raise ConfigError(f"env.end_goal has {len(self.env.end_goal)} values; "
                                   f"goal_dims has {len(self.env.goal_dims)}")
-            for name in ("smooth_weight", "consistency_weight", "lead_weight"):
+            for name in TOP_LEVEL_TERMS:
                 if getattr(self.hac.top, name) > 0:
                     raise ConfigError(f"algo 'hac' has no plan terms: hac.top.{name} must be 0")
 

@@ -104,16 +104,21 @@ class HierarchicalAgent:
         self.bottom_out = len(self.act_low)
         noise = np.zeros(n_obs)  # the smoothness term's input noise: goal dims, in thresholds
         noise[self.dims] = hac.top.smooth_noise * self.goal.thresholds / self.obs_half[self.dims]
-        d = self.dims  # where a goal action lies in the normalised input, and in thresholds
-        geometry = GoalGeometry.of(d, self.goal_half / self.obs_half[d],
-                                   (self.goal_centre - self.obs_centre[d]) / self.obs_half[d],
-                                   self.obs_half[d] / self.goal.thresholds)
+        geometry = GoalGeometry.of(self.dims, *self._goal_map())
         self.top = Learner(self.top_in, self.top_out, hac.top, rng, input_noise=noise, geometry=geometry)
         self.bottom = Learner(
             self.bottom_in, self.bottom_out, hac.bottom, rng, q_low=-float(hac.H), q_high=0.0
         )
 
     # ---- unit conversions -------------------------------------------------
+
+    def _goal_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(scale, shift, to_thr)``: a goal action's state part lies at ``a * scale + shift``
+        in the normalised input's goal dims, and a normalised difference there is
+        ``* to_thr`` reach thresholds."""
+        d = self.dims
+        return (self.goal_half / self.obs_half[d], (self.goal_centre - self.obs_centre[d]) / self.obs_half[d],
+                self.obs_half[d] / self.goal.thresholds)
 
     def top_input(self, state: np.ndarray) -> np.ndarray:
         return (state - self.obs_centre) / self.obs_half
@@ -210,9 +215,7 @@ class HierarchicalAgent:
         # goal dims of the normalised state by ``a * scale + shift``, and a
         # normalised difference onto threshold units by ``* to_thr``.
         d = self.dims
-        scale = self.goal_half / self.obs_half[d]
-        shift = (self.goal_centre - self.obs_centre[d]) / self.obs_half[d]
-        to_thr = self.obs_half[d] / self.goal.thresholds
+        scale, shift, to_thr = self._goal_map()
         x = self.top_input(np.asarray(states, dtype=np.float64).reshape(-1, self.top_in))
         n = len(x)
         acts = np.zeros((max_goals, n, self.top_out))

@@ -110,17 +110,17 @@ class Learner:
                 else:
                     pi, pre = self.actor.forward_preact(obs)
                     q_pi = self.critic(obs, pi)[0]
-                q_size = q_pi.abs().mean().detach().clamp_min(1e-6)
-                if self.demos is not None and len(self.demos) >= cfg.batch_size:  # as in TD3+BC
+                cloning = self.demos is not None and len(self.demos) >= cfg.batch_size
+                q_size = q_pi.abs().mean().detach().clamp_min(1e-6) if cloning or self._plan_terms else None
+                if cloning:  # as in TD3+BC
                     d_obs, d_act = (torch.from_numpy(x) for x in self.demos.sample(cfg.batch_size)[:2])
                     bc = (self.actor(d_obs) - d_act).pow(2).sum(dim=1).mean()
                     a_loss = -q_pi.mean() / q_size + cfg.bc_weight * bc
-                    q_unit = 1.0  # the Q term is now in units of its mean size
                 else:
                     a_loss = -q_pi.mean()
-                    q_unit = q_size
                 if self._plan_terms:  # a weight of 1: a squared threshold costs the Q term's mean size
-                    a_loss = a_loss + q_unit * self._plan_loss(obs, act, nobs)
+                    # (with cloning the Q term is already in units of its mean size)
+                    a_loss = a_loss + (1.0 if cloning else q_size) * self._plan_loss(obs, act, nobs)
                 if cfg.preact_penalty > 0:
                     a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
                 if cfg.smooth_weight > 0 and self._input_noise is not None:

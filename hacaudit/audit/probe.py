@@ -178,6 +178,16 @@ def _sample_states(reader, samples: int, rng: np.random.Generator) -> tuple[list
     return chosen, counter[0]
 
 
+def perturb(agent, state: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """``state`` with ``delta`` added to its goal dims, kept inside the observation box
+    (or as far out as the state itself already lies)."""
+    dims, base = agent.dims, state[agent.dims]
+    lo, hi = np.minimum(agent.obs_low[dims], base), np.maximum(agent.obs_high[dims], base)
+    perturbed = state.copy()
+    perturbed[dims] = np.clip(base + delta, lo, hi)
+    return perturbed
+
+
 def _probe_state(agent, cfg, state: np.ndarray, scales: tuple[float, ...], noise_rng: np.random.Generator,
                  index: int, source_step: int, episode: int) -> list[ProbeResult]:
     """The probes of one logged state: one noise direction, every noise scale along it."""
@@ -188,11 +198,9 @@ def _probe_state(agent, cfg, state: np.ndarray, scales: tuple[float, ...], noise
     plan = agent.plan(state, max_goals, stop)
     z = noise_rng.standard_normal(dims.size)
     base = state[dims]
-    lo, hi = np.minimum(agent.obs_low[dims], base), np.maximum(agent.obs_high[dims], base)
     out = []
     for scale in scales:
-        perturbed = state.copy()
-        perturbed[dims] = np.clip(base + scale * thr * z, lo, hi)
+        perturbed = perturb(agent, state, scale * thr * z)
         p_goal = agent.propose(perturbed)
         p_plan = agent.plan(perturbed, max_goals, stop)
         k = min(len(plan.goal_states), len(p_plan.goal_states))
@@ -287,6 +295,7 @@ __all__ = [
     "ProbeOutcome",
     "companion_path",
     "parse_noise_scales",
+    "perturb",
     "probe",
     "reservoir",
 ]
