@@ -42,7 +42,7 @@ def config_from_flags(config: Path | None, env: str | None, algo: str | None = N
         if env is not None:
             changes["env"] = spec_from_arg(env)
     else:
-        cfg = config_for_env(spec_from_arg(env)) if env is not None else TrainConfig()
+        cfg = config_for_env(spec_from_arg(env) if env is not None else TrainConfig().env)
     if preset is not None:
         cfg, changes = with_preset(dataclasses.replace(cfg, **changes), preset), {}
     if algo is not None:

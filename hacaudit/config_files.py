@@ -30,7 +30,8 @@ def config_from_data(data: Any) -> TrainConfig:
     from an empty goal space that is derived when the env is made. When
     ``goal_dims`` picks some of a built-in spec's dims, that spec's bounds and
     thresholds of those dims are kept. A built-in env's defaults apply
-    under the data (the file's own keys win). Tables merge key by key, ``env_kwargs``
+    under the data (the file's own keys win); a file without ``[env]`` is a run of
+    MountainCarContinuous-v0 and takes its defaults. Tables merge key by key, ``env_kwargs``
     included. Unknown keys and wrong types raise a ConfigError naming the key.
     """
     if not isinstance(data, dict):
@@ -39,7 +40,7 @@ def config_from_data(data: Any) -> TrainConfig:
     env = data.get("env")
     if isinstance(env, dict):
         base["env"] = _env_base(env)
-        base = with_env_defaults(base)
+    base = with_env_defaults(base)
     return from_dict(TrainConfig, merge_tables(base, data))
 
 

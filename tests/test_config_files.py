@@ -41,7 +41,7 @@ def test_config_show_without_an_env_is_the_default_run():
     r = invoke("config", "show", "--no-comments")
     assert r.exit_code == 0
     assert "#" not in r.stdout.split("\n", 3)[3]
-    assert config_from_data(tomllib.loads(r.stdout)) == TrainConfig()
+    assert config_from_data(tomllib.loads(r.stdout)) == config_for_env(TrainConfig().env)
 
 
 @pytest.mark.parametrize("env_id", sorted(EXAMPLES))

@@ -176,6 +176,21 @@ def test_the_hac_baseline_refuses_plan_terms_it_would_ignore():
             dataclasses.replace(base, hac=dataclasses.replace(base.hac, top=top))
 
 
+def test_choosing_the_hac_baseline_drops_the_plan_terms_a_config_had():
+    from hacaudit.algo.registry import with_algorithm
+    from hacaudit.config import TrainConfig
+
+    cfg = TrainConfig()
+    top = dataclasses.replace(cfg.hac.top, smooth_weight=100.0, consistency_weight=0.5, lead_weight=1.0)
+    cfg = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, top=top))
+    baseline = with_algorithm(cfg, "hac")
+    assert (baseline.hac.top.smooth_weight, baseline.hac.top.consistency_weight, baseline.hac.top.lead_weight) == (0, 0, 0)
+    assert baseline.hac.top.smooth_noise == cfg.hac.top.smooth_noise
+    for name in ("hac-general-teacher", "hac-general"):
+        kept = with_algorithm(cfg, name).hac.top
+        assert (kept.smooth_weight, kept.consistency_weight, kept.lead_weight) == (100.0, 0.5, 1.0)
+
+
 def test_a_training_with_both_terms_runs_and_logs_them(tmp_path):
     import json
 

@@ -10,6 +10,7 @@ evaluation, must equal the reference's.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import random
@@ -247,9 +248,11 @@ class CtrlCAfter:
 @pytest.mark.slow
 def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_path):
     from hacaudit import runs as hrun
-    from hacaudit.config import EvalConfig, TrainConfig
+    from hacaudit.config import EvalConfig, TrainConfig, config_for_env
 
-    cfg = TrainConfig(seed=0, max_env_steps=4000, eval=EvalConfig(episodes=3), resume_every_episodes=1)
+    # the reference's config: the CLI's default env with its defaults, and ARGS
+    cfg = dataclasses.replace(config_for_env(TrainConfig().env), seed=0, max_env_steps=int(STEPS),
+                              eval=EvalConfig(episodes=3), resume_every_episodes=1)
     out = tmp_path / "run"
     first = hrun.train(cfg, out, watchers=(CtrlCAfter(7),), warn=None)
     assert first.interrupted and first.progress.stop_reason == "interrupted"

@@ -92,19 +92,23 @@ def clones(cfg: TrainConfig) -> bool:
 
 
 def with_algorithm(cfg: TrainConfig, name: str) -> TrainConfig:
-    """``cfg`` set up for the algorithm ``name``: its trainer, a teacher by its rule, and
-    no cloning where the algorithm does not clone (the bc weights of a cloning algorithm
-    are the config's own: :func:`check_algorithm` says when it has none)."""
+    """``cfg`` set up for the algorithm ``name``: its trainer, a teacher by its rule, no
+    cloning where the algorithm does not clone (the bc weights of a cloning algorithm are
+    the config's own: :func:`check_algorithm` says when it has none), and none of the
+    goal-picker's plan terms for the HAC baseline, which has none (an env's defaults may
+    turn one on)."""
+    from hacaudit.config import TOP_LEVEL_TERMS
+
     a = by_name(name)
     teacher = "none"
     if a.teacher == TEACHER:
         teacher = cfg.teacher if cfg.teacher != "none" else "heuristic"
-    cfg = replace(cfg, algo=a.trainer, teacher=teacher)
-    if a.cloning == NO_CLONE and clones(cfg):
-        hac = cfg.hac
-        cfg = replace(cfg, hac=replace(hac, top=replace(hac.top, bc_weight=0.0),
-                                       bottom=replace(hac.bottom, bc_weight=0.0)))
-    return cfg
+    top, bottom = cfg.hac.top, cfg.hac.bottom
+    if a.cloning == NO_CLONE:
+        top, bottom = replace(top, bc_weight=0.0), replace(bottom, bc_weight=0.0)
+    if a.trainer == "hac":
+        top = replace(top, **{term: 0.0 for term in TOP_LEVEL_TERMS})
+    return replace(cfg, algo=a.trainer, teacher=teacher, hac=replace(cfg.hac, top=top, bottom=bottom))
 
 
 def check_algorithm(cfg: TrainConfig, name: str) -> None:
