@@ -192,13 +192,19 @@ class EvalConfig:
     min_reach_rate: float = 0.95
     """An evaluation counts as solved only if its mean goal-reach rate is at least this:
     an agent that wins while ignoring its own goals explains nothing."""
+    min_nontrivial_reach_rate: float = 0.0
+    """And only if, of its goals not satisfied at proposal (at least one threshold from the
+    state they were proposed from), at least this share was reached, pooled over its
+    episodes (an evaluation with no such goal fails a bar above 0): a reach rate made of
+    goals that hold before the agent acts explains nothing either. 0: not asked."""
     seed_offset: int = 1_000_000
     """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
 
     def __post_init__(self) -> None:
         _positive(self, "every_episodes", "screen_episodes", "episodes")
-        if not 0.0 <= self.min_reach_rate <= 1.0:
-            raise ConfigError(f"eval.min_reach_rate must be in [0, 1], not {self.min_reach_rate}")
+        for name in ("min_reach_rate", "min_nontrivial_reach_rate"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"eval.{name} must be in [0, 1], not {getattr(self, name)}")
 
 
 @dataclass(frozen=True)

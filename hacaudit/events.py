@@ -19,6 +19,7 @@ Conventions shared by every event:
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, Union
 
@@ -26,7 +27,7 @@ import numpy as np
 
 #: Version of the event vocabulary and of ``schemas/hacaudit.proto``. A reader
 #: refuses logs whose major version it does not know.
-SCHEMA_VERSION = "1.2"
+SCHEMA_VERSION = "1.3"
 
 
 class Actor(enum.IntEnum):
@@ -227,6 +228,16 @@ class EvalResult:
     solved: bool  #: mean_return >= the env's solved threshold
     returns: np.ndarray = field(default_factory=lambda: np.zeros(0))
     train_steps: int = 0  #: training env steps of the evaluated weights
+    goals: int = 0  #: goals proposed over the episodes (schema 1.3; 0 in older logs)
+    #: of them, goals at least one threshold from the state they were proposed from: not
+    #: satisfied at proposal (the report's goal lead >= 1; schema 1.3)
+    nontrivial_goals: int = 0
+    nontrivial_reached: int = 0  #: of those, goals reached (schema 1.3)
+
+    @property
+    def nontrivial_reach_rate(self) -> float:
+        """Reached / goals not satisfied at proposal, pooled over the episodes (NaN: none)."""
+        return self.nontrivial_reached / self.nontrivial_goals if self.nontrivial_goals else math.nan
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,8 +10,8 @@ import dataclasses
 
 import numpy as np
 
-from hacaudit.config import TrainConfig
-from hacaudit.envs.goals import goal_reached, reward_met
+from hacaudit.config import EvalConfig, TrainConfig
+from hacaudit.envs.goals import goal_distance, goal_reached, reward_met
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -41,6 +41,7 @@ def evaluate(
     (a cheap screen: the result then covers fewer episodes).
     """
     returns, reach_rates = [], []
+    goals = nontrivial = nontrivial_reached = 0
     # An episode's events are held until it ends, so that its plans (one per step)
     # can be made in one batch and slotted in before their steps. The log is
     # flushed at each episode end anyway: a crash loses at most this episode.
@@ -49,6 +50,9 @@ def evaluate(
         ep_ret, reach_rate = episode.run(ep)
         returns.append(ep_ret)
         reach_rates.append(reach_rate)
+        goals += episode.goals
+        nontrivial += episode.nontrivial
+        nontrivial_reached += episode.nontrivial_reached
         if stop_below is not None and ep_ret < stop_below:
             break
     rets = np.array(returns)
@@ -61,12 +65,18 @@ def evaluate(
         solved=bool(rets.mean() >= cfg.env.solved_return),
         returns=rets,
         train_steps=train_steps,
+        goals=goals,
+        nontrivial_goals=nontrivial,
+        nontrivial_reached=nontrivial_reached,
     )
 
 
-def passes(result: EvalResult, solved_return: float, min_reach_rate: float) -> bool:
-    """Whether an evaluation solves the env: its mean return and its goal reach rate are high enough."""
-    return result.mean_return >= solved_return and result.mean_reach_rate >= min_reach_rate
+def passes(result: EvalResult, solved_return: float, bars: EvalConfig) -> bool:
+    """Whether an evaluation solves the env: its mean return, its goal reach rate and the
+    reach rate of its goals not satisfied at proposal are high enough (``bars``)."""
+    nontrivial_ok = (bars.min_nontrivial_reach_rate <= 0
+                     or result.nontrivial_reach_rate >= bars.min_nontrivial_reach_rate)  # NaN: False
+    return result.mean_return >= solved_return and result.mean_reach_rate >= bars.min_reach_rate and nontrivial_ok
 
 
 def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: EventSink) -> bool:
@@ -81,13 +91,13 @@ def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: 
                       train_steps=p.env_steps, stop_below=solved_at)
     sink.emit(dataclasses.replace(screen, step=p.env_steps))
     if (not cfg.eval.stop_when_solved or screen.episodes < cfg.eval.screen_episodes
-            or not passes(screen, solved_at, cfg.eval.min_reach_rate)):
+            or not passes(screen, solved_at, cfg.eval)):
         return False
     full = evaluate(agent, eval_env, cfg, episodes=cfg.eval.episodes, train_steps=p.env_steps)
     full = dataclasses.replace(full, step=p.env_steps)  # stamped on the training clock
     sink.emit(full)
     p.last_eval = full
-    if passes(full, solved_at, cfg.eval.min_reach_rate):
+    if passes(full, solved_at, cfg.eval):
         p.solved_at_step = p.env_steps
         p.stop_reason = "solved"
         return True
@@ -100,6 +110,7 @@ class _Episode:
     def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None):
         self.agent, self.env, self.cfg, self.events = agent, env, cfg, events
         self.t_global = 0
+        self.goals = self.nontrivial = self.nontrivial_reached = 0  # of the last episode
 
     def run(self, ep: int) -> tuple[float, float]:
         """Play episode ``ep``; its return and its goal reach rate."""
@@ -107,9 +118,13 @@ class _Episode:
         obs, _ = self.env.reset(seed=self.cfg.eval.seed_offset + ep)
         state = np.asarray(obs, dtype=np.float64)
         self.ep_ret, self.t, goals, reached_n = 0.0, 0, 0, 0
+        self.nontrivial = self.nontrivial_reached = 0
         self.terminated = self.truncated = False
+        dims, thr = agent.goal.dims, agent.goal.thresholds
         while not (self.terminated or self.truncated):
             goal = agent.propose(state)
+            # the report's goal lead: not satisfied at proposal
+            nontrivial = len(dims) > 0 and goal_distance(goal.state, state[dims], thr) >= 1.0
             if events is not None:
                 events.emit(GoalProposed(step=self.t_global, episode=ep, goal_index=goals, level=1, state=state,
                                          goal_state=goal.state, goal_reward=goal.reward,
@@ -117,6 +132,9 @@ class _Episode:
             state, reached = self._window(ep, state, goal, goals)
             goals += 1
             reached_n += int(reached)
+            self.nontrivial += int(nontrivial)
+            self.nontrivial_reached += int(nontrivial and reached)
+        self.goals = goals
         t = self.t
         if events is not None:
             events.emit(EpisodeSummary(step=self.t_global, episode=ep, mode=Mode.EVAL, episode_return=self.ep_ret,
