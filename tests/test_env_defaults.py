@@ -17,7 +17,7 @@ from hacaudit.algo.transitions import Window, bottom_transitions
 from hacaudit.config import HACConfig, LearnerConfig, TrainConfig, config_for_env
 from hacaudit.config_data import to_dict
 from hacaudit.config_files import config_from_data
-from hacaudit.envs import lunar_lander, mountain_car, pendulum
+from hacaudit.envs import lunar_lander, pendulum
 from hacaudit.envs.lunar_lander import LUNAR_LANDER
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.envs.pendulum import PENDULUM
@@ -40,12 +40,8 @@ def test_every_entry_names_a_built_in_env_and_real_keys():
         config_for_env(env.spec)  # unknown keys or bad values would raise
 
 
-def test_mountain_car_keeps_the_plain_defaults_but_smooths_its_goal_picker():
-    cfg = config_for_env(MOUNTAIN_CAR)
-    assert cfg.hac.top.smooth_weight == mountain_car.DEFAULTS["hac"]["top"]["smooth_weight"] > 0
-    plain = TrainConfig()
-    assert cfg == dataclasses.replace(plain, hac=dataclasses.replace(
-        plain.hac, top=dataclasses.replace(plain.hac.top, smooth_weight=cfg.hac.top.smooth_weight)))
+def test_mountain_car_keeps_the_plain_defaults():
+    assert config_for_env(MOUNTAIN_CAR) == TrainConfig()
 
 
 def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():

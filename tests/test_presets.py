@@ -23,10 +23,9 @@ def test_the_paper_preset_of_lunarlander_is_the_papers_setting():
     assert algorithm_name(defaults) == "hac-general-teacher+bc"
 
 
-def test_the_paper_preset_of_mountaincar_is_its_defaults_without_smoothing():
+def test_the_paper_preset_of_mountaincar_is_its_defaults():
     cfg = config_for_env(spec_for("MountainCarContinuous-v0"))
-    assert cfg.hac.top.smooth_weight > 0
-    assert with_preset(cfg, "paper") == TrainConfig()
+    assert with_preset(cfg, "paper") == cfg == TrainConfig()
 
 
 def test_config_show_prints_the_preset_as_a_file_train_takes(tmp_path):

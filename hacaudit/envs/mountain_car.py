@@ -1,7 +1,6 @@
 """MountainCarContinuous-v0: its goal space, its heuristic teacher and its pictures.
 
-Its training defaults are TrainConfig's own (the defaults were measured on it), with one
-addition: the goal-picker's smoothness term (see :data:`DEFAULTS`).
+Its training defaults are TrainConfig's own (the defaults were measured on it).
 """
 
 from __future__ import annotations
@@ -87,17 +86,11 @@ SCENE = Scene(
     decorations=_decorations(),
 )
 
-# The goal-picker's smoothness term (hac.top.smooth_weight), on for this env only. Measured
-# over seeds 0-4 (docs/ablation.md): goal 2 of a plan comes true 88% of the time instead of
-# 75% and goal 3 79% instead of 60% (IQM), and every seed clears 70% and 50% (base: two
-# seeds at 57% and 28% for goal 3); every seed still solves within 30,000 env steps
-# (11,365-23,430) and the return is unchanged. On LunarLander it cost one solve in five,
-# so TrainConfig's default stays 0.
-DEFAULTS = {"hac": {"top": {"smooth_weight": 100.0}}}
-
-# The paper's setting is the defaults' own (H = 20, C = 0.4, no cloning) without the
-# smoothness term, which the paper's agent did not have.
-PRESETS = {"paper": {"hac": {"top": {"smooth_weight": 0.0}}}}
-
-ENV = BuiltinEnv(spec=MOUNTAIN_CAR, defaults=DEFAULTS, presets=PRESETS, teacher=lambda env: MountainCarPump(),
+# The paper's setting is the defaults' own (H = 20, C = 0.4, no cloning): the preset
+# changes nothing, so that --preset paper names the same thing on both of the paper's envs.
+# No defaults of its own either: the goal-picker's smoothness term (hac.top.smooth_weight
+# 100) makes every seed's plans come true (goal 2 at least 77% of the time, goal 3 at
+# least 57%) with the teacher, but without it only 3 of 5 seeds solved within 100,000 env
+# steps, where all 5 did without the term (docs/ablation.md).
+ENV = BuiltinEnv(spec=MOUNTAIN_CAR, presets={"paper": {}}, teacher=lambda env: MountainCarPump(),
                  scene=SCENE)
