@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from hacaudit_cli.terminal import exit_codes, out, progress
+from hacaudit_cli.terminal import eval_line, exit_codes, out, progress
 
 
 @exit_codes
@@ -34,9 +34,7 @@ def eval_cmd(
     result = run.evaluate_checkpoint(checkpoint, out_path, episodes=episodes, overwrite=overwrite,
                                      record=out_path is not None, plans=not no_plans, watchers=watchers,
                                      seed_offset=seed_offset)
-    out.print(f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} "
-              f"episodes, goal reach {result.mean_reach_rate:.1%}, "
-              f"{'solved' if result.solved else 'not solved'}")
+    out.print(eval_line(result))
     if out_path:
         out.print(f"log: {out_path}")
 

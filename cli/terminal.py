@@ -20,6 +20,17 @@ err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
 
 
+def eval_line(result) -> str:
+    """One evaluation (an EvalResult) in words: return, goal reach (and of the goals not
+    satisfied at proposal, where the log counts them), solved or not."""
+    hard = ""
+    if result.nontrivial_goals:
+        hard = (f" ({result.nontrivial_reach_rate:.1%} of the {result.nontrivial_goals:,} goals not "
+                f"satisfied at proposal)")
+    return (f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} episodes, "
+            f"goal reach {result.mean_reach_rate:.1%}{hard}, {'solved' if result.solved else 'not solved'}")
+
+
 def fail(message: str, code: int) -> None:
     """End the command with ``error: MESSAGE`` on stderr and exit code ``code``."""
     err.print(f"[red]error:[/red] {escape(message)}", soft_wrap=True)

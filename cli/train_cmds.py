@@ -11,6 +11,7 @@ from hacaudit_cli.terminal import (
     EXIT_FAULT,
     EXIT_INTERRUPTED,
     err,
+    eval_line,
     exit_codes,
     out,
     progress,
@@ -136,9 +137,7 @@ def _say_how_it_ended(outcome, folder: Path, tensorboard: Path | None) -> None:
             out.print(f"log:        {outcome.train_log}")
         raise typer.Exit(EXIT_FAULT if outcome.fault else EXIT_INTERRUPTED)
     result = outcome.final_eval
-    out.print(f"evaluation: mean return {result.mean_return:.2f} ± {result.std_return:.2f} over "
-              f"{result.episodes} episodes, goal reach {result.mean_reach_rate:.1%}, "
-              f"{'solved' if result.solved else 'not solved'}")
+    out.print(f"evaluation: {eval_line(result)}")
     if outcome.train_log:
         out.print(f"log:        {outcome.train_log}")
     out.print(f"checkpoint: {outcome.checkpoint}")

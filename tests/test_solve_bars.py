@@ -98,3 +98,10 @@ def test_training_stops_only_when_the_nontrivial_bar_is_met_too():
         assert evaluate_during_training(agent, env, c, p, sink) is solved
         assert (p.stop_reason == "solved") is solved
         assert all(e.nontrivial_reach_rate == rate for e in sink.events)
+
+
+def test_the_commands_say_how_often_goals_not_satisfied_at_proposal_were_reached():
+    from hacaudit_cli.terminal import eval_line
+
+    assert "(75.0% of the 20 goals not satisfied at proposal)" in eval_line(result())
+    assert "not satisfied" not in eval_line(result(nontrivial_goals=0, nontrivial_reached=0))  # an older log
