@@ -105,3 +105,23 @@ def test_the_commands_say_how_often_goals_not_satisfied_at_proposal_were_reached
 
     assert "(75.0% of the 20 goals not satisfied at proposal)" in eval_line(result())
     assert "not satisfied" not in eval_line(result(nontrivial_goals=0, nontrivial_reached=0))  # an older log
+
+
+def test_tensorboard_shows_the_reach_of_goals_not_satisfied_at_proposal(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from hacaudit.sinks.tensorboard import TensorBoardSink
+
+    for name, ev in (("new", result(train_steps=500)), ("old", result(nontrivial_goals=0, nontrivial_reached=0))):
+        sink = TensorBoardSink(tmp_path / name)
+        sink.emit(ev)
+        sink.close()
+        acc = EventAccumulator(str(tmp_path / name))
+        acc.Reload()
+        tags = set(acc.Tags()["scalars"])
+        assert "eval/reach_rate" in tags
+        if name == "new":
+            [point] = acc.Scalars("eval/nontrivial_reach_rate")
+            assert (point.step, point.value) == (500, 0.75)
+        else:  # a log that does not count them has no such curve (not a curve at 0)
+            assert "eval/nontrivial_reach_rate" not in tags

@@ -85,6 +85,8 @@ class TensorBoardSink:
             w.add_scalar("eval/mean_return", event.mean_return, s)
             w.add_scalar("eval/std_return", event.std_return, s)
             w.add_scalar("eval/reach_rate", event.mean_reach_rate, s)
+            if event.nontrivial_goals:  # goals not satisfied at proposal (schema 1.3)
+                w.add_scalar("eval/nontrivial_reach_rate", event.nontrivial_reach_rate, s)
             w.add_scalar("eval/episodes", event.episodes, s)
 
     def close(self) -> None:
