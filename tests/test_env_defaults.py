@@ -49,6 +49,9 @@ def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():
     want = lunar_lander.DEFAULTS
     assert cfg.env == LUNAR_LANDER
     assert cfg.hac.H == want["hac"]["H"] and cfg.hac.teacher_prob == want["hac"]["teacher_prob"]
+    # solved only when the goals that ask for a move are reached too
+    assert cfg.eval.min_nontrivial_reach_rate == want["eval"]["min_nontrivial_reach_rate"] > 0
+    assert TrainConfig().eval.min_nontrivial_reach_rate == 0
     plain = to_dict(TrainConfig(env=LUNAR_LANDER))
     got = to_dict(cfg)
     changed = {k for k in got if got[k] != plain[k]}

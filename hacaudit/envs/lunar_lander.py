@@ -52,6 +52,11 @@ LUNAR_LANDER = EnvSpec(
 #   (40 steps ahead: reach 0% in training); the teacher then acts for 8-10 steps.
 # - min_reach_rate 0.85: the bar (the paper's agent: 74% mean; its shipped
 #   checkpoint on LunarLander-v3: 61%).
+# - min_nontrivial_reach_rate 0.85: most goals here hold when proposed (the state 10
+#   steps ahead is often within the thresholds), so a reach rate of 85% was met by agents
+#   that missed 2 in 5 of the goals that ask for a move. With the bar, those seeds train
+#   on (seed 2: 5,406 env steps instead of 4,999) and the others stop where they did;
+#   goal 2 of a plan then comes true 69% of the time instead of 15% on seed 2 (docs/ablation.md).
 DEFAULTS = {
     "max_env_steps": 1_000_000,
     "hac": {
@@ -65,7 +70,7 @@ DEFAULTS = {
         "top": {"bc_weight": 5.0, "hidden": [256, 256]},
         "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
     },
-    "eval": {"min_reach_rate": 0.85},
+    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85},
 }
 
 # The paper's setting (Appendix B and its code): H = 40 and no cloning of the teacher at
