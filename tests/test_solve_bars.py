@@ -125,3 +125,19 @@ def test_tensorboard_shows_the_reach_of_goals_not_satisfied_at_proposal(tmp_path
             assert (point.step, point.value) == (500, 0.75)
         else:  # a log that does not count them has no such curve (not a curve at 0)
             assert "eval/nontrivial_reach_rate" not in tags
+
+
+def test_the_results_page_says_which_runs_had_the_bar():
+    import json
+    from types import SimpleNamespace
+
+    from hacaudit.audit.results import _nontrivial_bar
+
+    def run(algo, bar=None):
+        cfg = {"eval": {} if bar is None else {"min_nontrivial_reach_rate": bar}}
+        return SimpleNamespace(algorithm=algo, config_json=json.dumps(cfg))
+
+    assert _nontrivial_bar([run("hac"), run("hac-general", 0.0)]) == ""  # logs without the key: no bar
+    said = _nontrivial_bar([run("hac"), run("hac-general-teacher+bc", 0.85), run("hac-general-teacher+bc", 0.85)])
+    assert said == (" Runs of hac-general-teacher+bc were solved only when 85% of their goals not satisfied "
+                    "at proposal were reached too.")

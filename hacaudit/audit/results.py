@@ -124,6 +124,18 @@ def _reach_bar(runs: Sequence[RunSummary]) -> str:
     return " / ".join(f"{b:.0%}" for b in bars)
 
 
+def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
+    """The runs' bar on goals not satisfied at proposal (``eval.min_nontrivial_reach_rate``),
+    said for the algorithms whose runs set one; empty when none did."""
+    by_bar: dict[float, list[str]] = {}
+    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
+        bar = json.loads(r.config_json).get("eval", {}).get("min_nontrivial_reach_rate", 0.0)
+        if bar > 0 and r.algorithm not in by_bar.setdefault(bar, []):
+            by_bar[bar].append(r.algorithm)
+    return "".join(f" Runs of {', '.join(algos)} were solved only when {bar:.0%} of their goals not "
+                   "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()) if algos)
+
+
 def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
     """The results page: per env, the comparison table, the figure, the per-run table."""
     by_env: dict[str, list[RunSummary]] = {}
@@ -162,7 +174,8 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         algos = sorted({r.algorithm for r in runs}, key=_order)
         threshold = runs[0].solved_return
         out += ["", f"## {env_id}", "",
-                f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}. "
+                f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
+                f"{_nontrivial_bar(runs)} "
                 + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
                    else "Budgets differ by algorithm (their column)."),
                 ""]
