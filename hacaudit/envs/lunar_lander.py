@@ -20,10 +20,11 @@ LUNAR_LANDER = EnvSpec(
     goal_low=(-1.0, -0.2, -2.0, -2.0, -1.5, -2.0, 0.0, 0.0),
     goal_high=(1.0, 1.6, 2.0, 1.0, 1.5, 2.0, 1.0, 1.0),
     thresholds=(0.2, 0.1, 0.2, 0.1, 0.3, 0.5, 1.0, 1.0),
-    # Desired rewards for goals of H = 10 steps (DEFAULTS below): the teacher's windows
-    # collect -19..+36 (5-95%: -14..+36), a crash about -100 and a landing +100, so goals
-    # ask for -200..+100. The paper's [-1000, 200] (for H = 40) left the top level asking
-    # for up to +200 in 10 steps, and 27% of its goals missed on the reward alone.
+    # Desired rewards, measured for goals of H = 10 steps: the teacher's windows collect
+    # -19..+36 (5-95%: -14..+36), a crash about -100 and a landing +100, so goals ask for
+    # -200..+100. The paper's [-1000, 200] (for H = 40) left the top level asking for up to
+    # +200 in 10 steps, and 27% of its goals missed on the reward alone. Kept for the
+    # defaults' H = 20, with which all 5 seeds solved (docs/ablation.md).
     reward_low=-200.0,
     reward_high=100.0,
     reward_scale=0.01,
@@ -48,19 +49,22 @@ LUNAR_LANDER = EnvSpec(
 #   Q term pulled the goals' desired reward well above what 10 steps collect.
 # - 2x256 networks (the paper's size): with 2x64 the goals' y and vy were too coarse
 #   for 85% reach on some seeds.
-# - H = 10, not the paper's 40: goals 10 steps ahead are predicted within the thresholds
-#   (40 steps ahead: reach 0% in training); the teacher then acts for 8-10 steps.
+# - H = 20, not the paper's 40: at 40 the cloned agent reached no goal in training. At 10
+#   most goals held when proposed (the lander moves less than a threshold in 10 steps) and
+#   plans broke after their first goal or two; at 20, with the bar below, goal 2 of a plan
+#   came true 84% of the time (IQM of 5 seeds; 68% at H = 10) and plans held for 19 steps
+#   (4 at H = 10), each seed solving within 115,376 env steps (docs/ablation.md).
 # - min_reach_rate 0.85: the issue's bar (the paper's agent: 74% mean; its shipped
 #   checkpoint on LunarLander-v3: 61%).
-# - min_nontrivial_reach_rate 0.85: most goals here hold when proposed (the state 10
-#   steps ahead is often within the thresholds), so a reach rate of 85% was met by agents
-#   that missed 2 in 5 of the goals that ask for a move. With the bar, those seeds train
-#   on (seed 2: 5,406 env steps instead of 4,999) and the others stop where they did;
-#   goal 2 of a plan then comes true 69% of the time instead of 15% on seed 2 (docs/ablation.md).
+# - min_nontrivial_reach_rate 0.85: many goals here hold when proposed, so a reach rate of
+#   85% was met by agents that missed up to 2 in 5 of the goals that ask for a move, and
+#   training stopped there. With the bar such seeds train on: at H = 20, 4 of 5 seeds
+#   without it stopped near 10,000 env steps with goal 2 of a plan coming true 28-37% of
+#   the time; with it, they trained on to 11,062-115,376 steps and 59-95%.
 DEFAULTS = {
     "max_env_steps": 1_000_000,
     "hac": {
-        "H": 10,
+        "H": 20,
         "teacher_prob": 0.5,
         "subgoal_penalty": -10.0,
         "top_updates_per_goal": 2.0,
