@@ -310,7 +310,7 @@ def config_for_env(spec: EnvSpec) -> TrainConfig:
 
     >>> from hacaudit.envs.lunar_lander import LUNAR_LANDER
     >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR) == TrainConfig()
-    (10, True)
+    (20, True)
     """
     base = to_dict(TrainConfig())
     base["env"] = to_dict(spec)
