@@ -50,7 +50,7 @@ LUNAR_LANDER = EnvSpec(
 # - 2x256 networks (the paper's size): with 2x64 the goals' y and vy were too coarse
 #   for 85% reach on some seeds.
 # - H = 20, not the paper's 40: at 40 the cloned agent reached no goal in training. At 10
-#   most goals held when proposed (the lander moves less than a threshold in 10 steps) and
+#   most goals held when proposed (the lander often moves less than a threshold in 10 steps) and
 #   plans broke after their first goal or two; at 20, with the bar below, goal 2 of a plan
 #   came true 84% of the time (IQM of 5 seeds; 68% at H = 10) and plans held for 19 steps
 #   (4 at H = 10), each seed solving within 115,376 env steps (docs/ablation.md).
