@@ -5,6 +5,7 @@ final evaluation, and print return, reach and the explanation figures side by si
         --variant base= --variant smooth100=hac.top.smooth_weight=100 --out runs/ablation
 
 Each variant is a name and its ``--set`` settings (comma-separated; empty: the defaults).
+The table gives each variant's IQM over the seeds; a line per run follows it.
 Runs go to OUT/<variant>-s<seed>; a run whose eval.mcap and probe log exist is not
 trained again, so an interrupted ablation goes on where it stopped (a killed training
 is resumed with ``hacaudit train --resume``). One run at a time, one torch thread.
@@ -67,6 +68,21 @@ def row(name: str, folders: list[Path]) -> list[str]:
             pct("goal_moved")]
 
 
+def per_run(name: str, folder: Path) -> str:
+    """One run's line: how it stopped, and its explanation figures (the cells of ``row``)."""
+    from hacaudit.audit.runs import summarize_run
+
+    e, x = summarize_run(folder).ended, explanation_of(folder / "eval.mcap")
+
+    def pct(v):
+        return "—" if v is None else f"{v:.1%}"
+    stop = f"{e.reason} at {e.step:,} env steps, {e.wall_s:.0f} s" if e is not None else "no end recorded"
+    horizon = "—" if x.horizon_median is None else f"{x.horizon_median:.0f}"
+    return (f"{name} ({stop}): non-trivial reach {pct(x.nontrivial_reach)}, not trivial {pct(x.not_trivial)}, "
+            f"goal 2 {pct(x.reliability_k2)}, goal 3 {pct(x.reliability_k3)}, horizon {horizon}, "
+            f"first goal moved {pct(x.goal_moved)}")
+
+
 def solved(folders: list[Path]) -> str:
     """How many runs solved, and the range of env steps and training seconds they took."""
     from hacaudit.audit.runs import summarize_run
@@ -89,12 +105,13 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
-    rows = []
+    rows, runs = [], []
     for spec in args.variant:
         name, _, sets = spec.partition("=")
         settings = [s for s in sets.split(",") if s]
         folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps) for seed in seeds]
         rows.append(row(name, folders))
+        runs += [per_run(f.name, f) for f in folders]
         print(f"done: {name}", file=sys.stderr)
     head = ["variant", "seeds", "solved", "eval return", "reach %", "non-trivial reach %", "goals not trivial %",
             "reliability k=2 %", "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
@@ -103,6 +120,9 @@ def main() -> None:
     print("|" + "---|" * len(head))
     for r in rows:
         print("| " + " | ".join(r) + " |")
+    print("\nPer run:")
+    for line in runs:
+        print(f"- {line}")
 
 
 if __name__ == "__main__":

@@ -117,8 +117,8 @@ class _Episode:
         agent, events = self.agent, self.events
         obs, _ = self.env.reset(seed=self.cfg.eval.seed_offset + ep)
         state = np.asarray(obs, dtype=np.float64)
-        self.ep_ret, self.t, goals, reached_n = 0.0, 0, 0, 0
-        self.nontrivial = self.nontrivial_reached = 0
+        self.ep_ret, self.t, reached_n = 0.0, 0, 0
+        self.goals = self.nontrivial = self.nontrivial_reached = 0
         self.terminated = self.truncated = False
         dims, thr = agent.goal.dims, agent.goal.thresholds
         while not (self.terminated or self.truncated):
@@ -126,23 +126,22 @@ class _Episode:
             # the report's goal lead: not satisfied at proposal
             nontrivial = len(dims) > 0 and goal_distance(goal.state, state[dims], thr) >= 1.0
             if events is not None:
-                events.emit(GoalProposed(step=self.t_global, episode=ep, goal_index=goals, level=1, state=state,
+                events.emit(GoalProposed(step=self.t_global, episode=ep, goal_index=self.goals, level=1, state=state,
                                          goal_state=goal.state, goal_reward=goal.reward,
                                          proposer=Actor.AGENT, subgoal_test=False))
-            state, reached = self._window(ep, state, goal, goals)
-            goals += 1
+            state, reached = self._window(ep, state, goal, self.goals)
+            self.goals += 1
             reached_n += int(reached)
             self.nontrivial += int(nontrivial)
             self.nontrivial_reached += int(nontrivial and reached)
-        self.goals = goals
         t = self.t
         if events is not None:
             events.emit(EpisodeSummary(step=self.t_global, episode=ep, mode=Mode.EVAL, episode_return=self.ep_ret,
-                                       length=t, goals=goals, goals_reached=reached_n, agent_steps=t,
+                                       length=t, goals=self.goals, goals_reached=reached_n, agent_steps=t,
                                        teacher_steps=0, random_steps=0, terminated=bool(self.terminated),
                                        truncated=bool(self.truncated)))
             events.release()
-        return self.ep_ret, reached_n / max(goals, 1)
+        return self.ep_ret, reached_n / max(self.goals, 1)
 
     def _window(self, ep: int, state: np.ndarray, goal, goal_index: int) -> tuple[np.ndarray, bool]:
         """At most H steps of the bottom level towards ``goal``; the state reached and whether it was."""

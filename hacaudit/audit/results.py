@@ -133,7 +133,7 @@ def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
         if bar > 0 and r.algorithm not in by_bar.setdefault(bar, []):
             by_bar[bar].append(r.algorithm)
     return "".join(f" Runs of {', '.join(algos)} were solved only when {bar:.0%} of their goals not "
-                   "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()) if algos)
+                   "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()))
 
 
 def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
