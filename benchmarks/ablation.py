@@ -9,6 +9,13 @@ The table gives each variant's IQM over the seeds; a line per run follows it.
 Runs go to OUT/<variant>-s<seed>; a run whose eval.mcap and probe log exist is not
 trained again, so an interrupted ablation goes on where it stopped (a killed training
 is resumed with ``hacaudit train --resume``). One run at a time, one torch thread.
+
+A run stops at its first evaluation that clears the solved bars, and eval.mcap is that
+evaluation's episodes again: a figure that a bar selected on (non-trivial reach, plan
+reliability) is at least the bar there by construction. ``--held-out N`` evaluates each
+checkpoint on N more episodes with env seeds 2**31 + i, which neither training nor its
+evaluations ever used (OUT/<run>/held_out.mcap), and the table's explanation figures
+then come from those episodes; the per-run lines give both.
 """
 
 from __future__ import annotations
@@ -22,12 +29,15 @@ from hacaudit.audit.runs import explanation_of
 from hacaudit.audit.seeds import iqm_interval
 from hacaudit.recording import LogReader
 
+HELD_OUT_SEEDS = 2**31  #: hacaudit.runs.HELD_OUT_SEEDS (not imported: that loads torch)
+HELD_OUT_LOG = "held_out.mcap"
+
 
 def hacaudit(*args: str) -> None:
     subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], check=True, stdout=subprocess.DEVNULL)
 
 
-def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | None) -> Path:
+def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | None, held_out: int) -> Path:
     folder = out
     if not (folder / "eval.mcap").exists():
         if (folder / "resume.pt").exists():
@@ -38,6 +48,9 @@ def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | No
             if steps:
                 args += ["--steps", str(steps)]
             hacaudit(*args)
+    if held_out and not (folder / HELD_OUT_LOG).exists():
+        hacaudit("eval", str(folder / "checkpoint.pt"), "--episodes", str(held_out), "--seed-offset",
+                 str(HELD_OUT_SEEDS), "--out", str(folder / HELD_OUT_LOG), "--quiet")
     probe = folder / "eval.probe.mcap"
     if not probe.exists():
         hacaudit("probe", str(folder / "checkpoint.pt"), str(folder / "eval.mcap"), "--samples", "200",
@@ -45,15 +58,27 @@ def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | No
     return folder
 
 
-def row(name: str, folders: list[Path]) -> list[str]:
+def explained(folder: Path, held_out: bool):
+    """A run's explanation figures: of its held-out episodes, else of eval.mcap (its
+    sensitivity always from eval.mcap's probes)."""
+    x = explanation_of(folder / "eval.mcap")
+    if not held_out:
+        return x
+    import dataclasses
+
+    return dataclasses.replace(explanation_of(folder / HELD_OUT_LOG), goal_moved=x.goal_moved)
+
+
+def row(name: str, folders: list[Path], held_out: bool) -> list[str]:
     from hacaudit.events import EvalResult
 
     returns, reach, ex = [], [], []
     for f in folders:
-        res = [e for e in LogReader(f / "eval.mcap").events(EvalResult) if isinstance(e, EvalResult)][-1]
+        log = f / (HELD_OUT_LOG if held_out else "eval.mcap")
+        res = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)][-1]
         returns.append(res.mean_return)
         reach.append(res.mean_reach_rate * 100)
-        ex.append(explanation_of(f / "eval.mcap"))
+        ex.append(explained(f, held_out))
 
     def iqm(vals, fmt=".1f"):
         vals = [v for v in vals if v is not None]
@@ -68,19 +93,26 @@ def row(name: str, folders: list[Path]) -> list[str]:
             pct("goal_moved")]
 
 
-def per_run(name: str, folder: Path) -> str:
-    """One run's line: how it stopped, and its explanation figures (the cells of ``row``)."""
+def per_run(name: str, folder: Path, held_out: bool) -> str:
+    """One run's line: how it stopped, and its explanation figures (the cells of ``row``),
+    those of its held-out episodes after them."""
     from hacaudit.audit.runs import summarize_run
 
-    e, x = summarize_run(folder).ended, explanation_of(folder / "eval.mcap")
+    e = summarize_run(folder).ended
 
     def pct(v):
         return "—" if v is None else f"{v:.1%}"
+
+    def figures(x) -> str:
+        horizon = "—" if x.horizon_median is None else f"{x.horizon_median:.0f}"
+        return (f"non-trivial reach {pct(x.nontrivial_reach)}, not trivial {pct(x.not_trivial)}, "
+                f"goal 2 {pct(x.reliability_k2)}, goal 3 {pct(x.reliability_k3)}, horizon {horizon}")
     stop = f"{e.reason} at {e.step:,} env steps, {e.wall_s:.0f} s" if e is not None else "no end recorded"
-    horizon = "—" if x.horizon_median is None else f"{x.horizon_median:.0f}"
-    return (f"{name} ({stop}): non-trivial reach {pct(x.nontrivial_reach)}, not trivial {pct(x.not_trivial)}, "
-            f"goal 2 {pct(x.reliability_k2)}, goal 3 {pct(x.reliability_k3)}, horizon {horizon}, "
-            f"first goal moved {pct(x.goal_moved)}")
+    x = explanation_of(folder / "eval.mcap")
+    line = f"{name} ({stop}): {figures(x)}, first goal moved {pct(x.goal_moved)}"
+    if held_out:
+        line += f"; held out: {figures(explanation_of(folder / HELD_OUT_LOG))}"
+    return line
 
 
 def solved(folders: list[Path]) -> str:
@@ -103,19 +135,25 @@ def main() -> None:
     ap.add_argument("--variant", action="append", required=True, help="NAME=key=value,key=value")
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
+    ap.add_argument("--held-out", type=int, default=0, metavar="N",
+                    help="evaluate each checkpoint on N episodes of held-out seeds; the table gives those")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     rows, runs = [], []
     for spec in args.variant:
         name, _, sets = spec.partition("=")
         settings = [s for s in sets.split(",") if s]
-        folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps) for seed in seeds]
-        rows.append(row(name, folders))
-        runs += [per_run(f.name, f) for f in folders]
+        folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps, args.held_out)
+                   for seed in seeds]
+        rows.append(row(name, folders, bool(args.held_out)))
+        runs += [per_run(f.name, f, bool(args.held_out)) for f in folders]
         print(f"done: {name}", file=sys.stderr)
     head = ["variant", "seeds", "solved", "eval return", "reach %", "non-trivial reach %", "goals not trivial %",
             "reliability k=2 %", "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
-    print(f"{args.env}; IQM [95% stratified bootstrap] over seeds {args.seeds}")
+    episodes = (f"held-out episodes ({args.held_out} per run, env seeds 2**31 + i)" if args.held_out
+                else "eval.mcap (the episodes of the evaluation that stopped each run)")
+    print(f"{args.env}; IQM [95% stratified bootstrap] over seeds {args.seeds}; return, reach and "
+          f"explanation figures of {episodes}")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:

@@ -22,13 +22,18 @@ out = Console(highlight=False)
 
 def eval_line(result) -> str:
     """One evaluation (an EvalResult) in words: return, goal reach (and of the goals not
-    satisfied at proposal, where the log counts them), solved or not."""
-    hard = ""
+    satisfied at proposal, where the log counts them), plan goals 2 and 3 realised (where
+    the evaluation made plans), solved or not."""
+    hard = plans = ""
     if result.nontrivial_goals:
         hard = (f" ({result.nontrivial_reach_rate:.1%} of the {result.nontrivial_goals:,} goals not "
                 f"satisfied at proposal)")
+    came = [f"{k} {result.reliability(k):.1%} (n = {result.plan_goals_evaluated[k - 1]:,})"
+            for k in (2, 3) if len(result.plan_goals_evaluated) >= k and result.plan_goals_evaluated[k - 1]]
+    if came:
+        plans = f", plan goal {', goal '.join(came)} realised"
     return (f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} episodes, "
-            f"goal reach {result.mean_reach_rate:.1%}{hard}, {'solved' if result.solved else 'not solved'}")
+            f"goal reach {result.mean_reach_rate:.1%}{hard}{plans}, {'solved' if result.solved else 'not solved'}")
 
 
 def fail(message: str, code: int) -> None:

@@ -197,12 +197,24 @@ class EvalConfig:
     state they were proposed from), at least this share was reached, pooled over its
     episodes (an evaluation with no such goal fails a bar above 0): a reach rate made of
     goals that hold before the agent acts explains nothing either. 0: not asked."""
+    min_reliability_k2: float = 0.0
+    """And only if goal 2 of its plans came true at least this often (the report's plan
+    reliability at k = 2: in order and in time, pooled over its episodes; an evaluation
+    with no goal 2 evaluated fails a bar above 0): a plan that breaks after its first
+    goal forecasts nothing. Above 0, evaluations make a plan at every step. 0: not asked."""
+    min_reliability_k3: float = 0.0
+    """The same bar on goal 3 of the plans. 0: not asked."""
     seed_offset: int = 1_000_000
     """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
 
+    @property
+    def plan_positions(self) -> int:
+        """Plan goals an evaluation must count for these bars (0: it need make no plans)."""
+        return 3 if self.min_reliability_k3 > 0 else 2 if self.min_reliability_k2 > 0 else 0
+
     def __post_init__(self) -> None:
         _positive(self, "every_episodes", "screen_episodes", "episodes")
-        for name in ("min_reach_rate", "min_nontrivial_reach_rate"):
+        for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_reliability_k2", "min_reliability_k3"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"eval.{name} must be in [0, 1], not {getattr(self, name)}")
 

@@ -27,7 +27,7 @@ import numpy as np
 
 #: Version of the event vocabulary and of ``schemas/hacaudit.proto``. A reader
 #: refuses logs whose major version it does not know.
-SCHEMA_VERSION = "1.3"
+SCHEMA_VERSION = "1.4"
 
 
 class Actor(enum.IntEnum):
@@ -233,11 +233,24 @@ class EvalResult:
     #: satisfied at proposal (the report's goal lead >= 1; schema 1.3)
     nontrivial_goals: int = 0
     nontrivial_reached: int = 0  #: of those, goals reached (schema 1.3)
+    #: plan goals 1, 2, ... of the plans made at each step that count for reliability, by
+    #: position (the report's rule: the goal's window fits in the episode or it
+    #: terminated); empty when the evaluation made no plans (schema 1.4)
+    plan_goals_evaluated: tuple[int, ...] = ()
+    #: of those, goals realised in order and in time (schema 1.4)
+    plan_goals_realised: tuple[int, ...] = ()
 
     @property
     def nontrivial_reach_rate(self) -> float:
         """Reached / goals not satisfied at proposal, pooled over the episodes (NaN: none)."""
         return self.nontrivial_reached / self.nontrivial_goals if self.nontrivial_goals else math.nan
+
+    def reliability(self, k: int) -> float:
+        """Plan goal ``k`` (1-based) realised / evaluated, pooled over the episodes, as
+        ``hacaudit report`` gives it (NaN: no plans made, or no goal ``k`` evaluated)."""
+        if not 1 <= k <= len(self.plan_goals_evaluated) or not self.plan_goals_evaluated[k - 1]:
+            return math.nan
+        return self.plan_goals_realised[k - 1] / self.plan_goals_evaluated[k - 1]
 
 
 @dataclass(frozen=True, slots=True)

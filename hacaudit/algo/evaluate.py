@@ -12,6 +12,7 @@ import numpy as np
 
 from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.envs.goals import goal_distance, goal_reached, reward_met
+from hacaudit.envs.plan_goals import plan_goals_evaluated, plan_goals_in_order, reliability_counts
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -38,14 +39,20 @@ def evaluate(
     """Run ``episodes`` deterministic episodes; with a sink, record every step (and plans).
 
     With ``stop_below``, stop after the first episode whose return is below it
-    (a cheap screen: the result then covers fewer episodes).
+    (a cheap screen: the result then covers fewer episodes). The agent plans from every
+    step when ``plans`` is set (with a sink) or the plan-reliability bars of ``cfg.eval``
+    ask for it; the result then counts its plan goals by position.
     """
     returns, reach_rates = [], []
     goals = nontrivial = nontrivial_reached = 0
+    plans = plans and sink is not None
+    positions = cfg.plan.max_goals if plans or cfg.eval.plan_positions else 0
+    evaluated = np.zeros(positions, dtype=np.int64)
+    realised = np.zeros(positions, dtype=np.int64)
     # An episode's events are held until it ends, so that its plans (one per step)
     # can be made in one batch and slotted in before their steps. The log is
     # flushed at each episode end anyway: a crash loses at most this episode.
-    episode = _Episode(agent, env, cfg, _EpisodeBuffer(agent, cfg, sink, plans) if sink is not None else None)
+    episode = _Episode(agent, env, cfg, None if sink is None else _EpisodeBuffer(sink, plans), positions)
     for ep in range(episodes):
         ep_ret, reach_rate = episode.run(ep)
         returns.append(ep_ret)
@@ -53,6 +60,8 @@ def evaluate(
         goals += episode.goals
         nontrivial += episode.nontrivial
         nontrivial_reached += episode.nontrivial_reached
+        evaluated += episode.plan_evaluated
+        realised += episode.plan_realised
         if stop_below is not None and ep_ret < stop_below:
             break
     rets = np.array(returns)
@@ -68,15 +77,23 @@ def evaluate(
         goals=goals,
         nontrivial_goals=nontrivial,
         nontrivial_reached=nontrivial_reached,
+        plan_goals_evaluated=tuple(int(n) for n in evaluated),
+        plan_goals_realised=tuple(int(n) for n in realised),
     )
 
 
 def passes(result: EvalResult, solved_return: float, bars: EvalConfig) -> bool:
-    """Whether an evaluation solves the env: its mean return, its goal reach rate and the
-    reach rate of its goals not satisfied at proposal are high enough (``bars``)."""
-    nontrivial_ok = (bars.min_nontrivial_reach_rate <= 0
-                     or result.nontrivial_reach_rate >= bars.min_nontrivial_reach_rate)  # NaN: False
-    return result.mean_return >= solved_return and result.mean_reach_rate >= bars.min_reach_rate and nontrivial_ok
+    """Whether an evaluation solves the env (``bars``): its mean return, its goal reach rate,
+    the reach rate of its goals not satisfied at proposal and the reliability of its plans
+    at goals 2 and 3 are high enough. A bar above 0 on a figure the evaluation could not
+    measure (NaN: no such goal) fails."""
+    def clears(value: float, bar: float) -> bool:
+        return bar <= 0 or value >= bar  # NaN >= bar is False
+
+    return (result.mean_return >= solved_return and result.mean_reach_rate >= bars.min_reach_rate
+            and clears(result.nontrivial_reach_rate, bars.min_nontrivial_reach_rate)
+            and clears(result.reliability(2), bars.min_reliability_k2)
+            and clears(result.reliability(3), bars.min_reliability_k3))
 
 
 def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: EventSink) -> bool:
@@ -105,12 +122,20 @@ def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: 
 
 
 class _Episode:
-    """One deterministic episode at a time; ``t_global`` counts env steps across them."""
+    """One deterministic episode at a time; ``t_global`` counts env steps across them.
 
-    def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None):
-        self.agent, self.env, self.cfg, self.events = agent, env, cfg, events
+    With ``positions`` > 0 the agent plans from every step of the episode (one batch at
+    its end), and ``plan_evaluated`` / ``plan_realised`` count its plan goals 1 ..
+    ``positions`` by the report's reliability rule (:func:`reliability_counts`).
+    """
+
+    def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None, positions: int = 0):
+        self.agent, self.env, self.cfg, self.events, self.positions = agent, env, cfg, events, positions
         self.t_global = 0
         self.goals = self.nontrivial = self.nontrivial_reached = 0  # of the last episode
+        self.plan_evaluated = self.plan_realised = np.zeros(positions, dtype=np.int64)
+        self.states: list[np.ndarray] = []  # s_0 .. s_T of the last episode (when planning)
+        self.rewards: list[float] = []
 
     def run(self, ep: int) -> tuple[float, float]:
         """Play episode ``ep``; its return and its goal reach rate."""
@@ -120,6 +145,7 @@ class _Episode:
         self.ep_ret, self.t, reached_n = 0.0, 0, 0
         self.goals = self.nontrivial = self.nontrivial_reached = 0
         self.terminated = self.truncated = False
+        self.states, self.rewards = [state], []
         dims, thr = agent.goal.dims, agent.goal.thresholds
         while not (self.terminated or self.truncated):
             goal = agent.propose(state)
@@ -135,13 +161,35 @@ class _Episode:
             self.nontrivial += int(nontrivial)
             self.nontrivial_reached += int(nontrivial and reached)
         t = self.t
+        made = self._plans()
         if events is not None:
             events.emit(EpisodeSummary(step=self.t_global, episode=ep, mode=Mode.EVAL, episode_return=self.ep_ret,
                                        length=t, goals=self.goals, goals_reached=reached_n, agent_steps=t,
                                        teacher_steps=0, random_steps=0, terminated=bool(self.terminated),
                                        truncated=bool(self.truncated)))
-            events.release()
+            events.release(made)
         return self.ep_ret, reached_n / max(self.goals, 1)
+
+    def _plans(self) -> list:
+        """The plan from each step's state (none without ``positions``), and their counts."""
+        if not self.positions:
+            return []
+        cfg, goal = self.cfg, self.agent.goal
+        T = len(self.rewards)
+        made = self.agent.plan_batch(np.array(self.states[:T]), cfg.plan.max_goals,
+                                     cfg.plan.stop_when_stable) if T else []
+        lengths = np.array([len(p.goal_states) for p in made], dtype=np.int64)
+        n, d = int(lengths.max()) if T else 0, len(goal.dims)
+        G, R = np.full((T, n, d), np.nan), np.full((T, n), np.nan)
+        for i, p in enumerate(made):
+            G[i, :lengths[i]], R[i, :lengths[i]] = p.goal_states, p.goal_rewards
+        states = np.array(self.states)[:, goal.dims]
+        cum = np.concatenate([[0.0], np.cumsum(self.rewards)])
+        times = np.arange(T)
+        tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, cfg.hac.H, goal.thresholds)
+        evaluated = plan_goals_evaluated(times, lengths, n, cfg.hac.H, T, bool(self.terminated))
+        self.plan_evaluated, self.plan_realised = reliability_counts(tau, evaluated, self.positions)
+        return made
 
     def _window(self, ep: int, state: np.ndarray, goal, goal_index: int) -> tuple[np.ndarray, bool]:
         """At most H steps of the bottom level towards ``goal``; the state reached and whether it was."""
@@ -162,6 +210,9 @@ class _Episode:
                                     actor=Actor.AGENT, goal_index=goal_index, goal_state=goal.state,
                                     goal_reward=goal.reward))
             state = nxt
+            if self.positions:
+                self.states.append(state)
+                self.rewards.append(r)
             collected += r
             self.ep_ret += r
             self.t += 1
@@ -182,12 +233,12 @@ class _Episode:
 
 
 class _EpisodeBuffer:
-    """Holds one episode's events; on release, makes its plans in one batch and emits all in order."""
+    """Holds one episode's events; on release, slots its plans in before their steps and
+    emits all in order."""
 
-    def __init__(self, agent, cfg: TrainConfig, sink: EventSink | None, plans: bool):
-        self.agent, self.cfg, self.sink, self.plans = agent, cfg, sink, plans
+    def __init__(self, sink: EventSink, plans: bool):
+        self.sink, self.plans = sink, plans
         self.events: list = []  # events, and (step, episode, state) tuples where a plan goes
-        self.plan_states: list[np.ndarray] = []
 
     def emit(self, event) -> None:
         self.events.append(event)
@@ -195,13 +246,11 @@ class _EpisodeBuffer:
     def plan_here(self, step: int, episode: int, state: np.ndarray) -> None:
         if self.plans:
             self.events.append((step, episode, state))
-            self.plan_states.append(state)
 
-    def release(self) -> None:
-        made = iter(())
-        if self.plan_states:
-            made = iter(self.agent.plan_batch(np.array(self.plan_states), self.cfg.plan.max_goals,
-                                              self.cfg.plan.stop_when_stable))
+    def release(self, made: list) -> None:
+        """Emit the held events, the plan made from each step's state (``made``, in step
+        order) where :meth:`plan_here` marked it."""
+        made = iter(made)
         for item in self.events:
             if isinstance(item, tuple):
                 step, episode, state = item
@@ -211,4 +260,3 @@ class _EpisodeBuffer:
                             end=pl.end)
             self.sink.emit(item)
         self.events.clear()
-        self.plan_states.clear()

@@ -21,12 +21,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+# The in-order chain and the outcome-free inclusion rule are shared with the evaluation's
+# solved bars, which may not import the audit: they live with the goal arithmetic.
+from hacaudit.envs.plan_goals import BLOCK_ELEMENTS, plan_goals_evaluated, plan_goals_in_order
+
 #: Plan-goal status codes of :func:`first_break`.
 HELD, CENSORED = 0, -1
-
-# Upper bound on the elements of one (plans, goals, dims, window) block, to keep the
-# per-episode working memory small (16 MB of float64).
-_BLOCK_ELEMENTS = 2_000_000
 
 
 def threshold_distance(a: np.ndarray, b: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
@@ -92,7 +92,7 @@ def plan_goals_realised(
     padded = np.concatenate([future, np.full((window, d), np.nan)], axis=0)
     windows = sliding_window_view(padded, window, axis=0)  # (T + 1, d, window)
     deadline = (np.arange(1, n + 1) + 1) * H  # (n,)
-    block = max(1, _BLOCK_ELEMENTS // (d * window))
+    block = max(1, BLOCK_ELEMENTS // (d * window))
     for lo in range(0, P, block):
         hi = min(P, lo + block)
         w = windows[plan_times[lo:hi]]  # (B, d, window)
@@ -109,80 +109,6 @@ def plan_goals_realised(
     realised &= in_plan
     evaluable = realised | (in_plan & (plan_times[:, None] + deadline[None, :] <= T))
     return realised, evaluable
-
-
-def plan_goals_in_order(
-    states: np.ndarray,
-    cum_rewards: np.ndarray,
-    plan_times: np.ndarray,
-    goal_states: np.ndarray,
-    goal_rewards: np.ndarray,
-    lengths: np.ndarray,
-    H: int,
-    thresholds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """When each plan goal came true **in order and in time**, for one episode.
-
-    **Definition.** Let ``tau_0 = i``, the episode time the plan was made. Goal ``k``
-    (1-based) comes true at the first time ``tau_k`` with ``tau_{k-1} < tau_k <=
-    i + (k + 1) * H`` at which ``s_{tau_k}`` is within the thresholds of the goal state
-    and the reward collected over ``(tau_{k-1}, tau_k]`` is at least the goal's minimum
-    reward (a NaN minimum sets no condition). A goal whose predecessor did not come
-    true does not come true. The earliest match is taken, which never hurts a later
-    goal: every later window starts after it. The *state-only* chain is the same
-    without the reward condition. Both chains share one pass over the states.
-
-    Whether a goal is *evaluated* is not decided here (see :func:`plan_goals_evaluated`):
-    this function says only what happened.
-
-    :param states: ``(T + 1, d)`` states ``s_0 .. s_T`` (goal dims).
-    :param cum_rewards: ``(T + 1,)`` reward collected up to each time (``cum[0] = 0``).
-    :param goal_rewards: ``(P, n)`` minimum reward of each plan goal.
-    :returns: ``(tau, tau_state)``, both ``(P, n)`` int64: ``tau_k`` (episode time) with
-        and without the reward condition, ``-1`` where the goal did not come true (or
-        lies past the plan's length).
-    """
-    states = np.asarray(states, dtype=np.float64)
-    times = np.asarray(plan_times, dtype=np.int64)
-    g = np.asarray(goal_states, dtype=np.float64)
-    P, n, d = g.shape
-    tau = np.full((P, n), -1, dtype=np.int64)
-    tau_s = tau.copy()
-    T = states.shape[0] - 1
-    window = min((n + 1) * H, T)
-    if P == 0 or n == 0 or window == 0:  # (an episode of 0 steps: nothing can come true)
-        return tau, tau_s
-    cum = np.asarray(cum_rewards, dtype=np.float64)
-    fut = np.concatenate([states[1:], np.full((window, d), np.nan)], axis=0)
-    win = sliding_window_view(fut, window, axis=0)  # win[i, :, j] = s_{i + 1 + j}
-    cfut = sliding_window_view(np.concatenate([cum[1:], np.full(window, np.nan)]), window)
-    lengths = np.asarray(lengths, dtype=np.int64)
-    need_all = np.asarray(goal_rewards, dtype=np.float64)
-    block = max(1, _BLOCK_ELEMENTS // (d * max(window, 1)))
-    for lo in range(0, P, block):
-        hi = min(P, lo + block)
-        t = times[lo:hi]
-        w, cw = win[t], cfut[t]
-        j = np.arange(window)
-        prev = np.stack([t, t])  # tau_{k-1} of the two chains: [0] state only, [1] reward met too
-        alive = np.ones((2, hi - lo), dtype=bool)
-        for k in range(int(lengths[lo:hi].max())):
-            if not alive.any():
-                break  # every chain of the block broke: the rest stays -1
-            span = min((k + 2) * H, window)
-            near = np.abs(w[:, 0, :span] - g[lo:hi, k, 0, None]) < thresholds[0]
-            for dim in range(1, d):
-                near &= np.abs(w[:, dim, :span] - g[lo:hi, k, dim, None]) < thresholds[dim]
-            need = need_all[lo:hi, k]
-            hit = near & (j[:span] > (prev - t - 1)[:, :, None])  # (2, B, span)
-            with np.errstate(invalid="ignore"):
-                hit[1] &= np.isnan(need)[:, None] | (cw[:, :span] - cum[prev[1]][:, None] >= need[:, None])
-            alive &= hit.any(axis=2) & (k < lengths[lo:hi])
-            first = t + 1 + hit.argmax(axis=2)
-            tau_s[lo:hi, k] = np.where(alive[0], first[0], -1)
-            tau[lo:hi, k] = np.where(alive[1], first[1], -1)
-            prev = np.where(alive, first, prev)
-    return tau, tau_s
 
 
 def plan_goals_in_order_many(episodes: list[tuple], H: int,
@@ -227,26 +153,6 @@ def plan_goals_in_order_many(episodes: list[tuple], H: int,
         out.append((np.where(a >= 0, a - o, -1), np.where(b >= 0, b - o, -1)))
         row += P
     return out
-
-
-def plan_goals_evaluated(
-    plan_times: np.ndarray, lengths: np.ndarray, n: int, H: int, T: int, terminated: bool
-) -> np.ndarray:
-    """Which plan goals count for reliability, whatever became of them.
-
-    Goal ``k`` of a plan made at ``i < T`` is evaluated when its window
-    ``(i, i + (k + 1) * H]`` fits in the episode (``i + (k + 1) * H <= T``), or when the
-    episode ended by termination (a goal the episode ended before has failed there).
-    A plan made at ``T`` (after the last step) explains no future and counts nowhere.
-    Nothing here looks at an outcome, so no figure can flatter by leaving failures out.
-
-    :returns: ``(P, n)`` bool.
-    """
-    times = np.asarray(plan_times, dtype=np.int64)[:, None]
-    k = np.arange(1, n + 1)[None, :]
-    in_plan = k <= np.asarray(lengths, dtype=np.int64)[:, None]
-    fits = (times + (k + 1) * H <= T) | bool(terminated)
-    return in_plan & fits & (times < T)
 
 
 def first_break(realised: np.ndarray, evaluable: np.ndarray, lengths: np.ndarray) -> np.ndarray:
