@@ -144,6 +144,20 @@ def test_a_killed_source_is_copied_up_to_its_last_whole_chunk(tmp_path):
         McapRecorder(tmp_path / "more.mcap", keep_from=(killed, readable + 1))
 
 
+def test_a_log_killed_anywhere_is_copied_with_every_message_a_reader_finds(tmp_path):
+    """Cut at 40 places, some of them between a whole chunk and the end of its message
+    indexes (where the copy once counted only the channels whose index was whole, and
+    refused to continue the log)."""
+    src = rewrite(TRAIN, tmp_path / "src.mcap", chunk_size=64 * 1024)
+    data = src.read_bytes()
+    killed, out = tmp_path / "killed.mcap", tmp_path / "out.mcap"
+    for i in range(1, 41):
+        killed.write_bytes(data[: len(data) * i // 41])
+        readable = sum(1 for _ in LogReader(killed).messages())
+        McapRecorder(out, overwrite=True, keep_from=(killed, readable)).close()
+        assert raw(LogReader(out)) == raw(LogReader(killed)), f"cut at {i}/41"
+
+
 # --------------------------------------------------------------------------- commands
 def test_view_and_report_outside_the_log_exit_2_naming_its_range(tmp_path):
     out = tmp_path / "x.rrd"

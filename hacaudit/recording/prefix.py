@@ -136,12 +136,15 @@ def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
         pending: bytes | None = None  # a chunk record waiting for its message indexes
         pending_counts: dict[int, int] = {}
         pending_index: list[bytes] = []
+        cut = False  # the file ends inside a record (or between records): a killed log
         while p.events < n_events:
             head = f.read(9)
             if len(head) < 9:
+                cut = True
                 break
             op, length = _op_len.unpack(head)
             if f.tell() + length > size:
+                cut = True
                 break  # a cut record: the end of a killed log
             body = f.read(length)
             if op == _OP_MESSAGE_INDEX and pending is not None:
@@ -171,7 +174,9 @@ def copy_prefix(src: str | os.PathLike[str], out: IO[bytes], n_events: int,
             else:  # DataEnd, summary: the data section is over
                 break
         if pending is not None and p.events < n_events:
-            _take_chunk(p, pending, pending_counts, pending_index, out, n_events, zstd, src)
+            # after a cut, the last chunk may be whole while its message indexes are not
+            _take_chunk(p, pending, pending_counts, pending_index, out, n_events, zstd, src,
+                        indexes_may_be_cut=cut)
     if p.events < n_events:
         raise LogError(f"{src} holds {p.events} events, fewer than the {n_events} its resume "
                        "state was saved after: it cannot be continued")
@@ -189,8 +194,14 @@ def _define(p: Prefix, op: int, body: bytes) -> None:
 
 
 def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[bytes],
-                out: IO[bytes], n_events: int, zstd: Any, src: Path) -> None:
-    """Copy one chunk (and its indexes) whole, or hand back its first messages."""
+                out: IO[bytes], n_events: int, zstd: Any, src: Path, indexes_may_be_cut: bool = False) -> None:
+    """Copy one chunk (and its indexes) whole, or hand back its first messages.
+
+    With ``indexes_may_be_cut`` (the file ended after the chunk), the chunk's messages are
+    counted from the chunk itself: where its message indexes do not cover them all, the
+    chunk is not copied whole and its messages are handed back instead, all of them that
+    the prefix needs (the indexes would hide the others from a reader).
+    """
     chunk = _chunk(record)
     start, end = chunk.message_start_time, chunk.message_end_time
     try:
@@ -199,6 +210,8 @@ def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[by
         raise LogError(f"{src}: a chunk among the events to keep is damaged (CRC or size)") from None
     n = sum(counts.values())
     whole = p.events + n <= n_events
+    if indexes_may_be_cut and _messages_by_channel(buf) != counts:
+        whole = False
     here = Prefix()  # what this chunk defines
     if not whole or any(c not in p.channels for c in counts):
         _scan_definitions(here, buf)
@@ -222,7 +235,7 @@ def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[by
             del p.channels[cid]
         for sid in here.schemas:
             del p.schemas[sid]
-        p.events = n_events
+        p.events += len(rest)  # n_events, unless the chunk holds fewer than are missing
         return
     offset = out.tell()
     out.write(record)
@@ -253,6 +266,19 @@ def _take_chunk(p: Prefix, record: bytes, counts: dict[int, int], index: list[by
         p.open_span = None
     else:
         p.open_span = (lo, hi)
+
+
+def _messages_by_channel(buf: bytes) -> dict[int, int]:
+    """How many messages of each channel a decompressed chunk holds."""
+    counts: dict[int, int] = {}
+    pos = 0
+    while pos < len(buf):
+        op, length = _op_len.unpack_from(buf, pos)
+        if op == _OP_MESSAGE:
+            (cid,) = _u16(buf, pos + 9)
+            counts[cid] = counts.get(cid, 0) + 1
+        pos += 9 + length
+    return counts
 
 
 def _first_messages(buf: bytes, want: int) -> list[tuple[int, int, bytes]]:
