@@ -25,12 +25,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-from hacaudit.audit.runs import explanation_of
+from hacaudit.audit.runs import HELD_OUT_LOG, explanation_of
 from hacaudit.audit.seeds import iqm_interval
 from hacaudit.recording import LogReader
-
-HELD_OUT_SEEDS = 2**31  #: hacaudit.runs.HELD_OUT_SEEDS (not imported: that loads torch)
-HELD_OUT_LOG = "held_out.mcap"
+from hacaudit.runs import HELD_OUT_SEEDS
 
 
 def hacaudit(*args: str) -> None:

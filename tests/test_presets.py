@@ -1,4 +1,5 @@
-"""Named presets of the built-in envs (``--preset``): the paper's setting, tested."""
+"""Named presets of the built-in envs (``--preset``): the paper's setting and plans that
+come true, tested."""
 
 from __future__ import annotations
 
@@ -71,3 +72,23 @@ def test_an_unknown_preset_is_one_line_naming_the_known_ones(tmp_path):
     assert r.exit_code == 2 and one_line_error(r) and "none" in r.stderr
     r = invoke("train", "--resume", tmp_path, "--preset", "paper")
     assert r.exit_code == 2 and one_line_error(r) and "--preset" in r.stderr
+
+
+def test_the_reliable_plans_preset_sets_the_plan_bars_and_nothing_else():
+    import dataclasses
+
+    from hacaudit.config import EvalConfig
+
+    mc = config_for_env(spec_for("MountainCarContinuous-v0"))
+    cfg = with_preset(mc, "reliable-plans")
+    assert (cfg.eval.min_reliability_k2, cfg.eval.min_reliability_k3, cfg.max_env_steps) == (0.7, 0.5, 60_000)
+    assert cfg.eval.plan_positions == 3  # its evaluations plan
+    assert dataclasses.replace(cfg, eval=mc.eval, max_env_steps=mc.max_env_steps) == mc
+    assert mc.eval == EvalConfig()
+
+
+def test_steps_given_on_the_command_line_win_over_the_presets_budget():
+    from hacaudit_cli.flags import config_from_flags
+
+    cfg = config_from_flags(None, "MountainCarContinuous-v0", preset="reliable-plans", steps=1000)
+    assert (cfg.max_env_steps, cfg.eval.min_reliability_k2) == (1000, 0.7)

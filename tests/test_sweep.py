@@ -255,6 +255,35 @@ def test_results_page_is_the_same_byte_for_byte(sweep_dir, tmp_path):
     assert r.returncode == 2 and r.stderr.count("\n") == 1
 
 
+def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
+    """A run folder with a held-out evaluation beside eval.mcap gets a second explanation
+    table, of those episodes, and says which seeds they used; one without it does not."""
+    import shutil
+
+    from samples import MOUNTAINCAR
+
+    from hacaudit.audit.results import results_markdown
+    from hacaudit.audit.runs import HELD_OUT_LOG, explanation_of
+    from hacaudit.runs import HELD_OUT_SEEDS, evaluate_checkpoint
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    for name in ("train.mcap", "eval.mcap", "checkpoint.pt"):
+        shutil.copy(MOUNTAINCAR / name, folder / name)
+    plain = summarize_run(folder, explain=True)
+    assert plain.held_out is None
+    assert "held-out" not in results_markdown([plain], {})
+    evaluate_checkpoint(folder / "checkpoint.pt", folder / HELD_OUT_LOG, episodes=2, seed_offset=HELD_OUT_SEEDS)
+    s = summarize_run(folder, explain=True)
+    assert s.held_out == (explanation_of(folder / HELD_OUT_LOG), 2)
+    assert s.held_out[0] != s.explanation  # other episodes, other figures
+    md = results_markdown([s], {})
+    assert "Explanations on held-out episodes (1 run, 2 episodes each, env seeds 2**31 + i" in md
+    from hacaudit.audit.results import explanation_row
+    assert "| " + " | ".join(explanation_row(s.algorithm, [s], held_out=True)) + " |" in md
+    assert summarize_run(folder).held_out is None  # only an explaining summary reads it
+
+
 def test_sweep_cli_exits_1_when_a_run_fails(tmp_path):
     r = invoke("sweep", "--algo", "hac-general-teacher", "--seeds", "1", "--steps", "500",
                "--set", "teacher=no_such_module_xyz:teacher", "--out", tmp_path)

@@ -47,9 +47,11 @@ def _iqm(values: Sequence[float], fmt: str, unit: str = "") -> str:
     return f"{format(e.value, fmt)}{unit} [{format(e.low, fmt)}, {format(e.high, fmt)}] (n = {e.n})"
 
 
-def explanation_row(algorithm: str, runs: Sequence[RunSummary]) -> list[str]:
-    """One row of the explanation table: each figure's IQM over the runs that have it."""
-    ex = [r.explanation for r in runs if r.explanation is not None]
+def explanation_row(algorithm: str, runs: Sequence[RunSummary], held_out: bool = False) -> list[str]:
+    """One row of the explanation table: each figure's IQM over the runs that have it (of
+    their held-out evaluations with ``held_out``)."""
+    ex = ([r.held_out[0] for r in runs if r.held_out is not None] if held_out
+          else [r.explanation for r in runs if r.explanation is not None])
 
     def col(name: str, scale: float = 100.0, fmt: str = ".1f", unit: str = "%") -> str:
         vals = [getattr(x, name) for x in ex]
@@ -136,6 +138,16 @@ def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
                    "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()))
 
 
+def _held_out_sentence(held: Sequence[RunSummary]) -> str:
+    episodes = sorted({r.held_out[1] for r in held})
+    per_run = " / ".join(f"{n:,}" for n in episodes)
+    runs = f"{len(held)} run" + ("s" if len(held) != 1 else "")
+    return (f"Explanations on held-out episodes ({runs}, {per_run} episodes each, env seeds "
+            "2**31 + i, which neither training nor its evaluations used). A run stops at an evaluation "
+            "that clears its solved bars, so a figure a bar selects on is at least the bar on that "
+            "evaluation's episodes; here it is measured on others (no probes: sensitivity is above):")
+
+
 def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
     """The results page: per env, the comparison table, the figure, the per-run table."""
     by_env: dict[str, list[RunSummary]] = {}
@@ -184,11 +196,16 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
              "wall s to solve, median (range)", "final return", "final return, IQM [95%]", "goal reach"],
             [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
         )
+        heads = ["algorithm", "non-trivial reach", "goals not trivial", "reliability k = 2",
+                 "reliability k = 3", "plan horizon (steps)", "first goal moved at 0.25"]
         if any(r.explanation is not None for r in runs):
             out += ["", "Explanations (final evaluation):", ""]
-            out += _table(["algorithm", "non-trivial reach", "goals not trivial", "reliability k = 2",
-                           "reliability k = 3", "plan horizon (steps)", "first goal moved at 0.25"],
-                          [explanation_row(a, [r for r in runs if r.algorithm == a]) for a in algos])
+            out += _table(heads, [explanation_row(a, [r for r in runs if r.algorithm == a]) for a in algos])
+        held = [r for r in runs if r.held_out is not None]
+        if held:
+            out += ["", _held_out_sentence(held), ""]
+            out += _table(heads, [explanation_row(a, [r for r in held if r.algorithm == a], held_out=True)
+                                  for a in algos if any(r.algorithm == a for r in held)])
         if env_id in figures:
             out += ["", f"![Learning curves on {env_id}]({figures[env_id]})"]
         out += ["", "Per run:", ""]

@@ -22,6 +22,10 @@ from hacaudit.events import EvalResult, RunEnded
 
 TRAIN_LOG = "train.mcap"
 EVAL_LOG = "eval.mcap"
+#: An evaluation of the run's checkpoint on held-out env seeds (``hacaudit eval CKPT
+#: --seed-offset 2147483648 --out RUN/held_out.mcap``), which neither training nor its
+#: evaluations used.
+HELD_OUT_LOG = "held_out.mcap"
 FINISHED_REASONS = ("solved", "env steps", "wall time")
 
 
@@ -82,6 +86,8 @@ class RunSummary:
     curve: tuple[CurvePoint, ...] = field(default=())  #: one point per evaluated step
     final: EvalResult | None = None  #: eval.mcap's result, None without one
     explanation: Explanation | None = None  #: eval.mcap's explanation figures, None without one
+    #: held_out.mcap's explanation figures (None without one), with its episode count
+    held_out: tuple[Explanation, int] | None = None
 
     @property
     def finished(self) -> bool:
@@ -122,7 +128,7 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
 
     A missing or unreadable ``eval.mcap`` only leaves ``final`` (and ``explanation``) as
     None. With ``explain``, the evaluation log is also audited for its explanation figures
-    (a full read of it).
+    (a full read of it), and so is a held-out evaluation beside it (``held_out.mcap``).
     """
     from hacaudit.algo.registry import algorithm_name
     from hacaudit.config import TrainConfig
@@ -151,10 +157,17 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
             explanation = explanation_of(folder / EVAL_LOG) if explain else None
         except LogError:
             final = explanation = None
+    held_out = None
+    if explain and (folder / HELD_OUT_LOG).is_file():
+        try:
+            [*_, held] = [e for e in LogReader(folder / HELD_OUT_LOG).events(EvalResult) if isinstance(e, EvalResult)]
+            held_out = (explanation_of(folder / HELD_OUT_LOG), int(held.episodes))
+        except (LogError, ValueError):  # unreadable, or no EvalResult in it
+            held_out = None
     return RunSummary(
         folder=folder, env_id=cfg.env.env_id, algorithm=algorithm_name(cfg), seed=cfg.seed,
         config_json=meta.config_json, solved_return=float(cfg.env.solved_return), ended=ended,
-        curve=learning_curve(evals), final=final, explanation=explanation,
+        curve=learning_curve(evals), final=final, explanation=explanation, held_out=held_out,
     )
 
 

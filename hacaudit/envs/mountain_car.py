@@ -92,5 +92,17 @@ SCENE = Scene(
 # 100) makes every seed's plans come true (goal 2 at least 77% of the time, goal 3 at
 # least 57%) with the teacher, but without it only 3 of 5 seeds solved within 100,000 env
 # steps, where all 5 did without the term (docs/ablation.md).
-ENV = BuiltinEnv(spec=MOUNTAIN_CAR, presets={"paper": {}}, teacher=lambda env: MountainCarPump(),
-                 scene=SCENE)
+#
+# reliable-plans: solved also needs goal 2 of the plans to come true at least 70% of the
+# time and goal 3 50% (eval.min_reliability_k2 / k3), with twice the budget. Measured on 5
+# seeds (docs/ablation.md): seeds 0, 3 and 4 clear the bars when they first solve and are
+# the same runs; seeds 1 and 2 train on, from 14,375 to 22,971 and from 15,311 to 32,663
+# env steps, and on held-out episodes goal 2 then comes true 78.6% and 72.2% of the time
+# (59.2% and 56.5% without the bars). Not the default: seed 2 passes the 30,000 env steps
+# in which MountainCar's defaults must solve.
+PRESETS = {
+    "paper": {},
+    "reliable-plans": {"max_env_steps": 60_000, "eval": {"min_reliability_k2": 0.7, "min_reliability_k3": 0.5}},
+}
+
+ENV = BuiltinEnv(spec=MOUNTAIN_CAR, presets=PRESETS, teacher=lambda env: MountainCarPump(), scene=SCENE)
