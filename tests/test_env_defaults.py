@@ -52,6 +52,10 @@ def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():
     # solved only when the goals that ask for a move are reached too
     assert cfg.eval.min_nontrivial_reach_rate == want["eval"]["min_nontrivial_reach_rate"] > 0
     assert TrainConfig().eval.min_nontrivial_reach_rate == 0
+    # ... and only when its plans come true (goal 2 and goal 3)
+    assert (cfg.eval.min_reliability_k2, cfg.eval.min_reliability_k3) == (
+        want["eval"]["min_reliability_k2"], want["eval"]["min_reliability_k3"]) == (0.7, 0.5)
+    assert TrainConfig().eval.plan_positions == 0
     plain = to_dict(TrainConfig(env=LUNAR_LANDER))
     got = to_dict(cfg)
     changed = {k for k in got if got[k] != plain[k]}

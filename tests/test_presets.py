@@ -87,6 +87,14 @@ def test_the_reliable_plans_preset_sets_the_plan_bars_and_nothing_else():
     assert mc.eval == EvalConfig()
 
 
+def test_the_reliable_plans_preset_of_lunarlander_is_its_defaults():
+    defaults = config_for_env(LUNAR_LANDER)
+    assert with_preset(defaults, "reliable-plans") == defaults
+    mc = with_preset(config_for_env(spec_for("MountainCarContinuous-v0")), "reliable-plans")
+    assert (defaults.eval.min_reliability_k2, defaults.eval.min_reliability_k3) == (
+        mc.eval.min_reliability_k2, mc.eval.min_reliability_k3)
+
+
 def test_steps_given_on_the_command_line_win_over_the_presets_budget():
     from hacaudit_cli.flags import config_from_flags
 

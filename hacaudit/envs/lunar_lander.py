@@ -61,6 +61,12 @@ LUNAR_LANDER = EnvSpec(
 #   training stopped there. With the bar such seeds train on: at H = 20, 4 of 5 seeds
 #   without it stopped near 10,000 env steps with goal 2 of a plan coming true 28-37% of
 #   the time; with it, they trained on to 11,062-115,376 steps and 59-95%.
+# - min_reliability_k2 0.7, min_reliability_k3 0.5: solved also needs goal 2 of the plans
+#   to come true 70% of the time and goal 3 50%. With the two bars above alone, seed 1
+#   stopped at 11,062 env steps with plans whose goal 2 came true 59% of the time (goal 3
+#   35%); with these it trained on to 18,005 steps, and on held-out episodes its goal 2
+#   came true 81% of the time, goal 3 74%. The other four seeds cleared them when they
+#   first solved and are the same runs (docs/ablation.md).
 DEFAULTS = {
     "max_env_steps": 1_000_000,
     "hac": {
@@ -74,15 +80,19 @@ DEFAULTS = {
         "top": {"bc_weight": 5.0, "hidden": [256, 256]},
         "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
     },
-    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85},
+    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85, "min_reliability_k2": 0.7,
+             "min_reliability_k3": 0.5},
 }
 
 # The paper's setting (Appendix B and its code): H = 40 and no cloning of the teacher at
 # either level, which makes the run the algorithm hac-general-teacher. The teacher
 # probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
 # seed 0 had not learnt at 300,000 env steps; the paper's code needed 844,000.
+# reliable-plans is the defaults' own here (the plan bars above), so that --preset
+# reliable-plans names the same thing on MountainCar, where it is not the default.
 PRESETS = {
     "paper": {"hac": {"H": 40, "top": {"bc_weight": 0.0}, "bottom": {"bc_weight": 0.0}}},
+    "reliable-plans": {},
 }
 
 
