@@ -287,3 +287,20 @@ def test_tensorboard_shows_plan_reliability_where_plans_were_made(tmp_path):
             assert [(p.step, p.value) for p in acc.Scalars("eval/reliability_k3")] == [(500, 0.5)]
         else:
             assert not {"eval/reliability_k2", "eval/reliability_k3"} & tags
+
+
+def test_the_results_page_says_which_runs_had_plan_bars():
+    import json
+    from types import SimpleNamespace
+
+    from hacaudit.audit.results import _plan_bars
+
+    def run(algo, **bars):
+        return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": bars}))
+
+    assert _plan_bars([run("hac"), run("hac-general", min_reliability_k2=0.0)]) == ""
+    said = _plan_bars([run("hac"), run("hac-general-teacher+bc", min_reliability_k2=0.7, min_reliability_k3=0.5)])
+    assert said == (" Runs of hac-general-teacher+bc were solved only when their plans came true too: "
+                    "goal 2 70% of the time and goal 3 50% of the time (plan reliability).")
+    assert _plan_bars([run("hac", min_reliability_k3=0.5)]) == (
+        " Runs of hac were solved only when their plans came true too: goal 3 50% of the time (plan reliability).")

@@ -148,6 +148,22 @@ def _held_out_sentence(held: Sequence[RunSummary]) -> str:
             "evaluation's episodes; here it is measured on others (no probes: sensitivity is above):")
 
 
+def _plan_bars(runs: Sequence[RunSummary]) -> str:
+    """The runs' bars on their plans (``eval.min_reliability_k2`` / ``k3``), said for the
+    algorithms whose runs set one; empty when none did."""
+    by_bars: dict[tuple[float, float], list[str]] = {}
+    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
+        ev = json.loads(r.config_json).get("eval", {})
+        bars = (ev.get("min_reliability_k2", 0.0), ev.get("min_reliability_k3", 0.0))
+        if max(bars) > 0 and r.algorithm not in by_bars.setdefault(bars, []):
+            by_bars[bars].append(r.algorithm)
+
+    def said(bars: tuple[float, float]) -> str:
+        return " and ".join(f"goal {k} {b:.0%} of the time" for k, b in zip((2, 3), bars) if b > 0)
+    return "".join(f" Runs of {', '.join(algos)} were solved only when their plans came true too: "
+                   f"{said(bars)} (plan reliability)." for bars, algos in sorted(by_bars.items()))
+
+
 def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
     """The results page: per env, the comparison table, the figure, the per-run table."""
     by_env: dict[str, list[RunSummary]] = {}
@@ -158,7 +174,8 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         "Generated from the logs of a sweep" + (f" by `{command}`" if command else "") + "; do not edit by hand.",
         "Every number is read from the runs' `train.mcap` (`RunEnded`: why training stopped, where it",
         "was solved, its wall time) and `eval.mcap` (the final deterministic evaluation, without the",
-        "teacher). Re-running the script on the same logs gives the same file.",
+        "teacher), and where a run has one `held_out.mcap` (its checkpoint evaluated again on",
+        "held-out env seeds). Re-running the script on the same logs gives the same file.",
         "",
         "- **Solved**: training stopped at a full evaluation (100 episodes by default) with a mean",
         "  return at or above the env's threshold **and** a mean goal-reach rate at or above the",
@@ -187,7 +204,7 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         threshold = runs[0].solved_return
         out += ["", f"## {env_id}", "",
                 f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
-                f"{_nontrivial_bar(runs)} "
+                f"{_nontrivial_bar(runs)}{_plan_bars(runs)} "
                 + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
                    else "Budgets differ by algorithm (their column)."),
                 ""]
