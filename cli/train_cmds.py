@@ -138,11 +138,15 @@ def _say_how_it_ended(outcome, folder: Path, tensorboard: Path | None) -> None:
         raise typer.Exit(EXIT_FAULT if outcome.fault else EXIT_INTERRUPTED)
     result = outcome.final_eval
     out.print(f"evaluation: {eval_line(result)}")
+    if outcome.held_out_eval is not None:
+        out.print(f"held out:   {eval_line(outcome.held_out_eval)} (held-out env seeds)")
     if outcome.train_log:
         out.print(f"log:        {outcome.train_log}")
     out.print(f"checkpoint: {outcome.checkpoint}")
     if outcome.eval_log:
         out.print(f"evaluation: {outcome.eval_log}")
+    if outcome.held_out_log:
+        out.print(f"held out:   {outcome.held_out_log}")
     if tensorboard is not None:
         out.print(f"tensorboard: {tensorboard}")
     out.print(f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out my_eval.mcap")

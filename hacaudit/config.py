@@ -206,6 +206,11 @@ class EvalConfig:
     """The same bar on goal 3 of the plans. 0: not asked."""
     seed_offset: int = 1_000_000
     """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
+    held_out_episodes: int = 0
+    """After the final evaluation, evaluate the checkpoint again on this many episodes with
+    env seeds 2**31 + i, which neither training nor its evaluations use, into the run's
+    held_out.mcap: a figure that a solved bar selected on is at least the bar on the
+    evaluation that stopped training, and is judged here on other episodes. 0: none."""
 
     @property
     def plan_positions(self) -> int:
@@ -214,6 +219,8 @@ class EvalConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "every_episodes", "screen_episodes", "episodes")
+        if self.held_out_episodes < 0:
+            raise ConfigError(f"eval.held_out_episodes must be 0 (none) or positive, not {self.held_out_episodes}")
         for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_reliability_k2", "min_reliability_k3"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"eval.{name} must be in [0, 1], not {getattr(self, name)}")

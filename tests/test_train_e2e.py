@@ -197,3 +197,41 @@ def test_the_final_evaluation_follows_training_with_its_own_watchers(tmp_path):
     assert {n for n, _ in seen[:i]} == {"train"} and seen[i - 1] == ("train", "RunEnded")
     assert {n for n, _ in seen[i + 1:]} == {"eval"} and seen[-1] == ("eval", "EvalResult")
     assert outcome.final_eval is not None and outcome.eval_log == tmp_path / "run" / runs.EVAL_LOG
+
+
+def test_a_run_can_judge_its_checkpoint_on_held_out_seeds(tmp_path):
+    """eval.held_out_episodes: the checkpoint evaluated again, on env seeds 2**31 + i, into
+    held_out.mcap; the train command says so. Without it no such file is written."""
+    from cli_helpers import invoke
+
+    from hacaudit.audit.runs import HELD_OUT_LOG, summarize_run
+    from hacaudit.runs.folders import HELD_OUT_LOG as WRITTEN
+
+    assert WRITTEN == HELD_OUT_LOG  # the audit reads what the runs write
+    folder = tmp_path / "run"
+    r = invoke("train", "--steps", "300", "--eval-episodes", "1", "--set", "eval.held_out_episodes=2",
+               "--out", folder, "--quiet")
+    assert r.exit_code == 0, r.output
+    assert f"held out:   {folder / HELD_OUT_LOG}" in r.stdout.replace("\n", "")
+    log = LogReader(folder / HELD_OUT_LOG)
+    assert TrainConfig.from_json(log.metadata.config_json).eval.seed_offset == runs.HELD_OUT_SEEDS
+    [held] = [e for e in log.events(EvalResult) if isinstance(e, EvalResult)]
+    assert held.episodes == 2
+    assert sum(isinstance(e, Plan) for e in log.events()) > 0  # recorded with its plans, as eval.mcap is
+    assert summarize_run(folder, explain=True).held_out[1] == 2
+    # the file is one of the run's outputs: a new run into the folder must not replace it silently
+    for p in folder.iterdir():
+        if p.name != HELD_OUT_LOG:
+            p.unlink()
+    again = invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", folder, "--quiet")
+    assert again.exit_code == 2 and HELD_OUT_LOG in again.stderr
+    plain = tmp_path / "plain"
+    assert invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", plain, "--quiet").exit_code == 0
+    assert not (plain / HELD_OUT_LOG).exists()
+
+
+def test_held_out_episodes_cannot_be_negative():
+    from hacaudit.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="eval.held_out_episodes must be 0"):
+        EvalConfig(held_out_episodes=-1)

@@ -12,6 +12,7 @@ from hacaudit.errors import OutputExistsError, RecordingError
 
 TRAIN_LOG = "train.mcap"
 EVAL_LOG = "eval.mcap"
+HELD_OUT_LOG = "held_out.mcap"  #: the checkpoint evaluated on held-out seeds (eval.held_out_episodes)
 CHECKPOINT = "checkpoint.pt"
 
 

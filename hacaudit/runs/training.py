@@ -3,7 +3,8 @@
 ``train`` builds the run (:mod:`hacaudit.runs.setup`), trains with the trainer
 of ``cfg.algo`` (:mod:`hacaudit.algo.registry`), saves the checkpoint and, every
 ``cfg.resume_every_episodes`` episodes, a resume state (:mod:`hacaudit.persist`),
-closes the log with RunEnded and evaluates the checkpoint into eval.mcap.
+closes the log with RunEnded and evaluates the checkpoint into eval.mcap (and, with
+``eval.held_out_episodes``, on held-out seeds into held_out.mcap).
 """
 
 from __future__ import annotations
@@ -27,8 +28,15 @@ from hacaudit.errors import NonFiniteError, RecordingError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded
 from hacaudit.persist.checkpoint import save_checkpoint
 from hacaudit.persist.resume_state import RESUME_STATE, resume_state, save_resume_state
-from hacaudit.runs.evaluation import evaluate_checkpoint
-from hacaudit.runs.folders import CHECKPOINT, EVAL_LOG, TRAIN_LOG, check_outputs, make_folder
+from hacaudit.runs.evaluation import HELD_OUT_SEEDS, evaluate_checkpoint
+from hacaudit.runs.folders import (
+    CHECKPOINT,
+    EVAL_LOG,
+    HELD_OUT_LOG,
+    TRAIN_LOG,
+    check_outputs,
+    make_folder,
+)
 from hacaudit.runs.setup import build_agent, prepare, run_started
 
 
@@ -47,6 +55,8 @@ class TrainOutcome:
     fault: str = ""  #: why training stopped on a fault (non-finite values), else ""
     trained: bool = True  #: False for a resumed run whose training had already ended
     complete: bool = False  #: a resumed run that had ended and been evaluated: nothing was done
+    held_out_eval: EvalResult | None = None  #: the held-out evaluation (eval.held_out_episodes), if any
+    held_out_log: Path | None = None  #: where it was recorded (held_out.mcap), if it was
 
 
 @dataclass(frozen=True)
@@ -65,9 +75,16 @@ class FinalEval:
         if not self.enabled or outcome.interrupted or outcome.fault:
             return outcome
         eval_log = out_dir / EVAL_LOG
+        watchers = watchers if self.watchers is None else self.watchers
         result = evaluate_checkpoint(outcome.checkpoint, eval_log, episodes=cfg.eval.episodes, overwrite=True,
-                                     record=record, watchers=watchers if self.watchers is None else self.watchers)
-        return replace(outcome, final_eval=result, eval_log=eval_log if record else None)
+                                     record=record, watchers=watchers)
+        outcome = replace(outcome, final_eval=result, eval_log=eval_log if record else None)
+        if cfg.eval.held_out_episodes:  # no watchers: they follow the final evaluation
+            held_log = out_dir / HELD_OUT_LOG
+            held = evaluate_checkpoint(outcome.checkpoint, held_log, episodes=cfg.eval.held_out_episodes,
+                                       overwrite=True, record=record, seed_offset=HELD_OUT_SEEDS)
+            outcome = replace(outcome, held_out_eval=held, held_out_log=held_log if record else None)
+        return outcome
 
 
 def stderr_warning(message: str) -> None:
@@ -101,7 +118,7 @@ def train(
     out_dir = Path(out_dir)
     train_log, ckpt, eval_log = out_dir / TRAIN_LOG, out_dir / CHECKPOINT, out_dir / EVAL_LOG
     cfg, env, eval_env, teacher = prepare(cfg, warn)
-    check_outputs([train_log, ckpt, eval_log, out_dir / RESUME_STATE], overwrite)
+    check_outputs([train_log, ckpt, eval_log, out_dir / HELD_OUT_LOG, out_dir / RESUME_STATE], overwrite)
     make_folder(out_dir)
     (out_dir / RESUME_STATE).unlink(missing_ok=True)  # only with overwrite: a stale one must not be resumed
 
