@@ -248,7 +248,9 @@ def test_an_evaluations_plan_counts_are_the_reports_reliability(tmp_path, sample
     alone = evaluate(agent, env, bare, episodes=3)  # no sink: plans made for the bar only
     assert (alone.plan_goals_evaluated, alone.plan_goals_realised) == (
         got.plan_goals_evaluated, got.plan_goals_realised)
-    assert evaluate(agent, env, cfg, episodes=1).plan_goals_evaluated == ()  # no bar, no sink: no plans
+    no_bars = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, min_reliability_k2=0.0,
+                                                                  min_reliability_k3=0.0))
+    assert evaluate(agent, env, no_bars, episodes=1).plan_goals_evaluated == ()  # no bar, no sink: no plans
 
 
 def test_training_stops_only_when_its_plans_come_true_often_enough():

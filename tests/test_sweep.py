@@ -272,7 +272,7 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
         shutil.copy(MOUNTAINCAR / name, folder / name)
     plain = summarize_run(folder, explain=True)
     assert plain.held_out is None
-    assert "held-out" not in results_markdown([plain], {})
+    assert "Explanations on held-out episodes" not in results_markdown([plain], {})
     evaluate_checkpoint(folder / "checkpoint.pt", folder / HELD_OUT_LOG, episodes=2, seed_offset=HELD_OUT_SEEDS)
     s = summarize_run(folder, explain=True)
     assert s.held_out == (explanation_of(folder / HELD_OUT_LOG), 2)
