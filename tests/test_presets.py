@@ -3,6 +3,8 @@ come true, tested."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import tomllib
 from cli_helpers import invoke, one_line_error
 
@@ -16,9 +18,14 @@ def test_the_paper_preset_of_lunarlander_is_the_papers_setting():
     defaults = config_for_env(LUNAR_LANDER)
     assert (cfg.hac.H, cfg.hac.teacher_prob) == (40, 0.5)
     assert cfg.hac.top.bc_weight == cfg.hac.bottom.bc_weight == 0.0
+    assert cfg.hac.top.smooth_weight == 0.0 < defaults.hac.top.smooth_weight  # the paper has no such term
     assert cfg.env.thresholds == defaults.env.thresholds == (0.2, 0.1, 0.2, 0.1, 0.3, 0.5, 1.0, 1.0)
-    # nothing else moves: the preset is those three settings on top of the defaults
-    assert with_preset(defaults, "paper").to_json() == cfg.to_json()
+    # nothing else moves: the preset is those four settings on top of the defaults
+    h = defaults.hac
+    back = dataclasses.replace(cfg.hac, H=h.H, bottom=dataclasses.replace(cfg.hac.bottom, bc_weight=h.bottom.bc_weight),
+                               top=dataclasses.replace(cfg.hac.top, bc_weight=h.top.bc_weight,
+                                                       smooth_weight=h.top.smooth_weight))
+    assert dataclasses.replace(cfg, hac=back) == defaults
     from hacaudit.algo.registry import algorithm_name
     assert algorithm_name(cfg) == "hac-general-teacher"
     assert algorithm_name(defaults) == "hac-general-teacher+bc"

@@ -67,6 +67,13 @@ LUNAR_LANDER = EnvSpec(
 #   35%); with these it trained on to 18,005 steps, and on held-out episodes its goal 2
 #   came true 81% of the time, goal 3 74%. The other four seeds cleared them when they
 #   first solved and are the same runs (docs/ablation.md).
+# - top smooth_weight 100: the goal-picker's loss gains the change of its goal when its
+#   input moves by 0.25 thresholds. With it no probe at that noise moved a first goal by
+#   a threshold (0.0% on each of 5 seeds, held-out plans: goal 2 79.5-91.1%, goal 3
+#   72.4-87.3%, 49% of goals asking for a move); without it 21-46% of probes did. It
+#   costs training time (30,335-102,932 env steps to solve instead of 12,935-115,376,
+#   median 91,706 instead of 25,112) and about 6 points of return (IQM 272.7 against
+#   279.1). MountainCar keeps it off: without its teacher it cost 2 solves in 5 there.
 DEFAULTS = {
     "max_env_steps": 1_000_000,
     "hac": {
@@ -77,21 +84,22 @@ DEFAULTS = {
         "bottom_terminal_reward": -10.0,
         "state_half_width": [1.0, 1.0, 2.0, 2.0, 1.0, 2.0, 0.5, 0.5],
         "goal_offset_thresholds": 10.0,
-        "top": {"bc_weight": 5.0, "hidden": [256, 256]},
+        "top": {"bc_weight": 5.0, "hidden": [256, 256], "smooth_weight": 100.0},
         "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
     },
     "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85, "min_reliability_k2": 0.7,
              "min_reliability_k3": 0.5},
 }
 
-# The paper's setting (Appendix B and its code): H = 40 and no cloning of the teacher at
-# either level, which makes the run the algorithm hac-general-teacher. The teacher
+# The paper's setting (Appendix B and its code): H = 40, no cloning of the teacher at
+# either level (which makes the run the algorithm hac-general-teacher) and no smoothness
+# term. The teacher
 # probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
 # seed 0 had not learnt at 300,000 env steps; the paper's code needed 844,000.
 # reliable-plans is the defaults' own here (the plan bars above), so that --preset
 # reliable-plans names the same thing on MountainCar, where it is not the default.
 PRESETS = {
-    "paper": {"hac": {"H": 40, "top": {"bc_weight": 0.0}, "bottom": {"bc_weight": 0.0}}},
+    "paper": {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bottom": {"bc_weight": 0.0}}},
     "reliable-plans": {},
 }
 
