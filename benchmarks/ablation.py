@@ -127,7 +127,7 @@ def solved(folders: list[Path]) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0].replace("\n", " "))
     ap.add_argument("--env", default="MountainCarContinuous-v0")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--variant", action="append", required=True, help="NAME=key=value,key=value")

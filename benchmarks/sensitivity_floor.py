@@ -22,7 +22,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from hacaudit.audit.probe import _load_agent, _sample_states, perturb
+from hacaudit.audit.probe import load_agent, perturb, sample_states
 from hacaudit.envs.goals import goal_reached
 from hacaudit.envs.registry import builtin
 from hacaudit.recording import LogReader
@@ -71,12 +71,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
-    cfg, agent = _load_agent(args.checkpoint)
+    cfg, agent = load_agent(args.checkpoint)
     if cfg.env.env_id != "MountainCarContinuous-v0":
         raise SystemExit("error: this benchmark sets MountainCar's state; give a MountainCar checkpoint")
     H = int(cfg.hac.H)
     sample_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(args.seed).spawn(2))
-    chosen, _ = _sample_states(LogReader(args.log), args.samples, sample_rng)
+    chosen, _ = sample_states(LogReader(args.log), args.samples, sample_rng)
     thr, dims = agent.goal.thresholds, agent.dims
     env = gym.make(cfg.env.env_id)
     behaviours = {"agent": agent_behaviour(agent, H), "teacher": teacher_behaviour(builtin(cfg.env.env_id).teacher(env))}

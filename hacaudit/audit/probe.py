@@ -126,7 +126,7 @@ def reservoir(items: Iterator, k: int, rng: np.random.Generator) -> list[tuple[i
     return out
 
 
-def _load_agent(checkpoint: Path):
+def load_agent(checkpoint: Path):
     """The checkpoint's config, agent and training progress, rebuilt without the env."""
     from hacaudit.persist.checkpoint import load_checkpoint
     from hacaudit.runs.setup import new_agent
@@ -160,7 +160,7 @@ def _distance(a: np.ndarray, b: np.ndarray, thr: np.ndarray) -> float:
     return float(np.max(np.abs(a - b) / thr))
 
 
-def _sample_states(reader, samples: int, rng: np.random.Generator) -> tuple[list[tuple], int]:
+def sample_states(reader, samples: int, rng: np.random.Generator) -> tuple[list[tuple], int]:
     """``samples`` logged states drawn uniformly (reservoir), in log order, and the steps read.
 
     Each is ``(index in the log, step, episode, state)``; only what is needed of a chosen
@@ -257,7 +257,7 @@ def probe(
     if out.resolve() == log_path.resolve():
         raise ConfigError(f"the probe log must not be the probed log itself ({out})")
 
-    cfg, agent = _load_agent(checkpoint)
+    cfg, agent = load_agent(checkpoint)
     reader = LogReader(log_path)
     n_obs = int(agent.obs_low.size)
     _check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
@@ -265,7 +265,7 @@ def probe(
         raise OutputExistsError(f"{out} exists")
 
     sample_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(2))
-    chosen, n_steps = _sample_states(reader, int(samples), sample_rng)
+    chosen, n_steps = sample_states(reader, int(samples), sample_rng)
     if not chosen:
         raise LogError(f"{log_path} has no env steps to probe")
     for _, step, _, state in chosen:
@@ -294,8 +294,10 @@ __all__ = [
     "DEFAULT_NOISE_SCALES",
     "ProbeOutcome",
     "companion_path",
+    "load_agent",
     "parse_noise_scales",
     "perturb",
     "probe",
     "reservoir",
+    "sample_states",
 ]
