@@ -4,8 +4,11 @@
         --seeds 5 --steps 100000 --jobs 1 --out runs/mc
     python benchmarks/make_results.py runs/mc                     # -> docs/results.md, docs/results_*.png
 
+The page has a section per env. The envs of the given runs get their section (and
+figure) written anew, naming this command; the sections of other envs already on the page
+are kept as they are, so each env's results can be brought up to date from its own runs.
 Every number comes from the logs (:mod:`hacaudit.audit.results`); the same logs give
-the same files, byte for byte. Needs matplotlib (pip install "hacaudit[plots]").
+the same section, byte for byte. Needs matplotlib (pip install "hacaudit[plots]").
 Exit code 2, with one line on stderr, for a folder without runs or an unreadable log.
 """
 
@@ -23,7 +26,8 @@ from hacaudit.runs.folders import env_slug
 
 
 def make_results(sweeps: list[Path], out: Path, command: str = "") -> list[Path]:
-    """Write ``out`` and its figures (beside it); returns the files written."""
+    """Write the sections of the runs' envs into ``out`` (keeping its other envs' sections)
+    and their figures beside it; returns the files written."""
     folders = find_runs(sweeps)
     if not folders:
         raise HacauditError(f"no run folders (with a train.mcap) in {', '.join(map(str, sweeps))}")
@@ -34,7 +38,8 @@ def make_results(sweeps: list[Path], out: Path, command: str = "") -> list[Path]
         name = f"results_{env_slug(env.env_id)}.png"
         written.append(plot_curves([env], out.parent / name, title=f"Learning curves: {env.env_id}"))
         figures[env.env_id] = name
-    out.write_text(results_markdown(summaries, figures, command), encoding="utf-8")
+    keep = out.read_text(encoding="utf-8") if out.exists() else ""
+    out.write_text(results_markdown(summaries, figures, command, keep=keep), encoding="utf-8")
     return [out, *written]
 
 

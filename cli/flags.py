@@ -9,8 +9,9 @@ import dataclasses
 from pathlib import Path
 
 PRESET_HELP = ("Named settings of the env on top of its defaults: paper (MountainCar, LunarLander) is the "
-               "paper's own setting, e.g. LunarLander at H = 40 without cloning the teacher; reliable-plans "
-               "(MountainCar, LunarLander) solves only when goals 2 and 3 of the plans come true 70% and 50% "
+               "paper's own setting, e.g. LunarLander at H = 40 without cloning the teacher, and no "
+               "smoothness term on either; reliable-plans (MountainCar, LunarLander) names what their "
+               "defaults already ask: solved only when goals 2 and 3 of the plans come true 70% and 50% "
                "of the time. Applied before --algo.")
 
 #: Each config flag's keyword (typer's parameter name) and the TrainConfig field it sets.

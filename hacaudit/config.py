@@ -328,8 +328,10 @@ def config_for_env(spec: EnvSpec) -> TrainConfig:
     (:attr:`hacaudit.envs.builtin.BuiltinEnv.defaults`).
 
     >>> from hacaudit.envs.lunar_lander import LUNAR_LANDER
-    >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR) == TrainConfig()
-    (20, True)
+    >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR).hac.top.smooth_weight
+    (20, 100.0)
+    >>> config_for_env(MOUNTAIN_CAR).hac.H == TrainConfig().hac.H
+    True
     """
     base = to_dict(TrainConfig())
     base["env"] = to_dict(spec)

@@ -17,7 +17,7 @@ from hacaudit.algo.transitions import Window, bottom_transitions
 from hacaudit.config import HACConfig, LearnerConfig, TrainConfig, config_for_env
 from hacaudit.config_data import to_dict
 from hacaudit.config_files import config_from_data
-from hacaudit.envs import lunar_lander, pendulum
+from hacaudit.envs import lunar_lander, mountain_car, pendulum
 from hacaudit.envs.lunar_lander import LUNAR_LANDER
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.envs.pendulum import PENDULUM
@@ -40,8 +40,16 @@ def test_every_entry_names_a_built_in_env_and_real_keys():
         config_for_env(env.spec)  # unknown keys or bad values would raise
 
 
-def test_mountain_car_keeps_the_plain_defaults():
-    assert config_for_env(MOUNTAIN_CAR) == TrainConfig()
+def test_mountain_car_adds_a_smooth_goal_picker_and_the_plan_bars_to_the_plain_defaults():
+    cfg = config_for_env(MOUNTAIN_CAR)
+    assert cfg.hac.top.smooth_weight == mountain_car.DEFAULTS["hac"]["top"]["smooth_weight"] > 0
+    assert TrainConfig().hac.top.smooth_weight == 0
+    assert (cfg.eval.min_reliability_k2, cfg.eval.min_reliability_k3) == (0.7, 0.5)
+    # nothing else: the bottom level, the top level's other settings, H, the env
+    top = dataclasses.replace(cfg.hac.top, smooth_weight=0.0)
+    plain = dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, top=top),
+                                eval=dataclasses.replace(cfg.eval, min_reliability_k2=0.0, min_reliability_k3=0.0))
+    assert plain == TrainConfig()
 
 
 def test_lunar_lander_gets_its_defaults_and_nothing_else_changes():

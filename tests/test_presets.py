@@ -31,9 +31,16 @@ def test_the_paper_preset_of_lunarlander_is_the_papers_setting():
     assert algorithm_name(defaults) == "hac-general-teacher+bc"
 
 
-def test_the_paper_preset_of_mountaincar_is_its_defaults():
-    cfg = config_for_env(spec_for("MountainCarContinuous-v0"))
-    assert with_preset(cfg, "paper") == cfg == TrainConfig()
+def test_the_paper_preset_of_mountaincar_turns_off_the_smoothness_term_only():
+    defaults = config_for_env(spec_for("MountainCarContinuous-v0"))
+    cfg = with_preset(defaults, "paper")
+    assert cfg.hac.top.smooth_weight == 0.0 < defaults.hac.top.smooth_weight
+    top = dataclasses.replace(cfg.hac.top, smooth_weight=defaults.hac.top.smooth_weight)
+    assert dataclasses.replace(cfg, hac=dataclasses.replace(cfg.hac, top=top)) == defaults
+    # the agent is then TrainConfig's own (its solved bars stay the env's)
+    assert dataclasses.replace(cfg, eval=TrainConfig().eval) == TrainConfig()
+    from hacaudit.algo.registry import algorithm_name
+    assert algorithm_name(cfg) == "hac-general-teacher"
 
 
 def test_config_show_prints_the_preset_as_a_file_train_takes(tmp_path):
@@ -81,29 +88,16 @@ def test_an_unknown_preset_is_one_line_naming_the_known_ones(tmp_path):
     assert r.exit_code == 2 and one_line_error(r) and "--preset" in r.stderr
 
 
-def test_the_reliable_plans_preset_sets_the_plan_bars_and_nothing_else():
-    import dataclasses
-
-    from hacaudit.config import EvalConfig
-
-    mc = config_for_env(spec_for("MountainCarContinuous-v0"))
-    cfg = with_preset(mc, "reliable-plans")
-    assert (cfg.eval.min_reliability_k2, cfg.eval.min_reliability_k3, cfg.max_env_steps) == (0.7, 0.5, 60_000)
-    assert cfg.eval.plan_positions == 3  # its evaluations plan
-    assert dataclasses.replace(cfg, eval=mc.eval, max_env_steps=mc.max_env_steps) == mc
-    assert mc.eval == EvalConfig()
+def test_the_reliable_plans_preset_is_the_defaults_of_both_envs():
+    for spec in (spec_for("MountainCarContinuous-v0"), LUNAR_LANDER):
+        defaults = config_for_env(spec)
+        assert with_preset(defaults, "reliable-plans") == defaults
+        assert (defaults.eval.min_reliability_k2, defaults.eval.min_reliability_k3) == (0.7, 0.5)
+        assert defaults.eval.plan_positions == 3  # its evaluations plan
 
 
-def test_the_reliable_plans_preset_of_lunarlander_is_its_defaults():
-    defaults = config_for_env(LUNAR_LANDER)
-    assert with_preset(defaults, "reliable-plans") == defaults
-    mc = with_preset(config_for_env(spec_for("MountainCarContinuous-v0")), "reliable-plans")
-    assert (defaults.eval.min_reliability_k2, defaults.eval.min_reliability_k3) == (
-        mc.eval.min_reliability_k2, mc.eval.min_reliability_k3)
-
-
-def test_steps_given_on_the_command_line_win_over_the_presets_budget():
+def test_steps_given_on_the_command_line_win_over_the_env_and_go_with_the_preset():
     from hacaudit_cli.flags import config_from_flags
 
-    cfg = config_from_flags(None, "MountainCarContinuous-v0", preset="reliable-plans", steps=1000)
-    assert (cfg.max_env_steps, cfg.eval.min_reliability_k2) == (1000, 0.7)
+    cfg = config_from_flags(None, "LunarLander-v3", preset="paper", steps=1000)
+    assert (cfg.max_env_steps, cfg.hac.H, cfg.eval.min_reliability_k2) == (1000, 40, 0.7)

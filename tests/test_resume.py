@@ -248,11 +248,12 @@ class CtrlCAfter:
 @pytest.mark.slow
 def test_a_run_interrupted_with_ctrl_c_resumes_to_the_same_log(reference, tmp_path):
     from hacaudit import runs as hrun
-    from hacaudit.config import EvalConfig, TrainConfig, config_for_env
+    from hacaudit.config import TrainConfig, config_for_env
 
     # the reference's config: the CLI's default env with its defaults, and ARGS
-    cfg = dataclasses.replace(config_for_env(TrainConfig().env), seed=0, max_env_steps=int(STEPS),
-                              eval=EvalConfig(episodes=3), resume_every_episodes=1)
+    base = config_for_env(TrainConfig().env)
+    cfg = dataclasses.replace(base, seed=0, max_env_steps=int(STEPS),
+                              eval=dataclasses.replace(base.eval, episodes=3), resume_every_episodes=1)
     out = tmp_path / "run"
     first = hrun.train(cfg, out, watchers=(CtrlCAfter(7),), warn=None)
     assert first.interrupted and first.progress.stop_reason == "interrupted"

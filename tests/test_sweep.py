@@ -23,7 +23,7 @@ from hacaudit.audit.runs import (
     same_config,
     summarize_run,
 )
-from hacaudit.config import EvalConfig, TrainConfig
+from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import EvalResult, RunEnded
 from hacaudit.runs.sweep import RunResult, SweepRun, plan_runs, run_state, run_sweep
@@ -33,9 +33,11 @@ TESTS = Path(__file__).resolve().parent
 
 # A tiny run: two short episodes of MountainCar (an in-training screen after the
 # second), a 1-episode final evaluation.
+# MountainCar's built-in config (what `hacaudit sweep` starts from), made tiny.
+_MC = config_for_env(TrainConfig().env)
 TINY = dataclasses.replace(
-    TrainConfig(max_env_steps=1200, eval=EvalConfig(episodes=1, every_episodes=1, screen_episodes=1)),
-    env=dataclasses.replace(TrainConfig().env, env_kwargs={"max_episode_steps": 300}),
+    _MC, max_env_steps=1200, eval=dataclasses.replace(_MC.eval, episodes=1, every_episodes=1, screen_episodes=1),
+    env=dataclasses.replace(_MC.env, env_kwargs={"max_episode_steps": 300}),
 )
 TINY = dataclasses.replace(TINY, hac=dataclasses.replace(TINY.hac, warmup_steps=200))
 
@@ -282,6 +284,38 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
     from hacaudit.audit.results import explanation_row
     assert "| " + " | ".join(explanation_row(s.algorithm, [s], held_out=True)) + " |" in md
     assert summarize_run(folder).held_out is None  # only an explaining summary reads it
+
+
+def test_results_page_rewrites_only_the_sections_of_the_envs_it_has_runs_of(tmp_path):
+    """One env's section is written from its runs; another env's section already on the page
+    is kept byte for byte, and a stale section of the same env is replaced, not doubled."""
+    import dataclasses
+    import json
+
+    from samples import MOUNTAINCAR
+
+    from hacaudit.audit.results import results_markdown, sections_of
+
+    s = summarize_run(MOUNTAINCAR, explain=True)
+    other = "## LunarLander-v3\n\nGenerated from these runs' logs by `an earlier command`.\n\n| a | b |\n"
+    stale = "## MountainCarContinuous-v0\n\nan old table\n"
+    page = results_markdown([s], {}, "cmd", keep="# Results\n\nold header\n\n" + other + "\n" + stale)
+    got = sections_of(page)
+    assert list(got) == ["LunarLander-v3", "MountainCarContinuous-v0"]
+    assert got["LunarLander-v3"].rstrip("\n") == other.rstrip("\n")
+    assert "an old table" not in page and "old header" not in page
+    assert got["MountainCarContinuous-v0"].startswith(
+        "## MountainCarContinuous-v0\n\nGenerated from these runs' logs by `cmd`.\n")
+    assert page == results_markdown([s], {}, "cmd", keep=page)  # writing it again changes nothing
+    # what trained is said: the learner, and a plan term where a run had one
+    assert " Learner: TD3 at both levels." in page
+    assert ("The goal-picker of hac-general-teacher trained with the plan terms smoothness "
+            "(`hac.top.smooth_weight` 100).") in page  # the sample's (MountainCar's defaults)
+    cfg = json.loads(s.config_json)
+    cfg["hac"]["top"]["smooth_weight"] = 0.0
+    cfg["hac"]["bottom"]["algo"] = "sac"
+    plain = results_markdown([dataclasses.replace(s, config_json=json.dumps(cfg))], {})
+    assert "plan terms" not in plain and " Learner: TD3 at the top, SAC at the bottom." in plain
 
 
 def test_sweep_cli_exits_1_when_a_run_fails(tmp_path):

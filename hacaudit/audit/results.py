@@ -164,18 +164,57 @@ def _plan_bars(runs: Sequence[RunSummary]) -> str:
                    f"{said(bars)} (plan reliability)." for bars, algos in sorted(by_bars.items()))
 
 
-def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "") -> str:
-    """The results page: per env, the comparison table, the figure, the per-run table."""
-    by_env: dict[str, list[RunSummary]] = {}
-    for s in summaries:
-        by_env.setdefault(s.env_id, []).append(s)
-    out = ["# Results", ""]
-    out += [
-        "Generated from the logs of a sweep" + (f" by `{command}`" if command else "") + "; do not edit by hand.",
-        "Every number is read from the runs' `train.mcap` (`RunEnded`: why training stopped, where it",
-        "was solved, its wall time) and `eval.mcap` (the final deterministic evaluation, without the",
-        "teacher), and where a run has one `held_out.mcap` (its checkpoint evaluated again on",
-        "held-out env seeds). Re-running the script on the same logs gives the same file.",
+#: How the page names each of the goal-picker's plan terms (config.TOP_LEVEL_TERMS).
+_TERM_NAMES = {"smooth_weight": "smoothness", "consistency_weight": "plan consistency",
+               "lead_weight": "goal lead"}
+
+
+def _learners(runs: Sequence[RunSummary]) -> str:
+    """What learns at each level (``hac.top.algo`` / ``hac.bottom.algo``), said per algorithm
+    where the runs differ."""
+    by: dict[str, list[str]] = {}
+    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
+        hac = json.loads(r.config_json).get("hac", {})
+        top, bottom = (hac.get(level, {}).get("algo", "td3").upper() for level in ("top", "bottom"))
+        said = f"{top} at both levels" if top == bottom else f"{top} at the top, {bottom} at the bottom"
+        if r.algorithm not in by.setdefault(said, []):
+            by[said].append(r.algorithm)
+    if len(by) == 1:
+        return f" Learner: {next(iter(by))}."
+    return " Learners: " + "; ".join(f"{', '.join(a)}: {said}" for said, a in by.items()) + "."
+
+
+def _plan_terms(runs: Sequence[RunSummary]) -> str:
+    """The goal-picker's plan terms the runs trained with (``hac.top`` weights above 0, see
+    ``config.TOP_LEVEL_TERMS``), said per algorithm; empty when none had one."""
+    from hacaudit.config import TOP_LEVEL_TERMS
+
+    by: dict[str, list[str]] = {}
+    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
+        top = json.loads(r.config_json).get("hac", {}).get("top", {})
+        on = ", ".join(f"{_TERM_NAMES.get(t, t)} (`hac.top.{t}` {top[t]:g})" for t in TOP_LEVEL_TERMS
+                       if top.get(t, 0.0) > 0)
+        if on and r.algorithm not in by.setdefault(on, []):
+            by[on].append(r.algorithm)
+    return "".join(f" The goal-picker of {', '.join(a)} trained with the plan terms {on}." for on, a in by.items())
+
+
+#: How the page says where each env's section came from.
+_SECTION_SOURCE = "Generated from these runs' logs by `{command}`."
+
+
+def _header() -> list[str]:
+    return [
+        "# Results",
+        "",
+        "Each env's section is generated from its runs' logs by the command it names; do not edit",
+        "by hand. `benchmarks/make_results.py` writes the sections of the envs its runs are of and",
+        "keeps the page's other sections as they are, so one env's results can be brought up to",
+        "date without the other's runs. Every number is read from the runs' `train.mcap`",
+        "(`RunEnded`: why training stopped, where it was solved, its wall time) and `eval.mcap`",
+        "(the final deterministic evaluation, without the teacher), and where a run has one",
+        "`held_out.mcap` (its checkpoint evaluated again on held-out env seeds). Re-running the",
+        "script on the same logs gives the same section.",
         "",
         "- **Solved**: training stopped at a full evaluation (100 episodes by default) with a mean",
         "  return at or above the env's threshold **and** a mean goal-reach rate at or above the",
@@ -198,34 +237,68 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
         "  over the runs that have the figure. See docs/auditing.md for each definition.",
         f"- **Curves**: mean ± std over runs of the in-training evaluations; {CARRY_RULE}.",
     ]
-    for env_id in sorted(by_env):
-        runs = sorted(by_env[env_id], key=lambda r: (_order(r.algorithm), r.seed))
-        algos = sorted({r.algorithm for r in runs}, key=_order)
-        threshold = runs[0].solved_return
-        out += ["", f"## {env_id}", "",
-                f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
-                f"{_nontrivial_bar(runs)}{_plan_bars(runs)} "
-                + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
-                   else "Budgets differ by algorithm (their column)."),
-                ""]
-        out += _table(
-            ["algorithm", "H", "budget (env steps)", "runs solved", "env steps to solve, median (range)",
-             "wall s to solve, median (range)", "final return", "final return, IQM [95%]", "goal reach"],
-            [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
-        )
-        heads = ["algorithm", "non-trivial reach", "goals not trivial", "reliability k = 2",
-                 "reliability k = 3", "plan horizon (steps)", "first goal moved at 0.25"]
-        if any(r.explanation is not None for r in runs):
-            out += ["", "Explanations (final evaluation):", ""]
-            out += _table(heads, [explanation_row(a, [r for r in runs if r.algorithm == a]) for a in algos])
-        held = [r for r in runs if r.held_out is not None]
-        if held:
-            out += ["", _held_out_sentence(held), ""]
-            out += _table(heads, [explanation_row(a, [r for r in held if r.algorithm == a], held_out=True)
-                                  for a in algos if any(r.algorithm == a for r in held)])
-        if env_id in figures:
-            out += ["", f"![Learning curves on {env_id}]({figures[env_id]})"]
-        out += ["", "Per run:", ""]
-        out += _table(["algorithm", "seed", "stopped", "env steps", "solved at", "wall s",
-                       "final return", "goal reach", "eval episodes"], [run_row(r) for r in runs])
-    return "\n".join(out) + "\n"
+
+
+def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = None, command: str = "") -> list[str]:
+    """One env's section of the results page: the comparison table, the explanation tables,
+    the figure (a file name beside the page), the per-run table; it names ``command``."""
+    runs = sorted(runs, key=lambda r: (_order(r.algorithm), r.seed))
+    algos = sorted({r.algorithm for r in runs}, key=_order)
+    threshold = runs[0].solved_return
+    out = [f"## {env_id}", ""]
+    if command:
+        out += [_SECTION_SOURCE.format(command=command), ""]
+    out += [f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
+            f"{_nontrivial_bar(runs)}{_plan_bars(runs)}{_plan_terms(runs)}{_learners(runs)} "
+            + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
+               else "Budgets differ by algorithm (their column)."),
+            ""]
+    out += _table(
+        ["algorithm", "H", "budget (env steps)", "runs solved", "env steps to solve, median (range)",
+         "wall s to solve, median (range)", "final return", "final return, IQM [95%]", "goal reach"],
+        [algorithm_row(a, [r for r in runs if r.algorithm == a]) for a in algos],
+    )
+    heads = ["algorithm", "non-trivial reach", "goals not trivial", "reliability k = 2",
+             "reliability k = 3", "plan horizon (steps)", "first goal moved at 0.25"]
+    if any(r.explanation is not None for r in runs):
+        out += ["", "Explanations (final evaluation):", ""]
+        out += _table(heads, [explanation_row(a, [r for r in runs if r.algorithm == a]) for a in algos])
+    held = [r for r in runs if r.held_out is not None]
+    if held:
+        out += ["", _held_out_sentence(held), ""]
+        out += _table(heads, [explanation_row(a, [r for r in held if r.algorithm == a], held_out=True)
+                              for a in algos if any(r.algorithm == a for r in held)])
+    if figure:
+        out += ["", f"![Learning curves on {env_id}]({figure})"]
+    out += ["", "Per run:", ""]
+    out += _table(["algorithm", "seed", "stopped", "env steps", "solved at", "wall s",
+                   "final return", "goal reach", "eval episodes"], [run_row(r) for r in runs])
+    return out
+
+
+def sections_of(page: str) -> dict[str, str]:
+    """The env sections of a results page (env id -> its text, from its ``## `` heading up
+    to the next one); the header before the first is not a section."""
+    out: dict[str, str] = {}
+    env_id = None
+    for line in page.splitlines(keepends=True):
+        if line.startswith("## "):
+            env_id = line[3:].strip()
+            out[env_id] = ""
+        if env_id is not None:
+            out[env_id] += line
+    return out
+
+
+def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], command: str = "",
+                     keep: str = "") -> str:
+    """The results page: per env (in id order) its section (:func:`env_section`). The
+    sections of envs that ``summaries`` has no run of are taken from ``keep``, an earlier
+    page, as they are."""
+    by_env: dict[str, list[RunSummary]] = {}
+    for s in summaries:
+        by_env.setdefault(s.env_id, []).append(s)
+    sections = {env_id: text.rstrip("\n") + "\n" for env_id, text in sections_of(keep).items()}
+    for env_id, runs in by_env.items():
+        sections[env_id] = "\n".join(env_section(env_id, runs, figures.get(env_id), command)) + "\n"
+    return "\n".join(["\n".join(_header()) + "\n", *(sections[e] for e in sorted(sections))])

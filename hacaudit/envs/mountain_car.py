@@ -1,6 +1,6 @@
 """MountainCarContinuous-v0: its goal space, its heuristic teacher and its pictures.
 
-Its training defaults are TrainConfig's own (the defaults were measured on it).
+TrainConfig's defaults were measured on it; DEFAULTS below are the two settings it adds.
 """
 
 from __future__ import annotations
@@ -86,23 +86,32 @@ SCENE = Scene(
     decorations=_decorations(),
 )
 
-# The paper's setting is the defaults' own (H = 20, C = 0.4, no cloning): the preset
-# changes nothing, so that --preset paper names the same thing on both of the paper's envs.
-# No defaults of its own either: the goal-picker's smoothness term (hac.top.smooth_weight
-# 100) makes every seed's plans come true (goal 2 at least 77% of the time, goal 3 at
-# least 57%) with the teacher, but without it only 3 of 5 seeds solved within 100,000 env
-# steps, where all 5 did without the term (docs/ablation.md).
-#
-# reliable-plans: solved also needs goal 2 of the plans to come true at least 70% of the
-# time and goal 3 50% (eval.min_reliability_k2 / k3), with twice the budget. Measured on 5
-# seeds (docs/ablation.md): seeds 0, 3 and 4 clear the bars when they first solve and are
-# the same runs; seeds 1 and 2 train on, from 14,375 to 22,971 and from 15,311 to 32,663
-# env steps, and on held-out episodes goal 2 then comes true 78.6% and 72.2% of the time
-# (59.2% and 56.5% without the bars). Not the default: seed 2 passes the 30,000 env steps
-# in which MountainCar's defaults must solve.
-PRESETS = {
-    "paper": {},
-    "reliable-plans": {"max_env_steps": 60_000, "eval": {"min_reliability_k2": 0.7, "min_reliability_k3": 0.5}},
+# Its defaults add to TrainConfig's (measured on 5 seeds with held-out episodes,
+# docs/ablation.md):
+# - top smooth_weight 100: the goal-picker's loss gains the change of its goal when its
+#   input moves by 0.25 thresholds. Each seed's plans then come true on held-out episodes
+#   (goal 2 73.1-95.8% of the time, goal 3 54.0-96.0%); without it two seeds' goal 2 came
+#   true 59% and 57% of the time, goal 3 36% and 28%. Each seed solved within 11,365 to
+#   23,430 env steps (14,375 to 20,175 without), return unchanged. The first goal moves
+#   under a quarter-threshold probe as often as without (57%): MountainCar's own future
+#   does (benchmarks/sensitivity_floor.py). Without the teacher the term costs
+#   exploration: hac-general then solved 3 of 5 seeds within 100,000 env steps (5 of 5
+#   without; docs/results.md has the rows of these defaults).
+# - the plan bars (eval.min_reliability_k2 0.7, k3 0.5): solved also needs goal 2 of the
+#   plans to come true 70% of the time and goal 3 50%. With the term every seed clears
+#   them when it first solves, so they change none of these runs; they keep a run that
+#   does not from counting as solved.
+DEFAULTS = {
+    "hac": {"top": {"smooth_weight": 100.0}},
+    "eval": {"min_reliability_k2": 0.7, "min_reliability_k3": 0.5},
 }
 
-ENV = BuiltinEnv(spec=MOUNTAIN_CAR, presets=PRESETS, teacher=lambda env: MountainCarPump(), scene=SCENE)
+# The paper's setting (H = 20, C = 0.4, no cloning) is the defaults' but for the
+# smoothness term, which the paper does not have. reliable-plans is the defaults' own (the
+# plan bars above), as on LunarLander.
+PRESETS = {
+    "paper": {"hac": {"top": {"smooth_weight": 0.0}}},
+    "reliable-plans": {},
+}
+
+ENV = BuiltinEnv(spec=MOUNTAIN_CAR, defaults=DEFAULTS, presets=PRESETS, teacher=lambda env: MountainCarPump(), scene=SCENE)
