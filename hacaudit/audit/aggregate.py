@@ -43,6 +43,7 @@ from hacaudit.audit.report import (
     Report,
     SensitivityReport,
 )
+from hacaudit.envs.goals import goal_distance
 from hacaudit.errors import LogError
 from hacaudit.events import (
     Actor,
@@ -204,7 +205,7 @@ class Auditor:
         g, s = m.goal_state, m.state
         if len(g) != self.d or len(s) <= (int(self.dims.max()) if self.d else 0) or not self.d:
             return math.nan
-        return max(abs(s[i] - g[j]) / self.thr[j] for j, i in enumerate(self.dims.tolist()))
+        return goal_distance(np.asarray(g, dtype=np.float64), np.asarray(s, dtype=np.float64)[self.dims], self.thr)
 
     # ------------------------------------------------------------------ one episode
     def _finish_episode(self, buf: _Episode, s: Any) -> None:
