@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import json
 import statistics
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from hacaudit.algo.registry import names as algorithm_names
 from hacaudit.audit.curves import CARRY_RULE
@@ -120,6 +121,17 @@ def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
     return lines
 
 
+def _algorithms_by(runs: Sequence[RunSummary], label: Callable[[dict], Any]) -> dict[Any, list[str]]:
+    """The runs' algorithms (in the paper's order) grouped by ``label`` of a run's config (as
+    a dict); runs whose label is empty or None are left out."""
+    by: dict[Any, list[str]] = {}
+    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
+        key = label(json.loads(r.config_json))
+        if key and r.algorithm not in by.setdefault(key, []):
+            by[key].append(r.algorithm)
+    return by
+
+
 def _reach_bar(runs: Sequence[RunSummary]) -> str:
     """The runs' goal-reach bar (``eval.min_reach_rate`` of their logged configs)."""
     bars = sorted({json.loads(r.config_json).get("eval", {}).get("min_reach_rate", 0.95) for r in runs})
@@ -129,11 +141,7 @@ def _reach_bar(runs: Sequence[RunSummary]) -> str:
 def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
     """The runs' bar on goals not satisfied at proposal (``eval.min_nontrivial_reach_rate``),
     said for the algorithms whose runs set one; empty when none did."""
-    by_bar: dict[float, list[str]] = {}
-    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
-        bar = json.loads(r.config_json).get("eval", {}).get("min_nontrivial_reach_rate", 0.0)
-        if bar > 0 and r.algorithm not in by_bar.setdefault(bar, []):
-            by_bar[bar].append(r.algorithm)
+    by_bar = _algorithms_by(runs, lambda cfg: cfg.get("eval", {}).get("min_nontrivial_reach_rate", 0.0))
     return "".join(f" Runs of {', '.join(algos)} were solved only when {bar:.0%} of their goals not "
                    "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()))
 
@@ -151,17 +159,15 @@ def _held_out_sentence(held: Sequence[RunSummary]) -> str:
 def _plan_bars(runs: Sequence[RunSummary]) -> str:
     """The runs' bars on their plans (``eval.min_reliability_k2`` / ``k3``), said for the
     algorithms whose runs set one; empty when none did."""
-    by_bars: dict[tuple[float, float], list[str]] = {}
-    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
-        ev = json.loads(r.config_json).get("eval", {})
-        bars = (ev.get("min_reliability_k2", 0.0), ev.get("min_reliability_k3", 0.0))
-        if max(bars) > 0 and r.algorithm not in by_bars.setdefault(bars, []):
-            by_bars[bars].append(r.algorithm)
+    def bars(cfg: dict) -> tuple[float, float] | None:
+        ev = cfg.get("eval", {})
+        b = (ev.get("min_reliability_k2", 0.0), ev.get("min_reliability_k3", 0.0))
+        return b if max(b) > 0 else None
 
-    def said(bars: tuple[float, float]) -> str:
-        return " and ".join(f"goal {k} {b:.0%} of the time" for k, b in zip((2, 3), bars) if b > 0)
+    def said(b: tuple[float, float]) -> str:
+        return " and ".join(f"goal {k} {v:.0%} of the time" for k, v in zip((2, 3), b) if v > 0)
     return "".join(f" Runs of {', '.join(algos)} were solved only when their plans came true too: "
-                   f"{said(bars)} (plan reliability)." for bars, algos in sorted(by_bars.items()))
+                   f"{said(b)} (plan reliability)." for b, algos in sorted(_algorithms_by(runs, bars).items()))
 
 
 #: How the page names each of the goal-picker's plan terms (config.TOP_LEVEL_TERMS).
@@ -172,13 +178,12 @@ _TERM_NAMES = {"smooth_weight": "smoothness", "consistency_weight": "plan consis
 def _learners(runs: Sequence[RunSummary]) -> str:
     """What learns at each level (``hac.top.algo`` / ``hac.bottom.algo``), said per algorithm
     where the runs differ."""
-    by: dict[str, list[str]] = {}
-    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
-        hac = json.loads(r.config_json).get("hac", {})
+    def learner(cfg: dict) -> str:
+        hac = cfg.get("hac", {})
         top, bottom = (hac.get(level, {}).get("algo", "td3").upper() for level in ("top", "bottom"))
-        said = f"{top} at both levels" if top == bottom else f"{top} at the top, {bottom} at the bottom"
-        if r.algorithm not in by.setdefault(said, []):
-            by[said].append(r.algorithm)
+        return f"{top} at both levels" if top == bottom else f"{top} at the top, {bottom} at the bottom"
+
+    by = _algorithms_by(runs, learner)
     if len(by) == 1:
         return f" Learner: {next(iter(by))}."
     return " Learners: " + "; ".join(f"{', '.join(a)}: {said}" for said, a in by.items()) + "."
@@ -189,14 +194,12 @@ def _plan_terms(runs: Sequence[RunSummary]) -> str:
     ``config.TOP_LEVEL_TERMS``), said per algorithm; empty when none had one."""
     from hacaudit.config import TOP_LEVEL_TERMS
 
-    by: dict[str, list[str]] = {}
-    for r in sorted(runs, key=lambda r: _order(r.algorithm)):
-        top = json.loads(r.config_json).get("hac", {}).get("top", {})
-        on = ", ".join(f"{_TERM_NAMES.get(t, t)} (`hac.top.{t}` {top[t]:g})" for t in TOP_LEVEL_TERMS
-                       if top.get(t, 0.0) > 0)
-        if on and r.algorithm not in by.setdefault(on, []):
-            by[on].append(r.algorithm)
-    return "".join(f" The goal-picker of {', '.join(a)} trained with the plan terms {on}." for on, a in by.items())
+    def terms(cfg: dict) -> str:
+        top = cfg.get("hac", {}).get("top", {})
+        return ", ".join(f"{_TERM_NAMES.get(t, t)} (`hac.top.{t}` {top[t]:g})" for t in TOP_LEVEL_TERMS
+                         if top.get(t, 0.0) > 0)
+    return "".join(f" The goal-picker of {', '.join(a)} trained with the plan terms {on}."
+                   for on, a in _algorithms_by(runs, terms).items())
 
 
 #: How the page says where each env's section came from.
