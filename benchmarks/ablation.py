@@ -25,9 +25,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-from hacaudit.audit.runs import HELD_OUT_LOG, explanation_of
+from hacaudit.audit.runs import explanation_of
 from hacaudit.audit.seeds import iqm_interval
 from hacaudit.recording import LogReader
+from hacaudit.run_files import HELD_OUT_LOG
 from hacaudit.runs import HELD_OUT_SEEDS
 
 

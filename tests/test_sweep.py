@@ -265,7 +265,8 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
     from samples import MOUNTAINCAR
 
     from hacaudit.audit.results import results_markdown
-    from hacaudit.audit.runs import HELD_OUT_LOG, explanation_of
+    from hacaudit.audit.runs import explanation_of
+    from hacaudit.run_files import HELD_OUT_LOG
     from hacaudit.runs import HELD_OUT_SEEDS, evaluate_checkpoint
 
     folder = tmp_path / "run"

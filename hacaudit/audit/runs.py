@@ -19,13 +19,8 @@ from pathlib import Path
 
 from hacaudit.errors import LogError
 from hacaudit.events import EvalResult, RunEnded
+from hacaudit.run_files import EVAL_LOG, HELD_OUT_LOG, TRAIN_LOG
 
-TRAIN_LOG = "train.mcap"
-EVAL_LOG = "eval.mcap"
-#: An evaluation of the run's checkpoint on held-out env seeds (``hacaudit eval CKPT
-#: --seed-offset 2147483648 --out RUN/held_out.mcap``), which neither training nor its
-#: evaluations used.
-HELD_OUT_LOG = "held_out.mcap"
 FINISHED_REASONS = ("solved", "env steps", "wall time")
 
 

@@ -11,8 +11,9 @@
 The names below are the API the command layer calls.
 """
 
+from hacaudit.run_files import CHECKPOINT, EVAL_LOG, TRAIN_LOG
 from hacaudit.runs.evaluation import HELD_OUT_SEEDS, evaluate_checkpoint
-from hacaudit.runs.folders import CHECKPOINT, EVAL_LOG, TRAIN_LOG, new_run_dir
+from hacaudit.runs.folders import new_run_dir
 from hacaudit.runs.resuming import resume
 from hacaudit.runs.setup import build_agent, make_env, prepare, run_started, starting_config
 from hacaudit.runs.training import FinalEval, TrainOutcome, train

@@ -1,4 +1,5 @@
-"""Run folders: what a run writes where, fresh folder names, and refusing to overwrite."""
+"""Run folders: fresh folder names and refusing to overwrite (the file names a run writes
+there are :mod:`hacaudit.run_files`)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,6 @@ from pathlib import Path
 from hacaudit.algo.registry import algorithm_of
 from hacaudit.config import TrainConfig
 from hacaudit.errors import OutputExistsError, RecordingError
-
-TRAIN_LOG = "train.mcap"
-EVAL_LOG = "eval.mcap"
-HELD_OUT_LOG = "held_out.mcap"  #: the checkpoint evaluated on held-out seeds (eval.held_out_episodes)
-CHECKPOINT = "checkpoint.pt"
 
 
 def env_slug(env_id: str) -> str:

@@ -16,7 +16,7 @@ from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded
 from hacaudit.persist.checkpoint import load_checkpoint
 from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state, restore
-from hacaudit.runs.folders import CHECKPOINT, EVAL_LOG, TRAIN_LOG
+from hacaudit.run_files import CHECKPOINT, EVAL_LOG, TRAIN_LOG
 from hacaudit.runs.setup import build_agent, prepare
 from hacaudit.runs.training import (
     FinalEval,

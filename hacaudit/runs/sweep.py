@@ -39,7 +39,8 @@ from hacaudit.algo.registry import algorithm_name, check_algorithm, with_algorit
 from hacaudit.audit.runs import same_config, summarize_run
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError, LogError
-from hacaudit.runs.folders import TRAIN_LOG, env_slug
+from hacaudit.run_files import TRAIN_LOG
+from hacaudit.runs.folders import env_slug
 from hacaudit.runs.sweep_worker import CONFIG_FILE
 
 ENGINES = ("local", "ray")

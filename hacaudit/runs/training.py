@@ -28,15 +28,9 @@ from hacaudit.errors import NonFiniteError, RecordingError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded
 from hacaudit.persist.checkpoint import save_checkpoint
 from hacaudit.persist.resume_state import RESUME_STATE, resume_state, save_resume_state
+from hacaudit.run_files import CHECKPOINT, EVAL_LOG, HELD_OUT_LOG, TRAIN_LOG
 from hacaudit.runs.evaluation import HELD_OUT_SEEDS, evaluate_checkpoint
-from hacaudit.runs.folders import (
-    CHECKPOINT,
-    EVAL_LOG,
-    HELD_OUT_LOG,
-    TRAIN_LOG,
-    check_outputs,
-    make_folder,
-)
+from hacaudit.runs.folders import check_outputs, make_folder
 from hacaudit.runs.setup import build_agent, prepare, run_started
 
 
