@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
+
+from script_modules import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def load_rules():
-    spec = importlib.util.spec_from_file_location("house_rules", ROOT / "scripts" / "house_rules.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/house_rules.py")
 
 
 def test_no_module_or_function_is_over_its_size(tmp_path):

@@ -3,20 +3,13 @@ answer is known by construction."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from script_modules import load_script
 
 
 def load_floor():
-    spec = importlib.util.spec_from_file_location("trivial_floor", ROOT / "benchmarks" / "trivial_floor.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/trivial_floor.py")
 
 
 def test_the_share_counts_every_step_and_cuts_windows_at_the_episode_end():
