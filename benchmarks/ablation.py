@@ -21,14 +21,15 @@ then come from those episodes; the per-run lines give both.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import subprocess
 import sys
 from pathlib import Path
 
-from hacaudit.audit.runs import explanation_of
+from hacaudit.audit.runs import explanation_of, last_eval_result, summarize_run
 from hacaudit.audit.seeds import iqm_interval
-from hacaudit.recording import LogReader
-from hacaudit.run_files import HELD_OUT_LOG
+from hacaudit.run_files import CHECKPOINT, EVAL_LOG, HELD_OUT_LOG
 from hacaudit.runs import HELD_OUT_SEEDS
 
 
@@ -38,7 +39,7 @@ def hacaudit(*args: str) -> None:
 
 def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | None, held_out: int) -> Path:
     folder = out
-    if not (folder / "eval.mcap").exists():
+    if not (folder / EVAL_LOG).exists():
         if (folder / "resume.pt").exists():
             hacaudit("train", "--resume", str(folder), "--quiet")
         else:
@@ -48,33 +49,40 @@ def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | No
                 args += ["--steps", str(steps)]
             hacaudit(*args)
     if held_out and not (folder / HELD_OUT_LOG).exists():
-        hacaudit("eval", str(folder / "checkpoint.pt"), "--episodes", str(held_out), "--seed-offset",
+        hacaudit("eval", str(folder / CHECKPOINT), "--episodes", str(held_out), "--seed-offset",
                  str(HELD_OUT_SEEDS), "--out", str(folder / HELD_OUT_LOG), "--quiet")
     probe = folder / "eval.probe.mcap"
     if not probe.exists():
-        hacaudit("probe", str(folder / "checkpoint.pt"), str(folder / "eval.mcap"), "--samples", "200",
+        hacaudit("probe", str(folder / CHECKPOINT), str(folder / EVAL_LOG), "--samples", "200",
                  "--seed", "0", "--out", str(probe))
     return folder
+
+
+@functools.cache
+def explanation(log: Path):
+    """The explanation figures of one evaluation log (its probe log beside it), read once."""
+    return explanation_of(log)
+
+
+@functools.cache
+def ended(folder: Path):
+    """The run's RunEnded (None: no end recorded), read once."""
+    return summarize_run(folder).ended
 
 
 def explained(folder: Path, held_out: bool):
     """A run's explanation figures: of its held-out episodes, else of eval.mcap (its
     sensitivity always from eval.mcap's probes)."""
-    x = explanation_of(folder / "eval.mcap")
+    x = explanation(folder / EVAL_LOG)
     if not held_out:
         return x
-    import dataclasses
-
-    return dataclasses.replace(explanation_of(folder / HELD_OUT_LOG), goal_moved=x.goal_moved)
+    return dataclasses.replace(explanation(folder / HELD_OUT_LOG), goal_moved=x.goal_moved)
 
 
 def row(name: str, folders: list[Path], held_out: bool) -> list[str]:
-    from hacaudit.events import EvalResult
-
     returns, reach, ex = [], [], []
     for f in folders:
-        log = f / (HELD_OUT_LOG if held_out else "eval.mcap")
-        res = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)][-1]
+        res = last_eval_result(f / (HELD_OUT_LOG if held_out else EVAL_LOG))
         returns.append(res.mean_return)
         reach.append(res.mean_reach_rate * 100)
         ex.append(explained(f, held_out))
@@ -93,33 +101,29 @@ def row(name: str, folders: list[Path], held_out: bool) -> list[str]:
 
 
 def per_run(name: str, folder: Path, held_out: bool) -> str:
-    """One run's line: how it stopped, and its explanation figures (the cells of ``row``),
-    those of its held-out episodes after them."""
-    from hacaudit.audit.runs import summarize_run
-
-    e = summarize_run(folder).ended
+    """One run's line: how it stopped, and its return and explanation figures (the cells of
+    ``row``), those of its held-out episodes after them."""
+    e = ended(folder)
 
     def pct(v):
         return "—" if v is None else f"{v:.1%}"
 
-    def figures(x) -> str:
+    def figures(log: Path) -> str:
+        x, res = explanation(log), last_eval_result(log)
         horizon = "—" if x.horizon_median is None else f"{x.horizon_median:.0f}"
-        return (f"non-trivial reach {pct(x.nontrivial_reach)}, not trivial {pct(x.not_trivial)}, "
-                f"goal 2 {pct(x.reliability_k2)}, goal 3 {pct(x.reliability_k3)}, horizon {horizon}")
+        return (f"return {res.mean_return:.1f} ± {res.std_return:.1f}, non-trivial reach {pct(x.nontrivial_reach)}, "
+                f"not trivial {pct(x.not_trivial)}, goal 2 {pct(x.reliability_k2)}, goal 3 {pct(x.reliability_k3)}, "
+                f"horizon {horizon}")
     stop = f"{e.reason} at {e.step:,} env steps, {e.wall_s:.0f} s" if e is not None else "no end recorded"
-    x = explanation_of(folder / "eval.mcap")
-    line = f"{name} ({stop}): {figures(x)}, first goal moved {pct(x.goal_moved)}"
+    line = f"{name} ({stop}): {figures(folder / EVAL_LOG)}, first goal moved {pct(explanation(folder / EVAL_LOG).goal_moved)}"
     if held_out:
-        line += f"; held out: {figures(explanation_of(folder / HELD_OUT_LOG))}"
+        line += f"; held out: {figures(folder / HELD_OUT_LOG)}"
     return line
 
 
 def solved(folders: list[Path]) -> str:
     """How many runs solved, and the range of env steps and training seconds they took."""
-    from hacaudit.audit.runs import summarize_run
-
-    ended = [summarize_run(f).ended for f in folders]
-    done = [e for e in ended if e is not None and e.reason == "solved"]
+    done = [e for e in map(ended, folders) if e is not None and e.reason == "solved"]
     if not done:
         return f"0/{len(folders)}"
     steps = sorted(e.solved_at_step for e in done)

@@ -8,6 +8,7 @@ answers without numpy, and the log-only commands start without torch.
 from __future__ import annotations
 
 import functools
+import math
 
 import typer
 from rich.console import Console
@@ -29,7 +30,7 @@ def eval_line(result) -> str:
         hard = (f" ({result.nontrivial_reach_rate:.1%} of the {result.nontrivial_goals:,} goals not "
                 f"satisfied at proposal)")
     came = [f"{k} {result.reliability(k):.1%} (n = {result.plan_goals_evaluated[k - 1]:,})"
-            for k in (2, 3) if len(result.plan_goals_evaluated) >= k and result.plan_goals_evaluated[k - 1]]
+            for k in (2, 3) if not math.isnan(result.reliability(k))]
     if came:
         plans = f", plan goal {', goal '.join(came)} realised"
     return (f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} episodes, "

@@ -118,6 +118,14 @@ def learning_curve(evals: list[EvalResult]) -> tuple[CurvePoint, ...]:
     return tuple(by_step[s] for s in sorted(by_step))
 
 
+def last_eval_result(log: Path) -> EvalResult | None:
+    """The last EvalResult of an evaluation log (None: it holds none); a LogError if the log
+    does not read."""
+    from hacaudit.recording import LogReader
+
+    return next(reversed([e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)]), None)
+
+
 def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
     """The summary of the run in ``folder``; a LogError if its training log is missing or unreadable.
 
@@ -147,17 +155,16 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
     explanation: Explanation | None = None
     if (folder / EVAL_LOG).is_file():
         try:
-            results = [e for e in LogReader(folder / EVAL_LOG).events(EvalResult) if isinstance(e, EvalResult)]
-            final = results[-1] if results else None
+            final = last_eval_result(folder / EVAL_LOG)
             explanation = explanation_of(folder / EVAL_LOG) if explain else None
         except LogError:
             final = explanation = None
     held_out = None
     if explain and (folder / HELD_OUT_LOG).is_file():
         try:
-            [*_, held] = [e for e in LogReader(folder / HELD_OUT_LOG).events(EvalResult) if isinstance(e, EvalResult)]
-            held_out = (explanation_of(folder / HELD_OUT_LOG), int(held.episodes))
-        except (LogError, ValueError):  # unreadable, or no EvalResult in it
+            held = last_eval_result(folder / HELD_OUT_LOG)
+            held_out = None if held is None else (explanation_of(folder / HELD_OUT_LOG), int(held.episodes))
+        except LogError:
             held_out = None
     return RunSummary(
         folder=folder, env_id=cfg.env.env_id, algorithm=algorithm_name(cfg), seed=cfg.seed,
