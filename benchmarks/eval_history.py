@@ -4,7 +4,8 @@ Each ``EvalResult`` of the training log is a five-episode screen or, where a scr
 passed, a full evaluation: this prints its training step, its episodes, its mean return,
 its goal reach, the reach of its goals not satisfied at proposal and, where it made
 plans, how often goals 2 and 3 of them came true; then the range of each over the lines
-shown. ``hacaudit curves`` draws the returns; this says why a run did not stop.
+shown. ``hacaudit curves`` draws the returns; this says why a run did not stop. Exit code
+2, with one line on stderr, for a missing or unreadable log.
 
     python benchmarks/eval_history.py runs/mc/mountaincarcontinuous-hac-general-s0 --from 85000
     python benchmarks/eval_history.py runs/ablation-ll-lead/lead1-s0 --from 60000 --full
@@ -14,8 +15,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
+from hacaudit.errors import HacauditError
 from hacaudit.events import EvalResult
 from hacaudit.recording import LogReader
 from hacaudit.run_files import TRAIN_LOG
@@ -25,15 +28,19 @@ def pct(v: float) -> str:
     return "—" if math.isnan(v) else f"{v:.1%}"
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a run folder (or its train.mcap)")
     ap.add_argument("--from", dest="start", type=int, default=0, help="first training step shown")
     ap.add_argument("--full", action="store_true", help="only the full evaluations (more than 5 episodes)")
     args = ap.parse_args()
     log = args.run / TRAIN_LOG if args.run.is_dir() else args.run
-    shown = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)
-             and e.train_steps >= args.start and (not args.full or e.episodes > 5)]
+    try:
+        shown = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)
+                 and e.train_steps >= args.start and (not args.full or e.episodes > 5)]
+    except HacauditError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(f"{log}: {len(shown)} evaluations from step {args.start:,}" + (" (full ones only)" if args.full else ""))
     print(" train step  episodes   return   reach  non-trivial reach  goal 2  goal 3")
     for e in shown:
@@ -42,7 +49,8 @@ def main() -> None:
     if shown:
         rets, reach = [e.mean_return for e in shown], [e.mean_reach_rate for e in shown]
         print(f"range: return {min(rets):.1f} to {max(rets):.1f}, reach {min(reach):.1%} to {max(reach):.1%}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

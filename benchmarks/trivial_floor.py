@@ -12,13 +12,15 @@ whose window ends inside the episode.
     python benchmarks/trivial_floor.py sample_logs/lunarlander/eval.mcap --teacher-episodes 30
 
 So it bounds the share of goals that can ask for a move and still come true: at most one
-minus the share printed for lag H, for an agent that flies as that one does.
+minus the share printed for lag H, for an agent that flies as that one does. Exit code 2,
+with one line on stderr, for a missing or unreadable log or an env without a teacher.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,6 +28,7 @@ import numpy as np
 
 from hacaudit.config import TrainConfig
 from hacaudit.envs.registry import builtin
+from hacaudit.errors import HacauditError
 from hacaudit.events import EnvStep, RunStarted
 from hacaudit.recording import LogReader
 from hacaudit.runs.setup import make_env
@@ -68,19 +71,25 @@ def teacher_episodes(cfg: TrainConfig, n: int, seed: int) -> list[np.ndarray]:
     return out
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("log", type=Path, help="an evaluation log (eval.mcap) of a built-in env")
     ap.add_argument("--teacher-episodes", type=int, default=30)
     ap.add_argument("--seed", type=int, default=5_000_000, help="env seed of the teacher's first episode")
     args = ap.parse_args()
 
-    run = next(iter(LogReader(args.log).events(RunStarted)))
-    cfg = TrainConfig.from_json(run.config_json)
-    dims, thr, H = np.array(run.goal_dims), np.asarray(run.thresholds, dtype=np.float64), int(cfg.hac.H)
-    sources = {"agent (the log)": logged_episodes(args.log),
-               f"heuristic teacher ({args.teacher_episodes} episodes)": teacher_episodes(
-                   cfg, args.teacher_episodes, args.seed)}
+    try:
+        run = next(iter(LogReader(args.log).events(RunStarted)))
+        cfg = TrainConfig.from_json(run.config_json)
+        if builtin(cfg.env.env_id) is None or builtin(cfg.env.env_id).teacher is None:
+            raise HacauditError(f"{cfg.env.env_id} has no built-in heuristic teacher")
+        dims, thr, H = np.array(run.goal_dims), np.asarray(run.thresholds, dtype=np.float64), int(cfg.hac.H)
+        sources = {"agent (the log)": logged_episodes(args.log),
+                   f"heuristic teacher ({args.teacher_episodes} episodes)": teacher_episodes(
+                       cfg, args.teacher_episodes, args.seed)}
+    except HacauditError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(f"{args.log}: {cfg.env.env_id}, H = {H}; load {os.getloadavg()[0]:.2f}")
     print("share of steps whose state `lag` steps on lies within the reach thresholds of it")
     for name, episodes in sources.items():
@@ -90,7 +99,8 @@ def main() -> None:
             capped, fitting, n = still_shares(episodes, dims, thr, lag)
             print(f"    lag {lag:3d}: {capped:6.1%} (window cut at the episode's end), "
                   f"{fitting:6.1%} of the {n:,} windows inside the episode")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -96,8 +96,15 @@ def test_the_reliable_plans_preset_is_the_defaults_of_both_envs():
         assert defaults.eval.plan_positions == 3  # its evaluations plan
 
 
-def test_steps_given_on_the_command_line_win_over_the_env_and_go_with_the_preset():
+def test_steps_given_on_the_command_line_win_over_a_presets_budget(monkeypatch):
     from hacaudit_cli.flags import config_from_flags
 
+    from hacaudit.envs import mountain_car
+
+    # no built-in preset sets a budget now; one that did would still lose to --steps
+    monkeypatch.setitem(mountain_car.PRESETS, "longer", {"max_env_steps": 60_000, "hac": {"H": 10}})
+    cfg = config_from_flags(None, "MountainCarContinuous-v0", preset="longer", steps=1000)
+    assert (cfg.max_env_steps, cfg.hac.H) == (1000, 10)
+    assert config_from_flags(None, "MountainCarContinuous-v0", preset="longer").max_env_steps == 60_000
     cfg = config_from_flags(None, "LunarLander-v3", preset="paper", steps=1000)
     assert (cfg.max_env_steps, cfg.hac.H, cfg.eval.min_reliability_k2) == (1000, 40, 0.7)
