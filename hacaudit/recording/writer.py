@@ -190,9 +190,25 @@ class McapRecorder:
         ch = self._channels.get(type(event))
         if ch is None:
             ch = self._first_of_type(event)
-        t = event.step * STEP_NS
+        self._append(ch, event.step, ch[2](event).SerializeToString(),
+                     event.episode if type(event) is EpisodeSummary else None)
+
+    def emit_encoded(self, cls: type, step: int, data: bytes) -> None:
+        """Append one event already encoded by ``ENCODERS[cls]`` (see :class:`PipedRecorder`)."""
+        ch = self._channels.get(cls)
+        if ch is None:
+            if self._run_channel is None or cls is RunStarted:
+                raise ValueError("RunStarted must be emitted as an event, before any encoded one")
+            ch = self._register(cls)
+        self._append(ch, step, data,
+                     MESSAGE_CLASSES[EpisodeSummary].FromString(data).episode if cls is EpisodeSummary else None)
+
+    def _append(self, ch: list, step: int, data: bytes, summary_of: int | None) -> None:
+        """Write one encoded message on channel ``ch`` at log time ``step``; ``summary_of``: the
+        episode an EpisodeSummary ends (None for any other event)."""
+        t = step * STEP_NS
         try:
-            self._writer.add_message(ch[0], t, ch[2](event).SerializeToString(), t, ch[1])
+            self._writer.add_message(ch[0], t, data, t, ch[1])
         except OSError as e:  # a full chunk goes to disk inside add_message
             raise self._write_failed(e) from None
         ch[1] += 1
@@ -203,32 +219,8 @@ class McapRecorder:
         if t > idx.hi:
             idx.hi = t
         if ch[3]:
-            if type(event) is EpisodeSummary:
-                idx.end(event.episode)
-            self.flush()
-
-    def emit_encoded(self, cls: type, step: int, data: bytes) -> None:
-        """Append one event already encoded by ``ENCODERS[cls]`` (see :class:`PipedRecorder`)."""
-        ch = self._channels.get(cls)
-        if ch is None:
-            if self._run_channel is None or cls is RunStarted:
-                raise ValueError("RunStarted must be emitted as an event, before any encoded one")
-            ch = self._register(cls)
-        t = step * STEP_NS
-        try:
-            self._writer.add_message(ch[0], t, data, t, ch[1])
-        except OSError as e:
-            raise self._write_failed(e) from None
-        ch[1] += 1
-        self.messages += 1
-        idx = self._episodes
-        if t < idx.lo:
-            idx.lo = t
-        if t > idx.hi:
-            idx.hi = t
-        if ch[3]:
-            if cls is EpisodeSummary:
-                idx.end(MESSAGE_CLASSES[EpisodeSummary].FromString(data).episode)
+            if summary_of is not None:
+                idx.end(summary_of)
             self.flush()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
