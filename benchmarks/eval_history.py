@@ -1,10 +1,11 @@
 """The evaluations a run made while it trained, one line each, read from its train.mcap.
 
 Each ``EvalResult`` of the training log is a five-episode screen or, where a screen
-passed, a full evaluation: this prints its training step, its episodes, its mean return,
-its goal reach, the reach of its goals not satisfied at proposal and, where it made
-plans, how often goals 2 and 3 of them came true; then the range of each over the lines
-shown. ``hacaudit curves`` draws the returns; this says why a run did not stop. Exit code
+passed, a full evaluation (or, where that one cleared the bars and the run asked for it,
+a confirmation of the same weights on other episodes, marked "confirm"): this prints
+its training step, its episodes, its mean return, its goal reach, the reach of its goals
+not satisfied at proposal and, where it made plans, how often goals 2 and 3 of them
+came true; then the range of each over the lines shown. ``hacaudit curves`` draws the returns; this says why a run did not stop. Exit code
 2, with one line on stderr, for a missing or unreadable log.
 
     python benchmarks/eval_history.py runs/mc/mountaincarcontinuous-hac-general-s0 --from 85000
@@ -32,12 +33,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a run folder (or its train.mcap)")
     ap.add_argument("--from", dest="start", type=int, default=0, help="first training step shown")
-    ap.add_argument("--full", action="store_true", help="only the full evaluations (more than 5 episodes)")
+    ap.add_argument("--full", action="store_true", help="only the full evaluations (more than 5 episodes) and their confirmations")
     args = ap.parse_args()
     log = args.run / TRAIN_LOG if args.run.is_dir() else args.run
     try:
         shown = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)
-                 and e.train_steps >= args.start and (not args.full or e.episodes > 5)]
+                 and e.train_steps >= args.start and (not args.full or e.episodes > 5 or e.confirmation)]
     except HacauditError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -45,7 +46,8 @@ def main() -> int:
     print(" train step  episodes   return   reach  non-trivial reach  goal 2  goal 3")
     for e in shown:
         print(f"{e.train_steps:11,} {e.episodes:9d} {e.mean_return:8.1f} {e.mean_reach_rate:7.1%} "
-              f"{pct(e.nontrivial_reach_rate):>18} {pct(e.reliability(2)):>7} {pct(e.reliability(3)):>7}")
+              f"{pct(e.nontrivial_reach_rate):>18} {pct(e.reliability(2)):>7} {pct(e.reliability(3)):>7}"
+              + ("  confirm" if e.confirmation else ""))
     if shown:
         rets, reach = [e.mean_return for e in shown], [e.mean_reach_rate for e in shown]
         print(f"range: return {min(rets):.1f} to {max(rets):.1f}, reach {min(reach):.1%} to {max(reach):.1%}")

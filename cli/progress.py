@@ -60,7 +60,8 @@ class ProgressSink:
             done = self.episodes if self.per_episode else self.steps
             self.progress.update(self.task, completed=done, stats=stats + self.eval_line)
         elif isinstance(event, EvalResult):
-            self.eval_line = f"  | eval {event.mean_return:.1f}, reach {event.mean_reach_rate:.0%}"
+            which = "confirm" if event.confirmation else "eval"
+            self.eval_line = f"  | {which} {event.mean_return:.1f}, reach {event.mean_reach_rate:.0%}"
 
     def close(self) -> None:
         if self.task is not None:

@@ -176,7 +176,8 @@ def curves_cmd(
 ) -> None:
     """Learning curves from the training logs: mean and spread of evaluation return per algorithm.
 
-    Each EvalResult of a run's train.mcap is a point. A solved run stays at the
+    Each screen and full evaluation in a run's train.mcap is a point (a confirming
+    evaluation judges the same weights on other episodes). A solved run stays at the
     return of its solving evaluation; an unsolved run ends where it stopped.
 
     Example: hacaudit curves runs/mc --out curves.png

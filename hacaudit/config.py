@@ -13,6 +13,7 @@ from typing import Any
 
 from hacaudit.algo.registry import trainers
 from hacaudit.config_data import from_dict, merge_tables, to_dict
+from hacaudit.config_saved import as_saved
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.envs.registry import builtin
 from hacaudit.envs.spec import EnvSpec
@@ -204,6 +205,13 @@ class EvalConfig:
     goal forecasts nothing. Above 0, evaluations make a plan at every step. 0: not asked."""
     min_reliability_k3: float = 0.0
     """The same bar on goal 3 of the plans. 0: not asked."""
+    confirm_episodes: int = 100
+    """And only if, when a full evaluation clears every bar, the same weights clear them
+    again on this many other episodes (a confirming evaluation; each one of a run uses
+    env seeds that no evaluation of the run used before). Full evaluations see the same
+    episodes every time, and training stops at the first that clears the bars, so a
+    checkpoint whose true figures lie just under a bar is often stopped at by luck; a
+    second, independent look makes that much rarer. 0: not asked."""
     seed_offset: int = 1_000_000
     """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
     held_out_episodes: int = 0
@@ -219,6 +227,8 @@ class EvalConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "every_episodes", "screen_episodes", "episodes")
+        if self.confirm_episodes < 0:
+            raise ConfigError(f"eval.confirm_episodes must be 0 (none) or positive, not {self.confirm_episodes}")
         if self.held_out_episodes < 0:
             raise ConfigError(f"eval.held_out_episodes must be 0 (none) or positive, not {self.held_out_episodes}")
         for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_reliability_k2", "min_reliability_k3"):
@@ -300,23 +310,9 @@ class TrainConfig:
 
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
-        return from_dict(cls, _with_terminal_box(json.loads(text)))
-
-
-def _with_terminal_box(data: Any) -> Any:
-    """A config saved before ``env.terminal_low/high`` and ``env.rest_dims`` existed
-    (checkpoints, logs): a built-in env with the built-in goal dims takes the built-in
-    terminal box and rest dims, as a new run would."""
-    env = data.get("env") if isinstance(data, dict) else None
-    if not isinstance(env, dict) or {"terminal_low", "terminal_high", "rest_dims"} & set(env):
-        return data
-    known = builtin(env.get("env_id", ""))
-    base = known.spec if known is not None else None
-    if base is not None and tuple(env.get("goal_dims", ())) == base.goal_dims:
-        env = {**env, "terminal_low": list(base.terminal_low), "terminal_high": list(base.terminal_high),
-               "rest_dims": list(base.rest_dims)}
-        return {**data, "env": env}
-    return data
+        """A config saved in a log or checkpoint, read as the run that saved it ran (keys that
+        older versions did not write: :func:`hacaudit.config_saved.as_saved`)."""
+        return from_dict(cls, as_saved(json.loads(text)))
 
 
 # ---- per-env defaults -------------------------------------------------------------

@@ -27,7 +27,7 @@ import numpy as np
 
 #: Version of the event vocabulary and of ``schemas/hacaudit.proto``. A reader
 #: refuses logs whose major version it does not know.
-SCHEMA_VERSION = "1.4"
+SCHEMA_VERSION = "1.5"
 
 
 class Actor(enum.IntEnum):
@@ -239,6 +239,12 @@ class EvalResult:
     plan_goals_evaluated: tuple[int, ...] = ()
     #: of those, goals realised in order and in time (schema 1.4)
     plan_goals_realised: tuple[int, ...] = ()
+    #: a confirming evaluation: the weights of the full evaluation just before it at the
+    #: same training step, on other episodes (``eval.confirm_episodes``; schema 1.5)
+    confirmation: bool = False
+    #: env seed of episode 0: episode i used seed ``first_seed + i`` (schema 1.5; 0 in
+    #: older logs, whose evaluations used the run's ``eval.seed_offset`` + i)
+    first_seed: int = 0
 
     @property
     def nontrivial_reach_rate(self) -> float:

@@ -202,5 +202,7 @@ def one_of_each() -> list:
             mean_reach_rate=0.75,
             solved=True,
             returns=np.array([90.0, 92.5, 90.5]),
+            confirmation=True,
+            first_seed=1_000_100,
         ),
     ]

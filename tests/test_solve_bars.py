@@ -94,7 +94,8 @@ def test_training_stops_only_when_the_nontrivial_bar_is_met_too():
     assert 0 < rate < 1 and probe.mean_return >= cfg.env.solved_return
     for bar, solved in ((rate, True), (np.nextafter(rate, 1.0), False)):
         c = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, episodes=cfg.eval.screen_episodes,
-                                                              min_reach_rate=0.0, min_nontrivial_reach_rate=bar))
+                                                              min_reach_rate=0.0, min_nontrivial_reach_rate=bar,
+                                                              confirm_episodes=0))  # tests/test_confirm.py
         p, sink = TrainProgress(env_steps=1234), _Sink()
         assert evaluate_during_training(agent, env, c, p, sink) is solved
         assert (p.stop_reason == "solved") is solved
@@ -265,7 +266,7 @@ def test_training_stops_only_when_its_plans_come_true_often_enough():
     for bar, solved in ((rate, True), (np.nextafter(rate, 1.0), False)):
         c = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, episodes=n, min_reach_rate=0.0,
                                                               min_nontrivial_reach_rate=0.0,
-                                                              min_reliability_k2=bar))
+                                                              min_reliability_k2=bar, confirm_episodes=0))
         p, sink = TrainProgress(env_steps=1234), _Sink()
         assert evaluate_during_training(agent, env, c, p, sink) is solved
         assert (p.stop_reason == "solved") is solved

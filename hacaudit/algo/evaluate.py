@@ -1,7 +1,10 @@
 """Deterministic evaluation: no teacher, no noise, no subgoal tests.
 
 Episode ``i`` resets the env with seed ``cfg.eval.seed_offset + i``, so two
-evaluations of the same weights see the same episodes and give the same figures.
+evaluations of the same weights see the same episodes and give the same figures. A
+confirming evaluation (``eval.confirm_episodes``) sees episodes no evaluation of the run
+saw before: the n-th one of a run (n = 0, 1, ...) uses the seeds after the full
+evaluation's and after those of the confirmations before it.
 """
 
 from __future__ import annotations
@@ -35,14 +38,17 @@ def evaluate(
     sink: EventSink | None = None,
     plans: bool = False,
     stop_below: float | None = None,
+    first_seed: int | None = None,
 ) -> EvalResult:
     """Run ``episodes`` deterministic episodes; with a sink, record every step (and plans).
 
     With ``stop_below``, stop after the first episode whose return is below it
     (a cheap screen: the result then covers fewer episodes). The agent plans from every
     step when ``plans`` is set (with a sink) or the plan-reliability bars of ``cfg.eval``
-    ask for it; the result then counts its plan goals by position.
+    ask for it; the result then counts its plan goals by position. Episode ``i`` uses env
+    seed ``first_seed + i`` (default: ``cfg.eval.seed_offset``).
     """
+    first_seed = cfg.eval.seed_offset if first_seed is None else int(first_seed)
     returns, reach_rates = [], []
     goals = nontrivial = nontrivial_reached = 0
     plans = plans and sink is not None
@@ -52,7 +58,8 @@ def evaluate(
     # An episode's events are held until it ends, so that its plans (one per step)
     # can be made in one batch and slotted in before their steps. The log is
     # flushed at each episode end anyway: a crash loses at most this episode.
-    episode = _Episode(agent, env, cfg, None if sink is None else _EpisodeBuffer(sink, plans), positions)
+    episode = _Episode(agent, env, cfg, None if sink is None else _EpisodeBuffer(sink, plans), positions,
+                       first_seed)
     for ep in range(episodes):
         ep_ret, reach_rate = episode.run(ep)
         returns.append(ep_ret)
@@ -79,6 +86,7 @@ def evaluate(
         nontrivial_reached=nontrivial_reached,
         plan_goals_evaluated=tuple(int(n) for n in evaluated),
         plan_goals_realised=tuple(int(n) for n in realised),
+        first_seed=first_seed,
     )
 
 
@@ -100,7 +108,10 @@ def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: 
     """Quick screen; if it passes, a full evaluation. True when training should stop (solved).
 
     Both results are told to ``sink`` stamped with the training step (the
-    screens are the learning curve); ``progress`` (a TrainProgress) is updated.
+    screens are the learning curve); ``progress`` (a TrainProgress) is updated. With
+    ``eval.confirm_episodes``, a full evaluation that clears the bars is followed by a
+    confirming one on episodes the run has not evaluated on (told to ``sink`` too, marked
+    ``confirmation``), and training stops only if that one clears them as well.
     """
     p = progress
     solved_at = cfg.env.solved_return
@@ -114,11 +125,29 @@ def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: 
     full = dataclasses.replace(full, step=p.env_steps)  # stamped on the training clock
     sink.emit(full)
     p.last_eval = full
-    if passes(full, solved_at, cfg.eval):
-        p.solved_at_step = p.env_steps
-        p.stop_reason = "solved"
-        return True
-    return False
+    if not passes(full, solved_at, cfg.eval):
+        return False
+    if cfg.eval.confirm_episodes:
+        confirm = evaluate(agent, eval_env, cfg, episodes=cfg.eval.confirm_episodes, train_steps=p.env_steps,
+                           first_seed=confirmation_seed(cfg.eval, p.confirmations))
+        p.confirmations += 1
+        sink.emit(dataclasses.replace(confirm, step=p.env_steps, confirmation=True))
+        if not passes(confirm, solved_at, cfg.eval):
+            return False
+    p.solved_at_step = p.env_steps
+    p.stop_reason = "solved"
+    return True
+
+
+def confirmation_seed(bars: EvalConfig, n: int) -> int:
+    """Env seed of episode 0 of a run's ``n``-th confirming evaluation (n = 0, 1, ...): the
+    seeds after the full evaluation's, and after those of the confirmations before it.
+
+    >>> bars = EvalConfig(episodes=100, confirm_episodes=50, seed_offset=1_000_000)
+    >>> [confirmation_seed(bars, n) for n in range(3)]
+    [1000100, 1000150, 1000200]
+    """
+    return bars.seed_offset + bars.episodes + n * bars.confirm_episodes
 
 
 class _Episode:
@@ -129,8 +158,10 @@ class _Episode:
     ``positions`` by the report's reliability rule (:func:`reliability_counts`).
     """
 
-    def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None, positions: int = 0):
+    def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None, positions: int,
+                 first_seed: int):
         self.agent, self.env, self.cfg, self.events, self.positions = agent, env, cfg, events, positions
+        self.first_seed = first_seed
         self.t_global = 0
         self.goals = self.nontrivial = self.nontrivial_reached = 0  # of the last episode
         self.plan_evaluated = self.plan_realised = np.zeros(positions, dtype=np.int64)
@@ -140,7 +171,7 @@ class _Episode:
     def run(self, ep: int) -> tuple[float, float]:
         """Play episode ``ep``; its return and its goal reach rate."""
         agent, events = self.agent, self.events
-        obs, _ = self.env.reset(seed=self.cfg.eval.seed_offset + ep)
+        obs, _ = self.env.reset(seed=self.first_seed + ep)
         state = np.asarray(obs, dtype=np.float64)
         self.ep_ret, self.t, reached_n = 0.0, 0, 0
         self.goals = self.nontrivial = self.nontrivial_reached = 0

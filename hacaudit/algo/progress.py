@@ -16,6 +16,7 @@ class TrainProgress:
     solved_at_step: int | None = None
     last_eval: EvalResult | None = None
     stop_reason: str = ""
+    confirmations: int = 0  #: confirming evaluations run so far (each sees its own episodes)
 
 
 def trainer_state(trainer) -> dict:
@@ -25,7 +26,8 @@ def trainer_state(trainer) -> dict:
     p, agent = trainer.progress, trainer.agent
     return {
         "progress": {"env_steps": p.env_steps, "episodes": p.episodes,
-                     "solved_at_step": -1 if p.solved_at_step is None else p.solved_at_step},
+                     "solved_at_step": -1 if p.solved_at_step is None else p.solved_at_step,
+                     "confirmations": p.confirmations},
         "wall_s": trainer.wall_s,
         "rng": trainer.rng.bit_generator.state,
         "env_rng": trainer.env_rng.bit_generator.state,
@@ -41,6 +43,7 @@ def load_trainer_state(trainer, state: dict) -> None:
     trainer.progress = TrainProgress(
         env_steps=int(prog["env_steps"]), episodes=int(prog["episodes"]),
         solved_at_step=None if int(prog["solved_at_step"]) < 0 else int(prog["solved_at_step"]),
+        confirmations=int(prog.get("confirmations", 0)),  # absent from states saved before it
     )
     trainer.set_wall_s(float(state["wall_s"]))
     trainer.rng.bit_generator.state = state["rng"]

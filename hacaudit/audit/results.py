@@ -146,6 +146,15 @@ def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
                    "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()))
 
 
+def _confirm_bar(runs: Sequence[RunSummary]) -> str:
+    """The runs' confirming evaluations (``eval.confirm_episodes``), said for the algorithms
+    whose runs asked for one; empty when none did."""
+    by_n = _algorithms_by(runs, lambda cfg: cfg.get("eval", {}).get("confirm_episodes", 0))
+    return "".join(f" Runs of {', '.join(algos)} were solved only when the same weights cleared every "
+                   f"bar again on {n:,} other episodes (a confirming evaluation)."
+                   for n, algos in sorted(by_n.items()))
+
+
 def _held_out_sentence(held: Sequence[RunSummary]) -> str:
     episodes = sorted({r.held_out[1] for r in held})
     per_run = " / ".join(f"{n:,}" for n in episodes)
@@ -221,7 +230,9 @@ def _header() -> list[str]:
         "",
         "- **Solved**: training stopped at a full evaluation (100 episodes by default) with a mean",
         "  return at or above the env's threshold **and** a mean goal-reach rate at or above the",
-        "  run's `eval.min_reach_rate` (given per env below; 95% unless the env's defaults differ).",
+        "  run's `eval.min_reach_rate` (given per env below; 95% unless the env's defaults differ),",
+        "  and the other bars a section names (where a run asked for a confirming evaluation, the",
+        "  same weights cleared them all again on episodes no evaluation of the run had seen).",
         "- **Env steps to solve** count every env step of training, teacher steps included.",
         "- **Wall time to solve** is the training process's time up to that evaluation (it includes",
         "  the in-training evaluations, not the final one), measured while other work shared the",
@@ -252,7 +263,7 @@ def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = No
     if command:
         out += [_SECTION_SOURCE.format(command=command), ""]
     out += [f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
-            f"{_nontrivial_bar(runs)}{_plan_bars(runs)}{_plan_terms(runs)}{_learners(runs)} "
+            f"{_nontrivial_bar(runs)}{_plan_bars(runs)}{_confirm_bar(runs)}{_plan_terms(runs)}{_learners(runs)} "
             + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
                else "Budgets differ by algorithm (their column)."),
             ""]

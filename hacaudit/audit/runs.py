@@ -103,8 +103,10 @@ def learning_curve(evals: list[EvalResult]) -> tuple[CurvePoint, ...]:
     """One point per training step from a training log's evaluations, in step order.
 
     A training log holds a quick screen after every few episodes and, when the
-    screen passes, a full evaluation at the same step right after it. The last
-    evaluation at a step (the full one where there is one) is that step's point.
+    screen passes, a full evaluation at the same step right after it (and, where that one
+    cleared the bars and the run asked for it, a confirmation on other episodes). The
+    last screen or full evaluation at a step is that step's point: a confirmation judges
+    the same weights on other episodes, so it is no point of its own.
 
     >>> e = lambda s, r, n: EvalResult(step=s, episodes=n, mean_return=r, std_return=0.0,
     ...                                mean_reach_rate=1.0, solved=False, train_steps=s)
@@ -113,6 +115,8 @@ def learning_curve(evals: list[EvalResult]) -> tuple[CurvePoint, ...]:
     """
     by_step: dict[int, CurvePoint] = {}
     for ev in evals:
+        if ev.confirmation:
+            continue
         step = int(ev.train_steps or ev.step)
         by_step[step] = CurvePoint(step, float(ev.mean_return), int(ev.episodes), float(ev.mean_reach_rate))
     return tuple(by_step[s] for s in sorted(by_step))

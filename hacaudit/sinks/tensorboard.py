@@ -80,6 +80,10 @@ class TensorBoardSink:
             w.add_scalar(f"{p}/q_mean", event.q_mean, s)
             w.add_scalar(f"{p}/q_min", event.q_min, s)
             w.add_scalar(f"{p}/q_max", event.q_max, s)
+        elif isinstance(event, EvalResult) and event.confirmation:
+            # the same weights as the full evaluation at this step, on other episodes
+            w.add_scalar("eval_confirm/mean_return", event.mean_return, event.train_steps)
+            w.add_scalar("eval_confirm/reach_rate", event.mean_reach_rate, event.train_steps)
         elif isinstance(event, EvalResult):
             s = event.train_steps
             w.add_scalar("eval/mean_return", event.mean_return, s)
