@@ -4,7 +4,7 @@ Each ``EvalResult`` of the training log is a five-episode screen or, where a scr
 passed, a full evaluation (or, where that one cleared the bars and the run asked for it,
 a confirmation of the same weights on other episodes, marked "confirm"): this prints
 its training step, its episodes, its mean return, its goal reach, the reach of its goals
-not satisfied at proposal and, where it made plans, how often goals 2 and 3 of them
+not satisfied at proposal, their share of its goals and, where it made plans, how often goals 2 and 3 of them
 came true; then the range of each over the lines shown. ``hacaudit curves`` draws the returns; this says why a run did not stop. Exit code
 2, with one line on stderr, for a missing or unreadable log.
 
@@ -43,10 +43,11 @@ def main() -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"{log}: {len(shown)} evaluations from step {args.start:,}" + (" (full ones only)" if args.full else ""))
-    print(" train step  episodes   return   reach  non-trivial reach  goal 2  goal 3")
+    print(" train step  episodes   return   reach  non-trivial reach  not trivial  goal 2  goal 3")
     for e in shown:
         print(f"{e.train_steps:11,} {e.episodes:9d} {e.mean_return:8.1f} {e.mean_reach_rate:7.1%} "
-              f"{pct(e.nontrivial_reach_rate):>18} {pct(e.reliability(2)):>7} {pct(e.reliability(3)):>7}"
+              f"{pct(e.nontrivial_reach_rate):>18} {pct(e.nontrivial_share):>12} {pct(e.reliability(2)):>7} "
+              f"{pct(e.reliability(3)):>7}"
               + ("  confirm" if e.confirmation else ""))
     if shown:
         rets, reach = [e.mean_return for e in shown], [e.mean_reach_rate for e in shown]

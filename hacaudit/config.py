@@ -198,6 +198,11 @@ class EvalConfig:
     state they were proposed from), at least this share was reached, pooled over its
     episodes (an evaluation with no such goal fails a bar above 0): a reach rate made of
     goals that hold before the agent acts explains nothing either. 0: not asked."""
+    min_nontrivial_share: float = 0.0
+    """And only if at least this share of its goals were not satisfied at proposal, pooled
+    over its episodes: the bar above counts how often such goals are reached, this one how
+    often the agent proposes them, so that a run cannot clear the reach bar by drifting
+    towards goals that hold before it acts. 0: not asked."""
     min_reliability_k2: float = 0.0
     """And only if goal 2 of its plans came true at least this often (the report's plan
     reliability at k = 2: in order and in time, pooled over its episodes; an evaluation
@@ -231,7 +236,8 @@ class EvalConfig:
             raise ConfigError(f"eval.confirm_episodes must be 0 (none) or positive, not {self.confirm_episodes}")
         if self.held_out_episodes < 0:
             raise ConfigError(f"eval.held_out_episodes must be 0 (none) or positive, not {self.held_out_episodes}")
-        for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_reliability_k2", "min_reliability_k3"):
+        for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_nontrivial_share", "min_reliability_k2",
+                     "min_reliability_k3"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"eval.{name} must be in [0, 1], not {getattr(self, name)}")
 

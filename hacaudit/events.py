@@ -251,6 +251,12 @@ class EvalResult:
         """Reached / goals not satisfied at proposal, pooled over the episodes (NaN: none)."""
         return self.nontrivial_reached / self.nontrivial_goals if self.nontrivial_goals else math.nan
 
+    @property
+    def nontrivial_share(self) -> float:
+        """Goals not satisfied at proposal / goals proposed, pooled over the episodes (NaN: no
+        goal counted, as in logs of schema 1.2 and older)."""
+        return self.nontrivial_goals / self.goals if self.goals else math.nan
+
     def reliability(self, k: int) -> float:
         """Plan goal ``k`` (1-based) realised / evaluated, pooled over the episodes, as
         ``hacaudit report`` gives it (NaN: no plans made, or no goal ``k`` evaluated)."""

@@ -45,6 +45,38 @@ def test_an_agent_whose_goals_all_hold_at_proposal_fails_the_bar_and_only_that_b
 def test_the_bar_is_a_share(bad):
     with pytest.raises(ConfigError, match="eval.min_nontrivial_reach_rate must be in"):
         EvalConfig(min_nontrivial_reach_rate=bad)
+    with pytest.raises(ConfigError, match="eval.min_nontrivial_share must be in"):
+        EvalConfig(min_nontrivial_share=bad)
+
+
+def test_the_share_bar_counts_how_often_goals_ask_for_a_move():
+    """20 of 100 goals were not satisfied at proposal: 20%, whatever became of them."""
+    r = result()
+    assert r.nontrivial_share == 0.2
+    assert passes(r, 200.0, EvalConfig(min_reach_rate=0.85, min_nontrivial_share=0.2))
+    assert not passes(r, 200.0, EvalConfig(min_reach_rate=0.85, min_nontrivial_share=0.21))
+    # reaching every such goal does not make up for proposing too few
+    assert not passes(result(nontrivial_reached=20), 200.0, EvalConfig(min_reach_rate=0.85, min_nontrivial_share=0.5))
+    # an evaluation that counted no goal (a log of schema 1.2) fails a bar above 0, not one of 0
+    old = result(goals=0, nontrivial_goals=0, nontrivial_reached=0)
+    assert math.isnan(old.nontrivial_share)
+    assert not passes(old, 200.0, EvalConfig(min_reach_rate=0.85, min_nontrivial_share=0.01))
+    assert passes(old, 200.0, EvalConfig(min_reach_rate=0.85))
+
+
+def test_the_results_page_says_which_runs_had_the_share_bar():
+    import json
+    from types import SimpleNamespace
+
+    from hacaudit.audit.results import _share_bar
+
+    def run(algo, **ev):
+        return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": ev}))
+
+    assert _share_bar([run("hac"), run("hac-general", min_nontrivial_share=0.0)]) == ""
+    assert _share_bar([run("hac"), run("hac-general-teacher+bc", min_nontrivial_share=0.4)]) == (
+        " Runs of hac-general-teacher+bc were solved only when at least 40% of their goals were not satisfied "
+        "at proposal.")
 
 
 def _loaded(folder):
@@ -100,6 +132,21 @@ def test_training_stops_only_when_the_nontrivial_bar_is_met_too():
         assert evaluate_during_training(agent, env, c, p, sink) is solved
         assert (p.stop_reason == "solved") is solved
         assert all(e.nontrivial_reach_rate == rate for e in sink.events)
+
+
+def test_training_stops_only_when_the_share_bar_is_met_too():
+    """A bar on the share of the LunarLander sample's goals not satisfied at proposal above
+    that share keeps it training; at exactly that share it stops."""
+    cfg, env, agent = _loaded(LUNARLANDER)
+    share = evaluate(agent, env, cfg, episodes=cfg.eval.screen_episodes).nontrivial_share
+    assert 0 < share < 1
+    for bar, solved in ((share, True), (np.nextafter(share, 1.0), False)):
+        c = dataclasses.replace(cfg, eval=dataclasses.replace(
+            cfg.eval, episodes=cfg.eval.screen_episodes, min_reach_rate=0.0, min_nontrivial_reach_rate=0.0,
+            min_reliability_k2=0.0, min_reliability_k3=0.0, min_nontrivial_share=bar, confirm_episodes=0))
+        p, sink = TrainProgress(env_steps=1234), _Sink()
+        assert evaluate_during_training(agent, env, c, p, sink) is solved
+        assert all(e.nontrivial_share == share for e in sink.events)
 
 
 def test_the_commands_say_how_often_goals_not_satisfied_at_proposal_were_reached():

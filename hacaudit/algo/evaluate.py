@@ -92,14 +92,15 @@ def evaluate(
 
 def passes(result: EvalResult, solved_return: float, bars: EvalConfig) -> bool:
     """Whether an evaluation solves the env (``bars``): its mean return, its goal reach rate,
-    the reach rate of its goals not satisfied at proposal and the reliability of its plans
-    at goals 2 and 3 are high enough. A bar above 0 on a figure the evaluation could not
-    measure (NaN: no such goal) fails."""
+    the reach rate of its goals not satisfied at proposal, their share of its goals and the
+    reliability of its plans at goals 2 and 3 are high enough. A bar above 0 on a figure the
+    evaluation could not measure (NaN: no such goal) fails."""
     def clears(value: float, bar: float) -> bool:
         return bar <= 0 or value >= bar  # NaN >= bar is False
 
     return (result.mean_return >= solved_return and result.mean_reach_rate >= bars.min_reach_rate
             and clears(result.nontrivial_reach_rate, bars.min_nontrivial_reach_rate)
+            and clears(result.nontrivial_share, bars.min_nontrivial_share)
             and clears(result.reliability(2), bars.min_reliability_k2)
             and clears(result.reliability(3), bars.min_reliability_k3))
 

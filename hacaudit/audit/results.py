@@ -155,6 +155,14 @@ def _confirm_bar(runs: Sequence[RunSummary]) -> str:
                    for n, algos in sorted(by_n.items()))
 
 
+def _share_bar(runs: Sequence[RunSummary]) -> str:
+    """The runs' bar on the share of goals not satisfied at proposal
+    (``eval.min_nontrivial_share``), said for the algorithms whose runs set one."""
+    by_bar = _algorithms_by(runs, lambda cfg: cfg.get("eval", {}).get("min_nontrivial_share", 0.0))
+    return "".join(f" Runs of {', '.join(algos)} were solved only when at least {bar:.0%} of their goals were "
+                   "not satisfied at proposal." for bar, algos in sorted(by_bar.items()))
+
+
 def _held_out_sentence(held: Sequence[RunSummary]) -> str:
     episodes = sorted({r.held_out[1] for r in held})
     per_run = " / ".join(f"{n:,}" for n in episodes)
@@ -263,7 +271,7 @@ def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = No
     if command:
         out += [_SECTION_SOURCE.format(command=command), ""]
     out += [f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
-            f"{_nontrivial_bar(runs)}{_plan_bars(runs)}{_confirm_bar(runs)}{_plan_terms(runs)}{_learners(runs)} "
+            f"{_nontrivial_bar(runs)}{_share_bar(runs)}{_plan_bars(runs)}{_confirm_bar(runs)}{_plan_terms(runs)}{_learners(runs)} "
             + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
                else "Budgets differ by algorithm (their column)."),
             ""]

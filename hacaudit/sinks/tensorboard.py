@@ -91,6 +91,8 @@ class TensorBoardSink:
             w.add_scalar("eval/reach_rate", event.mean_reach_rate, s)
             if event.nontrivial_goals:  # goals not satisfied at proposal (schema 1.3)
                 w.add_scalar("eval/nontrivial_reach_rate", event.nontrivial_reach_rate, s)
+            if event.goals:
+                w.add_scalar("eval/nontrivial_share", event.nontrivial_share, s)
             for k in (2, 3):  # plan reliability, where the evaluation made plans (schema 1.4)
                 if len(event.plan_goals_evaluated) >= k and event.plan_goals_evaluated[k - 1]:
                     w.add_scalar(f"eval/reliability_k{k}", event.reliability(k), s)
