@@ -73,7 +73,13 @@ LUNAR_LANDER = EnvSpec(
 #   72.4-87.3%, 49% of goals asking for a move); without it 21-46% of probes did. It
 #   costs training time (30,335-102,932 env steps to solve instead of 12,935-115,376,
 #   median 91,706 instead of 25,112) and about 6 points of return (IQM 272.7 against
-#   279.1). MountainCar keeps it off: without its teacher it cost 2 solves in 5 there.
+#   279.1). MountainCar's defaults set it too; Pendulum's do not (docs/custom_env.md).
+# - min_nontrivial_share 0.4: solved also needs 40% of the goals not satisfied at proposal.
+#   With confirmed stops (TrainConfig's eval.confirm_episodes), seed 0's stop at 91,706
+#   env steps was turned away (its confirmation reached 84.99% of its goals) and it
+#   trained on to a checkpoint that cleared the reach bar with goals that already held:
+#   31% of them asked for a move, against 46-54% for the other seeds. With this bar it
+#   trained on to 142,803 steps, where 46% did on held-out episodes (docs/ablation.md).
 DEFAULTS = {
     "max_env_steps": 1_000_000,
     "hac": {
@@ -87,8 +93,8 @@ DEFAULTS = {
         "top": {"bc_weight": 5.0, "hidden": [256, 256], "smooth_weight": 100.0},
         "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
     },
-    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85, "min_reliability_k2": 0.7,
-             "min_reliability_k3": 0.5},
+    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85, "min_nontrivial_share": 0.4,
+             "min_reliability_k2": 0.7, "min_reliability_k3": 0.5},
 }
 
 # The paper's setting (Appendix B and its code): H = 40, no cloning of the teacher at
