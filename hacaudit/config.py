@@ -232,10 +232,9 @@ class EvalConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "every_episodes", "screen_episodes", "episodes")
-        if self.confirm_episodes < 0:
-            raise ConfigError(f"eval.confirm_episodes must be 0 (none) or positive, not {self.confirm_episodes}")
-        if self.held_out_episodes < 0:
-            raise ConfigError(f"eval.held_out_episodes must be 0 (none) or positive, not {self.held_out_episodes}")
+        for name in ("confirm_episodes", "held_out_episodes"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"eval.{name} must be 0 (none) or positive, not {getattr(self, name)}")
         for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_nontrivial_share", "min_reliability_k2",
                      "min_reliability_k3"):
             if not 0.0 <= getattr(self, name) <= 1.0:

@@ -138,29 +138,37 @@ def _reach_bar(runs: Sequence[RunSummary]) -> str:
     return " / ".join(f"{b:.0%}" for b in bars)
 
 
+def _solved_only_when(runs: Sequence[RunSummary], label: Callable[[dict], Any], said: Callable[[Any], str]) -> str:
+    """One sentence "Runs of A, B were solved only when ..." per value of ``label`` (of a run's
+    config, as for :func:`_algorithms_by`), its end said by ``said``; empty when no run has one."""
+    return "".join(f" Runs of {', '.join(algos)} were solved only when {said(key)}."
+                   for key, algos in sorted(_algorithms_by(runs, label).items()))
+
+
+def _eval_key(name: str, default: float) -> Callable[[dict], Any]:
+    """A run config's ``eval.NAME`` (``default`` where the config predates the key)."""
+    return lambda cfg: cfg.get("eval", {}).get(name, default)
+
+
 def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
     """The runs' bar on goals not satisfied at proposal (``eval.min_nontrivial_reach_rate``),
     said for the algorithms whose runs set one; empty when none did."""
-    by_bar = _algorithms_by(runs, lambda cfg: cfg.get("eval", {}).get("min_nontrivial_reach_rate", 0.0))
-    return "".join(f" Runs of {', '.join(algos)} were solved only when {bar:.0%} of their goals not "
-                   "satisfied at proposal were reached too." for bar, algos in sorted(by_bar.items()))
+    return _solved_only_when(runs, _eval_key("min_nontrivial_reach_rate", 0.0),
+                             lambda bar: f"{bar:.0%} of their goals not satisfied at proposal were reached too")
 
 
 def _confirm_bar(runs: Sequence[RunSummary]) -> str:
     """The runs' confirming evaluations (``eval.confirm_episodes``), said for the algorithms
     whose runs asked for one; empty when none did."""
-    by_n = _algorithms_by(runs, lambda cfg: cfg.get("eval", {}).get("confirm_episodes", 0))
-    return "".join(f" Runs of {', '.join(algos)} were solved only when the same weights cleared every "
-                   f"bar again on {n:,} other episodes (a confirming evaluation)."
-                   for n, algos in sorted(by_n.items()))
+    return _solved_only_when(runs, _eval_key("confirm_episodes", 0), lambda n: (
+        f"the same weights cleared every bar again on {n:,} other episodes (a confirming evaluation)"))
 
 
 def _share_bar(runs: Sequence[RunSummary]) -> str:
     """The runs' bar on the share of goals not satisfied at proposal
     (``eval.min_nontrivial_share``), said for the algorithms whose runs set one."""
-    by_bar = _algorithms_by(runs, lambda cfg: cfg.get("eval", {}).get("min_nontrivial_share", 0.0))
-    return "".join(f" Runs of {', '.join(algos)} were solved only when at least {bar:.0%} of their goals were "
-                   "not satisfied at proposal." for bar, algos in sorted(by_bar.items()))
+    return _solved_only_when(runs, _eval_key("min_nontrivial_share", 0.0),
+                             lambda bar: f"at least {bar:.0%} of their goals were not satisfied at proposal")
 
 
 def _held_out_sentence(held: Sequence[RunSummary]) -> str:
@@ -182,9 +190,9 @@ def _plan_bars(runs: Sequence[RunSummary]) -> str:
         return b if max(b) > 0 else None
 
     def said(b: tuple[float, float]) -> str:
-        return " and ".join(f"goal {k} {v:.0%} of the time" for k, v in zip((2, 3), b) if v > 0)
-    return "".join(f" Runs of {', '.join(algos)} were solved only when their plans came true too: "
-                   f"{said(b)} (plan reliability)." for b, algos in sorted(_algorithms_by(runs, bars).items()))
+        return "their plans came true too: " + " and ".join(
+            f"goal {k} {v:.0%} of the time" for k, v in zip((2, 3), b) if v > 0) + " (plan reliability)"
+    return _solved_only_when(runs, bars, said)
 
 
 #: How the page names each of the goal-picker's plan terms (config.TOP_LEVEL_TERMS).
@@ -271,7 +279,8 @@ def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = No
     if command:
         out += [_SECTION_SOURCE.format(command=command), ""]
     out += [f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
-            f"{_nontrivial_bar(runs)}{_share_bar(runs)}{_plan_bars(runs)}{_confirm_bar(runs)}{_plan_terms(runs)}{_learners(runs)} "
+            + "".join(said(runs) for said in (_nontrivial_bar, _share_bar, _plan_bars, _confirm_bar, _plan_terms,
+                                              _learners)) + " "
             + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
                else "Budgets differ by algorithm (their column)."),
             ""]
