@@ -217,3 +217,30 @@ def test_the_shipped_samples_were_trained_on_their_envs_defaults():
         cfg, _ = load_checkpoint(folder / "checkpoint.pt")
         want = dataclasses.replace(starting_config(cfg.env.env_id), seed=cfg.seed)
         assert cfg == want, f"{folder}: regenerate with python scripts/make_sample_logs.py"
+
+
+def test_the_report_of_a_training_log_counts_its_confirmations_and_says_the_last_is_one():
+    """The MountainCar sample stopped at a confirmed evaluation: its report counts the
+    confirming EvalResults as the log holds them, and names the last one for what it is."""
+    from pathlib import Path
+
+    from hacaudit.audit.aggregate import audit_log
+    from hacaudit.audit.render import report_sections, to_markdown
+    from hacaudit.recording.reader import LogReader
+
+    log = Path(__file__).parents[1] / "sample_logs" / "mountaincar" / "train.mcap"
+    results = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)]
+    ev = audit_log(log).evals
+    assert (ev.results, ev.confirmations) == (len(results), sum(e.confirmation for e in results))
+    assert ev.confirmations >= 1 and ev.last_confirmation is results[-1].confirmation is True
+    text = to_markdown(report_sections(audit_log(log)))
+    assert f"{ev.confirmations} of them confirming; last (a confirmation, on fresh episodes)" in text
+
+
+def test_the_report_of_a_log_without_confirmations_says_none():
+    from pathlib import Path
+
+    from hacaudit.audit.aggregate import audit_log
+
+    ev = audit_log(Path(__file__).parent / "golden" / "files" / "mc" / "train.mcap").evals
+    assert (ev.confirmations, ev.last_confirmation) == (0, False)

@@ -137,6 +137,7 @@ class Auditor:
         self.steps = self.episodes = 0
         self.abs_reward = 0.0
         self.eval_count = 0
+        self.confirm_count = 0
         self.last_eval: Any = None
         self.sensitivity = Sensitivity()
 
@@ -183,6 +184,7 @@ class Auditor:
     def _other(self, topic: str, m: Any) -> None:
         if topic == _EVAL:
             self.eval_count += 1
+            self.confirm_count += bool(m.confirmation)
             self.last_eval = m
             return
         if topic == PROBE_TOPIC:
@@ -296,10 +298,12 @@ class Auditor:
         le = self.last_eval
         return EvalSummary(
             results=self.eval_count,
+            confirmations=self.confirm_count,
             last_mean_return=float(le.mean_return) if le is not None else None,
             last_mean_reach_rate=float(le.mean_reach_rate) if le is not None else None,
             last_solved=bool(le.solved) if le is not None else None,
             last_train_steps=int(le.train_steps) if le is not None else None,
+            last_confirmation=bool(le.confirmation) if le is not None else None,
         )
 
 

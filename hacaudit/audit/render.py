@@ -57,8 +57,10 @@ def report_sections(r: Report) -> list[Section]:
         out += cls().sections(getattr(r, cls.name))
     if r.evals.results:
         ev = r.evals
+        confirming = f", {ev.confirmations} of them confirming" if ev.confirmations else ""
+        last = "last (a confirmation, on fresh episodes)" if ev.last_confirmation else "last"
         out.append(Section("Evaluations during training", notes=[
-            f"{ev.results} EvalResult(s); last: mean return {num(ev.last_mean_return, 2)}, "
+            f"{ev.results} EvalResult(s){confirming}; {last}: mean return {num(ev.last_mean_return, 2)}, "
             f"reach {pct(ev.last_mean_reach_rate)}, {'solved' if ev.last_solved else 'not solved'}"]))
     return out
 

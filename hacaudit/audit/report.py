@@ -247,13 +247,16 @@ class EpisodesReport:
 
 @dataclass(frozen=True)
 class EvalSummary:
-    """The ``EvalResult`` events of the log: how many, and the last one."""
+    """The ``EvalResult`` events of the log: how many, how many of them confirmed a stop
+    (the same weights on episodes no evaluation of the run saw), and the last one."""
 
     results: int
     last_mean_return: float | None
     last_mean_reach_rate: float | None
     last_solved: bool | None
     last_train_steps: int | None
+    confirmations: int = 0
+    last_confirmation: bool | None = None  #: the last one was a confirming evaluation
 
 
 @dataclass(frozen=True, eq=False)
