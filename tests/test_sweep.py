@@ -265,7 +265,7 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
     from samples import MOUNTAINCAR
 
     from hacaudit.audit.results import results_markdown
-    from hacaudit.audit.runs import explanation_of
+    from hacaudit.audit.runs import explanation_of, last_eval_result
     from hacaudit.run_files import HELD_OUT_LOG
     from hacaudit.runs import HELD_OUT_SEEDS, evaluate_checkpoint
 
@@ -278,12 +278,18 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
     assert "Explanations on held-out episodes" not in results_markdown([plain], {})
     evaluate_checkpoint(folder / "checkpoint.pt", folder / HELD_OUT_LOG, episodes=2, seed_offset=HELD_OUT_SEEDS)
     s = summarize_run(folder, explain=True)
-    assert s.held_out == (explanation_of(folder / HELD_OUT_LOG), 2)
+    assert s.held_out[0] == explanation_of(folder / HELD_OUT_LOG)
+    held = last_eval_result(folder / HELD_OUT_LOG)
+    assert (s.held_out[1].mean_return, s.held_out[1].episodes) == (held.mean_return, 2)
     assert s.held_out[0] != s.explanation  # other episodes, other figures
     md = results_markdown([s], {})
     assert "Explanations on held-out episodes (1 run, 2 episodes each, env seeds 2**31 + i" in md
-    from hacaudit.audit.results import explanation_row
-    assert "| " + " | ".join(explanation_row(s.algorithm, [s], held_out=True)) + " |" in md
+    from hacaudit.audit.results import explanation_row, held_out_row
+    row = held_out_row(s.algorithm, [s], s.solved_return)
+    assert row[1:4] == [f"{int(held.mean_return >= s.solved_return)} / 1", f"{held.mean_return:.1f} (n = 1)",
+                        f"{100 * held.mean_reach_rate:.1f}% (n = 1)"]
+    assert row[4:] == explanation_row(s.algorithm, [s], held_out=True)[1:]
+    assert "| " + " | ".join(row) + " |" in md
     assert summarize_run(folder).held_out is None  # only an explaining summary reads it
 
 
@@ -396,3 +402,27 @@ def test_explanation_figures_are_those_of_the_report():
     assert (e.reliability_k2, e.reliability_k3) == (at.get(2), at.get(3))
     assert e.horizon_median == r.plan_horizon.steps.median
     assert e.goal_moved is None  # no probe log beside the sample
+
+
+def test_the_held_out_row_counts_the_runs_at_the_solved_return_and_takes_the_iqm_of_each_figure():
+    """Four runs whose held-out returns are known: three lie at -200 or above (one exactly at
+    it), one below; the IQM of four values is the mean of the middle two."""
+    from hacaudit.audit.results import held_out_row
+    from hacaudit.audit.runs import Explanation, RunSummary
+    from hacaudit.events import EvalResult
+
+    def run(seed, ret, reach):
+        held = EvalResult(step=0, episodes=200, mean_return=ret, std_return=0.0, mean_reach_rate=reach,
+                          solved=False, train_steps=0)
+        ex = Explanation(nontrivial_reach=0.5, not_trivial=0.1, reliability_k2=0.4, reliability_k3=0.2,
+                         horizon_median=1.0, goal_moved=None)
+        return RunSummary(folder=Path("."), env_id="Pendulum-v1", algorithm="hac-general", seed=seed,
+                          config_json="{}", solved_return=-200.0, ended=None, held_out=(ex, held))
+
+    runs = [run(0, -190.0, 0.99), run(1, -205.0, 0.97), run(2, -199.9, 0.98), run(3, -200.0, 0.96)]
+    row = held_out_row("hac-general", runs, -200.0)
+    assert row[0:2] == ["hac-general", "3 / 4"]
+    assert row[2].startswith("-199.9 [") and row[2].endswith("(n = 4)")  # mean of -199.9 and -200.0 is -199.95
+    assert row[3].startswith("97.5% [")  # mean of 97% and 98%
+    assert row[4:] == ["50.0% [50.0, 50.0] (n = 4)", "10.0% [10.0, 10.0] (n = 4)", "40.0% [40.0, 40.0] (n = 4)",
+                       "20.0% [20.0, 20.0] (n = 4)", "1 [1, 1] (n = 4)", "—"]

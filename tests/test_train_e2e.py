@@ -216,7 +216,7 @@ def test_a_run_can_judge_its_checkpoint_on_held_out_seeds(tmp_path):
     [held] = [e for e in log.events(EvalResult) if isinstance(e, EvalResult)]
     assert held.episodes == 2
     assert sum(isinstance(e, Plan) for e in log.events()) > 0  # recorded with its plans, as eval.mcap is
-    assert summarize_run(folder, explain=True).held_out[1] == 2
+    assert summarize_run(folder, explain=True).held_out[1].episodes == 2
     # the file is one of the run's outputs: a new run into the folder must not replace it silently
     for p in folder.iterdir():
         if p.name != HELD_OUT_LOG:

@@ -62,6 +62,17 @@ def explanation_row(algorithm: str, runs: Sequence[RunSummary], held_out: bool =
             col("reliability_k3"), col("horizon_median", 1.0, ".0f", ""), col("goal_moved")]
 
 
+def held_out_row(algorithm: str, runs: Sequence[RunSummary], threshold: float) -> list[str]:
+    """One row of the held-out table: how many runs' held-out mean return is at the solved
+    return or above, the IQMs of that return and of the goal reach, then the explanation
+    figures of those episodes."""
+    res = [r.held_out[1] for r in runs if r.held_out is not None]
+    at = sum(float(e.mean_return) >= threshold for e in res)
+    return [algorithm, f"{at} / {len(res)}", _iqm([float(e.mean_return) for e in res], ".1f"),
+            _iqm([100.0 * float(e.mean_reach_rate) for e in res], ".1f", "%"),
+            *explanation_row(algorithm, runs, held_out=True)[1:]]
+
+
 def _order(algorithm: str) -> tuple[int, str]:
     known = algorithm_names()
     return (known.index(algorithm) if algorithm in known else len(known), algorithm)
@@ -172,13 +183,14 @@ def _share_bar(runs: Sequence[RunSummary]) -> str:
 
 
 def _held_out_sentence(held: Sequence[RunSummary]) -> str:
-    episodes = sorted({r.held_out[1] for r in held})
+    episodes = sorted({int(r.held_out[1].episodes) for r in held})
     per_run = " / ".join(f"{n:,}" for n in episodes)
     runs = f"{len(held)} run" + ("s" if len(held) != 1 else "")
     return (f"Explanations on held-out episodes ({runs}, {per_run} episodes each, env seeds "
             "2**31 + i, which neither training nor its evaluations used). A run stops at an evaluation "
-            "that clears its solved bars, so a figure a bar selects on is at least the bar on that "
-            "evaluation's episodes; here it is measured on others (no probes: sensitivity is above):")
+            "that clears its solved bars, so a figure a bar selects on (the return among them) is at least "
+            "the bar on that evaluation's episodes; here it is measured on others (no probes: sensitivity "
+            "is above):")
 
 
 def _plan_bars(runs: Sequence[RunSummary]) -> str:
@@ -265,6 +277,11 @@ def _header() -> list[str]:
         "  steps, and (where a probe log is beside the evaluation) the share of probes at noise",
         "  0.25 thresholds that moved the first goal by a threshold or more; IQM [95% interval]",
         "  over the runs that have the figure. See docs/auditing.md for each definition.",
+        "- **Held out**: for the runs with a `held_out.mcap`, the same figures on those episodes,",
+        "  after how many runs' mean return there is at the solved return or above, and the IQMs",
+        "  of that return and of the goal reach. The final evaluation replays the episodes of the",
+        "  full evaluation that training stopped on, so for a solved run its figures are at least",
+        "  the bars by selection; the held-out ones are the figures to trust.",
         f"- **Curves**: mean ± std over runs of the in-training evaluations; {CARRY_RULE}.",
     ]
 
@@ -297,8 +314,10 @@ def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = No
     held = [r for r in runs if r.held_out is not None]
     if held:
         out += ["", _held_out_sentence(held), ""]
-        out += _table(heads, [explanation_row(a, [r for r in held if r.algorithm == a], held_out=True)
-                              for a in algos if any(r.algorithm == a for r in held)])
+        out += _table(["algorithm", f"return ≥ {threshold:g} (runs)", "return, IQM [95%]", "goal reach",
+                       *heads[1:]],
+                      [held_out_row(a, [r for r in held if r.algorithm == a], threshold)
+                       for a in algos if any(r.algorithm == a for r in held)])
     if figure:
         out += ["", f"![Learning curves on {env_id}]({figure})"]
     out += ["", "Per run:", ""]

@@ -81,8 +81,8 @@ class RunSummary:
     curve: tuple[CurvePoint, ...] = field(default=())  #: one point per evaluated step
     final: EvalResult | None = None  #: eval.mcap's result, None without one
     explanation: Explanation | None = None  #: eval.mcap's explanation figures, None without one
-    #: held_out.mcap's explanation figures (None without one), with its episode count
-    held_out: tuple[Explanation, int] | None = None
+    #: held_out.mcap's explanation figures and its result (None without one)
+    held_out: tuple[Explanation, EvalResult] | None = None
 
     @property
     def finished(self) -> bool:
@@ -167,7 +167,7 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
     if explain and (folder / HELD_OUT_LOG).is_file():
         try:
             held = last_eval_result(folder / HELD_OUT_LOG)
-            held_out = None if held is None else (explanation_of(folder / HELD_OUT_LOG), int(held.episodes))
+            held_out = None if held is None else (explanation_of(folder / HELD_OUT_LOG), held)
         except LogError:
             held_out = None
     return RunSummary(
