@@ -166,15 +166,18 @@ def test_confirm_episodes_is_a_count():
 def test_the_results_page_says_which_runs_were_confirmed():
     import json
 
-    from hacaudit.audit.results import _confirm_bar
+    from hacaudit.audit.results import _bars
 
     def run(algo, **ev):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": ev}))
 
-    assert _confirm_bar([run("hac"), run("hac-general", confirm_episodes=0)]) == ""  # older logs: none
-    assert _confirm_bar([run("hac"), run("hac-general", confirm_episodes=100)]) == (
+    assert _bars([run("hac"), run("hac-general", confirm_episodes=0)], "confirm") == ""  # older logs: none
+    assert _bars([run("hac"), run("hac-general", confirm_episodes=100)], "confirm") == (
         " Runs of hac-general were solved only when the same weights cleared every bar again on 100 other "
         "episodes (a confirming evaluation).")
+    assert _bars([run("hac", confirm_episodes=100), run("hac-general", confirm_episodes=100)], "confirm") == (
+        " Runs of every algorithm were solved only when the same weights cleared every bar again on 100 other episodes "
+        "(a confirming evaluation).")
 
 
 def test_tensorboard_draws_confirmations_apart(tmp_path):

@@ -68,13 +68,13 @@ def test_the_results_page_says_which_runs_had_the_share_bar():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results import _share_bar
+    from hacaudit.audit.results import _bars
 
     def run(algo, **ev):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": ev}))
 
-    assert _share_bar([run("hac"), run("hac-general", min_nontrivial_share=0.0)]) == ""
-    assert _share_bar([run("hac"), run("hac-general-teacher+bc", min_nontrivial_share=0.4)]) == (
+    assert _bars([run("hac"), run("hac-general", min_nontrivial_share=0.0)], "share") == ""
+    assert _bars([run("hac"), run("hac-general-teacher+bc", min_nontrivial_share=0.4)], "share") == (
         " Runs of hac-general-teacher+bc were solved only when at least 40% of their goals were not satisfied "
         "at proposal.")
 
@@ -186,14 +186,14 @@ def test_the_results_page_says_which_runs_had_the_bar():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results import _nontrivial_bar
+    from hacaudit.audit.results import _bars
 
     def run(algo, bar=None):
         cfg = {"eval": {} if bar is None else {"min_nontrivial_reach_rate": bar}}
         return SimpleNamespace(algorithm=algo, config_json=json.dumps(cfg))
 
-    assert _nontrivial_bar([run("hac"), run("hac-general", 0.0)]) == ""  # logs without the key: no bar
-    said = _nontrivial_bar([run("hac"), run("hac-general-teacher+bc", 0.85), run("hac-general-teacher+bc", 0.85)])
+    assert _bars([run("hac"), run("hac-general", 0.0)], "nontrivial") == ""  # logs without the key: no bar
+    said = _bars([run("hac"), run("hac-general-teacher+bc", 0.85), run("hac-general-teacher+bc", 0.85)], "nontrivial")
     assert said == (" Runs of hac-general-teacher+bc were solved only when 85% of their goals not satisfied "
                     "at proposal were reached too.")
 
@@ -343,14 +343,33 @@ def test_the_results_page_says_which_runs_had_plan_bars():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results import _plan_bars
+    from hacaudit.audit.results import _bars
 
     def run(algo, **bars):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": bars}))
 
-    assert _plan_bars([run("hac"), run("hac-general", min_reliability_k2=0.0)]) == ""
-    said = _plan_bars([run("hac"), run("hac-general-teacher+bc", min_reliability_k2=0.7, min_reliability_k3=0.5)])
+    assert _bars([run("hac"), run("hac-general", min_reliability_k2=0.0)], "plans") == ""
+    said = _bars([run("hac"), run("hac-general-teacher+bc", min_reliability_k2=0.7, min_reliability_k3=0.5)], "plans")
     assert said == (" Runs of hac-general-teacher+bc were solved only when their plans came true too: "
                     "goal 2 70% of the time and goal 3 50% of the time (plan reliability).")
-    assert _plan_bars([run("hac", min_reliability_k3=0.5)]) == (
-        " Runs of hac were solved only when their plans came true too: goal 3 50% of the time (plan reliability).")
+    assert _bars([run("hac", min_reliability_k3=0.5)], "plans") == (  # every run of the section had it
+        " Runs of every algorithm were solved only when their plans came true too: goal 3 50% of the time (plan reliability).")
+
+
+def test_the_results_page_says_the_bars_every_run_had_in_one_sentence():
+    import json
+    from types import SimpleNamespace
+
+    from hacaudit.audit.results import _bars
+
+    def run(algo, **bars):
+        return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": bars}))
+
+    both = {"min_nontrivial_share": 0.4, "confirm_episodes": 100}
+    said = _bars([run("hac", **both), run("hac-general", min_reliability_k2=0.7, **both)])
+    assert said == (
+        " Runs of every algorithm were solved only when at least 40% of their goals were not satisfied at "
+        "proposal; and the same weights cleared every bar again on 100 other episodes (a confirming evaluation)."
+        " Runs of hac-general were solved only when their plans came true too: goal 2 70% of the time "
+        "(plan reliability).")
+    assert _bars([run("hac"), run("hac-general")]) == ""

@@ -149,11 +149,27 @@ def _reach_bar(runs: Sequence[RunSummary]) -> str:
     return " / ".join(f"{b:.0%}" for b in bars)
 
 
-def _solved_only_when(runs: Sequence[RunSummary], label: Callable[[dict], Any], said: Callable[[Any], str]) -> str:
-    """One sentence "Runs of A, B were solved only when ..." per value of ``label`` (of a run's
-    config, as for :func:`_algorithms_by`), its end said by ``said``; empty when no run has one."""
-    return "".join(f" Runs of {', '.join(algos)} were solved only when {said(key)}."
-                   for key, algos in sorted(_algorithms_by(runs, label).items()))
+Clause = tuple[str, str]  #: (whose runs: "every algorithm" or "A, B", what they were solved only when)
+
+
+def _clauses(runs: Sequence[RunSummary], label: Callable[[dict], Any], said: Callable[[Any], str]) -> list[Clause]:
+    """One clause per value of ``label`` (of a run's config, as for :func:`_algorithms_by`),
+    said by ``said``, with the algorithms whose runs have it ("every algorithm" where all the
+    runs do); none when no run has one."""
+    labels = [label(json.loads(r.config_json)) for r in runs]
+    return [("every algorithm" if labels.count(key) == len(runs) else ", ".join(algos), said(key))
+            for key, algos in sorted(_algorithms_by(runs, label).items())]
+
+
+def _sentences(clauses: Sequence[Clause]) -> str:
+    """ "Runs of A were solved only when X; and Y." : one sentence per group of runs, in the
+    order the groups first appear."""
+    by: dict[str, list[str]] = {}
+    for who, clause in clauses:
+        by.setdefault(who, []).append(clause)
+    return "".join(f" Runs of {who} were solved only when "
+                   + ("; ".join(cs[:-1]) + "; and " + cs[-1] if len(cs) > 1 else cs[0]) + "."
+                   for who, cs in by.items())
 
 
 def _eval_key(name: str, default: float) -> Callable[[dict], Any]:
@@ -161,25 +177,34 @@ def _eval_key(name: str, default: float) -> Callable[[dict], Any]:
     return lambda cfg: cfg.get("eval", {}).get(name, default)
 
 
-def _nontrivial_bar(runs: Sequence[RunSummary]) -> str:
-    """The runs' bar on goals not satisfied at proposal (``eval.min_nontrivial_reach_rate``),
-    said for the algorithms whose runs set one; empty when none did."""
-    return _solved_only_when(runs, _eval_key("min_nontrivial_reach_rate", 0.0),
-                             lambda bar: f"{bar:.0%} of their goals not satisfied at proposal were reached too")
+def _plan_bars_of(cfg: dict) -> tuple[float, float] | None:
+    ev = cfg.get("eval", {})
+    b = (ev.get("min_reliability_k2", 0.0), ev.get("min_reliability_k3", 0.0))
+    return b if max(b) > 0 else None
 
 
-def _confirm_bar(runs: Sequence[RunSummary]) -> str:
-    """The runs' confirming evaluations (``eval.confirm_episodes``), said for the algorithms
-    whose runs asked for one; empty when none did."""
-    return _solved_only_when(runs, _eval_key("confirm_episodes", 0), lambda n: (
-        f"the same weights cleared every bar again on {n:,} other episodes (a confirming evaluation)"))
+def _plan_bars_said(b: tuple[float, float]) -> str:
+    return "their plans came true too: " + " and ".join(
+        f"goal {k} {v:.0%} of the time" for k, v in zip((2, 3), b) if v > 0) + " (plan reliability)"
 
 
-def _share_bar(runs: Sequence[RunSummary]) -> str:
-    """The runs' bar on the share of goals not satisfied at proposal
-    (``eval.min_nontrivial_share``), said for the algorithms whose runs set one."""
-    return _solved_only_when(runs, _eval_key("min_nontrivial_share", 0.0),
-                             lambda bar: f"at least {bar:.0%} of their goals were not satisfied at proposal")
+#: The solved bars beyond return and reach that a section names, each as (the run config's
+#: value, how the page says it), in the order the page says them.
+_BARS: dict[str, tuple[Callable[[dict], Any], Callable[[Any], str]]] = {
+    "nontrivial": (_eval_key("min_nontrivial_reach_rate", 0.0),  # eval.min_nontrivial_reach_rate
+                   lambda bar: f"{bar:.0%} of their goals not satisfied at proposal were reached too"),
+    "share": (_eval_key("min_nontrivial_share", 0.0),  # eval.min_nontrivial_share
+              lambda bar: f"at least {bar:.0%} of their goals were not satisfied at proposal"),
+    "plans": (_plan_bars_of, _plan_bars_said),  # eval.min_reliability_k2 / k3
+    "confirm": (_eval_key("confirm_episodes", 0),  # eval.confirm_episodes
+                lambda n: f"the same weights cleared every bar again on {n:,} other episodes (a confirming evaluation)"),
+}
+
+
+def _bars(runs: Sequence[RunSummary], *names: str) -> str:
+    """The sentences of the runs' solved bars ``names`` (all of them by default); empty where
+    no run set one."""
+    return _sentences([c for name in (names or _BARS) for c in _clauses(runs, *_BARS[name])])
 
 
 def _held_out_sentence(held: Sequence[RunSummary]) -> str:
@@ -191,20 +216,6 @@ def _held_out_sentence(held: Sequence[RunSummary]) -> str:
             "that clears its solved bars, so a figure a bar selects on (the return among them) is at least "
             "the bar on that evaluation's episodes; here it is measured on others (no probes: sensitivity "
             "is above):")
-
-
-def _plan_bars(runs: Sequence[RunSummary]) -> str:
-    """The runs' bars on their plans (``eval.min_reliability_k2`` / ``k3``), said for the
-    algorithms whose runs set one; empty when none did."""
-    def bars(cfg: dict) -> tuple[float, float] | None:
-        ev = cfg.get("eval", {})
-        b = (ev.get("min_reliability_k2", 0.0), ev.get("min_reliability_k3", 0.0))
-        return b if max(b) > 0 else None
-
-    def said(b: tuple[float, float]) -> str:
-        return "their plans came true too: " + " and ".join(
-            f"goal {k} {v:.0%} of the time" for k, v in zip((2, 3), b) if v > 0) + " (plan reliability)"
-    return _solved_only_when(runs, bars, said)
 
 
 #: How the page names each of the goal-picker's plan terms (config.TOP_LEVEL_TERMS).
@@ -296,8 +307,7 @@ def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = No
     if command:
         out += [_SECTION_SOURCE.format(command=command), ""]
     out += [f"Solved at a mean return of {threshold:g} and a mean goal reach of {_reach_bar(runs)}."
-            + "".join(said(runs) for said in (_nontrivial_bar, _share_bar, _plan_bars, _confirm_bar, _plan_terms,
-                                              _learners)) + " "
+            + _bars(runs) + _plan_terms(runs) + _learners(runs) + " "
             + (f"Budget per run: {_budget(runs)} env steps." if len({_budget([r]) for r in runs}) == 1
                else "Budgets differ by algorithm (their column)."),
             ""]
