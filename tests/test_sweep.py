@@ -275,7 +275,7 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
         shutil.copy(MOUNTAINCAR / name, folder / name)
     plain = summarize_run(folder, explain=True)
     assert plain.held_out is None
-    assert "Explanations on held-out episodes" not in results_markdown([plain], {})
+    assert "Returns and explanations on held-out episodes" not in results_markdown([plain], {})
     evaluate_checkpoint(folder / "checkpoint.pt", folder / HELD_OUT_LOG, episodes=2, seed_offset=HELD_OUT_SEEDS)
     s = summarize_run(folder, explain=True)
     assert s.held_out[0] == explanation_of(folder / HELD_OUT_LOG)
@@ -283,7 +283,7 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
     assert (s.held_out[1].mean_return, s.held_out[1].episodes) == (held.mean_return, 2)
     assert s.held_out[0] != s.explanation  # other episodes, other figures
     md = results_markdown([s], {})
-    assert "Explanations on held-out episodes (1 run, 2 episodes each, env seeds 2**31 + i" in md
+    assert "Returns and explanations on held-out episodes (1 run, 2 episodes each, env seeds 2**31 + i" in md
     from hacaudit.audit.results import explanation_row, held_out_row
     row = held_out_row(s.algorithm, [s], s.solved_return)
     assert row[1:4] == [f"{int(held.mean_return >= s.solved_return)} / 1", f"{held.mean_return:.1f} (n = 1)",

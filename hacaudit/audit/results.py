@@ -162,7 +162,7 @@ def _clauses(runs: Sequence[RunSummary], label: Callable[[dict], Any], said: Cal
 
 
 def _sentences(clauses: Sequence[Clause]) -> str:
-    """ "Runs of A were solved only when X; and Y." : one sentence per group of runs, in the
+    """One sentence per group of runs ("Runs of A were solved only when X; and Y."), in the
     order the groups first appear."""
     by: dict[str, list[str]] = {}
     for who, clause in clauses:
@@ -211,7 +211,7 @@ def _held_out_sentence(held: Sequence[RunSummary]) -> str:
     episodes = sorted({int(r.held_out[1].episodes) for r in held})
     per_run = " / ".join(f"{n:,}" for n in episodes)
     runs = f"{len(held)} run" + ("s" if len(held) != 1 else "")
-    return (f"Explanations on held-out episodes ({runs}, {per_run} episodes each, env seeds "
+    return (f"Returns and explanations on held-out episodes ({runs}, {per_run} episodes each, env seeds "
             "2**31 + i, which neither training nor its evaluations used). A run stops at an evaluation "
             "that clears its solved bars, so a figure a bar selects on (the return among them) is at least "
             "the bar on that evaluation's episodes; here it is measured on others (no probes: sensitivity "
