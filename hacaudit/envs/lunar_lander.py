@@ -101,7 +101,8 @@ DEFAULTS = {
 # either level (which makes the run the algorithm hac-general-teacher) and no smoothness
 # term. The teacher
 # probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
-# seed 0 had not learnt at 300,000 env steps; the paper's code needed 844,000.
+# seed 0 had not learnt at 1,000,000 env steps (-395.4, 3.8% of its goals reached); the
+# paper's code needed 844,000.
 # reliable-plans is the defaults' own here (the plan bars above), so that --preset
 # reliable-plans names the same thing on MountainCar, where it is not the default.
 PRESETS = {
