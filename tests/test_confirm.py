@@ -233,10 +233,11 @@ def test_the_report_of_a_training_log_counts_its_confirmations_and_says_the_last
 
     log = Path(__file__).parents[1] / "sample_logs" / "mountaincar" / "train.mcap"
     results = [e for e in LogReader(log).events(EvalResult) if isinstance(e, EvalResult)]
-    ev = audit_log(log).evals
+    report = audit_log(log)
+    ev = report.evals
     assert (ev.results, ev.confirmations) == (len(results), sum(e.confirmation for e in results))
     assert ev.confirmations >= 1 and ev.last_confirmation is results[-1].confirmation is True
-    text = to_markdown(report_sections(audit_log(log)))
+    text = to_markdown(report_sections(report))
     assert f"{ev.confirmations} of them confirming; last (a confirmation, on fresh episodes)" in text
 
 
