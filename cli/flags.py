@@ -10,7 +10,8 @@ from pathlib import Path
 
 PRESET_HELP = ("Named settings of the env on top of its defaults: paper (MountainCar, LunarLander) is the "
                "paper's own setting, e.g. LunarLander at H = 40 without cloning the teacher, and no "
-               "smoothness term on either; reliable-plans (MountainCar, LunarLander) names what their "
+               "smoothness term on either; paper-code (LunarLander) is that setting with the paper "
+               "code's learner and boxes too (SAC, its optimiser, 40 updates per episode); reliable-plans (MountainCar, LunarLander) names what their "
                "defaults already ask: solved only when goals 2 and 3 of the plans come true 70% and 50% "
                "of the time. Applied before --algo.")
 

@@ -137,6 +137,8 @@ class HACConfig:
     """Bottom-level gradient steps per env step, run at the end of each episode."""
     top_updates_per_goal: float = 4.0
     """Top-level gradient steps per top-level decision, run at the end of each episode."""
+    updates_per_episode: int = 0
+    """Gradient steps per level after each episode, added to the rates above (paper's code: 40)."""
     warmup_steps: int = 1000
     """Env steps before the first gradient step."""
     bottom_terminal_reward: float = -1.0
@@ -165,8 +167,8 @@ class HACConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"{name} must be in [0, 1], not {v}")
-        for name in ("bottom_noise", "top_noise", "bottom_updates_per_step", "goal_offset_thresholds",
-                     "top_updates_per_goal", "warmup_steps", "hindsight_goals", "reduce_fraction"):
+        for name in ("bottom_noise", "top_noise", "bottom_updates_per_step", "goal_offset_thresholds", "top_updates_per_goal",
+                     "updates_per_episode", "warmup_steps", "hindsight_goals", "reduce_fraction"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} must not be negative, not {getattr(self, name)}")
         if any(not (w > 0 and math.isfinite(w)) for w in self.state_half_width):
@@ -394,6 +396,5 @@ def with_settings(cfg: TrainConfig, settings: list[str]) -> TrainConfig:
 
 def _positive(obj: Any, *names: str) -> None:
     for name in names:
-        v = getattr(obj, name)
-        if not v > 0:
-            raise ConfigError(f"{name} must be positive, not {v}")
+        if not getattr(obj, name) > 0:
+            raise ConfigError(f"{name} must be positive, not {getattr(obj, name)}")

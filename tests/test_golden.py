@@ -29,7 +29,7 @@ REPORT_WALL_KEYS = {"wall_s", "wall_time_unix", "versions", "elapsed_s"}
 ADDED_CONFIG_KEYS = tuple(
     ("hac", level, key) for level in ("top", "bottom")
     for key in ("smooth_weight", "smooth_noise", "consistency_weight", "lead_weight", "min_lead")
-) + tuple(
+) + (("hac", "updates_per_episode"),) + tuple(
     ("eval", key) for key in ("min_nontrivial_reach_rate", "min_reliability_k2", "min_reliability_k3",
                               "held_out_episodes"))
 

@@ -4,6 +4,7 @@ come true, tested."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import tomllib
 from cli_helpers import invoke, one_line_error
@@ -108,3 +109,49 @@ def test_steps_given_on_the_command_line_win_over_a_presets_budget(monkeypatch):
     assert config_from_flags(None, "MountainCarContinuous-v0", preset="longer").max_env_steps == 60_000
     cfg = config_from_flags(None, "LunarLander-v3", preset="paper", steps=1000)
     assert (cfg.max_env_steps, cfg.hac.H, cfg.eval.min_reliability_k2) == (1000, 40, 0.7)
+
+
+def test_the_paper_code_preset_is_the_paper_setting_with_its_codes_learner_and_boxes():
+    cfg = with_preset(config_for_env(LUNAR_LANDER), "paper-code")
+    paper = with_preset(config_for_env(LUNAR_LANDER), "paper")
+    h = cfg.hac
+    assert (h.H, h.teacher_prob, h.top.bc_weight, h.bottom.bc_weight, h.top.smooth_weight) == (40, 0.5, 0.0, 0.0, 0.0)
+    for lr in (h.top, h.bottom):  # FACTS.md: SAC, alpha 0.01, Adam 3e-4, polyak 0.995, batch 128
+        assert (lr.algo, lr.sac_alpha, lr.lr_actor, lr.lr_critic, lr.tau, lr.batch_size, lr.preact_penalty) == (
+            "sac", 0.01, 3e-4, 3e-4, 0.005, 128, 0.0)
+        assert lr.hidden == (256, 256)
+    # 40 gradient steps per level after each episode, and no per-step or per-goal rate
+    assert (h.updates_per_episode, h.bottom_updates_per_step, h.top_updates_per_goal) == (40, 0.0, 0.0)
+    assert (h.hindsight_goals, h.final_hindsight_goal, h.bottom_terminal_reward) == (1, False, -1.0)
+    assert cfg.env.goal_low == (-2.0, -5.0, -3.0, -3.0, -5.0, -5.0, 0.0, 0.0)
+    assert cfg.env.goal_high == (2.0, 5.0, 3.0, 3.0, 5.0, 5.0, 1.0, 1.0)
+    assert (cfg.env.reward_low * cfg.env.reward_scale, cfg.env.reward_high * cfg.env.reward_scale) == (-10.0, 2.0)
+    # the paper's thresholds, teacher and bars are the paper preset's
+    assert (cfg.env.thresholds, cfg.eval, h.subgoal_penalty) == (paper.env.thresholds, paper.eval, paper.hac.subgoal_penalty)
+    from hacaudit.algo.registry import algorithm_name
+    assert algorithm_name(cfg) == "hac-general-teacher"
+
+
+def test_updates_per_episode_adds_a_fixed_count_of_gradient_steps_per_level():
+    from hacaudit import runs
+    from hacaudit.algo.hac_general import HACGeneral
+    from hacaudit.config import EvalConfig
+    from hacaudit.events import EpisodeSummary, ListSink, TrainMetrics
+
+    def rounds(**hac):
+        base = TrainConfig()
+        cfg = dataclasses.replace(base, seed=0, max_env_steps=400, eval=EvalConfig(every_episodes=1000),
+                                  env=dataclasses.replace(base.env, env_kwargs={"max_episode_steps": 200}),
+                                  hac=dataclasses.replace(base.hac, warmup_steps=0, **hac,
+                                                          top=dataclasses.replace(base.hac.top, batch_size=4),
+                                                          bottom=dataclasses.replace(base.hac.bottom, batch_size=4)))
+        env = runs.make_env(cfg)
+        sink = ListSink()
+        HACGeneral(cfg, runs.build_agent(cfg, env), env, runs.make_env(cfg), None, sink).train()
+        return sink.of(EpisodeSummary), sink.of(TrainMetrics)
+
+    episodes, metrics = rounds(updates_per_episode=7, bottom_updates_per_step=0.0, top_updates_per_goal=0.0)
+    assert len(episodes) == 2 and [m.updates for m in metrics] == [7, 7] * 2  # top then bottom, each episode
+    episodes, metrics = rounds(updates_per_episode=3, bottom_updates_per_step=0.05, top_updates_per_goal=0.0)
+    assert [m.updates for m in metrics if m.level == 0] == [math.ceil(0.05 * e.length) + 3 for e in episodes]
+    assert [m.updates for m in metrics if m.level == 1] == [3, 3]

@@ -359,8 +359,8 @@ class HACGeneral:
             return
         e = self._ep
         plan = (
-            (1, self.agent.top, math.ceil(hac.top_updates_per_goal * e["goals"])),
-            (0, self.agent.bottom, math.ceil(hac.bottom_updates_per_step * e["t"])),
+            (1, self.agent.top, math.ceil(hac.top_updates_per_goal * e["goals"]) + hac.updates_per_episode),
+            (0, self.agent.bottom, math.ceil(hac.bottom_updates_per_step * e["t"]) + hac.updates_per_episode),
         )
         for _, learner, _ in plan:
             learner.snapshot()

@@ -105,10 +105,24 @@ DEFAULTS = {
 # paper's code needed 844,000.
 # reliable-plans is the defaults' own here (the plan bars above), so that --preset
 # reliable-plans names the same thing on MountainCar, where it is not the default.
-PRESETS = {
-    "paper": {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bottom": {"bc_weight": 0.0}}},
-    "reliable-plans": {},
+_PAPER = {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bottom": {"bc_weight": 0.0}}}
+# paper-code: the paper's setting with its code's learner and boxes too (FACTS.md): SAC at
+# both levels (entropy 0.01, Adam 3e-4, polyak 0.995, batch 128, 40 gradient steps per level
+# after each episode), its goal and desired-reward boxes, one hindsight goal per window, a
+# crash costing the bottom level one missed step, no pre-activation penalty, and the state
+# as the networks' input (less the observation box's centre).
+_PAPER_LEARNER = {"algo": "sac", "sac_alpha": 0.01, "lr_actor": 3e-4, "lr_critic": 3e-4, "tau": 0.005,
+                  "batch_size": 128, "preact_penalty": 0.0}
+_PAPER_CODE = {
+    "env": {"goal_low": [-2.0, -5.0, -3.0, -3.0, -5.0, -5.0, 0.0, 0.0],
+            "goal_high": [2.0, 5.0, 3.0, 3.0, 5.0, 5.0, 1.0, 1.0], "reward_low": -1000.0, "reward_high": 200.0},
+    "hac": {"H": 40, "updates_per_episode": 40, "bottom_updates_per_step": 0.0, "top_updates_per_goal": 0.0,
+            "hindsight_goals": 1, "final_hindsight_goal": False, "bottom_terminal_reward": -1.0,
+            "state_half_width": [1.0] * 8,
+            "top": {**_PAPER_LEARNER, "bc_weight": 0.0, "smooth_weight": 0.0},
+            "bottom": {**_PAPER_LEARNER, "bc_weight": 0.0}},
 }
+PRESETS = {"paper": _PAPER, "paper-code": _PAPER_CODE, "reliable-plans": {}}
 
 
 class LunarLanderHeuristic:
