@@ -1,7 +1,8 @@
 """Frozen, typed run configuration. Saved whole into every log and checkpoint.
 
-Every rule the paper leaves open is a field here, with a docstring saying what
-it does and a default chosen by measurement (see ``benchmarks/``).
+Every rule the paper leaves open is a field here (the evaluation's in
+:mod:`hacaudit.config_eval`), with a docstring saying what it does and a default
+chosen by measurement (see ``benchmarks/``).
 """
 
 from __future__ import annotations
@@ -9,10 +10,10 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 from hacaudit.algo.registry import trainers
-from hacaudit.config_data import from_dict, merge_tables, to_dict
+from hacaudit.config_data import from_dict, merge_tables, positive, to_dict
+from hacaudit.config_eval import EvalConfig
 from hacaudit.config_saved import as_saved
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.envs.registry import builtin
@@ -88,7 +89,7 @@ class LearnerConfig:
             raise ConfigError(f"learner algo must be 'td3', 'ddpg' or 'sac', not {self.algo!r}")
         if not (self.sac_alpha >= 0 and math.isfinite(self.sac_alpha)):
             raise ConfigError(f"sac_alpha must be finite and not negative, not {self.sac_alpha}")
-        _positive(self, "lr_actor", "lr_critic", "tau", "batch_size", "policy_delay", "buffer_size")
+        positive(self, "lr_actor", "lr_critic", "tau", "batch_size", "policy_delay", "buffer_size")
         if not (self.bc_weight >= 0 and math.isfinite(self.bc_weight)):
             raise ConfigError(f"bc_weight must be finite and not negative, not {self.bc_weight}")
         for name in ("smooth_weight", "smooth_noise", "consistency_weight", "lead_weight", "min_lead"):
@@ -161,7 +162,7 @@ class HACConfig:
     """Learner of the goal-reaching policy (its Q is bounded to [-H, 0])."""
 
     def __post_init__(self) -> None:
-        _positive(self, "H")
+        positive(self, "H")
         for name in ("teacher_prob", "subgoal_test_prob", "random_action_prob",
                      "random_action_prob_no_teacher", "teacher_min_frac"):
             v = getattr(self, name)
@@ -176,71 +177,6 @@ class HACConfig:
         for name in TOP_LEVEL_TERMS:
             if getattr(self.bottom, name) > 0:
                 raise ConfigError(f"bottom.{name}: the term is the goal-picker's (top level) only")
-
-
-@dataclass(frozen=True)
-class EvalConfig:
-    """When and how the agent is evaluated during and after training."""
-
-    every_episodes: int = 2
-    """Training episodes between quick evaluations (cheap: a screen stops at its first
-    unsolved episode)."""
-    screen_episodes: int = 5
-    """Episodes of the quick evaluation. It stops at the first episode below the solved
-    return; a full evaluation follows only if all of them pass."""
-    episodes: int = 100
-    """Episodes of the full (final) evaluation."""
-    stop_when_solved: bool = True
-    """End training at the first full evaluation that is solved (see ``min_reach_rate``)."""
-    min_reach_rate: float = 0.95
-    """An evaluation counts as solved only if its mean goal-reach rate is at least this:
-    an agent that wins while ignoring its own goals explains nothing."""
-    min_nontrivial_reach_rate: float = 0.0
-    """And only if, of its goals not satisfied at proposal (at least one threshold from the
-    state they were proposed from), at least this share was reached, pooled over its
-    episodes (an evaluation with no such goal fails a bar above 0): a reach rate made of
-    goals that hold before the agent acts explains nothing either. 0: not asked."""
-    min_nontrivial_share: float = 0.0
-    """And only if at least this share of its goals were not satisfied at proposal, pooled
-    over its episodes: the bar above counts how often such goals are reached, this one how
-    often the agent proposes them, so that a run cannot clear the reach bar by drifting
-    towards goals that hold before it acts. 0: not asked."""
-    min_reliability_k2: float = 0.0
-    """And only if goal 2 of its plans came true at least this often (the report's plan
-    reliability at k = 2: in order and in time, pooled over its episodes; an evaluation
-    with no goal 2 evaluated fails a bar above 0): a plan that breaks after its first
-    goal forecasts nothing. Above 0, evaluations make a plan at every step. 0: not asked."""
-    min_reliability_k3: float = 0.0
-    """The same bar on goal 3 of the plans. 0: not asked."""
-    confirm_episodes: int = 100
-    """And only if, when a full evaluation clears every bar, the same weights clear them
-    again on this many other episodes (a confirming evaluation; each one of a run uses
-    env seeds that no evaluation of the run used before). Full evaluations see the same
-    episodes every time, and training stops at the first that clears the bars, so a
-    checkpoint whose true figures lie just under a bar is often stopped at by luck; a
-    second, independent look makes that much rarer. 0: not asked."""
-    seed_offset: int = 1_000_000
-    """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
-    held_out_episodes: int = 0
-    """After the final evaluation, evaluate the checkpoint again on this many episodes with
-    env seeds 2**31 + i, which neither training nor its evaluations use, into the run's
-    held_out.mcap: a figure that a solved bar selected on is at least the bar on the
-    evaluation that stopped training, and is judged here on other episodes. 0: none."""
-
-    @property
-    def plan_positions(self) -> int:
-        """Plan goals an evaluation must count for these bars (0: it need make no plans)."""
-        return 3 if self.min_reliability_k3 > 0 else 2 if self.min_reliability_k2 > 0 else 0
-
-    def __post_init__(self) -> None:
-        _positive(self, "every_episodes", "screen_episodes", "episodes")
-        for name in ("confirm_episodes", "held_out_episodes"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"eval.{name} must be 0 (none) or positive, not {getattr(self, name)}")
-        for name in ("min_reach_rate", "min_nontrivial_reach_rate", "min_nontrivial_share", "min_reliability_k2",
-                     "min_reliability_k3"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ConfigError(f"eval.{name} must be in [0, 1], not {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -288,7 +224,7 @@ class TrainConfig:
     with the teacher."""
 
     def __post_init__(self) -> None:
-        _positive(self, "max_env_steps", "torch_threads")
+        positive(self, "max_env_steps", "torch_threads")
         if self.max_wall_s <= 0:
             raise ConfigError("max_wall_s must be positive")
         if self.resume_every_episodes < 0:
@@ -392,9 +328,3 @@ def with_settings(cfg: TrainConfig, settings: list[str]) -> TrainConfig:
             raise ConfigError(f"unknown config key {key!r}")
         node[parts[-1]] = value
     return from_dict(TrainConfig, data)
-
-
-def _positive(obj: Any, *names: str) -> None:
-    for name in names:
-        if not getattr(obj, name) > 0:
-            raise ConfigError(f"{name} must be positive, not {getattr(obj, name)}")

@@ -103,3 +103,10 @@ def merge_tables(base: dict, over: dict) -> dict:
         else:
             out[k] = v
     return out
+
+
+def positive(obj: Any, *names: str) -> None:
+    """A ConfigError unless each field ``names`` of ``obj`` is above 0."""
+    for name in names:
+        if not getattr(obj, name) > 0:
+            raise ConfigError(f"{name} must be positive, not {getattr(obj, name)}")

@@ -11,5 +11,9 @@ EVAL_LOG = "eval.mcap"  #: the final deterministic evaluation of the checkpoint,
 #: --seed-offset 2147483648 --out RUN/held_out.mcap``)
 HELD_OUT_LOG = "held_out.mcap"
 CHECKPOINT = "checkpoint.pt"  #: the agent's weights and config
+#: Suffix of a log's companion probe log (``hacaudit probe``): ``eval.mcap`` -> ``eval.probe.mcap``.
+PROBE_SUFFIX = ".probe.mcap"
+#: the probe of eval.mcap (``eval.probe_samples``, or ``hacaudit probe CKPT RUN/eval.mcap``)
+EVAL_PROBE_LOG = EVAL_LOG.removesuffix(".mcap") + PROBE_SUFFIX
 
-__all__ = ["CHECKPOINT", "EVAL_LOG", "HELD_OUT_LOG", "TRAIN_LOG"]
+__all__ = ["CHECKPOINT", "EVAL_LOG", "EVAL_PROBE_LOG", "HELD_OUT_LOG", "PROBE_SUFFIX", "TRAIN_LOG"]

@@ -1,6 +1,7 @@
 """A short real training run: train -> MCAP -> read back, and the log agrees with itself."""
 
 import dataclasses
+import json
 from collections import Counter
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 
 from hacaudit import runs
 from hacaudit.config import EvalConfig, TrainConfig
+from hacaudit.errors import ConfigError
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -226,6 +228,39 @@ def test_a_run_can_judge_its_checkpoint_on_held_out_seeds(tmp_path):
     plain = tmp_path / "plain"
     assert invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", plain, "--quiet").exit_code == 0
     assert not (plain / HELD_OUT_LOG).exists()
+
+
+def test_a_run_can_probe_its_final_evaluation(tmp_path):
+    """eval.probe_samples: after the final evaluation, eval.mcap is probed into
+    eval.probe.mcap, exactly as ``hacaudit probe CKPT eval.mcap --samples N --seed 0`` does,
+    and its report has the sensitivity section. A new run into the folder (--overwrite)
+    without a probe removes the old one, which would otherwise be read as the new
+    evaluation's."""
+    from cli_helpers import invoke
+    from test_golden import events
+
+    from hacaudit.run_files import EVAL_PROBE_LOG
+
+    folder = tmp_path / "run"
+    r = invoke("train", "--steps", "300", "--eval-episodes", "1", "--set", "eval.probe_samples=7",
+               "--out", folder, "--quiet")
+    assert r.exit_code == 0, r.output
+    assert f"probe:      {folder / EVAL_PROBE_LOG}" in r.stdout.replace("\n", "")
+    probed = [e for e in LogReader(folder / EVAL_PROBE_LOG).events() if type(e).__name__ == "ProbeResult"]
+    assert len(probed) == 7 * 3  # each sampled state at the three default noise scales
+    again = invoke("probe", folder / "checkpoint.pt", folder / "eval.mcap", "--samples", "7", "--seed", "0",
+                   "--out", tmp_path / "again.probe.mcap")
+    assert again.exit_code == 0, again.output
+    assert events(folder / EVAL_PROBE_LOG)[1:] == events(tmp_path / "again.probe.mcap")[1:]  # RunStarted aside
+    rep = invoke("report", folder / "eval.mcap", "--format", "json")
+    assert rep.exit_code == 0 and json.loads(rep.stdout)["sensitivity"] is not None
+    # a probe is one of the run's outputs: kept from a new run, removed by --overwrite
+    assert invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", folder, "--quiet").exit_code == 2
+    plain = invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", folder, "--quiet", "--overwrite")
+    assert plain.exit_code == 0, plain.output
+    assert not (folder / EVAL_PROBE_LOG).exists() and "probe:" not in plain.stdout
+    with pytest.raises(ConfigError, match="eval.probe_samples must be 0"):
+        EvalConfig(probe_samples=-1)
 
 
 def test_held_out_episodes_cannot_be_negative():

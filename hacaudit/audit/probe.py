@@ -46,11 +46,12 @@ import numpy as np
 
 from hacaudit.errors import ConfigError, LogError, OutputExistsError
 from hacaudit.events import EnvStep, ProbeResult, RunStarted
+from hacaudit.run_files import PROBE_SUFFIX
 
 #: Default noise scales (perturbation std in threshold units).
 DEFAULT_NOISE_SCALES = (0.25, 0.5, 1.0)
 #: Suffix of the companion probe log: ``eval.mcap`` -> ``eval.probe.mcap``.
-COMPANION_SUFFIX = ".probe.mcap"
+COMPANION_SUFFIX = PROBE_SUFFIX
 
 
 def companion_path(log_path: str | os.PathLike[str]) -> Path:

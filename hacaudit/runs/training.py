@@ -4,7 +4,8 @@
 of ``cfg.algo`` (:mod:`hacaudit.algo.registry`), saves the checkpoint and, every
 ``cfg.resume_every_episodes`` episodes, a resume state (:mod:`hacaudit.persist`),
 closes the log with RunEnded and evaluates the checkpoint into eval.mcap (and, with
-``eval.held_out_episodes``, on held-out seeds into held_out.mcap).
+``eval.held_out_episodes``, on held-out seeds into held_out.mcap; with
+``eval.probe_samples``, probes it into eval.probe.mcap).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from hacaudit.errors import NonFiniteError, RecordingError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded
 from hacaudit.persist.checkpoint import save_checkpoint
 from hacaudit.persist.resume_state import RESUME_STATE, resume_state, save_resume_state
-from hacaudit.run_files import CHECKPOINT, EVAL_LOG, HELD_OUT_LOG, TRAIN_LOG
+from hacaudit.run_files import CHECKPOINT, EVAL_LOG, EVAL_PROBE_LOG, HELD_OUT_LOG, TRAIN_LOG
 from hacaudit.runs.evaluation import HELD_OUT_SEEDS, evaluate_checkpoint
 from hacaudit.runs.folders import check_outputs, make_folder
 from hacaudit.runs.setup import build_agent, prepare, run_started
@@ -51,6 +52,7 @@ class TrainOutcome:
     complete: bool = False  #: a resumed run that had ended and been evaluated: nothing was done
     held_out_eval: EvalResult | None = None  #: the held-out evaluation (eval.held_out_episodes), if any
     held_out_log: Path | None = None  #: where it was recorded (held_out.mcap), if it was
+    probe_log: Path | None = None  #: the probe of eval.mcap (eval.probe_samples), if one was written
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,11 @@ class FinalEval:
             held = evaluate_checkpoint(outcome.checkpoint, held_log, episodes=cfg.eval.held_out_episodes,
                                        overwrite=True, record=record, seed_offset=HELD_OUT_SEEDS)
             outcome = replace(outcome, held_out_eval=held, held_out_log=held_log if record else None)
+        if cfg.eval.probe_samples and record:  # the audit's own probe, as `hacaudit probe` runs it
+            from hacaudit.audit.probe import probe
+
+            probed = probe(outcome.checkpoint, eval_log, samples=cfg.eval.probe_samples, seed=0, overwrite=True)
+            outcome = replace(outcome, probe_log=probed.path)
         return outcome
 
 
@@ -112,9 +119,13 @@ def train(
     out_dir = Path(out_dir)
     train_log, ckpt, eval_log = out_dir / TRAIN_LOG, out_dir / CHECKPOINT, out_dir / EVAL_LOG
     cfg, env, eval_env, teacher = prepare(cfg, warn)
-    check_outputs([train_log, ckpt, eval_log, out_dir / HELD_OUT_LOG, out_dir / RESUME_STATE], overwrite)
+    check_outputs([train_log, ckpt, eval_log, out_dir / HELD_OUT_LOG, out_dir / EVAL_PROBE_LOG,
+                   out_dir / RESUME_STATE], overwrite)
     make_folder(out_dir)
-    (out_dir / RESUME_STATE).unlink(missing_ok=True)  # only with overwrite: a stale one must not be resumed
+    # only with overwrite: a stale resume state must not be resumed, nor a stale probe read
+    # beside the new eval.mcap as if it were its own
+    for stale in (RESUME_STATE, EVAL_PROBE_LOG):
+        (out_dir / stale).unlink(missing_ok=True)
 
     t0 = time.perf_counter()
     agent = build_agent(cfg, env)
