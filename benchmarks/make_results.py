@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from hacaudit.audit.curves import learning_curves, plot_curves
-from hacaudit.audit.results import results_markdown
+from hacaudit.audit.results import labelled, results_markdown
 from hacaudit.audit.runs import find_runs, summarize_run
 from hacaudit.errors import HacauditError
 from hacaudit.runs.folders import env_slug
@@ -31,7 +31,7 @@ def make_results(sweeps: list[Path], out: Path, command: str = "") -> list[Path]
     folders = find_runs(sweeps)
     if not folders:
         raise HacauditError(f"no run folders (with a train.mcap) in {', '.join(map(str, sweeps))}")
-    summaries = [summarize_run(f, explain=True) for f in folders]
+    summaries = labelled([summarize_run(f, explain=True) for f in folders])  # rows and curves alike
     out.parent.mkdir(parents=True, exist_ok=True)
     written, figures = [], {}
     for env in learning_curves(summaries):

@@ -426,3 +426,37 @@ def test_the_held_out_row_counts_the_runs_at_the_solved_return_and_takes_the_iqm
     assert row[3].startswith("97.5% [")  # mean of 97% and 98%
     assert row[4:] == ["50.0% [50.0, 50.0] (n = 4)", "10.0% [10.0, 10.0] (n = 4)", "40.0% [40.0, 40.0] (n = 4)",
                        "20.0% [20.0, 20.0] (n = 4)", "1 [1, 1] (n = 4)", "—"]
+
+
+def test_runs_of_one_algorithm_with_two_learners_get_a_row_each():
+    """Two hac-general-teacher runs, one with TD3 and one with SAC, and a hac-general run:
+    the page never pools the two learners. The SAC run's row (and curve) is named for its
+    learner and follows its algorithm; the others keep their names. Naming again changes
+    nothing."""
+    import json
+
+    from hacaudit.audit.curves import learning_curves
+    from hacaudit.audit.results import labelled, results_markdown
+
+    def run(algo, seed, top, bottom, ret):
+        cfg = json.dumps({"hac": {"top": {"algo": top}, "bottom": {"algo": bottom}}})
+        ended = RunEnded(step=100, reason="env steps", message="", episodes=1, solved_at_step=-1, wall_s=1.0)
+        final = EvalResult(step=100, episodes=10, mean_return=ret, std_return=0.0, mean_reach_rate=0.5,
+                           solved=False, train_steps=100)
+        return RunSummary(folder=Path(f"{algo}-{seed}"), env_id="E-v0", algorithm=algo, seed=seed, config_json=cfg,
+                          solved_return=90.0, ended=ended, final=final, curve=(CurvePoint(100, ret, 10, 1.0),))
+
+    runs = [run("hac-general", 0, "td3", "td3", 1.0), run("hac-general-teacher", 0, "sac", "sac", 2.0),
+            run("hac-general-teacher", 1, "td3", "td3", 3.0), run("hac-general-teacher", 2, "sac", "td3", 4.0)]
+    names = [r.algorithm for r in labelled(runs)]
+    assert names == ["hac-general", "hac-general-teacher (SAC)", "hac-general-teacher (TD3)",
+                     "hac-general-teacher (SAC top, TD3 bottom)"]
+    assert [r.algorithm for r in labelled(labelled(runs))] == names
+    assert [r.algorithm for r in labelled(runs[:1] + runs[2:3])] == ["hac-general", "hac-general-teacher"]
+    md = results_markdown(runs, {})
+    rows = [line.split(" | ")[0][2:] for line in md.splitlines() if line.startswith("| hac") and "| ? | ? |" in line]
+    assert rows == ["hac-general-teacher (SAC top, TD3 bottom)", "hac-general-teacher (SAC)",
+                    "hac-general-teacher (TD3)", "hac-general"]  # each its own row, in the paper's order
+    assert "| hac-general-teacher (SAC) | ? | ? | 0 / 1 |" in md  # one run: nothing pooled
+    (env,) = learning_curves(labelled(runs))
+    assert sorted(c.algorithm for c in env.curves) == sorted(names) and all(c.runs == 1 for c in env.curves)

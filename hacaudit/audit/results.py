@@ -8,6 +8,7 @@ deterministic evaluation). The same logs always give the same text.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import statistics
 from collections.abc import Callable, Sequence
@@ -74,8 +75,9 @@ def held_out_row(algorithm: str, runs: Sequence[RunSummary], threshold: float) -
 
 
 def _order(algorithm: str) -> tuple[int, str]:
-    known = algorithm_names()
-    return (known.index(algorithm) if algorithm in known else len(known), algorithm)
+    """The paper's order of algorithms; a row named for its learner too goes with its algorithm."""
+    known, name = algorithm_names(), algorithm.split(" (")[0]
+    return (known.index(name) if name in known else len(known), algorithm)
 
 
 def _H(runs: Sequence[RunSummary]) -> str:
@@ -223,12 +225,33 @@ _TERM_NAMES = {"smooth_weight": "smoothness", "consistency_weight": "plan consis
                "lead_weight": "goal lead"}
 
 
+def _learner(cfg: dict) -> tuple[str, str]:
+    """What learns at the top and at the bottom level of a run (its config as a dict)."""
+    hac = cfg.get("hac", {})
+    return tuple(hac.get(level, {}).get("algo", "td3").upper() for level in ("top", "bottom"))
+
+
+def labelled(runs: Sequence[RunSummary]) -> list[RunSummary]:
+    """The runs, each named for its row of the page: its algorithm, and where runs of one
+    algorithm and env trained with different learners, its learner too ("hac-general-teacher
+    (SAC)"), so that no row, curve or IQM pools runs of two learners."""
+    seen: dict[tuple[str, str], set] = {}
+    for r in runs:
+        seen.setdefault((r.env_id, r.algorithm), set()).add(_learner(json.loads(r.config_json)))
+    out = []
+    for r in runs:
+        top, bottom = _learner(json.loads(r.config_json))
+        if len(seen[(r.env_id, r.algorithm)]) > 1:
+            r = dataclasses.replace(r, algorithm=f"{r.algorithm} ({top if top == bottom else f'{top} top, {bottom} bottom'})")
+        out.append(r)
+    return out
+
+
 def _learners(runs: Sequence[RunSummary]) -> str:
     """What learns at each level (``hac.top.algo`` / ``hac.bottom.algo``), said per algorithm
     where the runs differ."""
     def learner(cfg: dict) -> str:
-        hac = cfg.get("hac", {})
-        top, bottom = (hac.get(level, {}).get("algo", "td3").upper() for level in ("top", "bottom"))
+        top, bottom = _learner(cfg)
         return f"{top} at both levels" if top == bottom else f"{top} at the top, {bottom} at the bottom"
 
     by = _algorithms_by(runs, learner)
@@ -265,7 +288,8 @@ def _header() -> list[str]:
         "(`RunEnded`: why training stopped, where it was solved, its wall time) and `eval.mcap`",
         "(the final deterministic evaluation, without the teacher), and where a run has one",
         "`held_out.mcap` (its checkpoint evaluated again on held-out env seeds). Re-running the",
-        "script on the same logs gives the same section.",
+        "script on the same logs gives the same section. A row is an algorithm; where runs of",
+        "one algorithm trained with different learners, each learner has its own row, named for it.",
         "",
         "- **Solved**: training stopped at a full evaluation (100 episodes by default) with a mean",
         "  return at or above the env's threshold **and** a mean goal-reach rate at or above the",
@@ -356,7 +380,7 @@ def results_markdown(summaries: Sequence[RunSummary], figures: dict[str, str], c
     sections of envs that ``summaries`` has no run of are taken from ``keep``, an earlier
     page, as they are."""
     by_env: dict[str, list[RunSummary]] = {}
-    for s in summaries:
+    for s in labelled(summaries):
         by_env.setdefault(s.env_id, []).append(s)
     sections = {env_id: text.rstrip("\n") + "\n" for env_id, text in sections_of(keep).items()}
     for env_id, runs in by_env.items():
