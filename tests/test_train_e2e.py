@@ -228,6 +228,10 @@ def test_a_run_can_judge_its_checkpoint_on_held_out_seeds(tmp_path):
     plain = tmp_path / "plain"
     assert invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", plain, "--quiet").exit_code == 0
     assert not (plain / HELD_OUT_LOG).exists()
+    # --overwrite without held-out episodes: the old held-out log, of other weights, goes
+    again = invoke("train", "--steps", "300", "--eval-episodes", "1", "--out", folder, "--quiet", "--overwrite")
+    assert again.exit_code == 0 and not (folder / HELD_OUT_LOG).exists()
+    assert summarize_run(folder, explain=True).held_out is None
 
 
 def test_a_run_can_probe_its_final_evaluation(tmp_path):

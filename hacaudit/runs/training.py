@@ -122,9 +122,9 @@ def train(
     check_outputs([train_log, ckpt, eval_log, out_dir / HELD_OUT_LOG, out_dir / EVAL_PROBE_LOG,
                    out_dir / RESUME_STATE], overwrite)
     make_folder(out_dir)
-    # only with overwrite: a stale resume state must not be resumed, nor a stale probe read
-    # beside the new eval.mcap as if it were its own
-    for stale in (RESUME_STATE, EVAL_PROBE_LOG):
+    # only with overwrite: a stale resume state must not be resumed, nor a stale held-out log
+    # or probe read beside the new eval.mcap as if it were this run's
+    for stale in (RESUME_STATE, HELD_OUT_LOG, EVAL_PROBE_LOG):
         (out_dir / stale).unlink(missing_ok=True)
 
     t0 = time.perf_counter()
