@@ -460,3 +460,15 @@ def test_runs_of_one_algorithm_with_two_learners_get_a_row_each():
     assert "| hac-general-teacher (SAC) | ? | ? | 0 / 1 |" in md  # one run: nothing pooled
     (env,) = learning_curves(labelled(runs))
     assert sorted(c.algorithm for c in env.curves) == sorted(names) and all(c.runs == 1 for c in env.curves)
+
+
+def test_every_curve_of_a_panel_has_a_colour_of_its_own():
+    """The paper's algorithms keep their colours; the cloned variant and rows named for a
+    learner take others, never one of those (matplotlib's cycle would repeat them)."""
+    from hacaudit.audit.curves import COLOURS, curve_colours
+
+    names = ["hac-general-teacher", "hac-general-teacher+bc", "hac-general", "hac",
+             "hac-general-teacher (SAC)", "hac-general-teacher (TD3)"]
+    colours = curve_colours(names)
+    assert colours[0] == COLOURS["hac-general-teacher"] and colours[3] == COLOURS["hac"]
+    assert len(set(colours)) == len(names) and None not in colours

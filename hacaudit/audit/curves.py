@@ -19,6 +19,7 @@ its last evaluation at or before ``x``:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -154,6 +155,16 @@ def curves_json(envs: list[EnvCurves]) -> dict:
 
 
 COLOURS = {"hac-general-teacher": "#1f77b4", "hac-general": "#ff7f0e", "hac": "#2ca02c"}
+#: Colours of the other curves of a panel (hac-general-teacher+bc, a row named for its
+#: learner), in the order they are drawn: none is one of the colours above.
+OTHER_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+
+
+def curve_colours(algorithms: Sequence[str]) -> list[str | None]:
+    """The colour of each curve of a panel: the paper's algorithms their own, the others the
+    next of OTHER_COLOURS (None past the last: matplotlib's choice)."""
+    others = iter(OTHER_COLOURS)
+    return [COLOURS.get(a) or next(others, None) for a in algorithms]
 
 
 def plot_curves(envs: list[EnvCurves], path: Path, title: str = "") -> Path:
@@ -167,8 +178,7 @@ def plot_curves(envs: list[EnvCurves], path: Path, title: str = "") -> Path:
 
     fig, axes = plt.subplots(1, len(envs), figsize=(6.4 * len(envs), 4.2), squeeze=False)
     for ax, e in zip(axes[0], envs):
-        for c in e.curves:
-            colour = COLOURS.get(c.algorithm)
+        for c, colour in zip(e.curves, curve_colours([c.algorithm for c in e.curves])):
             sparse = int((~np.isnan(c.mean)).sum()) < 3  # a lone point would not show as a line
             ax.plot(c.steps, c.mean, color=colour, lw=1.6, marker="o" if sparse else None,
                     label=f"{c.algorithm} ({c.solved}/{c.runs} solved)")

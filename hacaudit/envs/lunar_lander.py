@@ -110,7 +110,9 @@ _PAPER = {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bot
 # both levels (entropy 0.01, Adam 3e-4, polyak 0.995, batch 128, 40 gradient steps per level
 # after each episode), its goal and desired-reward boxes, one hindsight goal per window, a
 # crash costing the bottom level one missed step, no pre-activation penalty, and the state
-# as the networks' input (less the observation box's centre).
+# as the networks' input (less the observation box's centre). Measured (docs/ablation.md):
+# seeds 0 and 1 had not learnt to land at 1,000,000 env steps either (-107.3 and -242.5),
+# but reached 61.8% and 67.3% of their goals, against 3.8% with TD3 and these rates.
 _PAPER_LEARNER = {"algo": "sac", "sac_alpha": 0.01, "lr_actor": 3e-4, "lr_critic": 3e-4, "tau": 0.005,
                   "batch_size": 128, "preact_penalty": 0.0}
 _PAPER_CODE = {
