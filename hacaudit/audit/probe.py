@@ -50,13 +50,11 @@ from hacaudit.run_files import PROBE_SUFFIX
 
 #: Default noise scales (perturbation std in threshold units).
 DEFAULT_NOISE_SCALES = (0.25, 0.5, 1.0)
-#: Suffix of the companion probe log: ``eval.mcap`` -> ``eval.probe.mcap``.
-COMPANION_SUFFIX = PROBE_SUFFIX
 
 
 def companion_path(log_path: str | os.PathLike[str]) -> Path:
     """Where ``hacaudit probe`` writes by default, and where ``report`` looks: ``RUN.probe.mcap``."""
-    return Path(log_path).with_suffix(COMPANION_SUFFIX)
+    return Path(log_path).with_suffix(PROBE_SUFFIX)
 
 
 @dataclass(frozen=True)
@@ -291,7 +289,6 @@ def probe(
 
 
 __all__ = [
-    "COMPANION_SUFFIX",
     "DEFAULT_NOISE_SCALES",
     "ProbeOutcome",
     "companion_path",

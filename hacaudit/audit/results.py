@@ -235,14 +235,15 @@ def labelled(runs: Sequence[RunSummary]) -> list[RunSummary]:
     """The runs, each named for its row of the page: its algorithm, and where runs of one
     algorithm and env trained with different learners, its learner too ("hac-general-teacher
     (SAC)"), so that no row, curve or IQM pools runs of two learners."""
+    learners = [_learner(json.loads(r.config_json)) for r in runs]
     seen: dict[tuple[str, str], set] = {}
-    for r in runs:
-        seen.setdefault((r.env_id, r.algorithm), set()).add(_learner(json.loads(r.config_json)))
+    for r, learner in zip(runs, learners):
+        seen.setdefault((r.env_id, r.algorithm), set()).add(learner)
     out = []
-    for r in runs:
-        top, bottom = _learner(json.loads(r.config_json))
+    for r, (top, bottom) in zip(runs, learners):
         if len(seen[(r.env_id, r.algorithm)]) > 1:
-            r = dataclasses.replace(r, algorithm=f"{r.algorithm} ({top if top == bottom else f'{top} top, {bottom} bottom'})")
+            name = top if top == bottom else f"{top} top, {bottom} bottom"
+            r = dataclasses.replace(r, algorithm=f"{r.algorithm} ({name})")
         out.append(r)
     return out
 

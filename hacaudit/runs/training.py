@@ -119,13 +119,13 @@ def train(
     out_dir = Path(out_dir)
     train_log, ckpt, eval_log = out_dir / TRAIN_LOG, out_dir / CHECKPOINT, out_dir / EVAL_LOG
     cfg, env, eval_env, teacher = prepare(cfg, warn)
-    check_outputs([train_log, ckpt, eval_log, out_dir / HELD_OUT_LOG, out_dir / EVAL_PROBE_LOG,
-                   out_dir / RESUME_STATE], overwrite)
+    # files only some runs write: with overwrite, a stale one must not be resumed (resume.pt)
+    # nor read beside the new eval.mcap as if it were this run's
+    optional = [out_dir / name for name in (RESUME_STATE, HELD_OUT_LOG, EVAL_PROBE_LOG)]
+    check_outputs([train_log, ckpt, eval_log, *optional], overwrite)
     make_folder(out_dir)
-    # only with overwrite: a stale resume state must not be resumed, nor a stale held-out log
-    # or probe read beside the new eval.mcap as if it were this run's
-    for stale in (RESUME_STATE, HELD_OUT_LOG, EVAL_PROBE_LOG):
-        (out_dir / stale).unlink(missing_ok=True)
+    for stale in optional:
+        stale.unlink(missing_ok=True)
 
     t0 = time.perf_counter()
     agent = build_agent(cfg, env)
