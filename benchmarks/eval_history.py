@@ -10,6 +10,11 @@ came true; then the range of each over the lines shown. ``hacaudit curves`` draw
 
     python benchmarks/eval_history.py runs/mc/mountaincarcontinuous-hac-general-s0 --from 85000
     python benchmarks/eval_history.py runs/ablation-ll-lead/lead1-s0 --from 60000 --full
+    python benchmarks/eval_history.py runs/ll-papercode/lunarlander-hac-general-teacher-s0 --blocks 100000
+
+With ``--blocks N``, one line per block of N training steps instead: how many evaluations
+it holds and their mean return and mean goal reach. Both forms end with how many
+evaluations ran how many episodes (a screen that ran two got past its first).
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections import Counter
 from pathlib import Path
 
 from hacaudit.errors import HacauditError
@@ -33,6 +39,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a run folder (or its train.mcap)")
     ap.add_argument("--from", dest="start", type=int, default=0, help="first training step shown")
+    ap.add_argument("--blocks", type=int, default=0, help="one line per block of this many training steps")
     ap.add_argument("--full", action="store_true", help="only the full evaluations (more than 5 episodes) and their confirmations")
     args = ap.parse_args()
     log = args.run / TRAIN_LOG if args.run.is_dir() else args.run
@@ -43,16 +50,36 @@ def main() -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"{log}: {len(shown)} evaluations from step {args.start:,}" + (" (full ones only)" if args.full else ""))
+    if args.blocks > 0:
+        print_blocks(shown, args.blocks)
+    else:
+        print_lines(shown)
+    if shown:
+        rets, reach = [e.mean_return for e in shown], [e.mean_reach_rate for e in shown]
+        print(f"range: return {min(rets):.1f} to {max(rets):.1f}, reach {min(reach):.1%} to {max(reach):.1%}")
+        ran = Counter(int(e.episodes) for e in shown)
+        print("episodes run: " + ", ".join(f"{n}: {ran[n]:,}" for n in sorted(ran)))
+    return 0
+
+
+def print_blocks(shown: list[EvalResult], size: int) -> None:
+    blocks: dict[int, list[EvalResult]] = {}
+    for e in shown:
+        blocks.setdefault(e.train_steps // size, []).append(e)
+    print(" block (train steps)   evaluations   mean return   mean reach")
+    for b, es in sorted(blocks.items()):
+        ret = sum(e.mean_return for e in es) / len(es)
+        reach = sum(e.mean_reach_rate for e in es) / len(es)
+        print(f"{b * size:>9,} - {(b + 1) * size:<9,} {len(es):11d} {ret:13.1f} {reach:12.1%}")
+
+
+def print_lines(shown: list[EvalResult]) -> None:
     print(" train step  episodes   return   reach  non-trivial reach  not trivial  goal 2  goal 3")
     for e in shown:
         print(f"{e.train_steps:11,} {e.episodes:9d} {e.mean_return:8.1f} {e.mean_reach_rate:7.1%} "
               f"{pct(e.nontrivial_reach_rate):>18} {pct(e.nontrivial_share):>12} {pct(e.reliability(2)):>7} "
               f"{pct(e.reliability(3)):>7}"
               + ("  confirm" if e.confirmation else ""))
-    if shown:
-        rets, reach = [e.mean_return for e in shown], [e.mean_reach_rate for e in shown]
-        print(f"range: return {min(rets):.1f} to {max(rets):.1f}, reach {min(reach):.1%} to {max(reach):.1%}")
-    return 0
 
 
 if __name__ == "__main__":
