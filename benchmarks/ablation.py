@@ -4,7 +4,9 @@ final evaluation, and print return, reach and the explanation figures side by si
     python benchmarks/ablation.py --env MountainCarContinuous-v0 --seeds 0,1,2 \\
         --variant base= --variant smooth100=hac.top.smooth_weight=100 --out runs/ablation
 
-Each variant is a name and its ``--set`` settings (comma-separated; empty: the defaults).
+Each variant is a name and its ``--set`` settings (comma-separated; empty: the defaults;
+a value may be a JSON list, whose commas stay inside it). ``--preset NAME`` starts every
+variant from the env's named settings (``hacaudit train --preset``) instead of its defaults.
 The table gives each variant's IQM over the seeds; a line per run follows it.
 Runs go to OUT/<variant>-s<seed>; a run whose eval.mcap and probe log exist is not
 trained again, so an interrupted ablation goes on where it stopped (a killed training
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -37,13 +40,21 @@ def hacaudit(*args: str) -> None:
     subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], check=True, stdout=subprocess.DEVNULL)
 
 
-def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | None, held_out: int) -> Path:
+def settings_of(spec: str) -> list[str]:
+    """A variant's ``key=value`` settings: split at each comma that starts the next key
+    (so ``env.goal_low=[-1.0,-0.2],hac.H=40`` is two settings)."""
+    return [s for s in re.split(r",(?=[A-Za-z_][A-Za-z0-9_.]*=)", spec) if s]
+
+
+def run_one(out: Path, env: str, seed: int, settings: list[str], steps: int | None, held_out: int,
+            preset: str | None = None) -> Path:
     folder = out
     if not (folder / EVAL_LOG).exists():
         if (folder / "resume.pt").exists():
             hacaudit("train", "--resume", str(folder), "--quiet")
         else:
             args = ["train", "--env", env, "--seed", str(seed), "--out", str(folder), "--quiet"]
+            args += ["--preset", preset] if preset else []
             args += [a for s in settings for a in ("--set", s)]
             if steps:
                 args += ["--steps", str(steps)]
@@ -137,6 +148,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--variant", action="append", required=True, help="NAME=key=value,key=value")
     ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--preset", default=None, help="the env's named settings every variant starts from")
     ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
     ap.add_argument("--held-out", type=int, default=0, metavar="N",
                     help="evaluate each checkpoint on N episodes of held-out seeds; the table gives those")
@@ -145,8 +157,9 @@ def main() -> None:
     rows, runs = [], []
     for spec in args.variant:
         name, _, sets = spec.partition("=")
-        settings = [s for s in sets.split(",") if s]
-        folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps, args.held_out)
+        settings = settings_of(sets)
+        folders = [run_one(args.out / f"{name}-s{seed}", args.env, seed, settings, args.steps, args.held_out,
+                           args.preset)
                    for seed in seeds]
         rows.append(row(name, folders, bool(args.held_out)))
         runs += [per_run(f.name, f, bool(args.held_out)) for f in folders]
@@ -155,7 +168,8 @@ def main() -> None:
             "reliability k=2 %", "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
     episodes = (f"held-out episodes ({args.held_out} per run, env seeds 2**31 + i)" if args.held_out
                 else "eval.mcap (the episodes of the evaluation that stopped each run)")
-    print(f"{args.env}; IQM [95% stratified bootstrap] over seeds {args.seeds}; return, reach and "
+    preset = f" (--preset {args.preset})" if args.preset else ""
+    print(f"{args.env}{preset}; IQM [95% stratified bootstrap] over seeds {args.seeds}; return, reach and "
           f"explanation figures of {episodes}")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
