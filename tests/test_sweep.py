@@ -18,6 +18,7 @@ from hacaudit.audit.curves import curves_json, learning_curves, run_values
 from hacaudit.audit.runs import (
     CurvePoint,
     RunSummary,
+    TrainSteps,
     find_runs,
     learning_curve,
     same_config,
@@ -25,7 +26,7 @@ from hacaudit.audit.runs import (
 )
 from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.errors import ConfigError, LogError
-from hacaudit.events import EvalResult, RunEnded
+from hacaudit.events import EpisodeSummary, EvalResult, Mode, RunEnded
 from hacaudit.runs.sweep import RunResult, SweepRun, plan_runs, run_state, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,6 +99,9 @@ def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
         assert s.finished and s.ended.reason == "env steps" and s.final.episodes == 1
         assert s.curve, "the in-training screens are the learning curve"
         assert json.loads((r.folder / "config.json").read_text()) == json.loads(r.config_json)
+        steps = s.train_steps
+        assert steps.total == s.ended.step  # every training step has its taker
+        assert (steps.teacher > 0) == (r.algorithm == "hac-general-teacher") and steps.agent > 0
     assert [run_state(r)[0] for r in runs] == ["finished", "finished"]
     assert run_state(bad)[0] == "todo"
 
@@ -111,6 +115,33 @@ def test_rerunning_skips_finished_runs_and_refuses_other_configs(sweep_dir):
     assert [(r.folder / "train.mcap").stat().st_mtime_ns for r in runs] == before
     other = dataclasses.replace(runs[0], config_json=dataclasses.replace(TINY, max_env_steps=999).to_json())
     assert run_sweep([other])[0].status == "conflict"
+
+
+def test_the_training_steps_are_counted_by_taker_from_the_training_episodes(tmp_path):
+    from hacaudit import runs as hrun
+    from hacaudit.audit.results import run_row
+    from hacaudit.recording import open_recorder
+
+    def episode(i, mode, agent, teacher, rand):
+        return EpisodeSummary(step=0, episode=i, mode=mode, episode_return=0.0, length=agent + teacher + rand,
+                              goals=1, goals_reached=0, agent_steps=agent, teacher_steps=teacher,
+                              random_steps=rand, terminated=False, truncated=True)
+
+    folder = tmp_path / "r"
+    folder.mkdir()
+    rec = open_recorder(folder / "train.mcap")
+    rec.emit(hrun.run_started(TINY, "train"))
+    rec.emit(episode(0, Mode.TRAIN, 30, 50, 0))
+    rec.emit(episode(0, Mode.EVAL, 300, 0, 0))  # a screen's episode: not a training step
+    rec.emit(episode(1, Mode.TRAIN, 15, 0, 5))
+    rec.emit(RunEnded(step=100, reason="env steps", message="", episodes=2, solved_at_step=-1, wall_s=1.0))
+    rec.close()
+    s = summarize_run(folder)
+    assert s.train_steps == TrainSteps(agent=45, teacher=50, random=5)
+    assert s.train_steps.total == 100 and s.train_steps.agent_share == pytest.approx(0.45)
+    assert run_row(s)[6] == "45 (45%)"
+    assert TrainSteps(0, 0, 0).agent_share is None
+    assert run_row(dataclasses.replace(s, train_steps=None))[6] == "—"
 
 
 def test_an_interrupted_run_is_not_finished(tmp_path):

@@ -120,10 +120,17 @@ def run_row(r: RunSummary) -> list[str]:
         f"{e.step:,}" if e else "—",
         f"{r.solved_at_step:,}" if r.solved_at_step is not None else "—",
         f"{e.wall_s:.0f}" if e else "—",
+        _agent_steps(r),
         f"{f.mean_return:.2f} ± {f.std_return:.2f}" if f else "—",
         f"{f.mean_reach_rate:.1%}" if f else "—",
         str(f.episodes) if f else "—",
     ]
+
+
+def _agent_steps(r: RunSummary) -> str:
+    """The env steps the run's agent took itself, and their share of its training steps."""
+    t = r.train_steps
+    return "—" if t is None or t.agent_share is None else f"{t.agent:,} ({t.agent_share:.0%})"
 
 
 def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
@@ -297,7 +304,9 @@ def _header() -> list[str]:
         "  run's `eval.min_reach_rate` (given per env below; 95% unless the env's defaults differ),",
         "  and the other bars a section names (where a run asked for a confirming evaluation, the",
         "  same weights cleared them all again on episodes no evaluation of the run had seen).",
-        "- **Env steps to solve** count every env step of training, teacher steps included.",
+        "- **Env steps to solve** count every env step of training, teacher steps included. The",
+        "  per-run table says how many of them the agent took itself (the rest are teacher",
+        "  windows, or random steps without a teacher): the paper's code counted only those.",
         "- **Wall time to solve** is the training process's time up to that evaluation (it includes",
         "  the in-training evaluations, not the final one), measured while other work shared the",
         "  machine: compare it within a sweep, not across machines.",
@@ -356,7 +365,7 @@ def env_section(env_id: str, runs: Sequence[RunSummary], figure: str | None = No
     if figure:
         out += ["", f"![Learning curves on {env_id}]({figure})"]
     out += ["", "Per run:", ""]
-    out += _table(["algorithm", "seed", "stopped", "env steps", "solved at", "wall s",
+    out += _table(["algorithm", "seed", "stopped", "env steps", "solved at", "wall s", "the agent's steps",
                    "final return", "goal reach", "eval episodes"], [run_row(r) for r in runs])
     return out
 

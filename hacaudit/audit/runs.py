@@ -4,7 +4,8 @@ A run folder (as ``hacaudit train`` and ``hacaudit sweep`` write it) holds
 ``train.mcap`` and ``eval.mcap``. :func:`summarize_run` reads them into a
 :class:`RunSummary`: the config (hence the algorithm), why training stopped,
 where it was solved, its learning curve (the ``EvalResult`` records of the
-training log) and the final evaluation. Nothing is recomputed from the policy.
+training log), who took its training steps (the ``EpisodeSummary`` records of its
+training episodes) and the final evaluation. Nothing is recomputed from the policy.
 
 A run is **finished** when its training log ends with a ``RunEnded`` record for a
 reason other than an interruption or a fault ("solved", "env steps", "wall time")
@@ -18,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hacaudit.errors import LogError
-from hacaudit.events import EvalResult, RunEnded
+from hacaudit.events import EpisodeSummary, EvalResult, Mode, RunEnded
 from hacaudit.run_files import EVAL_LOG, HELD_OUT_LOG, TRAIN_LOG
 
 FINISHED_REASONS = ("solved", "env steps", "wall time")
@@ -32,6 +33,34 @@ class CurvePoint:
     mean_return: float
     episodes: int
     mean_reach_rate: float
+
+
+@dataclass(frozen=True)
+class TrainSteps:
+    """Who took a run's training env steps, summed over its training episodes.
+
+    hacaudit's budgets and step counts include the teacher's steps; the paper's code
+    counted the agent's alone, so a budget compares with its figures by ``agent``.
+    """
+
+    agent: int  #: steps the bottom policy acted
+    teacher: int  #: steps of teacher windows
+    random: int  #: uniformly random steps (exploration without a teacher)
+
+    @property
+    def total(self) -> int:
+        return self.agent + self.teacher + self.random
+
+    @property
+    def agent_share(self) -> float | None:
+        return self.agent / self.total if self.total else None
+
+    @classmethod
+    def of(cls, summaries: list[EpisodeSummary]) -> TrainSteps:
+        """The sums over the training episodes of ``summaries`` (evaluation ones are skipped)."""
+        train = [e for e in summaries if e.mode == Mode.TRAIN]
+        return cls(agent=sum(e.agent_steps for e in train), teacher=sum(e.teacher_steps for e in train),
+                   random=sum(e.random_steps for e in train))
 
 
 @dataclass(frozen=True)
@@ -83,6 +112,7 @@ class RunSummary:
     explanation: Explanation | None = None  #: eval.mcap's explanation figures, None without one
     #: held_out.mcap's explanation figures and its result (None without one)
     held_out: tuple[Explanation, EvalResult] | None = None
+    train_steps: TrainSteps | None = None  #: who took the training steps (None: not read)
 
     @property
     def finished(self) -> bool:
@@ -149,10 +179,13 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
     except Exception as e:  # a log from another version of hacaudit
         raise LogError(f"{folder / TRAIN_LOG}: its config does not load: {e}") from None
     evals: list[EvalResult] = []
+    episodes: list[EpisodeSummary] = []
     ended: RunEnded | None = None
-    for ev in log.events([EvalResult, RunEnded]):
+    for ev in log.events([EvalResult, RunEnded, EpisodeSummary]):
         if isinstance(ev, EvalResult):
             evals.append(ev)
+        elif isinstance(ev, EpisodeSummary):
+            episodes.append(ev)
         elif isinstance(ev, RunEnded):
             ended = ev
     final: EvalResult | None = None
@@ -174,6 +207,7 @@ def summarize_run(folder: Path, *, explain: bool = False) -> RunSummary:
         folder=folder, env_id=cfg.env.env_id, algorithm=algorithm_name(cfg), seed=cfg.seed,
         config_json=meta.config_json, solved_return=float(cfg.env.solved_return), ended=ended,
         curve=learning_curve(evals), final=final, explanation=explanation, held_out=held_out,
+        train_steps=TrainSteps.of(episodes),
     )
 
 
