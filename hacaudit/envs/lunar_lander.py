@@ -101,8 +101,8 @@ DEFAULTS = {
 # either level (which makes the run the algorithm hac-general-teacher) and no smoothness
 # term. The teacher
 # probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
-# seed 0 had not learnt at 1,000,000 env steps (-395.4, 3.8% of its goals reached); the
-# paper's code needed 844,000.
+# seed 0 had not learnt at 1,000,000 env steps (-395.4, 3.8% of its goals reached), of
+# which its agent took 505,452; the paper's code needed 844,000 agent steps.
 # reliable-plans is the defaults' own here (the plan bars above), so that --preset
 # reliable-plans names the same thing on MountainCar, where it is not the default.
 _PAPER = {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bottom": {"bc_weight": 0.0}}}
@@ -111,8 +111,10 @@ _PAPER = {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bot
 # after each episode), its goal and desired-reward boxes, one hindsight goal per window, a
 # crash costing the bottom level one missed step, no pre-activation penalty, and the state
 # as the networks' input (less the observation box's centre). Measured (docs/ablation.md):
-# seeds 0 and 1 had not learnt to land at 1,000,000 env steps either (-107.3 and -242.5),
-# but reached 61.8% and 67.3% of their goals, against 3.8% with TD3 and these rates.
+# seeds 0 to 3 had not learnt to land at 1,000,000 env steps either (held out -562.3 to
+# -35.9), but reached 41% to 99% of their goals, against 3.8% with TD3 and these rates;
+# with TD3 in this preset, none in 150,000 steps. The teacher took 58-65% of those steps,
+# and the paper's code counts only the agent's.
 _PAPER_LEARNER = {"algo": "sac", "sac_alpha": 0.01, "lr_actor": 3e-4, "lr_critic": 3e-4, "tau": 0.005,
                   "batch_size": 128, "preact_penalty": 0.0}
 _PAPER_CODE = {
