@@ -111,8 +111,8 @@ _PAPER = {"hac": {"H": 40, "top": {"bc_weight": 0.0, "smooth_weight": 0.0}, "bot
 # after each episode), its goal and desired-reward boxes, one hindsight goal per window, a
 # crash costing the bottom level one missed step, no pre-activation penalty, and the state
 # as the networks' input (less the observation box's centre). Measured (docs/ablation.md):
-# seeds 0 to 3 had not learnt to land at 1,000,000 env steps either (held out -562.3 to
-# -35.9), but reached 41% to 99% of their goals, against 3.8% with TD3 and these rates;
+# seeds 0 to 4 had not learnt to land at 1,000,000 env steps either (held out -562.3 to
+# -25.9), but reached 41% to 99% of their goals, against 3.8% with TD3 and these rates;
 # with TD3 in this preset, almost none in 150,000 steps. The teacher took 58-65% of those steps,
 # and the paper's code counts only the agent's.
 _PAPER_LEARNER = {"algo": "sac", "sac_alpha": 0.01, "lr_actor": 3e-4, "lr_critic": 3e-4, "tau": 0.005,
