@@ -107,6 +107,17 @@ def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
 
 
 @pytest.mark.slow
+def test_the_training_steps_agree_with_the_reports_teacher_section(sweep_dir):
+    from hacaudit.audit.aggregate import audit_log
+
+    _, runs, *_ = sweep_dir
+    for r in runs:
+        steps, te = summarize_run(r.folder).train_steps, audit_log(r.folder / "train.mcap").teacher
+        assert (steps.agent, steps.teacher, steps.random) == (te.agent_steps, te.teacher.count, te.random_steps)
+        assert steps.total == te.teacher.total
+
+
+@pytest.mark.slow
 def test_rerunning_skips_finished_runs_and_refuses_other_configs(sweep_dir):
     out, runs, *_ = sweep_dir
     before = [(r.folder / "train.mcap").stat().st_mtime_ns for r in runs]
