@@ -10,7 +10,9 @@ the log, and timed up to ``sync()`` returning, the point where training resumes.
 Baseline in the same run: the way resume kept events before, reading every event
 (``LogReader.events()``) and emitting it into the recorder again. Both copies are
 checked to hold the same messages as the log. Also timed: resume's scan of the log for
-its ``RunEnded`` (to know whether the run had ended). Target: scan and copy of a
+its ``RunEnded`` (to know whether the run had ended), and the keep of a resume that raises
+the run's budget (``keep_from`` with ``new_start``: every event decoded and written again,
+the RunStarted with the new budget in its place). Target: scan and copy of a
 1,000,000-step log under 5 s. Not timed: loading resume.pt and rebuilding the agent,
 whose cost does not grow with the log.
 """
@@ -18,6 +20,8 @@ whose cost does not grow with the log.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import os
 import sys
 import tempfile
@@ -37,8 +41,10 @@ from bench_report import CACHE, cached_log  # noqa: E402
 from hacaudit.recording import LogReader, open_recorder  # noqa: E402
 
 
-def same_messages(a: Path, b: Path) -> bool:
+def same_messages(a: Path, b: Path, skip_first: bool = False) -> bool:
     ra, rb = LogReader(a).messages(), LogReader(b).messages()
+    if skip_first:  # the RunStarted
+        next(ra), next(rb)
     return all(x[1].SerializeToString() == y[1].SerializeToString() for x, y in zip(ra, rb, strict=True))
 
 
@@ -55,7 +61,7 @@ def main() -> None:
         n = make_reader(f).get_summary().statistics.message_count
     print(f"log: {log}: {args.steps:,} env steps, {n:,} events, {log.stat().st_size / 1e6:.1f} MB")
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    from hacaudit.events import RunEnded
+    from hacaudit.events import RunEnded, RunStarted
 
     t0 = time.perf_counter()  # resume first looks for the run's end (a scan of the log)
     next(iter(LogReader(log).events(RunEnded)), None)
@@ -75,12 +81,24 @@ def main() -> None:
         assert rec.sync() == n
         t_base = time.perf_counter() - t0
         rec.close()
+        raised = Path(tmp) / "raised.mcap"
+        first = next(iter(LogReader(log).events(RunStarted)))
+        bigger = json.dumps({**json.loads(first.config_json), "max_env_steps": 2 * args.steps})
+        t0 = time.perf_counter()
+        rec = open_recorder(raised, keep_from=(log, n), new_start=dataclasses.replace(first, config_json=bigger))
+        assert rec.sync() == n
+        t_raise = time.perf_counter() - t0
+        rec.close()
         ok = same_messages(out, log) and same_messages(base, log)
+        ok_raised = (same_messages(raised, log, skip_first=True)
+                     and next(iter(LogReader(raised).events(RunStarted))).config_json == bigger)
     print(f"resume's scan for RunEnded (whole log):      {t_scan:6.2f} s")
     print(f"resume's copy (chunk by chunk, keep_from):   {t_copy:6.2f} s")
     print(f"scan + copy, the log's part before training goes on: {t_scan + t_copy:6.2f} s (target < 5 s)")
     print(f"baseline (decode and re-encode every event): {t_base:6.2f} s")
     print(f"ratio copy / baseline: {t_copy / t_base:.3f}; both copies equal the log: {ok}")
+    print(f"a raised budget's keep (decoded, RunStarted replaced): {t_raise:6.2f} s "
+          f"(ratio to baseline {t_raise / t_base:.2f}); the rest equals the log: {ok_raised}")
     print(f"load average at end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 

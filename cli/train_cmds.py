@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import typer
@@ -38,7 +39,7 @@ def train(
     settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable; applied last)."),
     tensorboard: Path | None = typer.Option(None, "--tensorboard", help="Also write TensorBoard scalars into this folder (needs: pip install \"hacaudit\\[tensorboard]\")."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
-    resume: Path | None = typer.Option(None, "--resume", help="Continue the killed or interrupted run in this folder from its last resume.pt, with its own config (no other option but --quiet and --tensorboard)."),
+    resume: Path | None = typer.Option(None, "--resume", help="Continue the killed or interrupted run in this folder from its last resume.pt, with its own config (no other option but --quiet, --tensorboard, and --steps or --max-wall: a new budget, which also trains on a run that ended on its budget; its earlier outputs are kept in RUN/ended-at-STEP/)."),
 ) -> None:
     """Train HAC-General with Teacher (or --algo); write train.mcap, checkpoint.pt and eval.mcap.
 
@@ -51,6 +52,8 @@ def train(
     Example: hacaudit train --config run.toml --seed 3
 
     Example: hacaudit train --resume runs/x   (after a crash or Ctrl-C)
+
+    Example: hacaudit train --resume runs/x --steps 2000000   (train a finished run further)
     """
     from hacaudit import runs
 
@@ -58,11 +61,13 @@ def train(
         from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 
         _check_resume_alone(resume, {
-            "--config": config, "--env": env, "--teacher": teacher, "--seed": seed, "--steps": steps,
-            "--max-wall": max_wall, "--out": out_dir, "--eval-episodes": eval_episodes,
+            "--config": config, "--env": env, "--teacher": teacher, "--seed": seed, "--out": out_dir, "--eval-episodes": eval_episodes,
             "--threads": threads, "--set": settings or None, "--algo": algo, "--preset": preset,
             "--no-log": no_log or None, "--overwrite": overwrite or None})
         cfg, _ = load_resume_state(resume / RESUME_STATE)
+        budget = runs.Budget(max_env_steps=steps, max_wall_s=max_wall)
+        if steps is not None:  # the progress bar's end
+            cfg = replace(cfg, max_env_steps=steps)
         folder, record = resume, True
     else:
         from hacaudit.config import with_settings
@@ -81,7 +86,7 @@ def train(
                      *_tensorboard(tensorboard))
     final = runs.FinalEval(watchers=eval_watchers, on_trained=_say_how_training_ended)
     if resume is not None:
-        outcome = runs.resume(folder, final_eval=final, watchers=watchers, warn=warn)
+        outcome = runs.resume(folder, budget=budget, final_eval=final, watchers=watchers, warn=warn)
     else:
         outcome = runs.train(cfg, folder, record=record, overwrite=overwrite, final_eval=final,
                              watchers=watchers, warn=warn)

@@ -16,4 +16,12 @@ PROBE_SUFFIX = ".probe.mcap"
 #: the probe of eval.mcap (``eval.probe_samples``, or ``hacaudit probe CKPT RUN/eval.mcap``)
 EVAL_PROBE_LOG = EVAL_LOG.removesuffix(".mcap") + PROBE_SUFFIX
 
-__all__ = ["CHECKPOINT", "EVAL_LOG", "EVAL_PROBE_LOG", "HELD_OUT_LOG", "PROBE_SUFFIX", "TRAIN_LOG"]
+
+
+def ended_at(step: int) -> str:
+    """The subfolder of a run folder that keeps the run's outputs as they were when it ended
+    at env step ``step``, before its budget was raised (``hacaudit train --resume RUN --steps N``)."""
+    return f"ended-at-{step}"
+
+
+__all__ = ["CHECKPOINT", "EVAL_LOG", "EVAL_PROBE_LOG", "HELD_OUT_LOG", "PROBE_SUFFIX", "TRAIN_LOG", "ended_at"]

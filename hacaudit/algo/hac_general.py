@@ -108,7 +108,9 @@ class HACGeneral:
             self._update()
             if p.episodes % self.cfg.eval.every_episodes == 0 and self._evaluate_and_maybe_stop():
                 break
-            if self.on_boundary is not None:
+            if self.on_boundary is not None and not self._must_stop_now():
+                # not after an episode the step budget cut short: a run with a larger
+                # budget has no such boundary, so a raised budget could not go on from it
                 self.on_boundary(self)
         return p
 

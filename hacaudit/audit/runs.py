@@ -236,8 +236,8 @@ def same_config(requested_json: str, logged_json: str) -> bool:
 
 def find_runs(paths: list[Path]) -> list[Path]:
     """Run folders named by ``paths``: a log in a run folder (its train.mcap, eval.mcap...),
-    a run folder, or any folder below which run folders lie (searched recursively).
-    Sorted, without repeats.
+    a run folder, or any folder below which run folders lie (searched recursively, but not
+    inside a run folder). Sorted, without repeats.
     """
     found: set[Path] = set()
     for p in paths:
@@ -247,9 +247,10 @@ def find_runs(paths: list[Path]) -> list[Path]:
                 raise LogError(f"{p} is not in a run folder (no {TRAIN_LOG} beside it)")
             found.add(p.parent)
         elif p.is_dir():
-            if (p / TRAIN_LOG).is_file():
-                found.add(p)
-            found.update(t.parent for t in p.rglob(TRAIN_LOG))
+            below = {t.parent for t in p.rglob(TRAIN_LOG)}
+            # not a folder inside another run folder: a run's own (ended-at-STEP/ keeps its
+            # outputs from before its budget was raised) is not a run of the sweep
+            found.update(f for f in below if not any(a in below for a in f.parents))
         else:
             raise LogError(f"no such log or folder: {p}")
     return sorted(found)

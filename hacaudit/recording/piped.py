@@ -137,16 +137,17 @@ class PipedRecorder:
 
 
 def open_recorder(path: str | os.PathLike[str], *, overwrite: bool = False,
-                  keep_from: tuple[str | os.PathLike[str], int] | None = None) -> PipedRecorder | McapRecorder:
+                  keep_from: tuple[str | os.PathLike[str], int] | None = None,
+                  new_start: RunStarted | None = None) -> PipedRecorder | McapRecorder:
     """The recorder for a run: :class:`PipedRecorder` where processes can fork, else in-process.
 
-    ``keep_from``: see :class:`McapRecorder`.
+    ``keep_from``, ``new_start``: see :class:`McapRecorder`.
     """
     import multiprocessing
 
     if "fork" in multiprocessing.get_all_start_methods():
-        return PipedRecorder(path, overwrite=overwrite, keep_from=keep_from)
-    return McapRecorder(path, overwrite=overwrite, keep_from=keep_from)
+        return PipedRecorder(path, overwrite=overwrite, keep_from=keep_from, new_start=new_start)
+    return McapRecorder(path, overwrite=overwrite, keep_from=keep_from, new_start=new_start)
 
 
 def _write_in_child(conn, parent_end, path: Path, overwrite: bool, kwargs: dict) -> None:

@@ -129,6 +129,9 @@ class McapRecorder:
     :param keep_from: ``(log, n)``: start the file with the first ``n`` events of another
         log, copied chunk by chunk (:mod:`hacaudit.recording.prefix`); events emitted
         then follow them. ``hacaudit train --resume`` uses it.
+    :param new_start: with ``keep_from``, the kept log's RunStarted is replaced by this one
+        (a resumed run whose budget was raised: its config says the new budget). The kept
+        events are then decoded and written again one by one, which is slower than the copy.
 
     The first event must be :class:`~hacaudit.events.RunStarted`, and only one may be
     emitted. ``close()`` writes the summary and indexes; the recorder is also a context
@@ -143,6 +146,7 @@ class McapRecorder:
         chunk_size: int = 1024 * 1024,
         compression: str | None = "zstd",
         keep_from: tuple[str | os.PathLike[str], int] | None = None,
+        new_start: RunStarted | None = None,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"unknown compression {compression!r}: use 'zstd', 'lz4' or 'none'")
@@ -175,7 +179,7 @@ class McapRecorder:
             if keep_from is None:
                 self._writer.start(profile="", library=LIBRARY)
             else:
-                self._keep(*keep_from)
+                self._keep(*keep_from, new_start)
             self._file.flush()
         except OSError as e:
             self._file.close()
@@ -285,13 +289,14 @@ class McapRecorder:
         return f"McapRecorder({str(self.path)!r}, {state})"
 
     # ------------------------------------------------------------------ internals
-    def _keep(self, src: str | os.PathLike[str], n_events: int) -> None:
+    def _keep(self, src: str | os.PathLike[str], n_events: int, new_start: RunStarted | None) -> None:
         """Start the file with the first ``n_events`` events of ``src`` (see ``keep_from``)."""
         from hacaudit.recording import prefix
         from hacaudit.recording.schema import EVENT_BY_MESSAGE_NAME
 
-        if not prefix.can_continue(self._writer):  # an mcap whose Writer we cannot continue
-            self._keep_by_decoding(src, n_events)
+        if new_start is not None or not prefix.can_continue(self._writer):
+            # a RunStarted to replace, or an mcap whose Writer we cannot continue
+            self._keep_by_decoding(src, n_events, new_start)
             return
         p = prefix.copy_prefix(src, self._file, n_events, skip_metadata=frozenset({EPISODES_METADATA}))
         prefix.continue_writer(self._writer, p)
@@ -316,7 +321,8 @@ class McapRecorder:
         for cls, t, data in p.rest:  # a chunk the count cut: its first messages, one by one
             self.emit_encoded(cls, t // STEP_NS, data)
 
-    def _keep_by_decoding(self, src: str | os.PathLike[str], n_events: int) -> None:
+    def _keep_by_decoding(self, src: str | os.PathLike[str], n_events: int,
+                          new_start: RunStarted | None = None) -> None:
         import itertools
 
         from hacaudit.recording.reader import LogReader
@@ -324,6 +330,8 @@ class McapRecorder:
         self._writer.start(profile="", library=LIBRARY)
         kept = 0
         for event in itertools.islice(LogReader(src).events(), n_events):
+            if new_start is not None and type(event) is RunStarted:
+                event = new_start
             self.emit(event)
             kept += 1
         if kept < n_events:

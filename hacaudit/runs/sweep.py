@@ -14,7 +14,11 @@ tells its outcome, an error included, as data (a small JSON file).
 
 A run is skipped when its folder already holds a finished run of the same config
 (:mod:`hacaudit.audit.runs` defines "finished"); a finished run of a different
-config is a conflict, reported and left alone. A run that was killed or
+config is a conflict, reported and left alone, unless only its budget differs: a run
+that ended on its budget (env steps or wall time) and is asked for a larger one trains
+on from its resume state (``hacaudit train --resume RUN --steps N``; its earlier outputs
+are kept in ``RUN/ended-at-STEP/``), and where that cannot be done it is reported as failed
+and left as it was. A run that was killed or
 interrupted, and left a resume state of the same config, is continued from it
 (and started over if that cannot be done). A run that fails is reported with its
 error (or, if its process died, its exit status and the last line it printed);
@@ -44,6 +48,7 @@ from hacaudit.runs.folders import env_slug
 from hacaudit.runs.sweep_worker import CONFIG_FILE
 
 ENGINES = ("local", "ray")
+BUDGET_KEYS = ("max_env_steps", "max_wall_s")  #: the config keys a finished run's budget may be raised in
 OUTPUT_FILE = "train.out"
 
 #: Child processes get one thread for every math library, not only torch.
@@ -103,10 +108,22 @@ def run_state(run: SweepRun) -> tuple[str, str]:
         return "todo", f"unreadable log ({e})"
     if not s.finished:
         return "todo", "not finished"
-    if not same_config(run.config_json, s.config_json):
-        return "conflict", (f"{run.folder} holds a finished run of another config; "
-                            "use another sweep folder or remove this one")
-    return "finished", s.ended.reason if s.ended else ""
+    if same_config(run.config_json, s.config_json):
+        return "finished", s.ended.reason if s.ended else ""
+    if same_but_budget(run.config_json, s.config_json):
+        logged, asked = json.loads(s.config_json), json.loads(run.config_json)
+        key = {"env steps": "max_env_steps", "wall time": "max_wall_s"}.get(s.ended.reason)
+        if key is not None and asked[key] > logged[key]:
+            return "raise", f"budget raised from {logged[key]:,} to {asked[key]:,} ({key})"
+    return "conflict", (f"{run.folder} holds a finished run of another config; "
+                        "use another sweep folder or remove this one")
+
+
+def same_but_budget(requested_json: str, logged_json: str) -> bool:
+    """Whether a logged config is the requested one but for its budget (env steps, wall time)."""
+    logged = json.loads(logged_json)
+    asked = json.loads(requested_json)
+    return same_config(requested_json, json.dumps({**logged, **{k: asked[k] for k in BUDGET_KEYS}}))
 
 
 def worker_command(folder: Path, mode: str, result: Path) -> list[str]:
@@ -115,7 +132,8 @@ def worker_command(folder: Path, mode: str, result: Path) -> list[str]:
 
 
 def resumable(run: SweepRun) -> bool:
-    """Whether the run's folder holds a log and a resume state of the run's own config."""
+    """Whether the run's folder holds a log and a resume state of the run's own config
+    (but for its budget, which the resume then takes from the run's config)."""
     from hacaudit.errors import CheckpointError
     from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 
@@ -125,7 +143,7 @@ def resumable(run: SweepRun) -> bool:
         cfg, _ = load_resume_state(run.folder / RESUME_STATE)
     except CheckpointError:
         return False
-    return same_config(run.config_json, cfg.to_json())
+    return same_but_budget(run.config_json, cfg.to_json())
 
 
 def execute(run: SweepRun) -> RunResult:
@@ -133,9 +151,14 @@ def execute(run: SweepRun) -> RunResult:
     run.folder.mkdir(parents=True, exist_ok=True)
     (run.folder / CONFIG_FILE).write_text(run.config_json + "\n", encoding="utf-8")
     t0 = time.perf_counter()
+    raising = run_state(run)[0] == "raise"
     resumed = resumable(run)
     outcome = _child(run.folder, "resume") if resumed else None
-    if outcome is None or outcome["status"] != "done":  # not resumable, or the resume was refused: start over
+    if raising and outcome is None:
+        outcome = {"status": "failed", "error": "ConfigError",
+                   "message": "no resume state of this run to train it on from; remove the folder to train it anew"}
+    if not raising and (outcome is None or outcome["status"] != "done"):
+        # not resumable, or the resume was refused: start over (a finished run is never replaced)
         resumed, outcome = False, _child(run.folder, "train")
     wall = time.perf_counter() - t0
     if outcome["status"] == "done":

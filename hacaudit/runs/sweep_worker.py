@@ -1,7 +1,8 @@
 """One run of a sweep in a process of its own: ``python -m hacaudit.runs.sweep_worker FOLDER MODE RESULT``.
 
 MODE ``train`` trains the folder's config.json from scratch (replacing what is
-there); ``resume`` continues the run in the folder from its resume state. Both end
+there); ``resume`` continues the run in the folder from its resume state, to the
+budget of config.json (which may raise that of a run that ended on its budget). Both end
 with the final evaluation. The outcome is written to the file RESULT as JSON,
 ``{"status": "done" | "failed", "error": <error class or "">, "message": <why>}``,
 so that the sweep reads errors as data. Warnings and a one-line summary go to
@@ -23,13 +24,13 @@ MODES = ("train", "resume")
 def run_one(folder: Path, mode: str) -> dict:
     """Train or resume the run in ``folder``; its outcome as a JSON-ready dict."""
     from hacaudit.config import TrainConfig
-    from hacaudit.runs import resume, train
+    from hacaudit.runs import Budget, resume, train
 
     try:
+        cfg = TrainConfig.from_json((folder / CONFIG_FILE).read_text(encoding="utf-8"))
         if mode == "resume":
-            outcome = resume(folder)
+            outcome = resume(folder, budget=Budget(cfg.max_env_steps, cfg.max_wall_s))
         else:
-            cfg = TrainConfig.from_json((folder / CONFIG_FILE).read_text(encoding="utf-8"))
             outcome = train(cfg, folder, overwrite=True)
     except HacauditError as e:
         return {"status": "failed", "error": type(e).__name__, "message": str(e)}
