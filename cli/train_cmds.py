@@ -154,6 +154,8 @@ def _say_how_it_ended(outcome, folder: Path, tensorboard: Path | None) -> None:
         out.print(f"held out:   {outcome.held_out_log}")
     if outcome.probe_log:
         out.print(f"probe:      {outcome.probe_log}")
+    if outcome.kept_outputs:
+        out.print(f"earlier:    {outcome.kept_outputs} (the outputs of the run's earlier end)", soft_wrap=True)
     if tensorboard is not None:
         out.print(f"tensorboard: {tensorboard}")
     out.print(f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out my_eval.mcap")

@@ -70,6 +70,7 @@ def test_a_raised_budget_gives_the_run_the_larger_budget_gives(short_and_long, t
     before = files(run)
     r = runner.invoke(app, ["train", "--resume", str(run), "--steps", str(LONG), "-q"])
     assert r.exit_code == 0, r.output
+    assert f"earlier:    {run / f'ended-at-{SHORT}'}" in r.output
     for name in ("train.mcap", "eval.mcap"):
         assert first_difference(event_stream(run / name), event_stream(long / name)) is None, name
     log = LogReader(run / "train.mcap")

@@ -142,19 +142,22 @@ def resume(
     agent = build_agent(cfg, env)
     trainer = trainer_class(cfg)(cfg, agent, env, eval_env, teacher, FanOut(*watchers), clock=time.perf_counter)
     restore(trainer, state)
-    recorder = None
+    recorder, kept = None, None
     if n_events >= 0:
-        recorder = _continue_log(run_dir, n_events, trainer.progress, cfg if raised else None, ended)
+        recorder, kept = _continue_log(run_dir, n_events, trainer.progress, cfg if raised else None, ended)
     if raised:  # the new budget holds from here, should the run be killed again
         save_resume_state(run_dir / RESUME_STATE, {**state, "config_json": cfg.to_json()})
     trainer.sink = FanOut(recorder, *watchers)
-    return train_to_end(cfg, trainer, recorder, run_dir, t0, final_eval=final_eval, watchers=watchers)
+    outcome = train_to_end(cfg, trainer, recorder, run_dir, t0, final_eval=final_eval, watchers=watchers)
+    outcome.kept_outputs = kept
+    return outcome
 
 
 def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised: TrainConfig | None,
                   ended: RunEnded | None):
-    """The recorder of the resumed run: a new train.mcap that starts with the first ``n_events``
-    events of the old one, which it replaces atomically.
+    """The recorder of the resumed run (a new train.mcap that starts with the first ``n_events``
+    events of the old one, which it replaces atomically), and the folder the run's earlier
+    outputs were moved into (None if they were not).
 
     ``raised``: the config of a raised budget, which the new log's RunStarted then says; if
     the run had ended, its outputs are first moved into ``ended-at-STEP/`` (put back should
@@ -187,7 +190,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
             _put_back(moved, run_dir)
         raise
     os.replace(fresh, train_log)  # the writer's open file follows the rename
-    return recorder
+    return recorder, moved
 
 
 def _put_back(moved: Path, run_dir: Path) -> None:

@@ -53,6 +53,7 @@ class TrainOutcome:
     held_out_eval: EvalResult | None = None  #: the held-out evaluation (eval.held_out_episodes), if any
     held_out_log: Path | None = None  #: where it was recorded (held_out.mcap), if it was
     probe_log: Path | None = None  #: the probe of eval.mcap (eval.probe_samples), if one was written
+    kept_outputs: Path | None = None  #: a raised budget: where the outputs of the run's earlier end were moved
 
 
 @dataclass(frozen=True)
