@@ -61,8 +61,8 @@ def train(
         from hacaudit.persist.resume_state import RESUME_STATE, load_resume_state
 
         _check_resume_alone(resume, {
-            "--config": config, "--env": env, "--teacher": teacher, "--seed": seed, "--out": out_dir, "--eval-episodes": eval_episodes,
-            "--threads": threads, "--set": settings or None, "--algo": algo, "--preset": preset,
+            "--config": config, "--env": env, "--teacher": teacher, "--seed": seed, "--out": out_dir,
+            "--eval-episodes": eval_episodes, "--threads": threads, "--set": settings or None, "--algo": algo, "--preset": preset,
             "--no-log": no_log or None, "--overwrite": overwrite or None})
         cfg, _ = load_resume_state(resume / RESUME_STATE)
         budget = runs.Budget(max_env_steps=steps, max_wall_s=max_wall)

@@ -17,7 +17,6 @@ PROBE_SUFFIX = ".probe.mcap"
 EVAL_PROBE_LOG = EVAL_LOG.removesuffix(".mcap") + PROBE_SUFFIX
 
 
-
 def ended_at(step: int) -> str:
     """The subfolder of a run folder that keeps the run's outputs as they were when it ended
     at env step ``step``, before its budget was raised (``hacaudit train --resume RUN --steps N``)."""

@@ -24,7 +24,6 @@ from hacaudit.persist.resume_state import (
     restore,
     save_resume_state,
 )
-from hacaudit.recording.reader import LogReader
 from hacaudit.run_files import (
     CHECKPOINT,
     EVAL_LOG,
@@ -163,7 +162,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
     the run had ended, its outputs are first moved into ``ended-at-STEP/`` (put back should
     the new log fail to start).
     """
-    from hacaudit.recording import open_recorder
+    from hacaudit.recording import LogReader, open_recorder
 
     train_log = run_dir / TRAIN_LOG
     kept_log, new_start, moved = train_log, None, None
