@@ -50,6 +50,14 @@ class EvalConfig:
     episodes every time, and training stops at the first that clears the bars, so a
     checkpoint whose true figures lie just under a bar is often stopped at by luck; a
     second, independent look makes that much rarer. 0: not asked."""
+    return_confidence: float = 0.0
+    """And only if the full and the confirming evaluations clear the solved return with
+    this one-sided confidence: their mean return less z s / sqrt(n) (z the normal quantile
+    of this level, s the standard deviation of their n episodes' returns) is at least the
+    solved return. The bar is then on the agent's mean return, not only on these
+    episodes': an env whose returns vary much from episode to episode (Pendulum's start
+    angle) otherwise stops at checkpoints whose true mean lies under the bar. 0: the mean
+    itself (the screens always use the mean)."""
     seed_offset: int = 1_000_000
     """Evaluation episodes use env seeds seed_offset + i, never a training seed."""
     held_out_episodes: int = 0
@@ -76,3 +84,6 @@ class EvalConfig:
                      "min_reliability_k3"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"eval.{name} must be in [0, 1], not {getattr(self, name)}")
+        if not 0.0 <= self.return_confidence < 1.0:
+            raise ConfigError(f"eval.return_confidence must be in [0, 1) (0: the mean return itself), "
+                              f"not {self.return_confidence}")

@@ -248,3 +248,54 @@ def test_the_report_of_a_log_without_confirmations_says_none():
 
     ev = audit_log(Path(__file__).parent / "golden" / "files" / "mc" / "train.mcap").evals
     assert (ev.confirmations, ev.last_confirmation) == (0, False)
+
+
+# ---- eval.return_confidence: the solved bar on the mean return's lower confidence bound ----
+
+def paying(full: list[float], confirm: list[float]):
+    """Episode i of the full evaluation pays ``full[i]``, of the confirmation ``confirm[i]``."""
+    returns = {SEEDS + i: r for i, r in enumerate([*full, *confirm])}
+    return SeedPaysEnv(lambda seed: returns.get(seed, 0.0))
+
+
+def with_confidence(level: float) -> TrainConfig:
+    cfg = config()
+    return dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, return_confidence=level))
+
+
+# mean 2.0, standard deviation 2.108 over 10 episodes: the one-sided bound is 2 - z 0.667,
+# 0.903 at 95% (under the bar of 1) and 1.146 at 90% (over it)
+SPREAD = [4.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0, 4.0, 4.0]
+
+
+@pytest.mark.parametrize(("level", "solved"), [(0.0, True), (0.9, True), (0.95, False)])
+def test_a_full_evaluation_clears_the_return_bar_with_the_confidence_asked(level, solved):
+    env = paying(SPREAD, [1.0] * CONFIRM)
+    p = TrainProgress(env_steps=500)
+    stop, events = evaluate_once(env, with_confidence(level), p)
+    assert stop is solved and (p.stop_reason == "solved") is solved
+    assert events[1].mean_return == 2.0 and events[1].episodes == FULL
+    assert len(events) == (3 if solved else 2)  # a full evaluation that fails is not confirmed
+
+
+@pytest.mark.parametrize(("level", "solved"), [(0.0, True), (0.9, False)])
+def test_the_confirming_evaluation_is_held_to_the_same_confidence(level, solved):
+    # the full evaluation pays 4 every time (no spread); the confirmation 0, 2, 0, 2:
+    # mean 1, the bar, and a bound of 1 - 1.2816 * 0.577 = 0.26 at 90%
+    env = paying([4.0] * FULL, [0.0, 2.0, 0.0, 2.0])
+    p = TrainProgress(env_steps=500)
+    stop, events = evaluate_once(env, with_confidence(level), p)
+    assert stop is solved and events[-1].confirmation and events[-1].mean_return == 1.0
+
+
+def test_the_screen_keeps_the_plain_mean():
+    """A 3-episode screen paying 4, 1, 1 (mean 2, bound 0.36 at 95%) still leads to the full evaluation."""
+    env = paying([4.0, 1.0, 1.0] + [4.0] * (FULL - 3), [4.0] * CONFIRM)
+    stop, events = evaluate_once(env, with_confidence(0.95), TrainProgress(env_steps=500))
+    assert stop and [e.episodes for e in events] == [3, FULL, CONFIRM]
+
+
+@pytest.mark.parametrize("level", [-0.1, 1.0, 1.5])
+def test_return_confidence_is_a_level_below_one(level):
+    with pytest.raises(ConfigError, match="return_confidence"):
+        EvalConfig(return_confidence=level)

@@ -31,7 +31,7 @@ ADDED_CONFIG_KEYS = tuple(
     for key in ("smooth_weight", "smooth_noise", "consistency_weight", "lead_weight", "min_lead")
 ) + (("hac", "updates_per_episode"),) + tuple(
     ("eval", key) for key in ("min_nontrivial_reach_rate", "min_reliability_k2", "min_reliability_k3",
-                              "held_out_episodes", "probe_samples"))
+                              "held_out_episodes", "probe_samples", "return_confidence"))
 
 
 def without_added_keys(config_json: str) -> dict:

@@ -10,6 +10,8 @@ evaluation's and after those of the confirmations before it.
 from __future__ import annotations
 
 import dataclasses
+import math
+import statistics
 
 import numpy as np
 
@@ -90,19 +92,40 @@ def evaluate(
     )
 
 
-def passes(result: EvalResult, solved_return: float, bars: EvalConfig) -> bool:
-    """Whether an evaluation solves the env (``bars``): its mean return, its goal reach rate,
+def passes(result: EvalResult, solved_return: float, bars: EvalConfig, *, confident: bool = False) -> bool:
+    """Whether an evaluation solves the env (``bars``): its mean return (``confident``: less
+    the margin of ``bars.return_confidence``, :func:`return_bound`), its goal reach rate,
     the reach rate of its goals not satisfied at proposal, their share of its goals and the
     reliability of its plans at goals 2 and 3 are high enough. A bar above 0 on a figure the
     evaluation could not measure (NaN: no such goal) fails."""
     def clears(value: float, bar: float) -> bool:
         return bar <= 0 or value >= bar  # NaN >= bar is False
 
-    return (result.mean_return >= solved_return and result.mean_reach_rate >= bars.min_reach_rate
+    ret = return_bound(result, bars.return_confidence) if confident else result.mean_return
+    return (ret >= solved_return and result.mean_reach_rate >= bars.min_reach_rate
             and clears(result.nontrivial_reach_rate, bars.min_nontrivial_reach_rate)
             and clears(result.nontrivial_share, bars.min_nontrivial_share)
             and clears(result.reliability(2), bars.min_reliability_k2)
             and clears(result.reliability(3), bars.min_reliability_k3))
+
+
+def return_bound(result: EvalResult, level: float) -> float:
+    """The one-sided lower confidence bound of an evaluation's mean return at ``level``:
+    mean - z s / sqrt(n), with s the standard deviation (n - 1) of its episodes' returns;
+    the mean itself at level 0 or with fewer than two episodes.
+
+    >>> r = EvalResult(step=0, episodes=4, mean_return=-190.0, std_return=0.0, mean_reach_rate=1.0,
+    ...                solved=True, returns=np.array([-170.0, -190.0, -190.0, -210.0]))
+    >>> round(return_bound(r, 0.95), 2)  # s = 16.33, z = 1.645
+    -203.43
+    >>> return_bound(r, 0.0)
+    -190.0
+    """
+    returns = np.asarray(result.returns, dtype=np.float64)
+    if level <= 0 or returns.size < 2:
+        return result.mean_return
+    z = statistics.NormalDist().inv_cdf(level)
+    return result.mean_return - z * float(returns.std(ddof=1)) / math.sqrt(returns.size)
 
 
 def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: EventSink) -> bool:
@@ -126,14 +149,14 @@ def evaluate_during_training(agent, eval_env, cfg: TrainConfig, progress, sink: 
     full = dataclasses.replace(full, step=p.env_steps)  # stamped on the training clock
     sink.emit(full)
     p.last_eval = full
-    if not passes(full, solved_at, cfg.eval):
+    if not passes(full, solved_at, cfg.eval, confident=True):
         return False
     if cfg.eval.confirm_episodes:
         confirm = evaluate(agent, eval_env, cfg, episodes=cfg.eval.confirm_episodes, train_steps=p.env_steps,
                            first_seed=confirmation_seed(cfg.eval, p.confirmations))
         p.confirmations += 1
         sink.emit(dataclasses.replace(confirm, step=p.env_steps, confirmation=True))
-        if not passes(confirm, solved_at, cfg.eval):
+        if not passes(confirm, solved_at, cfg.eval, confident=True):
             return False
     p.solved_at_step = p.env_steps
     p.stop_reason = "solved"

@@ -207,6 +207,8 @@ _BARS: dict[str, tuple[Callable[[dict], Any], Callable[[Any], str]]] = {
     "plans": (_plan_bars_of, _plan_bars_said),  # eval.min_reliability_k2 / k3
     "confirm": (_eval_key("confirm_episodes", 0),  # eval.confirm_episodes
                 lambda n: f"the same weights cleared every bar again on {n:,} other episodes (a confirming evaluation)"),
+    "confidence": (_eval_key("return_confidence", 0.0),  # eval.return_confidence
+                   lambda c: f"the mean return less its one-sided {c:.0%} margin cleared the return bar"),
 }
 
 

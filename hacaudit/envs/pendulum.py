@@ -53,6 +53,11 @@ PENDULUM = EnvSpec(
 #   at both levels: -144.3, reach 8.5%, before the box was widened).
 # - max_env_steps 60,000: the budget the benchmark measures.
 # - min_reach_rate 0.9: an evaluation counts as solved only if its goals explain it.
+# - return_confidence 0.95: a Pendulum episode's return spreads by about 100 (its start
+#   angle), so a 100-episode mean is good to about +-17 at one-sided 95%. Stopping on the
+#   mean itself, 1 of 5 seeds returned under -200 on 200 held-out episodes (-205.2);
+#   on the bound, 5 of 5 (-189.2 to -175.5), solved at 12,400 to 22,400 env steps
+#   (docs/ablation.md, section "a bar on the mean").
 DEFAULTS = {
     "max_env_steps": 60_000,
     "hac": {
@@ -61,7 +66,7 @@ DEFAULTS = {
         "top": {"bc_weight": 5.0},
         "bottom": {"bc_weight": 3.0},
     },
-    "eval": {"min_reach_rate": 0.9},
+    "eval": {"min_reach_rate": 0.9, "return_confidence": 0.95},
 }
 
 
