@@ -191,6 +191,11 @@ class PlanConfig:
     """Record a plan every this many training env steps (0 = never)."""
 
 
+#: The budget field of TrainConfig that each budget stop spent (``RunEnded.reason`` -> field):
+#: what raising a finished run's budget must raise (``hacaudit train --resume RUN --steps N``).
+BUDGET_FIELDS = {"env steps": "max_env_steps", "wall time": "max_wall_s"}
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything a training run needs."""

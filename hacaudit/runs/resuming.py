@@ -14,7 +14,7 @@ import torch
 
 from hacaudit.algo.progress import TrainProgress
 from hacaudit.algo.registry import trainer_class
-from hacaudit.config import TrainConfig
+from hacaudit.config import BUDGET_FIELDS, TrainConfig
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import EvalResult, EventSink, FanOut, RunEnded, RunStarted
 from hacaudit.persist.checkpoint import load_checkpoint
@@ -61,13 +61,14 @@ class Budget:
         at_step, at_wall = int(prog["env_steps"]), float(state["trainer"]["wall_s"])
         steps = cfg.max_env_steps if self.max_env_steps is None else self.max_env_steps
         wall = cfg.max_wall_s if self.max_wall_s is None else self.max_wall_s
+        new = dataclasses.replace(cfg, max_env_steps=steps, max_wall_s=wall)
         if ended is not None:
-            again = {"env steps": steps <= cfg.max_env_steps, "wall time": wall <= cfg.max_wall_s}
-            if ended.reason not in again:
+            spent = BUDGET_FIELDS.get(ended.reason)
+            if spent is None:
                 raise ConfigError(f"the run ended {ended.reason} at env step {ended.step:,}; "
                                   "a larger budget would end it at the same place")
-            if again[ended.reason]:
-                flag = "--steps" if ended.reason == "env steps" else "--max-wall"
+            if getattr(new, spent) <= getattr(cfg, spent):
+                flag = {"max_env_steps": "--steps", "max_wall_s": "--max-wall"}[spent]
                 raise ConfigError(f"the run ended on its {ended.reason} budget at env step {ended.step:,}; "
                                   f"give a larger {flag} to train it further")
         if steps <= at_step:
@@ -80,7 +81,7 @@ class Budget:
             raise ConfigError(f"the run's last resume state was saved at the end of its budget "
                               f"({at_step:,} env steps), after an episode the budget cut short: a run "
                               "with a larger budget has no such point to go on from")
-        return dataclasses.replace(cfg, max_env_steps=steps, max_wall_s=wall)
+        return new
 
 
 def raise_budget(run_dir: Path, ended: RunEnded) -> Path:
@@ -174,7 +175,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
         new_start = dataclasses.replace(first, config_json=raised.to_json())
     fresh = train_log.with_name(train_log.name + ".resuming")
     recorder = None
-    try:  # the kept events are copied chunk by chunk (hacaudit.recording.prefix)
+    try:  # copied chunk by chunk (hacaudit.recording.prefix), or decoded for a new RunStarted
         recorder = open_recorder(fresh, overwrite=True, keep_from=(kept_log, n_events), new_start=new_start)
         budget = {} if raised is None else {"max_env_steps": raised.max_env_steps, "max_wall_s": raised.max_wall_s}
         recorder.add_metadata("hacaudit.resumed", {

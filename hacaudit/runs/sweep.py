@@ -41,14 +41,13 @@ from pathlib import Path
 
 from hacaudit.algo.registry import algorithm_name, check_algorithm, with_algorithm
 from hacaudit.audit.runs import same_config, summarize_run
-from hacaudit.config import TrainConfig
+from hacaudit.config import BUDGET_FIELDS, TrainConfig
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.run_files import TRAIN_LOG
 from hacaudit.runs.folders import env_slug
 from hacaudit.runs.sweep_worker import CONFIG_FILE
 
 ENGINES = ("local", "ray")
-BUDGET_KEYS = ("max_env_steps", "max_wall_s")  #: the config keys a finished run's budget may be raised in
 OUTPUT_FILE = "train.out"
 
 #: Child processes get one thread for every math library, not only torch.
@@ -99,7 +98,8 @@ def plan_runs(base: TrainConfig, algorithms: Sequence[str], seeds: Sequence[int]
 
 
 def run_state(run: SweepRun) -> tuple[str, str]:
-    """``("finished" | "todo" | "conflict", why)`` for a run, from its folder's logs."""
+    """``("finished" | "todo" | "raise" | "conflict", why)`` for a run, from its folder's logs
+    ("raise": a finished run asked for a larger budget than the one it ended on)."""
     if not (run.folder / TRAIN_LOG).is_file():
         return "todo", "not run yet"
     try:
@@ -112,7 +112,7 @@ def run_state(run: SweepRun) -> tuple[str, str]:
         return "finished", s.ended.reason if s.ended else ""
     if same_but_budget(run.config_json, s.config_json):
         logged, asked = json.loads(s.config_json), json.loads(run.config_json)
-        key = {"env steps": "max_env_steps", "wall time": "max_wall_s"}.get(s.ended.reason)
+        key = BUDGET_FIELDS.get(s.ended.reason)
         if key is not None and asked[key] > logged[key]:
             return "raise", f"budget raised from {logged[key]:,} to {asked[key]:,} ({key})"
     return "conflict", (f"{run.folder} holds a finished run of another config; "
@@ -123,7 +123,7 @@ def same_but_budget(requested_json: str, logged_json: str) -> bool:
     """Whether a logged config is the requested one but for its budget (env steps, wall time)."""
     logged = json.loads(logged_json)
     asked = json.loads(requested_json)
-    return same_config(requested_json, json.dumps({**logged, **{k: asked[k] for k in BUDGET_KEYS}}))
+    return same_config(requested_json, json.dumps({**logged, **{k: asked[k] for k in BUDGET_FIELDS.values()}}))
 
 
 def worker_command(folder: Path, mode: str, result: Path) -> list[str]:
@@ -146,12 +146,14 @@ def resumable(run: SweepRun) -> bool:
     return same_but_budget(run.config_json, cfg.to_json())
 
 
-def execute(run: SweepRun) -> RunResult:
-    """Train one run in a child process, waiting for it. Safe to call in a Ray task."""
+def execute(run: SweepRun, raising: bool = False) -> RunResult:
+    """Train one run in a child process, waiting for it. Safe to call in a Ray task.
+
+    ``raising``: the run is a finished one whose budget is raised (:func:`run_state`'s "raise"),
+    which is never started over."""
     run.folder.mkdir(parents=True, exist_ok=True)
     (run.folder / CONFIG_FILE).write_text(run.config_json + "\n", encoding="utf-8")
     t0 = time.perf_counter()
-    raising = run_state(run)[0] == "raise"
     resumed = resumable(run)
     outcome = _child(run.folder, "resume") if resumed else None
     if raising and outcome is None:
@@ -219,7 +221,7 @@ def run_sweep(
         elif state == "conflict":
             report(RunResult(run.name, "conflict", why))
         else:
-            todo.append(run)
+            todo.append((run, state == "raise"))
     if todo:
         if engine == "ray":
             _run_on_ray(todo, jobs, address, report)
@@ -228,9 +230,9 @@ def run_sweep(
     return [results[r.name] for r in runs]
 
 
-def _run_locally(runs: Sequence[SweepRun], jobs: int, report: Callable[[RunResult], None]) -> None:
+def _run_locally(runs: Sequence[tuple[SweepRun, bool]], jobs: int, report: Callable[[RunResult], None]) -> None:
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(execute, r): r for r in runs}
+        futures = {pool.submit(execute, r, raising): r for r, raising in runs}
         for f in as_completed(futures):
             run = futures[f]
             try:
@@ -239,7 +241,7 @@ def _run_locally(runs: Sequence[SweepRun], jobs: int, report: Callable[[RunResul
                 report(RunResult(run.name, "failed", f"{type(e).__name__}: {e}"))
 
 
-def _run_on_ray(runs: Sequence[SweepRun], jobs: int, address: str | None,
+def _run_on_ray(runs: Sequence[tuple[SweepRun, bool]], jobs: int, address: str | None,
                 report: Callable[[RunResult], None]) -> None:
     try:
         import ray
@@ -252,7 +254,7 @@ def _run_on_ray(runs: Sequence[SweepRun], jobs: int, address: str | None,
         ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(execute)
-        pending = {task.remote(r): r for r in runs}
+        pending = {task.remote(r, raising): r for r, raising in runs}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
