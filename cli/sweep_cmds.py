@@ -14,7 +14,7 @@ from pathlib import Path
 
 import typer
 from hacaudit_cli.flags import PRESET_HELP, config_from_flags
-from hacaudit_cli.terminal import EXIT_CHECK_FAILED, err, exit_codes, out, say
+from hacaudit_cli.terminal import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, err, exit_codes, out, say
 
 DEFAULT_ENV = "MountainCarContinuous-v0"
 
@@ -83,6 +83,8 @@ def sweep_cmd(
     train.out). Re-running skips finished runs (a RunEnded record that is not an
     interruption or a fault, and an evaluation). A failed run is reported and the
     others go on. Exit code 1 when some run failed or conflicts with an earlier one.
+    Ctrl-C stops every running run as on `train` (log finished, resume state saved) and
+    starts no other; exit code 130, and the same command goes on.
 
     Example: hacaudit sweep --env MountainCarContinuous-v0 --algo hac-general-teacher,hac-general,hac --seeds 5 --out runs/mc
 
@@ -107,7 +109,11 @@ def sweep_cmd(
         _import_ray()
     err.print(f"sweep: {len(runs)} runs into {out_dir} ({engine.value}, {jobs} at a time)",
               markup=False, highlight=False)
-    results = sweep.run_sweep(runs, jobs=jobs, engine=engine.value, address=address, on_result=_said)
+    try:
+        results = sweep.run_sweep(runs, jobs=jobs, engine=engine.value, address=address, on_result=_said)
+        interrupted = False
+    except sweep.SweepInterrupted as e:
+        results, interrupted = e.results, True
     rows = summary_rows([r.folder for r in runs], {r.name: r.status for r in results})
     failed = [r for r in results if not r.ok]
     if fmt is Format.json:
@@ -118,6 +124,10 @@ def sweep_cmd(
         out.print(f"{len(results) - len(failed)} of {len(results)} runs finished"
                   + (f"; failed: {', '.join(r.name for r in failed)}" if failed else ""))
         out.print(f"next: hacaudit curves {out_dir} --out {out_dir}/curves.png")
+    if interrupted:
+        err.print("interrupted: each running run saved its state; rerun the same command to go on",
+                  markup=False, highlight=False)
+        raise typer.Exit(EXIT_INTERRUPTED)
     if failed:
         raise typer.Exit(EXIT_CHECK_FAILED)
 

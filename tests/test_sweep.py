@@ -155,19 +155,36 @@ def test_the_training_steps_are_counted_by_taker_from_the_training_episodes(tmp_
     assert run_row(dataclasses.replace(s, train_steps=None))[6] == "—"
 
 
-def test_an_interrupted_run_is_not_finished(tmp_path):
+def _interrupted_run(folder: Path, cfg: TrainConfig) -> None:
+    """A run folder whose log started ``cfg`` and was interrupted."""
     from hacaudit import runs as hrun
     from hacaudit.recording import open_recorder
 
-    folder = tmp_path / "r"
     folder.mkdir()
     rec = open_recorder(folder / "train.mcap")
-    rec.emit(hrun.run_started(TINY, "train"))
+    rec.emit(hrun.run_started(cfg, "train"))
     rec.emit(RunEnded(step=10, reason="interrupted", message="", episodes=0, solved_at_step=-1, wall_s=1.0))
     rec.close()
+
+
+def test_an_interrupted_run_is_not_finished(tmp_path):
+    folder = tmp_path / "r"
+    _interrupted_run(folder, TINY)
     s = summarize_run(folder)
     assert s.ended.reason == "interrupted" and not s.finished
     assert run_state(SweepRun("r", "hac-general-teacher", 0, folder, TINY.to_json()))[0] == "todo"
+
+
+def test_an_unfinished_run_of_another_config_or_an_unreadable_log_is_a_conflict(tmp_path):
+    """A sweep never trains over them (test_sweep_interrupt.py: nor over a run it could resume)."""
+    folder = tmp_path / "r"
+    _interrupted_run(folder, TINY)
+    other = SweepRun("r", "hac-general-teacher", 0, folder, dataclasses.replace(TINY, seed=7).to_json())
+    state, why = run_state(other)
+    assert state == "conflict" and "unfinished run of another config" in why
+    (folder / "train.mcap").write_bytes(b"not an mcap file at all")
+    state, why = run_state(SweepRun("r", "hac-general-teacher", 0, folder, TINY.to_json()))
+    assert state == "conflict" and "cannot be read" in why
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray (the dev extra installs it)")

@@ -19,10 +19,19 @@ that ended on its budget (env steps or wall time) and is asked for a larger one 
 on from its resume state (``hacaudit train --resume RUN --steps N``; its earlier outputs
 are kept in ``RUN/ended-at-STEP/``), and where that cannot be done it is reported as failed
 and left as it was. A run that was killed or
-interrupted, and left a resume state of the same config, is continued from it
-(and started over if that cannot be done). A run that fails is reported with its
-error (or, if its process died, its exit status and the last line it printed);
-the others go on.
+interrupted, and left a resume state of the same config, is continued from it; where
+that resume fails, the run is reported as failed and its folder left as it was. A run is
+started over only when its folder holds no resume state to go on from. A folder holding an
+unfinished run of another config, or a log that cannot be read, is a conflict. A run that
+fails is reported with its error (or, if its process died, its exit status and the last
+line it printed); the others go on.
+
+**Interruption.** Each child runs in a session of its own, so a Ctrl-C (SIGINT) reaches the
+sweep only. The sweep then starts no further run, hands each running child one SIGINT
+(it finishes its log and saves its resume state, as ``hacaudit train`` does on Ctrl-C),
+waits for them, and raises :class:`SweepInterrupted`; rerunning the same sweep goes on. A
+child whose sweep dies without a word (SIGKILL) stops the same way on its own
+(:mod:`hacaudit.runs.sweep_worker`).
 """
 
 from __future__ import annotations
@@ -30,9 +39,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -105,9 +116,12 @@ def run_state(run: SweepRun) -> tuple[str, str]:
     try:
         s = summarize_run(run.folder)
     except LogError as e:
-        return "todo", f"unreadable log ({e})"
+        return "conflict", f"{run.folder / TRAIN_LOG} cannot be read ({e}); remove it to train the run anew"
     if not s.finished:
-        return "todo", "not finished"
+        if same_but_budget(run.config_json, s.config_json):
+            return "todo", "not finished"
+        return "conflict", (f"{run.folder} holds an unfinished run of another config; "
+                            "use another sweep folder or remove this one")
     if same_config(run.config_json, s.config_json):
         return "finished", s.ended.reason if s.ended else ""
     if same_but_budget(run.config_json, s.config_json):
@@ -155,27 +169,82 @@ def execute(run: SweepRun, raising: bool = False) -> RunResult:
     (run.folder / CONFIG_FILE).write_text(run.config_json + "\n", encoding="utf-8")
     t0 = time.perf_counter()
     resumed = resumable(run)
-    outcome = _child(run.folder, "resume") if resumed else None
-    if raising and outcome is None:
+    if resumed:  # a failed resume is reported, never followed by a start over: it would lose the run
+        outcome = _child(run.folder, "resume")
+    elif raising:
         outcome = {"status": "failed", "error": "ConfigError",
                    "message": "no resume state of this run to train it on from; remove the folder to train it anew"}
-    if not raising and (outcome is None or outcome["status"] != "done"):
-        # not resumable, or the resume was refused: start over (a finished run is never replaced)
-        resumed, outcome = False, _child(run.folder, "train")
+    else:  # nothing to go on from (a finished run is never here: it is skipped or a conflict)
+        outcome = _child(run.folder, "train")
     wall = time.perf_counter() - t0
     if outcome["status"] == "done":
         return RunResult(run.name, "done", "resumed" if resumed else "", wall)
     return RunResult(run.name, "failed", outcome["message"], wall, error=outcome["error"])
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by Ctrl-C, after its running children saved their state."""
+
+    def __init__(self, results: Sequence[RunResult]):
+        super().__init__("sweep interrupted")
+        self.results = list(results)  #: what became of each run, in the sweep's order (interrupted: "failed")
+
+
+class _Children:
+    """The sweep's live child processes, and whether it is stopping."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.live: set[subprocess.Popen] = set()
+        self.stopping = threading.Event()
+
+    def start(self, cmd: list[str], **kwargs) -> subprocess.Popen | None:
+        with self.lock:  # a stopping sweep starts nothing; one that stops later signals this child
+            if self.stopping.is_set():
+                return None
+            proc = subprocess.Popen(cmd, start_new_session=True, **kwargs)
+            self.live.add(proc)
+            return proc
+
+    def wait(self, proc: subprocess.Popen) -> int:
+        try:
+            return proc.wait()
+        except KeyboardInterrupt:  # raised in this thread: a Ray task cancelled, or a caller without threads
+            self.interrupt()
+            proc.wait()
+            raise
+        finally:
+            with self.lock:
+                self.live.discard(proc)
+
+    def interrupt(self) -> None:
+        """Start nothing more; each running child gets one SIGINT (it saves and ends its log)."""
+        with self.lock:
+            if self.stopping.is_set():
+                return
+            self.stopping.set()
+            for proc in self.live:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+
+
+_CHILDREN = _Children()
+_NOT_STARTED = {"status": "failed", "error": "", "message": "interrupted (not started)"}
+
+
 def _child(folder: Path, mode: str) -> dict:
     """Run the worker in a child process; its outcome (the worker's JSON, or how the process died)."""
     env = {**os.environ, **ONE_THREAD}
+    if _CHILDREN.stopping.is_set():
+        return dict(_NOT_STARTED)
     with tempfile.TemporaryDirectory(prefix="hacaudit-sweep-") as tmp:
         result = Path(tmp) / "result.json"
         with open(folder / OUTPUT_FILE, "ab" if mode == "resume" else "wb") as out:
-            code = subprocess.call(worker_command(folder, mode, result), stdout=out, stderr=subprocess.STDOUT,
+            proc = _CHILDREN.start(worker_command(folder, mode, result), stdout=out, stderr=subprocess.STDOUT,
                                    env=env, stdin=subprocess.DEVNULL)
+            if proc is None:
+                return dict(_NOT_STARTED)
+            code = _CHILDREN.wait(proc)
         try:
             return json.loads(result.read_text(encoding="utf-8"))
         except (OSError, ValueError):  # the process died before it could tell
@@ -199,7 +268,10 @@ def run_sweep(
     address: str | None = None,
     on_result: Callable[[RunResult], None] | None = None,
 ) -> list[RunResult]:
-    """Run every run that is not finished yet; results in the order of ``runs``."""
+    """Run every run that is not finished yet; results in the order of ``runs``.
+
+    A Ctrl-C stops it as the module says, raising :class:`SweepInterrupted` with the results.
+    """
     if engine not in ENGINES:
         raise ConfigError(f"the engine must be one of {', '.join(ENGINES)}, not {engine!r}")
     if jobs <= 0:
@@ -222,23 +294,41 @@ def run_sweep(
             report(RunResult(run.name, "conflict", why))
         else:
             todo.append((run, state == "raise"))
-    if todo:
-        if engine == "ray":
+    _CHILDREN.stopping.clear()
+    try:
+        if todo and engine == "ray":
             _run_on_ray(todo, jobs, address, report)
-        else:
+        elif todo:
             _run_locally(todo, jobs, report)
+    except KeyboardInterrupt:
+        for run in runs:
+            if run.name not in results:
+                report(RunResult(run.name, "failed", _NOT_STARTED["message"]))
+        raise SweepInterrupted([results[r.name] for r in runs]) from None
     return [results[r.name] for r in runs]
 
 
 def _run_locally(runs: Sequence[tuple[SweepRun, bool]], jobs: int, report: Callable[[RunResult], None]) -> None:
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(execute, r, raising): r for r, raising in runs}
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    futures = {pool.submit(execute, r, raising): r for r, raising in runs}
+
+    def collect(f) -> None:
+        try:
+            report(f.result())
+        except Exception as e:  # could not even start the child (e.g. a disk full)
+            report(RunResult(futures[f].name, "failed", f"{type(e).__name__}: {e}"))
+
+    try:
         for f in as_completed(futures):
-            run = futures[f]
-            try:
-                report(f.result())
-            except Exception as e:  # could not even start the child (e.g. a disk full)
-                report(RunResult(run.name, "failed", f"{type(e).__name__}: {e}"))
+            collect(f)
+    except KeyboardInterrupt:  # only this thread sees it: stop the children, keep what they say
+        _CHILDREN.interrupt()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for f in futures:
+            if f.done() and not f.cancelled():
+                collect(f)
+        raise
+    pool.shutdown()
 
 
 def _run_on_ray(runs: Sequence[tuple[SweepRun, bool]], jobs: int, address: str | None,
@@ -264,5 +354,14 @@ def _run_on_ray(runs: Sequence[tuple[SweepRun, bool]], jobs: int, address: str |
                 except Exception as e:  # the task or its worker died
                     first = (str(e).strip().splitlines() or [type(e).__name__])[0]
                     report(RunResult(run.name, "failed", f"ray: {first}"))
+    except KeyboardInterrupt:  # a cancelled task hands its child one SIGINT (_Children.wait)
+        for ref in pending:
+            ray.cancel(ref)
+        for ref, run in pending.items():
+            try:
+                report(ray.get(ref))
+            except Exception:
+                report(RunResult(run.name, "failed", "interrupted"))
+        raise
     finally:
         ray.shutdown()

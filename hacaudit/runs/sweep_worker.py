@@ -7,12 +7,20 @@ with the final evaluation. The outcome is written to the file RESULT as JSON,
 ``{"status": "done" | "failed", "error": <error class or "">, "message": <why>}``,
 so that the sweep reads errors as data. Warnings and a one-line summary go to
 stderr and stdout (the sweep keeps them in train.out).
+
+The worker runs in a session of its own (the sweep forwards Ctrl-C to it). Should the sweep
+die without a word (SIGKILL), the worker stops as on Ctrl-C: it finishes its log and saves
+its resume state, so that rerunning the sweep goes on.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
 
 from hacaudit.errors import HacauditError
@@ -44,10 +52,17 @@ def run_one(folder: Path, mode: str) -> dict:
     return {"status": "done", "error": "", "message": ""}
 
 
+def _stop_when_orphaned(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os.kill(os.getpid(), signal.SIGINT)  # the sweep is gone: stop as on Ctrl-C
+
+
 def main(argv: list[str]) -> int:
     folder, mode, result = Path(argv[0]), argv[1], Path(argv[2])
     if mode not in MODES:
         raise SystemExit(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
+    threading.Thread(target=_stop_when_orphaned, args=(os.getppid(),), daemon=True).start()
     outcome = run_one(folder, mode)
     if outcome["status"] != "done":
         print(f"{outcome['error'] or 'failed'}: {outcome['message']}", file=sys.stderr)

@@ -1,0 +1,129 @@
+"""A sweep that is stopped, or whose resume fails, loses no run it had started.
+
+The tests wait for progress (a resume state written, then written again), never for a
+length of time.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hacaudit.audit.runs import summarize_run
+from hacaudit.persist.resume_state import load_resume_state
+from hacaudit.recording.compare import event_difference, event_stream
+from hacaudit.runs import sweep
+from hacaudit.runs.sweep import SweepRun
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(tmp_path: Path) -> SweepRun:
+    folder = tmp_path / "r"
+    folder.mkdir()
+    return SweepRun("r", "hac-general-teacher", 0, folder, '{"seed": 0}')
+
+
+@pytest.mark.parametrize("message", ["interrupted", "the run stopped on a fault", "exit -9: killed"])
+def test_a_failed_resume_is_reported_and_never_followed_by_a_start_over(tmp_path, monkeypatch, message):
+    modes = []
+
+    def child(folder, mode):
+        modes.append(mode)
+        return {"status": "failed", "error": "", "message": message}
+
+    monkeypatch.setattr(sweep, "_child", child)
+    monkeypatch.setattr(sweep, "resumable", lambda run: True)
+    result = sweep.execute(_run(tmp_path))
+    assert modes == ["resume"]  # a start over would replace the run's log and resume state
+    assert (result.status, result.message) == ("failed", message)
+
+
+def test_a_run_with_nothing_to_resume_from_is_trained(tmp_path, monkeypatch):
+    modes = []
+    monkeypatch.setattr(sweep, "_child", lambda folder, mode: modes.append(mode) or {"status": "done"})
+    monkeypatch.setattr(sweep, "resumable", lambda run: False)
+    assert sweep.execute(_run(tmp_path)).status == "done" and modes == ["train"]
+
+
+def test_a_stopping_sweep_starts_no_child(tmp_path):
+    sweep._CHILDREN.stopping.set()
+    try:
+        assert sweep._child(tmp_path, "train")["message"] == "interrupted (not started)"
+        assert not (tmp_path / sweep.OUTPUT_FILE).exists()
+    finally:
+        sweep._CHILDREN.stopping.clear()
+
+
+def _sweep(out: Path) -> subprocess.Popen:
+    """``hacaudit sweep`` of two MountainCar runs, one at a time, that would train for long."""
+    cmd = [sys.executable, "-m", "hacaudit_cli.main", "sweep", "--algo", "hac-general-teacher", "--seeds", "2",
+           "--jobs", "1", "--steps", "500000", "--set", "resume_every_episodes=1",
+           "--set", "env.solved_return=1000", "--out", str(out)]
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_resume_state(proc: subprocess.Popen, path: Path, not_this: int | None = None) -> int:
+    """Wait until the run writes a resume state (another than ``not_this``, by mtime); its mtime."""
+    while True:
+        try:
+            mtime = path.stat().st_mtime_ns
+        except FileNotFoundError:
+            mtime = None
+        if mtime is not None and mtime != not_this:
+            return mtime
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)  # polls the run's progress; no assertion depends on how long it takes
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_sweep_and_its_runs_which_the_same_command_goes_on_with(tmp_path):
+    out = tmp_path / "sweep"
+    first = out / "mountaincarcontinuous-hac-general-teacher-s0"
+    second = out / "mountaincarcontinuous-hac-general-teacher-s1"
+
+    proc = _sweep(out)
+    seen = _wait_for_resume_state(proc, first / "resume.pt")
+    proc.send_signal(signal.SIGINT)  # the sweep only, as a terminal's Ctrl-C now reaches it
+    _, stderr = proc.communicate()
+    assert proc.returncode == 130, stderr
+    assert "interrupted: each running run saved its state; rerun the same command to go on" in stderr
+    stopped = summarize_run(first).ended
+    assert stopped.reason == "interrupted" and stopped.episodes >= 1
+    assert not (second / "train.mcap").exists(), "no run starts once the sweep is stopping"
+    kept = load_resume_state(first / "resume.pt")[1]["log_events"]  # what a resume goes on from
+    before = list(event_stream(first / "train.mcap"))
+
+    proc = _sweep(out)  # the same command: the first run goes on from its resume state
+    _wait_for_resume_state(proc, first / "resume.pt", not_this=seen)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate()
+    assert proc.returncode == 130, stderr
+    assert summarize_run(first).ended.episodes > stopped.episodes
+    # a continuation, not a start over: the log's first events are still the run's own
+    after = list(event_stream(first / "train.mcap"))
+    assert kept > 0 and len(after) > kept
+    assert [event_difference(a, b) for a, b in zip(before[:kept], after[:kept])] == [None] * kept
+    assert not (second / "train.mcap").exists()
+
+
+def test_a_worker_whose_sweep_dies_stops_as_on_ctrl_c(tmp_path):
+    """The worker's watch: a parent gone (SIGKILL) becomes a SIGINT to itself."""
+    code = (
+        "import os, signal, sys, threading\n"
+        "from hacaudit.runs import sweep_worker\n"
+        "got = threading.Event()\n"
+        "signal.signal(signal.SIGINT, lambda *a: got.set())\n"
+        "threading.Thread(target=sweep_worker._stop_when_orphaned, args=(os.getppid() + 10**7,), daemon=True).start()\n"
+        "got.wait()\n"
+        "print('stopped')\n"
+    )
+    # the watched "parent" is not ours, so the watch sees it gone at once and signals the process
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ})
+    assert r.returncode == 0 and r.stdout.strip() == "stopped", r.stderr
