@@ -83,7 +83,7 @@ def sweep_cmd(
     train.out). Re-running skips finished runs (a RunEnded record that is not an
     interruption or a fault, and an evaluation). A failed run is reported and the
     others go on. Exit code 1 when some run failed or conflicts with an earlier one.
-    Ctrl-C stops every running run as on `train` (log finished, resume state saved) and
+    Ctrl-C (or SIGTERM) stops every running run as on `train` (log finished, resume state saved) and
     starts no other; exit code 130, and the same command goes on.
 
     Example: hacaudit sweep --env MountainCarContinuous-v0 --algo hac-general-teacher,hac-general,hac --seeds 5 --out runs/mc

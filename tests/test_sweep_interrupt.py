@@ -62,11 +62,13 @@ def test_a_stopping_sweep_starts_no_child(tmp_path):
 
 
 def _sweep(out: Path) -> subprocess.Popen:
-    """``hacaudit sweep`` of two MountainCar runs, one at a time, that would train for long."""
+    """``hacaudit sweep`` of two MountainCar runs, one at a time, that would train for long,
+    started with SIGINT ignored, as a shell starts a background job (and as pytest may run)."""
     cmd = [sys.executable, "-m", "hacaudit_cli.main", "sweep", "--algo", "hac-general-teacher", "--seeds", "2",
            "--jobs", "1", "--steps", "500000", "--set", "resume_every_episodes=1",
            "--set", "env.solved_return=1000", "--out", str(out)]
-    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
 
 
 def _wait_for_resume_state(proc: subprocess.Popen, path: Path, not_this: int | None = None) -> int:
@@ -82,16 +84,31 @@ def _wait_for_resume_state(proc: subprocess.Popen, path: Path, not_this: int | N
         time.sleep(0.05)  # polls the run's progress; no assertion depends on how long it takes
 
 
+def _stop(proc: subprocess.Popen, sig: int, resume_state: Path) -> str:
+    """Send ``sig`` to the sweep and wait for it to end; its stderr. A run that goes on
+    training after it (two more resume states written) fails the test instead of hanging it."""
+    proc.send_signal(sig)
+    seen, changes = resume_state.stat().st_mtime_ns, 0
+    while proc.poll() is None:
+        mtime = resume_state.stat().st_mtime_ns
+        if mtime != seen:
+            seen, changes = mtime, changes + 1
+        if changes >= 2:
+            proc.kill()
+            pytest.fail("the sweep's run went on training after the stop")
+        time.sleep(0.05)
+    return proc.communicate()[1]
+
+
 @pytest.mark.slow
-def test_ctrl_c_stops_the_sweep_and_its_runs_which_the_same_command_goes_on_with(tmp_path):
+def test_ctrl_c_or_sigterm_stops_the_sweep_and_its_runs_which_the_same_command_goes_on_with(tmp_path):
     out = tmp_path / "sweep"
     first = out / "mountaincarcontinuous-hac-general-teacher-s0"
     second = out / "mountaincarcontinuous-hac-general-teacher-s1"
 
     proc = _sweep(out)
     seen = _wait_for_resume_state(proc, first / "resume.pt")
-    proc.send_signal(signal.SIGINT)  # the sweep only, as a terminal's Ctrl-C now reaches it
-    _, stderr = proc.communicate()
+    stderr = _stop(proc, signal.SIGINT, first / "resume.pt")  # the sweep only, as a terminal's Ctrl-C now does
     assert proc.returncode == 130, stderr
     assert "interrupted: each running run saved its state; rerun the same command to go on" in stderr
     stopped = summarize_run(first).ended
@@ -102,8 +119,7 @@ def test_ctrl_c_stops_the_sweep_and_its_runs_which_the_same_command_goes_on_with
 
     proc = _sweep(out)  # the same command: the first run goes on from its resume state
     _wait_for_resume_state(proc, first / "resume.pt", not_this=seen)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate()
+    stderr = _stop(proc, signal.SIGTERM, first / "resume.pt")  # a kill, a CI runner's cancel: the same stop
     assert proc.returncode == 130, stderr
     assert summarize_run(first).ended.episodes > stopped.episodes
     # a continuation, not a start over: the log's first events are still the run's own

@@ -27,7 +27,7 @@ fails is reported with its error (or, if its process died, its exit status and t
 line it printed); the others go on.
 
 **Interruption.** Each child runs in a session of its own, so a Ctrl-C (SIGINT) reaches the
-sweep only. The sweep then starts no further run, hands each running child one SIGINT
+sweep only; a SIGTERM stops the sweep the same way. The sweep then starts no further run, hands each running child one SIGINT
 (it finishes its log and saves its resume state, as ``hacaudit train`` does on Ctrl-C),
 waits for them, and raises :class:`SweepInterrupted`; rerunning the same sweep goes on. A
 child whose sweep dies without a word (SIGKILL) stops the same way on its own
@@ -36,6 +36,7 @@ child whose sweep dies without a word (SIGKILL) stops the same way on its own
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -296,16 +297,38 @@ def run_sweep(
             todo.append((run, state == "raise"))
     _CHILDREN.stopping.clear()
     try:
-        if todo and engine == "ray":
-            _run_on_ray(todo, jobs, address, report)
-        elif todo:
-            _run_locally(todo, jobs, report)
+        with _stop_on_signals():
+            if todo and engine == "ray":
+                _run_on_ray(todo, jobs, address, report)
+            elif todo:
+                _run_locally(todo, jobs, report)
     except KeyboardInterrupt:
         for run in runs:
             if run.name not in results:
                 report(RunResult(run.name, "failed", _NOT_STARTED["message"]))
         raise SweepInterrupted([results[r.name] for r in runs]) from None
     return [results[r.name] for r in runs]
+
+
+@contextlib.contextmanager
+def _stop_on_signals():
+    """SIGINT and SIGTERM stop the sweep (as a KeyboardInterrupt in this thread). Both are set
+    here, not left to Python's defaults: a sweep started with SIGINT ignored (as a shell
+    starts a background job) still stops on it, and a ``kill`` (a CI runner, a scheduler)
+    stops its runs as a Ctrl-C does instead of leaving them to the watch in each worker."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(_signum, _frame):
+        raise KeyboardInterrupt
+
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _run_locally(runs: Sequence[tuple[SweepRun, bool]], jobs: int, report: Callable[[RunResult], None]) -> None:
