@@ -273,7 +273,7 @@ def config_for_env(spec: EnvSpec) -> TrainConfig:
 
     >>> from hacaudit.envs.lunar_lander import LUNAR_LANDER
     >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR).hac.top.smooth_weight
-    (20, 100.0)
+    (40, 100.0)
     >>> config_for_env(MOUNTAIN_CAR).hac.H == TrainConfig().hac.H
     True
     """

@@ -24,7 +24,7 @@ LUNAR_LANDER = EnvSpec(
     # -19..+36 (5-95%: -14..+36), a crash about -100 and a landing +100, so goals ask for
     # -200..+100. The paper's [-1000, 200] (for H = 40) left the top level asking for up to
     # +200 in 10 steps, and 27% of its goals missed on the reward alone. Kept for the
-    # defaults' H = 20, with which all 5 seeds solved (docs/ablation.md).
+    # defaults' H = 40, with which all 5 seeds solved (docs/ablation.md).
     reward_low=-200.0,
     reward_high=100.0,
     reward_scale=0.01,
@@ -49,14 +49,19 @@ LUNAR_LANDER = EnvSpec(
 #   Q term pulled the goals' desired reward well above what 10 steps collect.
 # - 2x256 networks (the paper's size): with 2x64 the goals' y and vy were too coarse
 #   for 85% reach on some seeds.
-# - H = 20, not the paper's 40: at 40 the cloned agent reached no goal in training. At 10
-#   most goals held when proposed (the lander often moves less than a threshold in 10 steps) and
-#   plans broke after their first goal or two; at 20, with the bar below, goal 2 of a plan
-#   came true 84% of the time (IQM of 5 seeds; 68% at H = 10) and plans held for 19 steps
-#   (4 at H = 10), each seed solving within 115,376 env steps (docs/ablation.md).
-# - min_reach_rate 0.85: the issue's bar (the paper's agent: 74% mean; its shipped
-#   checkpoint on LunarLander-v3: 61%).
-# - min_nontrivial_reach_rate 0.85: many goals here hold when proposed, so a reach rate of
+# - H = 40, the paper's: with the settings here every seed solved within 90,696 env steps
+#   (40,545-90,696, 3 to 7.5 minutes), and on held-out episodes 71-75% of its goals asked
+#   for a move (IQM 72.7%), goal 2 of a plan came true 86-95% of the time, goal 3 80-91%,
+#   and plans held for 48 steps (median). At H = 20 (the defaults before) about half of the
+#   goals asked for a move (IQM 49.3% held out), near the most that goals forecasting the
+#   state 20 steps on can (the lander was within the thresholds of where it had been 20
+#   steps earlier 37-46% of the time), goal 2 came true 79-91% of the time and plans held
+#   for 16-22 steps; at H = 10 most goals held when proposed.
+#   That at 40 the cloned agent reached no goal was measured with earlier defaults
+#   (docs/ablation.md, section *The paper's H on these defaults*).
+# - min_reach_rate 0.85: above the paper's agent, which reached 74% of its goals (mean; its
+#   shipped checkpoint on LunarLander-v3: 61%).
+# - min_nontrivial_reach_rate 0.85: at H = 10 and 20 many goals held when proposed, so a reach rate of
 #   85% was met by agents that missed up to 2 in 5 of the goals that ask for a move, and
 #   training stopped there. With the bar such seeds train on: at H = 20, 4 of 5 seeds
 #   without it stopped near 10,000 env steps with goal 2 of a plan coming true 28-37% of
@@ -74,16 +79,15 @@ LUNAR_LANDER = EnvSpec(
 #   costs training time (30,335-102,932 env steps to solve instead of 12,935-115,376,
 #   median 91,706 instead of 25,112) and about 6 points of return (IQM 272.7 against
 #   279.1). MountainCar's defaults set it too; Pendulum's do not (docs/custom_env.md).
-# - min_nontrivial_share 0.4: solved also needs 40% of the goals not satisfied at proposal.
-#   With confirmed stops (TrainConfig's eval.confirm_episodes), seed 0's stop at 91,706
-#   env steps was turned away (its confirmation reached 84.99% of its goals) and it
-#   trained on to a checkpoint that cleared the reach bar with goals that already held:
-#   31% of them asked for a move, against 46-54% for the other seeds. With this bar it
-#   trained on to 142,803 steps, where 46% did on held-out episodes (docs/ablation.md).
+# - min_nontrivial_share 0.7: solved also needs 70% of the goals not satisfied at proposal.
+#   At H = 20 a bar of 0.4 kept a seed from stopping with 31% of them. At H = 40 with
+#   the bar at 0.4, two of five seeds stopped on evaluations where 69.4% and 69.9% did
+#   (held out 70.6-77.1%); at 0.7 every stopping evaluation clears 70% (held out
+#   71.3-74.7%), for 2,839-27,904 more env steps on four seeds (docs/ablation.md).
 DEFAULTS = {
     "max_env_steps": 1_000_000,
     "hac": {
-        "H": 20,
+        "H": 40,
         "teacher_prob": 0.5,
         "subgoal_penalty": -10.0,
         "top_updates_per_goal": 2.0,
@@ -93,14 +97,13 @@ DEFAULTS = {
         "top": {"bc_weight": 5.0, "hidden": [256, 256], "smooth_weight": 100.0},
         "bottom": {"bc_weight": 1.0, "hidden": [256, 256]},
     },
-    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85, "min_nontrivial_share": 0.4,
+    "eval": {"min_reach_rate": 0.85, "min_nontrivial_reach_rate": 0.85, "min_nontrivial_share": 0.7,
              "min_reliability_k2": 0.7, "min_reliability_k3": 0.5},
 }
 
 # The paper's setting (Appendix B and its code): H = 40, no cloning of the teacher at
 # either level (which makes the run the algorithm hac-general-teacher) and no smoothness
-# term. The teacher
-# probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
+# term. H, the teacher probability (0.5) and the thresholds are the defaults' already. Measured (docs/ablation.md):
 # seed 0 had not learnt at 1,000,000 env steps (-395.4, 3.8% of its goals reached), of
 # which its agent took 505,452; the paper's code needed 844,000 agent steps.
 # reliable-plans is the defaults' own here (the plan bars above), so that --preset
