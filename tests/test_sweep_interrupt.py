@@ -18,7 +18,7 @@ import pytest
 from hacaudit.audit.runs import summarize_run
 from hacaudit.persist.resume_state import load_resume_state
 from hacaudit.recording.compare import event_difference, event_stream
-from hacaudit.runs import sweep
+from hacaudit.runs import sweep, sweep_children
 from hacaudit.runs.sweep import SweepRun
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,7 +38,7 @@ def test_a_failed_resume_is_reported_and_never_followed_by_a_start_over(tmp_path
         modes.append(mode)
         return {"status": "failed", "error": "", "message": message}
 
-    monkeypatch.setattr(sweep, "_child", child)
+    monkeypatch.setattr(sweep, "run_child", child)
     monkeypatch.setattr(sweep, "resumable", lambda run: True)
     result = sweep.execute(_run(tmp_path))
     assert modes == ["resume"]  # a start over would replace the run's log and resume state
@@ -47,18 +47,18 @@ def test_a_failed_resume_is_reported_and_never_followed_by_a_start_over(tmp_path
 
 def test_a_run_with_nothing_to_resume_from_is_trained(tmp_path, monkeypatch):
     modes = []
-    monkeypatch.setattr(sweep, "_child", lambda folder, mode: modes.append(mode) or {"status": "done"})
+    monkeypatch.setattr(sweep, "run_child", lambda folder, mode: modes.append(mode) or {"status": "done"})
     monkeypatch.setattr(sweep, "resumable", lambda run: False)
     assert sweep.execute(_run(tmp_path)).status == "done" and modes == ["train"]
 
 
 def test_a_stopping_sweep_starts_no_child(tmp_path):
-    sweep._CHILDREN.stopping.set()
+    sweep_children.CHILDREN.stopping.set()
     try:
-        assert sweep._child(tmp_path, "train")["message"] == "interrupted (not started)"
-        assert not (tmp_path / sweep.OUTPUT_FILE).exists()
+        assert sweep_children.run_child(tmp_path, "train")["message"] == "interrupted (not started)"
+        assert not (tmp_path / sweep_children.OUTPUT_FILE).exists()
     finally:
-        sweep._CHILDREN.stopping.clear()
+        sweep_children.CHILDREN.stopping.clear()
 
 
 def _sweep(out: Path) -> subprocess.Popen:

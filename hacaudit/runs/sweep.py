@@ -26,25 +26,20 @@ unfinished run of another config, or a log that cannot be read, is a conflict. A
 fails is reported with its error (or, if its process died, its exit status and the last
 line it printed); the others go on.
 
-**Interruption.** Each child runs in a session of its own, so a Ctrl-C (SIGINT) reaches the
-sweep only; a SIGTERM stops the sweep the same way. The sweep then starts no further run, hands each running child one SIGINT
-(it finishes its log and saves its resume state, as ``hacaudit train`` does on Ctrl-C),
-waits for them, and raises :class:`SweepInterrupted`; rerunning the same sweep goes on. A
-child whose sweep dies without a word (SIGKILL) stops the same way on its own
+**Interruption** (:mod:`hacaudit.runs.sweep_children`). Each child runs in a session of its
+own, so a Ctrl-C (SIGINT) reaches the sweep only; a SIGTERM stops the sweep the same way.
+The sweep then starts no further run, hands each running child one SIGINT (it finishes its
+log and saves its resume state, as ``hacaudit train`` does on Ctrl-C), waits for them, and
+raises :class:`SweepInterrupted`; rerunning the same sweep goes on. A child whose sweep
+dies without a word (SIGKILL) stops the same way on its own
 (:mod:`hacaudit.runs.sweep_worker`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import os
-import signal
-import subprocess
-import sys
-import tempfile
-import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -57,13 +52,15 @@ from hacaudit.config import BUDGET_FIELDS, TrainConfig
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.run_files import TRAIN_LOG
 from hacaudit.runs.folders import env_slug
+from hacaudit.runs.sweep_children import (
+    CHILDREN,
+    NOT_STARTED,
+    run_child,
+    stop_on_signals,
+)
 from hacaudit.runs.sweep_worker import CONFIG_FILE
 
 ENGINES = ("local", "ray")
-OUTPUT_FILE = "train.out"
-
-#: Child processes get one thread for every math library, not only torch.
-ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 @dataclass(frozen=True)
@@ -141,11 +138,6 @@ def same_but_budget(requested_json: str, logged_json: str) -> bool:
     return same_config(requested_json, json.dumps({**logged, **{k: asked[k] for k in BUDGET_FIELDS.values()}}))
 
 
-def worker_command(folder: Path, mode: str, result: Path) -> list[str]:
-    """The child process of one run: train the folder's config.json (``mode`` "train") or resume it."""
-    return [sys.executable, "-m", "hacaudit.runs.sweep_worker", str(folder), mode, str(result)]
-
-
 def resumable(run: SweepRun) -> bool:
     """Whether the run's folder holds a log and a resume state of the run's own config
     (but for its budget, which the resume then takes from the run's config)."""
@@ -171,12 +163,12 @@ def execute(run: SweepRun, raising: bool = False) -> RunResult:
     t0 = time.perf_counter()
     resumed = resumable(run)
     if resumed:  # a failed resume is reported, never followed by a start over: it would lose the run
-        outcome = _child(run.folder, "resume")
+        outcome = run_child(run.folder, "resume")
     elif raising:
         outcome = {"status": "failed", "error": "ConfigError",
                    "message": "no resume state of this run to train it on from; remove the folder to train it anew"}
     else:  # nothing to go on from (a finished run is never here: it is skipped or a conflict)
-        outcome = _child(run.folder, "train")
+        outcome = run_child(run.folder, "train")
     wall = time.perf_counter() - t0
     if outcome["status"] == "done":
         return RunResult(run.name, "done", "resumed" if resumed else "", wall)
@@ -189,76 +181,6 @@ class SweepInterrupted(KeyboardInterrupt):
     def __init__(self, results: Sequence[RunResult]):
         super().__init__("sweep interrupted")
         self.results = list(results)  #: what became of each run, in the sweep's order (interrupted: "failed")
-
-
-class _Children:
-    """The sweep's live child processes, and whether it is stopping."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.live: set[subprocess.Popen] = set()
-        self.stopping = threading.Event()
-
-    def start(self, cmd: list[str], **kwargs) -> subprocess.Popen | None:
-        with self.lock:  # a stopping sweep starts nothing; one that stops later signals this child
-            if self.stopping.is_set():
-                return None
-            proc = subprocess.Popen(cmd, start_new_session=True, **kwargs)
-            self.live.add(proc)
-            return proc
-
-    def wait(self, proc: subprocess.Popen) -> int:
-        try:
-            return proc.wait()
-        except KeyboardInterrupt:  # raised in this thread: a Ray task cancelled, or a caller without threads
-            self.interrupt()
-            proc.wait()
-            raise
-        finally:
-            with self.lock:
-                self.live.discard(proc)
-
-    def interrupt(self) -> None:
-        """Start nothing more; each running child gets one SIGINT (it saves and ends its log)."""
-        with self.lock:
-            if self.stopping.is_set():
-                return
-            self.stopping.set()
-            for proc in self.live:
-                if proc.poll() is None:
-                    proc.send_signal(signal.SIGINT)
-
-
-_CHILDREN = _Children()
-_NOT_STARTED = {"status": "failed", "error": "", "message": "interrupted (not started)"}
-
-
-def _child(folder: Path, mode: str) -> dict:
-    """Run the worker in a child process; its outcome (the worker's JSON, or how the process died)."""
-    env = {**os.environ, **ONE_THREAD}
-    if _CHILDREN.stopping.is_set():
-        return dict(_NOT_STARTED)
-    with tempfile.TemporaryDirectory(prefix="hacaudit-sweep-") as tmp:
-        result = Path(tmp) / "result.json"
-        with open(folder / OUTPUT_FILE, "ab" if mode == "resume" else "wb") as out:
-            proc = _CHILDREN.start(worker_command(folder, mode, result), stdout=out, stderr=subprocess.STDOUT,
-                                   env=env, stdin=subprocess.DEVNULL)
-            if proc is None:
-                return dict(_NOT_STARTED)
-            code = _CHILDREN.wait(proc)
-        try:
-            return json.loads(result.read_text(encoding="utf-8"))
-        except (OSError, ValueError):  # the process died before it could tell
-            return {"status": "failed", "error": "",
-                    "message": f"exit {code}: {_last_line(folder / OUTPUT_FILE)}"}
-
-
-def _last_line(path: Path) -> str:
-    try:
-        lines = [ln.strip() for ln in path.read_text(encoding="utf-8", errors="replace").splitlines()]
-    except OSError:
-        return "no output"
-    return ([ln for ln in lines if ln] or ["no output"])[-1]
 
 
 def run_sweep(
@@ -295,9 +217,9 @@ def run_sweep(
             report(RunResult(run.name, "conflict", why))
         else:
             todo.append((run, state == "raise"))
-    _CHILDREN.stopping.clear()
+    CHILDREN.stopping.clear()
     try:
-        with _stop_on_signals():
+        with stop_on_signals():
             if todo and engine == "ray":
                 _run_on_ray(todo, jobs, address, report)
             elif todo:
@@ -305,30 +227,9 @@ def run_sweep(
     except KeyboardInterrupt:
         for run in runs:
             if run.name not in results:
-                report(RunResult(run.name, "failed", _NOT_STARTED["message"]))
+                report(RunResult(run.name, "failed", NOT_STARTED["message"]))
         raise SweepInterrupted([results[r.name] for r in runs]) from None
     return [results[r.name] for r in runs]
-
-
-@contextlib.contextmanager
-def _stop_on_signals():
-    """SIGINT and SIGTERM stop the sweep (as a KeyboardInterrupt in this thread). Both are set
-    here, not left to Python's defaults: a sweep started with SIGINT ignored (as a shell
-    starts a background job) still stops on it, and a ``kill`` (a CI runner, a scheduler)
-    stops its runs as a Ctrl-C does instead of leaving them to the watch in each worker."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(_signum, _frame):
-        raise KeyboardInterrupt
-
-    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def _run_locally(runs: Sequence[tuple[SweepRun, bool]], jobs: int, report: Callable[[RunResult], None]) -> None:
@@ -345,7 +246,7 @@ def _run_locally(runs: Sequence[tuple[SweepRun, bool]], jobs: int, report: Calla
         for f in as_completed(futures):
             collect(f)
     except KeyboardInterrupt:  # only this thread sees it: stop the children, keep what they say
-        _CHILDREN.interrupt()
+        CHILDREN.interrupt()
         pool.shutdown(wait=True, cancel_futures=True)
         for f in futures:
             if f.done() and not f.cancelled():
