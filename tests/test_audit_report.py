@@ -92,6 +92,7 @@ def test_plan_horizon(golden):
     h = golden.plan_horizon  # fully evaluated plans: t=0 explains 6 steps, t=2 one
     assert h.plans == 2 and sorted([h.steps.min, h.steps.max]) == [1.0, 6.0]
     assert close(h.share_of_remaining.mean, (6 / 8 + 1 / 6) / 2)
+    assert sorted([h.steps_left.min, h.steps_left.max]) == [6.0, 8.0]  # the episode's 8 steps, less t
 
 
 def test_plan_stability_and_revisions(golden):

@@ -273,6 +273,7 @@ def test_a_plan_past_a_terminal_end_has_failed_there(tmp_path, terminated):
     if terminated:
         assert r.reliability.first_break == {2: 3}
         assert r.plan_horizon.steps.median == 4.0
+        assert r.plan_horizon.steps_left.median == 10.0  # made at t = 0 of T = 10: all 10 steps left
 
 
 # ----------------------------------------------------------------- sensitivity
