@@ -116,6 +116,8 @@ def test_the_summary_says_per_area_whether_to_trust_and_links_there(pages):
     assert f"{100 * doc['reach']['per_episode']['mean']:.1f}%" in summary
     assert f"{100 * doc['reliability']['per_k'][0]['realised']['value']:.1f}%" in summary
     assert 'href="#plan-horizon"' in summary
+    left = doc["plan_horizon"]["steps_left"]["median"]  # the room the plans had, beside their horizon
+    assert f"the median plan had {left:g} steps left in its episode" in summary
     assert "no probe data" in summary  # the sample log has no probes: said, not judged
 
 
