@@ -70,6 +70,11 @@ def rows(path: Path) -> list[list[str]]:
     out.append(["plan horizon, env steps, median [q1, q3]", "not reported",
                 f"{h.steps.median} [{h.steps.q1}, {h.steps.q3}]", f"{h.plans:,} plans"])
     out.append(["plan horizon, mean env steps", "not reported", est_mean(h.mean_steps, 1), ""])
+    g = h.to_last_goal
+    out.append(["  to the last goal alone, median [q1, q3]", "not reported",
+                f"{g.median} [{g.q1}, {g.q3}]", ""])
+    out.append(["  plans foretelling the episode's end: it came true", "not reported",
+                est_share(h.end_came_true), ""])
     rt = r.reward_tightness
     out.append(["reward fell short, of goals whose state was reached", "not reported",
                 est_share(rt.binding), ""])

@@ -118,6 +118,8 @@ def test_the_summary_says_per_area_whether_to_trust_and_links_there(pages):
     assert 'href="#plan-horizon"' in summary
     left = doc["plan_horizon"]["steps_left"]["median"]  # the room the plans had, beside their horizon
     assert f"the median plan had {left:g} steps left in its episode" in summary
+    alone = doc["plan_horizon"]["to_last_goal"]["median"]  # the horizon without foretold ends
+    assert f"to their last goal alone, {alone:g}" in summary
     assert "no probe data" in summary  # the sample log has no probes: said, not judged
 
 

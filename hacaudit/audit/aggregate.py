@@ -248,7 +248,7 @@ class Auditor:
         H = self.H if self.H is not None else (self._max_used or None)
         if self.H is None and H is not None:
             self.H_source = "inferred"
-        times, G, R, lengths, stops, skipped = plan_arrays(buf.plans, self.d, start, T)
+        times, G, R, lengths, stops, ends, skipped = plan_arrays(buf.plans, self.d, start, T)
         states = cum = None
         if buf.first_state is not None and len(buf.next_states) == T and self.d:
             states = np.asarray([buf.first_state] + buf.next_states, dtype=np.float64)[:, self.dims]
@@ -260,7 +260,7 @@ class Auditor:
         return EpisodeView(T, bool(summary.terminated), states, cum, H, self.thr, times, G, R,
                            lengths, stops, skipped, proposals, outcomes, summary,
                            tuple(int(g) for g in self.dims), buf.hindsight, buf.penalties,
-                           buf.hindsight_goals, [(p[2], p[3], p[5]) for p in buf.plans])
+                           buf.hindsight_goals, [(p[2], p[3], p[5]) for p in buf.plans], ends)
 
     # ------------------------------------------------------------------ the report
     def finish(self, *, truncated: bool = False, stop_reason: str | None = None) -> Report:

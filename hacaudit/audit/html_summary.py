@@ -98,13 +98,15 @@ def _reliability(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None
 def _plan_horizon(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
     hz = doc.get("plan_horizon")
     if isinstance(hz, dict) and is_summary(hz.get("steps")):
-        left = hz.get("steps_left")
+        left, goal = hz.get("steps_left"), hz.get("to_last_goal")
         room = (f"; the median plan had {fmt_num(left['median'])} steps left in its episode"
                 if is_summary(left) else "")
+        alone = (f"; to their last goal alone, {fmt_num(goal['median'])}" if is_summary(goal) else "")
         found.append(("plan_horizon", "info", f"Plans explain a median of {fmt_num(hz['steps']['median'])} env "
-                                            f"steps ahead before their first goal that fails (quartiles "
+                                            f"steps ahead before their first goal that fails, or to the "
+                                            f"episode's end where the end they foretold came true (quartiles "
                                             f"{fmt_num(hz['steps']['q1'])} to {fmt_num(hz['steps']['q3'])}, "
-                                            f"{fmt_num(hz.get('plans'))} plans{room})."))
+                                            f"{fmt_num(hz.get('plans'))} plans{alone}{room})."))
 
 
 def _stability(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:

@@ -240,12 +240,55 @@ def consecutive_plan_distances(
     return same, same_rows, change.reshape(len(change_rows), max(n - 1, 0)), change_rows
 
 
+def plan_end_came_true(
+    states: np.ndarray,
+    terminated: bool,
+    plan_times: np.ndarray,
+    goal_states: np.ndarray,
+    lengths: np.ndarray,
+    foretells_end: np.ndarray,
+    tau: np.ndarray,
+    H: int,
+    thresholds: np.ndarray,
+) -> np.ndarray:
+    """Per plan: whether it foretold the end of its episode, and the episode ended so.
+
+    **Definition.** A plan whose planner stopped at a goal in the env's terminal region
+    (``foretells_end``: ``PlanEnd.ENDS_EPISODE``) says more than its goals: that the
+    episode ends at its last goal ``g_n``. That came true when every goal came true in
+    order and in time (``tau_n >= 0``, :func:`plan_goals_in_order`), the episode
+    *terminated* (a time limit ends no plan) by ``i + (n + 2) * H`` (the deadline a goal
+    ``n + 1`` would have), and its last state ``s_T`` is within the thresholds of
+    ``g_n``. The states between ``tau_n`` and ``T`` are free, as they are between any
+    two goals: a lander may bounce out of its landing goal before it comes to rest.
+
+    :param foretells_end: ``(P,)`` bool, the plans that end at a goal ending the episode.
+    :param tau: ``(P, n)`` from :func:`plan_goals_in_order` (``-1``: did not come true).
+    :returns: ``(P,)`` bool.
+    """
+    states = np.asarray(states, dtype=np.float64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    P = lengths.size
+    if not terminated or P == 0 or np.asarray(goal_states).shape[1] == 0:
+        return np.zeros(P, dtype=bool)
+    T = states.shape[0] - 1
+    rows = np.arange(P)
+    last = np.clip(lengths - 1, 0, None)
+    held = (lengths > 0) & ((np.asarray(tau)[:, : int(lengths.max())] >= 0)
+                            | (np.arange(int(lengths.max()))[None, :] >= lengths[:, None])).all(axis=1)
+    in_time = T <= np.asarray(plan_times, dtype=np.int64) + (lengths + 2) * H
+    with np.errstate(invalid="ignore"):
+        ends_there = threshold_distance(states[T], np.asarray(goal_states)[rows, last], thresholds) < 1.0
+    return np.asarray(foretells_end, dtype=bool) & held & in_time & ends_there
+
+
 __all__ = [
     "CENSORED",
     "HELD",
     "consecutive_plan_distances",
     "first_break",
     "goal_in_force",
+    "plan_end_came_true",
     "plan_goals_evaluated",
     "plan_goals_in_order",
     "plan_goals_in_order_many",

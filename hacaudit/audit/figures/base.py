@@ -42,7 +42,8 @@ class EpisodeView:
     ``states`` is ``(T + 1, d)`` (goal dims; ``None`` when the episode's steps could not
     be lined up), ``cum_rewards`` ``(T + 1,)``. Plans are in time order: ``plan_times``
     ``(P,)``, ``goal_states`` ``(P, n, d)`` and ``goal_rewards`` ``(P, n)`` NaN-padded,
-    ``plan_lengths`` ``(P,)``, ``plan_stops`` ``(P,)``. ``proposals`` are
+    ``plan_lengths`` ``(P,)``, ``plan_stops`` ``(P,)``, ``plan_ends`` ``(P,)`` (the
+    :class:`~hacaudit.events.PlanEnd` of each; 0 in logs before schema 1.2). ``proposals`` are
     ``(goal index, time, proposer, subgoal test, lead)`` where *lead* is the goal's
     distance from the state it was proposed from, in threshold units; ``outcomes``
     ``(goal index, time, level, proposer, reached, reached dims, reward met, margin,
@@ -70,6 +71,7 @@ class EpisodeView:
     hindsight_goals: int = 0  #: HindsightGoal events (bottom-level relabellings)
     #: (goals, stop, end) of every logged plan, also those left out of the arrays above
     plan_records: list[tuple[int, int, int]] = field(default_factory=list)
+    plan_ends: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def has_plans(self) -> bool:
@@ -100,9 +102,9 @@ class EpisodeView:
 def plan_arrays(plans: list[tuple], d: int, start: int, T: int) -> tuple[np.ndarray, ...]:
     """Lay an episode's logged plans out as time-ordered, NaN-padded arrays.
 
-    ``plans`` are ``(log step, flat goal states, n goals, stop, goal rewards)``; plans
+    ``plans`` are ``(log step, flat goal states, n goals, stop, goal rewards, end)``; plans
     whose time is outside the episode or whose goal states do not have ``d`` dims are
-    left out. Returns ``(times, goal_states, goal_rewards, lengths, stops, skipped)``.
+    left out. Returns ``(times, goal_states, goal_rewards, lengths, stops, ends, skipped)``.
     """
     P = len(plans)
     times = np.fromiter((p[0] for p in plans), dtype=np.int64, count=P) - start
@@ -113,6 +115,7 @@ def plan_arrays(plans: list[tuple], d: int, start: int, T: int) -> tuple[np.ndar
     order = idx[np.argsort(times[idx], kind="stable")]
     times, lengths = times[order], lengths[order]
     stops = np.fromiter((plans[p][3] for p in order), dtype=np.int64, count=order.size)
+    ends = np.fromiter((plans[p][5] for p in order), dtype=np.int64, count=order.size)
     n_max = int(lengths.max()) if lengths.size else 0
     G = np.full((order.size, n_max, d), np.nan)
     R = np.full((order.size, n_max), np.nan)
@@ -125,7 +128,7 @@ def plan_arrays(plans: list[tuple], d: int, start: int, T: int) -> tuple[np.ndar
         G[rows, cols] = flat.reshape(total, d)
         R[rows, cols] = np.fromiter(chain.from_iterable(plans[p][4] for p in order),
                                     dtype=np.float64, count=total)
-    return times, G, R, lengths, stops, int(P - order.size)
+    return times, G, R, lengths, stops, ends, int(P - order.size)
 
 
 class Figure(Protocol):

@@ -3,11 +3,17 @@
 **Definition.** Over the plans whose every goal is evaluated (the same outcome-free
 rule as plan reliability), a plan made at ``t`` whose goals ``1..m`` were realised in
 order and in time (reward met), goal ``m + 1`` not, explains ``tau_m - t`` env steps
-(0 when its first goal broke; ``tau_n - t`` when it held throughout). Its share of the
-remaining episode is that over ``T - t``. Reported: median and quartiles over plans,
-and the mean with an interval whose sampling unit is the episode. The steps left,
-``T - t``, are reported beside them: no plan can explain more, so they tell whether a
-horizon is short for want of episode or of plan.
+(0 when its first goal broke; ``tau_n - t`` when it held throughout). A plan that
+ended at a goal ending the episode (``PlanEnd.ENDS_EPISODE``: landed, the flag) also
+said *the episode ends there*; when that came true too
+(:func:`~hacaudit.audit.metrics.plan_end_came_true`: it held, and the episode
+terminated in time with its last state within that goal's thresholds) it explains the
+whole rest of its episode, ``T - t``. Its share of the remaining episode is the steps
+explained over ``T - t``. Reported: median and quartiles over plans, and the mean with
+an interval whose sampling unit is the episode. Beside them: the steps to the last goal
+alone (without the end), the share of plans whose foretold end came true (n and
+interval), and the steps left, ``T - t``: no plan can explain more, so they tell
+whether a horizon is short for want of episode or of plan.
 """
 
 from __future__ import annotations
@@ -17,14 +23,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hacaudit.audit import metrics
 from hacaudit.audit.figures.base import Context, EpisodeView
 from hacaudit.audit.intervals import ClusterSums, Estimate
 from hacaudit.audit.stats import Distribution, describe
-from hacaudit.audit.tables import Section, Table, est_mean, num, pct
+from hacaudit.audit.tables import Section, Table, est_mean, est_share, num, pct
+from hacaudit.events import PlanEnd
 
 DEFINITION = (
     "over plans whose every goal is evaluated: env steps from the plan to the last goal "
-    "realised in order and in time before the first one that was not (0 if goal 1 broke); "
+    "realised in order and in time before the first one that was not (0 if goal 1 broke), "
+    "or to the episode's end when the plan ended at a goal that ends the episode, held, and "
+    "the episode terminated by t + (n+2)*H with its last state within that goal's thresholds; "
     "share = those steps / steps left in the episode (the most a plan can explain)"
 )
 
@@ -36,11 +46,13 @@ class PlanHorizonReport:
     mean_steps: Estimate  #: mean env steps explained, interval over episodes
     share_of_remaining: Distribution  #: steps explained / steps left in the episode
     steps_left: Distribution  #: steps left in the episode, per plan: the most it could explain
+    to_last_goal: Distribution  #: env steps to the last goal realised, not counting a foretold end
+    end_came_true: Estimate  #: share of the plans whose foretold end of the episode came true
     definition: str
 
 
 class PlanHorizon:
-    """Accumulator of :class:`PlanHorizonReport` (16 bytes per plan, for the quartiles)."""
+    """Accumulator of :class:`PlanHorizonReport` (32 bytes per plan, for the quartiles)."""
 
     name = "plan_horizon"
 
@@ -48,7 +60,9 @@ class PlanHorizon:
         self.steps = array("d")
         self.shares = array("d")
         self.left = array("d")
+        self.to_goal = array("d")
         self.mean = ClusterSums()
+        self.ended = ClusterSums()
 
     def add(self, v: EpisodeView) -> None:
         if not v.has_plans:
@@ -59,11 +73,17 @@ class PlanHorizon:
         whole = (v.plan_times < v.T) & (ev == in_plan).all(axis=1)
         if not whole.any():
             return
-        tau = v.tau(True)[whole]
-        t = v.plan_times[whole]
+        tau = v.tau(True)
+        foretold = v.plan_ends == int(PlanEnd.ENDS_EPISODE)
+        came_true = metrics.plan_end_came_true(v.states, v.terminated, v.plan_times, v.goal_states,
+                                               v.plan_lengths, foretold, tau, v.H, v.thresholds)[whole]
+        tau, t = tau[whole], v.plan_times[whole]
         last = np.where(tau >= 0, tau, -1).max(axis=1) if n else np.full(t.size, -1)
-        steps = np.where(last >= 0, last - t, 0).astype(np.float64)
+        to_goal = np.where(last >= 0, last - t, 0).astype(np.float64)
+        steps = np.where(came_true, v.T - t, to_goal).astype(np.float64)
         self.steps.extend(steps.tolist())
+        self.to_goal.extend(to_goal.tolist())
+        self.ended.add(int(foretold[whole].sum()), float(came_true.sum()))
         self.shares.extend((steps / (v.T - t)).tolist())
         self.left.extend((v.T - t).astype(np.float64).tolist())
         self.mean.add(int(steps.size), float(steps.sum()))
@@ -72,19 +92,25 @@ class PlanHorizon:
         steps = np.frombuffer(self.steps, dtype=np.float64) if self.steps else np.zeros(0)
         shares = np.frombuffer(self.shares, dtype=np.float64) if self.shares else np.zeros(0)
         left = np.frombuffer(self.left, dtype=np.float64) if self.left else np.zeros(0)
+        to_goal = np.frombuffer(self.to_goal, dtype=np.float64) if self.to_goal else np.zeros(0)
         return PlanHorizonReport(int(steps.size), describe(steps), self.mean.mean(ctx.confidence),
-                                 describe(shares), describe(left), DEFINITION)
+                                 describe(shares), describe(left), describe(to_goal),
+                                 self.ended.share(ctx.confidence), DEFINITION)
 
     def sections(self, r: PlanHorizonReport) -> list[Section]:
         sec = Section("Plan horizon")
-        s, f = r.steps, r.share_of_remaining
+        s, f, g = r.steps, r.share_of_remaining, r.to_last_goal
         sec.tables.append(Table(["", "median", "q1", "q3", "mean"], [
             ["env steps explained", num(s.median, 1), num(s.q1, 1), num(s.q3, 1), num(s.mean, 1)],
+            ["  to the last goal (no end)", num(g.median, 1), num(g.q1, 1), num(g.q3, 1), num(g.mean, 1)],
             ["share of the remaining episode", pct(f.median), pct(f.q1), pct(f.q3), pct(f.mean)],
             ["steps left in the episode", num(r.steps_left.median, 1), num(r.steps_left.q1, 1),
              num(r.steps_left.q3, 1), num(r.steps_left.mean, 1)],
         ], caption=f"{r.plans:,} plans whose every goal is evaluated"))
-        sec.tables.append(Table(["", "value"], [["mean env steps explained", est_mean(r.mean_steps, 1)]]))
+        sec.tables.append(Table(["", "value"], [
+            ["mean env steps explained", est_mean(r.mean_steps, 1)],
+            ["plans that foretold the episode's end: it came true", est_share(r.end_came_true)],
+        ]))
         sec.notes.append(f"definition: {r.definition}")
         return [sec]
 

@@ -1,0 +1,109 @@
+"""A plan that foretells the end of its episode explains the rest of it only when that came true.
+
+The planner stops a plan at a goal in the env's terminal region (``PlanEnd.ENDS_EPISODE``:
+landed, the flag): such a plan says the episode ends there. The plan horizon counts the
+steps after its last goal only when every goal came true in order and in time, the episode
+terminated by ``t + (n + 2) H`` and its last state lies within that goal's thresholds
+(:func:`hacaudit.audit.metrics.plan_end_came_true`). Each case below is built so that the
+answer is known; the last test draws the outcome at random and checks the estimate and
+its interval against the probability it was drawn with.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synth_logs import Ep, G
+from test_audit_truth import _cover, _unbiased, audit, write_log
+
+from hacaudit.audit import metrics
+from hacaudit.events import PlanEnd, PlanStop
+
+H = 4
+THR = np.array([1.0, 1.0])
+G1, LAND = (10.0, 0.0), (20.0, 0.0)
+FAR = (-500.0, 0.0)
+
+
+def _states(T: int, final=LAND, bounce: bool = True) -> list[tuple[float, float]]:
+    """Goal 1 visited at 4, the landing goal at 8; then out of it (a bounce) and ``final`` at T."""
+    s = [(-100.0 - t, 0.0) for t in range(T + 1)]
+    s[4], s[8] = G1, LAND
+    for t in range(9, T):
+        s[t] = (LAND[0] + (3.0 if bounce else 0.2), 0.0)
+    s[T] = final
+    return s
+
+
+def _episode(T: int = 14, final=LAND, terminated: bool = True, end=PlanEnd.ENDS_EPISODE,
+             goals=(G1, LAND), plan_times=(0,)) -> Ep:
+    windows = [G(t, min(t + H, T), (0.0, 0.0), -100.0, -1.0, (True, True)) for t in range(0, T, H)]
+    plans = [(t, list(goals), PlanStop.MAX_GOALS, [-100.0] * len(goals), end) for t in plan_times]
+    return Ep(_states(T, final), [-1.0] * T, windows, plans, terminated=terminated)
+
+
+@pytest.mark.parametrize("case, episode, explained", [
+    ("ended at the landing goal after a bounce", _episode(), 14),
+    ("ended elsewhere (a crash)", _episode(final=FAR), 8),
+    ("cut by the time limit", _episode(terminated=False), 8),
+    ("no end foretold (the max goals)", _episode(end=PlanEnd.MAX_GOALS), 8),
+    ("a fixed point is not an end", _episode(end=PlanEnd.FIXED_POINT), 8),
+    ("a log from before plan ends", _episode(end=PlanEnd.UNKNOWN), 8),
+    ("ended after t + (n + 2) H = 16", _episode(T=17), 8),
+    ("ended at t + (n + 2) H = 16", _episode(T=16), 16),
+    ("goal 2 never came true", _episode(goals=(G1, (60.0, 0.0))), 4),
+])
+def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episode, explained):
+    r, _ = audit(write_log(tmp_path / "e.mcap", [episode] * 3))
+    h = r.plan_horizon
+    assert h.plans == 3, case
+    assert h.steps.median == explained, case
+    to_goal = 8 if explained != 4 else 4
+    assert h.to_last_goal.median == to_goal, case  # the steps to the last goal never change
+    foretold = episode.plans[0][4] == PlanEnd.ENDS_EPISODE
+    assert h.end_came_true.n == (3 if foretold else 0), case
+    if foretold:
+        assert h.end_came_true.total == (3 if explained > 8 else 0), case
+
+
+def test_the_pure_function_on_one_episode():
+    s = np.asarray(_states(14))
+    times = np.array([0, 1, 2])
+    goals = np.asarray([[G1, LAND]] * 3)
+    lengths = np.array([2, 2, 1])
+    tau = np.array([[4, 8], [4, 8], [4, -1]])
+    foretold = np.array([True, False, True])
+    got = metrics.plan_end_came_true(s, True, times, goals, lengths, foretold, tau, H, THR)
+    # plan 0 holds and ends; plan 1 foretells nothing; plan 2's one goal (G1) is not where it ended
+    assert got.tolist() == [True, False, False]
+    assert not metrics.plan_end_came_true(s, False, times, goals, lengths, foretold, tau, H, THR).any()
+    assert metrics.plan_end_came_true(s, True, times[:0], goals[:0], lengths[:0], foretold[:0],
+                                      tau[:0], H, THR).shape == (0,)
+
+
+PE = 0.7  # the probability that an episode ends at the landing goal its plans foretold
+
+
+def test_the_share_of_ends_that_came_true_and_the_mean_horizon_recover_the_truth(tmp_path):
+    """Four plans per episode (t = 0..3), all foretelling the end; the episode ends at the
+    landing goal with probability PE, so the true share is PE and the true mean horizon
+    PE * (T - mean t) + (1 - PE) * (8 - mean t). The four plans of an episode share one
+    outcome: the interval must treat the episode as the unit, or it covers too rarely."""
+    T, t_mean = 14, 1.5
+    truth_h = PE * (T - t_mean) + (1 - PE) * (8 - t_mean)
+    cov_share = cov_h = 0
+    shares, horizons = [], []
+    for seed in range(20):
+        rng = np.random.default_rng(300 + seed)
+        eps = [_episode(final=LAND if rng.random() < PE else FAR, plan_times=(0, 1, 2, 3))
+               for _ in range(80)]
+        r, _ = audit(write_log(tmp_path / f"s{seed}.mcap", eps))
+        e, m = r.plan_horizon.end_came_true, r.plan_horizon.mean_steps
+        assert e.n == 320 and e.episodes == 80
+        assert e.high - e.low < 0.4
+        cov_share += _cover(e, PE)
+        cov_h += _cover(m, truth_h)
+        shares.append(e.value)
+        horizons.append(m.value)
+    assert cov_share >= 16 and cov_h >= 16, (cov_share, cov_h)
+    assert _unbiased(shares, PE) and _unbiased(horizons, truth_h)
