@@ -108,7 +108,7 @@ def row(name: str, folders: list[Path], held_out: bool) -> list[str]:
     pct = lambda attr: iqm([getattr(x, attr) * 100 if getattr(x, attr) is not None else None for x in ex])  # noqa: E731
     return [name, str(len(folders)), solved(folders), iqm(returns), iqm(reach), pct("nontrivial_reach"),
             pct("not_trivial"), pct("reliability_k2"), pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"),
-            pct("goal_moved")]
+            iqm([x.horizon_to_goal_median for x in ex], ".0f"), pct("goal_moved")]
 
 
 def per_run(name: str, folder: Path, held_out: bool) -> str:
@@ -122,6 +122,8 @@ def per_run(name: str, folder: Path, held_out: bool) -> str:
     def figures(log: Path) -> str:
         x, res = explanation(log), last_eval_result(log)
         horizon = "—" if x.horizon_median is None else f"{x.horizon_median:.0f}"
+        if x.horizon_to_goal_median is not None:
+            horizon += f" (to the last goal {x.horizon_to_goal_median:.0f})"
         return (f"return {res.mean_return:.1f} ± {res.std_return:.1f}, non-trivial reach {pct(x.nontrivial_reach)}, "
                 f"not trivial {pct(x.not_trivial)}, goal 2 {pct(x.reliability_k2)}, goal 3 {pct(x.reliability_k3)}, "
                 f"horizon {horizon}")
@@ -165,7 +167,8 @@ def main() -> None:
         runs += [per_run(f.name, f, bool(args.held_out)) for f in folders]
         print(f"done: {name}", file=sys.stderr)
     head = ["variant", "seeds", "solved", "eval return", "reach %", "non-trivial reach %", "goals not trivial %",
-            "reliability k=2 %", "reliability k=3 %", "plan horizon (steps)", "first goal moved at 0.25 %"]
+            "reliability k=2 %", "reliability k=3 %", "plan horizon (steps)", "to the last goal (steps)",
+            "first goal moved at 0.25 %"]
     episodes = (f"held-out episodes ({args.held_out} per run, env seeds 2**31 + i)" if args.held_out
                 else "eval.mcap (the episodes of the evaluation that stopped each run)")
     preset = f" (--preset {args.preset})" if args.preset else ""

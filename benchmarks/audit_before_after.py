@@ -73,7 +73,7 @@ def rows(path: Path) -> list[list[str]]:
     g = h.to_last_goal
     out.append(["  to the last goal alone, median [q1, q3]", "not reported",
                 f"{g.median} [{g.q1}, {g.q3}]", ""])
-    out.append(["  plans foretelling the episode's end: it came true", "not reported",
+    out.append(["  plans ending at a stable goal: the episode ended there", "not reported",
                 est_share(h.end_came_true), ""])
     rt = r.reward_tightness
     out.append(["reward fell short, of goals whose state was reached", "not reported",

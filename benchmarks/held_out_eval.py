@@ -33,6 +33,8 @@ def describe(ex) -> str:
     def pct(v):
         return "—" if v is None else f"{v:.1%}"
     horizon = "—" if ex.horizon_median is None else f"{ex.horizon_median:.0f}"
+    if ex.horizon_to_goal_median is not None:
+        horizon += f" (to the last goal {ex.horizon_to_goal_median:.0f})"
     return (f"non-trivial reach {pct(ex.nontrivial_reach)}, not trivial {pct(ex.not_trivial)}, "
             f"reliability k=2 {pct(ex.reliability_k2)}, k=3 {pct(ex.reliability_k3)}, horizon {horizon} steps")
 

@@ -95,12 +95,13 @@ def explanations(eval_log: Path) -> str:
 
     lead = r.goal_lead.by_proposer.get("agent")
     at = {a.k: a.realised for a in r.reliability.per_k}
-    horizon = r.plan_horizon.steps.median
+    horizon, alone = r.plan_horizon.steps.median, r.plan_horizon.to_last_goal.median
     return (f"Explanations (`hacaudit report`, the agent's goals, 95% intervals): non-trivial goals "
             f"reached {share(lead.reach_nontrivial if lead else None)}; goals already satisfied when "
             f"proposed {share(lead.trivial if lead else None)}; plan goal 2 realised in order and in time "
             f"{share(at.get(2))}, goal 3 {share(at.get(3))}; median plan horizon "
-            f"{'—' if horizon is None else f'{horizon:.0f}'} env steps (H = {r.meta.H}).")
+            f"{'—' if horizon is None else f'{horizon:.0f}'} env steps, "
+            f"{'—' if alone is None else f'{alone:.0f}'} to the last goal alone (H = {r.meta.H}).")
 
 
 README = """# Sample logs

@@ -1,7 +1,8 @@
 """A plan that foretells the end of its episode explains the rest of it only when that came true.
 
-The planner stops a plan at a goal in the env's terminal region (``PlanEnd.ENDS_EPISODE``:
-landed, the flag): such a plan says the episode ends there. The plan horizon counts the
+The planner stops a plan at a stable goal: Appendix E's fixed point (``PlanEnd.FIXED_POINT``)
+or a goal in the env's terminal region (``PlanEnd.ENDS_EPISODE``: landed, the flag). Such a
+plan says the agent stays, and the episode ends, there. The plan horizon counts the
 steps after its last goal only when every goal came true in order and in time, the episode
 terminated by ``t + (n + 2) H`` and its last state lies within that goal's thresholds
 (:func:`hacaudit.audit.metrics.plan_end_came_true`). Each case below is built so that the
@@ -47,7 +48,8 @@ def _episode(T: int = 14, final=LAND, terminated: bool = True, end=PlanEnd.ENDS_
     ("ended elsewhere (a crash)", _episode(final=FAR), 8),
     ("cut by the time limit", _episode(terminated=False), 8),
     ("no end foretold (the max goals)", _episode(end=PlanEnd.MAX_GOALS), 8),
-    ("a fixed point is not an end", _episode(end=PlanEnd.FIXED_POINT), 8),
+    ("a fixed point, ended there", _episode(end=PlanEnd.FIXED_POINT), 14),
+    ("a fixed point, ended elsewhere", _episode(end=PlanEnd.FIXED_POINT, final=FAR), 8),
     ("a log from before plan ends", _episode(end=PlanEnd.UNKNOWN), 8),
     ("ended after t + (n + 2) H = 16", _episode(T=17), 8),
     ("ended at t + (n + 2) H = 16", _episode(T=16), 16),
@@ -60,7 +62,7 @@ def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episod
     assert h.steps.median == explained, case
     to_goal = 8 if explained != 4 else 4
     assert h.to_last_goal.median == to_goal, case  # the steps to the last goal never change
-    foretold = episode.plans[0][4] == PlanEnd.ENDS_EPISODE
+    foretold = episode.plans[0][4] in (PlanEnd.ENDS_EPISODE, PlanEnd.FIXED_POINT)
     assert h.end_came_true.n == (3 if foretold else 0), case
     if foretold:
         assert h.end_came_true.total == (3 if explained > 8 else 0), case

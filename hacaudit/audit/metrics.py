@@ -251,18 +251,20 @@ def plan_end_came_true(
     H: int,
     thresholds: np.ndarray,
 ) -> np.ndarray:
-    """Per plan: whether it foretold the end of its episode, and the episode ended so.
+    """Per plan: whether it foretold where its episode ends, and the episode ended there.
 
-    **Definition.** A plan whose planner stopped at a goal in the env's terminal region
-    (``foretells_end``: ``PlanEnd.ENDS_EPISODE``) says more than its goals: that the
-    episode ends at its last goal ``g_n``. That came true when every goal came true in
-    order and in time (``tau_n >= 0``, :func:`plan_goals_in_order`), the episode
-    *terminated* (a time limit ends no plan) by ``i + (n + 2) * H`` (the deadline a goal
-    ``n + 1`` would have), and its last state ``s_T`` is within the thresholds of
-    ``g_n``. The states between ``tau_n`` and ``T`` are free, as they are between any
-    two goals: a lander may bounce out of its landing goal before it comes to rest.
+    **Definition.** A plan whose planner stopped at a stable goal (``foretells_end``:
+    ``PlanEnd.FIXED_POINT``, Appendix E's "stay here", or ``PlanEnd.ENDS_EPISODE``, a
+    goal in the env's terminal region) says more than its goals: that the agent stays,
+    and the episode ends, at its last goal ``g_n``. That came true when every goal came
+    true in order and in time (``tau_n >= 0``, :func:`plan_goals_in_order`), the episode
+    *terminated* (after a time limit the future is unknown) by ``i + (n + 2) * H`` (the
+    deadline a goal ``n + 1`` would have), and its last state ``s_T`` is within the
+    thresholds of ``g_n``. The states between ``tau_n`` and ``T`` are free, as they are
+    between any two goals: a lander may bounce out of its landing goal before it comes
+    to rest.
 
-    :param foretells_end: ``(P,)`` bool, the plans that end at a goal ending the episode.
+    :param foretells_end: ``(P,)`` bool, the plans that ended at a stable goal.
     :param tau: ``(P, n)`` from :func:`plan_goals_in_order` (``-1``: did not come true).
     :returns: ``(P,)`` bool.
     """

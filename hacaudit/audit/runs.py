@@ -75,8 +75,9 @@ class Explanation:
     not_trivial: float | None  #: share of goals not already satisfied at proposal
     reliability_k2: float | None  #: goal 2 of a plan realised, in order and in time
     reliability_k3: float | None  #: likewise goal 3
-    horizon_median: float | None  #: env steps a plan explains before it first breaks (median)
+    horizon_median: float | None  #: env steps a plan explains before it first breaks, or to a foretold end (median)
     goal_moved: float | None  #: probes at noise 0.25 thresholds whose first goal moved >= 1 threshold
+    horizon_to_goal_median: float | None = None  #: the same, to the last goal alone (median)
 
 
 def explanation_of(eval_log: Path) -> Explanation:
@@ -93,7 +94,8 @@ def explanation_of(eval_log: Path) -> Explanation:
         nontrivial_reach=lead.reach_nontrivial.value if lead else None,
         not_trivial=(1.0 - lead.trivial.value) if lead and lead.trivial.value is not None else None,
         reliability_k2=at.get(2), reliability_k3=at.get(3),
-        horizon_median=r.plan_horizon.steps.median, goal_moved=moved)
+        horizon_median=r.plan_horizon.steps.median, goal_moved=moved,
+        horizon_to_goal_median=r.plan_horizon.to_last_goal.median)
 
 
 @dataclass(frozen=True)

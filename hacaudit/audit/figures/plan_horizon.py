@@ -4,8 +4,9 @@
 rule as plan reliability), a plan made at ``t`` whose goals ``1..m`` were realised in
 order and in time (reward met), goal ``m + 1`` not, explains ``tau_m - t`` env steps
 (0 when its first goal broke; ``tau_n - t`` when it held throughout). A plan that
-ended at a goal ending the episode (``PlanEnd.ENDS_EPISODE``: landed, the flag) also
-said *the episode ends there*; when that came true too
+ended at a stable goal (``PlanEnd.FIXED_POINT``, Appendix E's "stay here", or
+``PlanEnd.ENDS_EPISODE``: landed, the flag) also said *the episode ends there*; when
+that came true too
 (:func:`~hacaudit.audit.metrics.plan_end_came_true`: it held, and the episode
 terminated in time with its last state within that goal's thresholds) it explains the
 whole rest of its episode, ``T - t``. Its share of the remaining episode is the steps
@@ -33,10 +34,15 @@ from hacaudit.events import PlanEnd
 DEFINITION = (
     "over plans whose every goal is evaluated: env steps from the plan to the last goal "
     "realised in order and in time before the first one that was not (0 if goal 1 broke), "
-    "or to the episode's end when the plan ended at a goal that ends the episode, held, and "
+    "or to the episode's end when the plan ended at a stable goal (a fixed point or a goal "
+    "that ends the episode), held, and "
     "the episode terminated by t + (n+2)*H with its last state within that goal's thresholds; "
     "share = those steps / steps left in the episode (the most a plan can explain)"
 )
+
+
+#: the plan ends that say where the episode ends: at the plan's last goal
+STABLE_ENDS = (int(PlanEnd.FIXED_POINT), int(PlanEnd.ENDS_EPISODE))
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,7 @@ class PlanHorizon:
         if not whole.any():
             return
         tau = v.tau(True)
-        foretold = v.plan_ends == int(PlanEnd.ENDS_EPISODE)
+        foretold = np.isin(v.plan_ends, STABLE_ENDS)
         came_true = metrics.plan_end_came_true(v.states, v.terminated, v.plan_times, v.goal_states,
                                                v.plan_lengths, foretold, tau, v.H, v.thresholds)[whole]
         tau, t = tau[whole], v.plan_times[whole]
@@ -109,7 +115,7 @@ class PlanHorizon:
         ], caption=f"{r.plans:,} plans whose every goal is evaluated"))
         sec.tables.append(Table(["", "value"], [
             ["mean env steps explained", est_mean(r.mean_steps, 1)],
-            ["plans that foretold the episode's end: it came true", est_share(r.end_came_true)],
+            ["plans that ended at a stable goal: the episode ended there", est_share(r.end_came_true)],
         ]))
         sec.notes.append(f"definition: {r.definition}")
         return [sec]
