@@ -6,7 +6,6 @@ line saying how to install it (exit 2).
 
 from __future__ import annotations
 
-import signal
 import time
 from pathlib import Path
 
@@ -139,23 +138,21 @@ def _serve_until_stopped(server, addr: str) -> None:
     """Keep serving until Ctrl-C or SIGTERM (exit 0, the server stopped with it); a server
     that stops by itself is an error (exit 2).
 
-    Both signals are handled here, not left to Python's defaults: a command started with
-    SIGINT ignored (as a shell starts a background job) still stops on it, and SIGTERM
-    (``kill``, a CI runner, systemd) does not leave the server running on its own.
+    Both signals are handled (:func:`~hacaudit.runs.stopping.stop_on_signals`): a command
+    started with SIGINT ignored still stops on it, and SIGTERM does not leave the server
+    running on its own.
     """
-    def stop_serving(_signum, _frame):
-        raise KeyboardInterrupt
-    previous = {s: signal.signal(s, stop_serving) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:  # a signal right after the line below, before the wait, stops the server too
-        out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
-        code = server.wait()
-        fail(f"the Rerun server stopped by itself (exit code {code})", EXIT_USAGE)
-    except KeyboardInterrupt:
-        out.print("stopped", markup=False)
-    finally:
-        server.stop()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    from hacaudit.runs.stopping import stop_on_signals
+
+    with stop_on_signals():
+        try:  # a signal right after the line below, before the wait, stops the server too
+            out.print(f"serving on {addr}; Ctrl-C to stop", markup=False)
+            code = server.wait()
+            fail(f"the Rerun server stopped by itself (exit code {code})", EXIT_USAGE)
+        except KeyboardInterrupt:
+            out.print("stopped", markup=False)
+        finally:
+            server.stop()
 
 
 def rerun_watcher(target: str, overwrite: bool = False):

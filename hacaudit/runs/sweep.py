@@ -52,12 +52,8 @@ from hacaudit.config import BUDGET_FIELDS, TrainConfig
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.run_files import TRAIN_LOG
 from hacaudit.runs.folders import env_slug
-from hacaudit.runs.sweep_children import (
-    CHILDREN,
-    NOT_STARTED,
-    run_child,
-    stop_on_signals,
-)
+from hacaudit.runs.stopping import stop_on_signals
+from hacaudit.runs.sweep_children import CHILDREN, NOT_STARTED, run_child
 from hacaudit.runs.sweep_worker import CONFIG_FILE
 
 ENGINES = ("local", "ray")

@@ -4,12 +4,11 @@
 outcome (its JSON, or how the process died). :data:`CHILDREN` knows the live ones, so that
 a stopping sweep starts no more and hands each running one a single SIGINT; a run's
 process then finishes its log and saves its resume state, as ``hacaudit train`` does on
-Ctrl-C. :func:`stop_on_signals` makes SIGINT and SIGTERM that stop.
+Ctrl-C. :func:`~hacaudit.runs.stopping.stop_on_signals` makes SIGINT and SIGTERM that stop.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import signal
@@ -98,24 +97,3 @@ def last_line(path: Path) -> str:
     except OSError:
         return "no output"
     return ([ln for ln in lines if ln] or ["no output"])[-1]
-
-
-@contextlib.contextmanager
-def stop_on_signals():
-    """SIGINT and SIGTERM stop the sweep (as a KeyboardInterrupt in this thread). Both are set
-    here, not left to Python's defaults: a sweep started with SIGINT ignored (as a shell
-    starts a background job) still stops on it, and a ``kill`` (a CI runner, a scheduler)
-    stops its runs as a Ctrl-C does instead of leaving them to the watch in each worker."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(_signum, _frame):
-        raise KeyboardInterrupt
-
-    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
