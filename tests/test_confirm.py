@@ -166,7 +166,7 @@ def test_confirm_episodes_is_a_count():
 def test_the_results_page_says_which_runs_were_confirmed():
     import json
 
-    from hacaudit.audit.results import _bars
+    from hacaudit.audit.results_text import bars as _bars
 
     def run(algo, **ev):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": ev}))
