@@ -4,7 +4,8 @@ The planner stops a plan at a stable goal: Appendix E's fixed point (``PlanEnd.F
 or a goal in the env's terminal region (``PlanEnd.ENDS_EPISODE``: landed, the flag). Such a
 plan says the agent stays, and the episode ends, there. The plan horizon counts the
 steps after its last goal only when every goal came true in order and in time, the episode
-terminated by ``t + (n + 2) H`` and its last state lies within that goal's thresholds
+terminated by ``t + (n + 2) H`` and its last state lies within that goal's thresholds, or
+every state from that goal's coming true to the episode's last stayed within them
 (:func:`hacaudit.audit.metrics.plan_end_came_true`). Each case below is built so that the
 answer is known; the last test draws the outcome at random and checks the estimate and
 its interval against the probability it was drawn with.
@@ -37,10 +38,10 @@ def _states(T: int, final=LAND, bounce: bool = True) -> list[tuple[float, float]
 
 
 def _episode(T: int = 14, final=LAND, terminated: bool = True, end=PlanEnd.ENDS_EPISODE,
-             goals=(G1, LAND), plan_times=(0,)) -> Ep:
+             goals=(G1, LAND), plan_times=(0,), bounce: bool = True) -> Ep:
     windows = [G(t, min(t + H, T), (0.0, 0.0), -100.0, -1.0, (True, True)) for t in range(0, T, H)]
     plans = [(t, list(goals), PlanStop.MAX_GOALS, [-100.0] * len(goals), end) for t in plan_times]
-    return Ep(_states(T, final), [-1.0] * T, windows, plans, terminated=terminated)
+    return Ep(_states(T, final, bounce), [-1.0] * T, windows, plans, terminated=terminated)
 
 
 @pytest.mark.parametrize("case, episode, explained", [
@@ -52,6 +53,11 @@ def _episode(T: int = 14, final=LAND, terminated: bool = True, end=PlanEnd.ENDS_
     ("a fixed point, ended elsewhere", _episode(end=PlanEnd.FIXED_POINT, final=FAR), 8),
     ("a log from before plan ends", _episode(end=PlanEnd.UNKNOWN), 8),
     ("ended after t + (n + 2) H = 16", _episode(T=17), 8),
+    ("ended after t + (n + 2) H = 16, staying all along", _episode(T=17, bounce=False), 17),
+    ("cut by the time limit, staying all along", _episode(terminated=False, bounce=False), 14),
+    ("a fixed point held to the time limit", _episode(terminated=False, bounce=False,
+                                                      end=PlanEnd.FIXED_POINT), 14),
+    ("the max goals, staying all along", _episode(bounce=False, end=PlanEnd.MAX_GOALS), 8),
     ("ended at t + (n + 2) H = 16", _episode(T=16), 16),
     ("goal 2 never came true", _episode(goals=(G1, (60.0, 0.0))), 4),
 ])
@@ -78,7 +84,11 @@ def test_the_pure_function_on_one_episode():
     got = metrics.plan_end_came_true(s, True, times, goals, lengths, foretold, tau, H, THR)
     # plan 0 holds and ends; plan 1 foretells nothing; plan 2's one goal (G1) is not where it ended
     assert got.tolist() == [True, False, False]
+    # cut by a time limit: only a plan whose states stayed within its last goal to the end
     assert not metrics.plan_end_came_true(s, False, times, goals, lengths, foretold, tau, H, THR).any()
+    still = np.asarray(_states(14, bounce=False))
+    assert metrics.plan_end_came_true(still, False, times, goals, lengths, foretold, tau, H,
+                                      THR).tolist() == [True, False, False]
     assert metrics.plan_end_came_true(s, True, times[:0], goals[:0], lengths[:0], foretold[:0],
                                       tau[:0], H, THR).shape == (0,)
 

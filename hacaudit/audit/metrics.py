@@ -257,12 +257,15 @@ def plan_end_came_true(
     ``PlanEnd.FIXED_POINT``, Appendix E's "stay here", or ``PlanEnd.ENDS_EPISODE``, a
     goal in the env's terminal region) says more than its goals: that the agent stays,
     and the episode ends, at its last goal ``g_n``. That came true when every goal came
-    true in order and in time (``tau_n >= 0``, :func:`plan_goals_in_order`), the episode
-    *terminated* (after a time limit the future is unknown) by ``i + (n + 2) * H`` (the
-    deadline a goal ``n + 1`` would have), and its last state ``s_T`` is within the
-    thresholds of ``g_n``. The states between ``tau_n`` and ``T`` are free, as they are
-    between any two goals: a lander may bounce out of its landing goal before it comes
-    to rest.
+    true in order and in time (``tau_n >= 0``, :func:`plan_goals_in_order`) and then
+    either
+
+    * the episode *terminated* by ``i + (n + 2) * H`` (the deadline a goal ``n + 1`` would
+      have) with its last state ``s_T`` within the thresholds of ``g_n``; the states
+      between ``tau_n`` and ``T`` are free, as they are between any two goals (a lander
+      may bounce out of its landing goal before it comes to rest); or
+    * every state from ``s_{tau_n}`` to ``s_T`` is within the thresholds of ``g_n``,
+      however the episode ended (a pendulum held up until the time limit).
 
     :param foretells_end: ``(P,)`` bool, the plans that ended at a stable goal.
     :param tau: ``(P, n)`` from :func:`plan_goals_in_order` (``-1``: did not come true).
@@ -270,18 +273,32 @@ def plan_end_came_true(
     """
     states = np.asarray(states, dtype=np.float64)
     lengths = np.asarray(lengths, dtype=np.int64)
+    goal_states = np.asarray(goal_states, dtype=np.float64)
     P = lengths.size
-    if not terminated or P == 0 or np.asarray(goal_states).shape[1] == 0:
+    if P == 0 or goal_states.shape[1] == 0:
         return np.zeros(P, dtype=bool)
-    T = states.shape[0] - 1
+    T, d = states.shape[0] - 1, states.shape[1]
     rows = np.arange(P)
     last = np.clip(lengths - 1, 0, None)
-    held = (lengths > 0) & ((np.asarray(tau)[:, : int(lengths.max())] >= 0)
-                            | (np.arange(int(lengths.max()))[None, :] >= lengths[:, None])).all(axis=1)
-    in_time = T <= np.asarray(plan_times, dtype=np.int64) + (lengths + 2) * H
+    n_max = int(lengths.max())
+    tau = np.asarray(tau)[:, :n_max]
+    held = (lengths > 0) & ((tau >= 0) | (np.arange(n_max)[None, :] >= lengths[:, None])).all(axis=1)
+    cand = np.asarray(foretells_end, dtype=bool) & held
+    goal = goal_states[rows, last]
     with np.errstate(invalid="ignore"):
-        ends_there = threshold_distance(states[T], np.asarray(goal_states)[rows, last], thresholds) < 1.0
-    return np.asarray(foretells_end, dtype=bool) & held & in_time & ends_there
+        ends_there = threshold_distance(states[T], goal, thresholds) < 1.0
+    in_time = T <= np.asarray(plan_times, dtype=np.int64) + (lengths + 2) * H
+    out = cand & bool(terminated) & in_time & ends_there
+    stay = np.flatnonzero(cand & ~out & ends_there)  # the rest: did they stay to the end?
+    tau_n = tau[rows, last]
+    steps = np.arange(T + 1)
+    block = max(1, BLOCK_ELEMENTS // (d * (T + 1)))
+    for lo in range(0, stay.size, block):
+        idx = stay[lo:lo + block]
+        with np.errstate(invalid="ignore"):
+            near = threshold_distance(states[None, :, :], goal[idx, None, :], thresholds) < 1.0
+        out[idx] = (near | (steps[None, :] < tau_n[idx, None])).all(axis=1)
+    return out
 
 
 __all__ = [

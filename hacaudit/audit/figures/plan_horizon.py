@@ -8,7 +8,8 @@ ended at a stable goal (``PlanEnd.FIXED_POINT``, Appendix E's "stay here", or
 ``PlanEnd.ENDS_EPISODE``: landed, the flag) also said *the episode ends there*; when
 that came true too
 (:func:`~hacaudit.audit.metrics.plan_end_came_true`: it held, and the episode
-terminated in time with its last state within that goal's thresholds) it explains the
+terminated in time with its last state within that goal's thresholds, or every state
+after that goal came true stayed within them to the episode's end) it explains the
 whole rest of its episode, ``T - t``. Its share of the remaining episode is the steps
 explained over ``T - t``. Reported: median and quartiles over plans, and the mean with
 an interval whose sampling unit is the episode. Beside them: the steps to the last goal
@@ -35,8 +36,8 @@ DEFINITION = (
     "over plans whose every goal is evaluated: env steps from the plan to the last goal "
     "realised in order and in time before the first one that was not (0 if goal 1 broke), "
     "or to the episode's end when the plan ended at a stable goal (a fixed point or a goal "
-    "that ends the episode), held, and "
-    "the episode terminated by t + (n+2)*H with its last state within that goal's thresholds; "
+    "that ends the episode), held, and the episode terminated by t + (n+2)*H with its last "
+    "state within that goal's thresholds, or every state after that goal stayed within them; "
     "share = those steps / steps left in the episode (the most a plan can explain)"
 )
 
