@@ -104,7 +104,7 @@ def _plan_horizon(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> Non
         alone = (f"; to their last goal alone, {fmt_num(goal['median'])}" if is_summary(goal) else "")
         found.append(("plan_horizon", "info", f"Plans explain a median of {fmt_num(hz['steps']['median'])} env "
                                             f"steps ahead before their first goal that fails, or to the "
-                                            f"episode's end where the end they foretold came true (quartiles "
+                                            f"episode's end where it ended, or stayed, at their stable last goal (quartiles "
                                             f"{fmt_num(hz['steps']['q1'])} to {fmt_num(hz['steps']['q3'])}, "
                                             f"{fmt_num(hz.get('plans'))} plans{alone}{room})."))
 
