@@ -20,6 +20,9 @@ from pathlib import Path
 
 OUTPUT_FILE = "train.out"
 
+#: How often a waiting sweep looks for an interrupt, in seconds (see :meth:`Children.wait`).
+WAIT_S = 0.1
+
 #: Child processes get one thread for every math library, not only torch.
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -46,8 +49,15 @@ class Children:
             return proc
 
     def wait(self, proc: subprocess.Popen) -> int:
+        """The child's exit code. Waited for in short waits: a KeyboardInterrupt that is not a
+        signal (Ray's cancel of a task sets one in its worker's main thread) is seen only
+        when Python code runs, never inside one blocking wait that lasts as long as the run."""
         try:
-            return proc.wait()
+            while True:
+                try:
+                    return proc.wait(timeout=WAIT_S)
+                except subprocess.TimeoutExpired:
+                    continue
         except KeyboardInterrupt:  # raised in this thread: a Ray task cancelled, or a caller without threads
             self.interrupt()
             proc.wait()

@@ -10,7 +10,9 @@ stderr and stdout (the sweep keeps them in train.out).
 
 The worker runs in a session of its own (the sweep forwards Ctrl-C to it). Should the sweep
 die without a word (SIGKILL), the worker stops as on Ctrl-C: it finishes its log and saves
-its resume state, so that rerunning the sweep goes on.
+its resume state, so that rerunning the sweep goes on. It first unblocks SIGINT and SIGTERM,
+which a parent may have blocked and every child inherits blocked (a Ray worker blocks
+SIGINT): blocked, the sweep's one Ctrl-C would wait for ever and the run train on.
 """
 
 from __future__ import annotations
@@ -62,6 +64,7 @@ def main(argv: list[str]) -> int:
     folder, mode, result = Path(argv[0]), argv[1], Path(argv[2])
     if mode not in MODES:
         raise SystemExit(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})  # before any thread starts
     threading.Thread(target=_stop_when_orphaned, args=(os.getppid(),), daemon=True).start()
     outcome = run_one(folder, mode)
     if outcome["status"] != "done":
