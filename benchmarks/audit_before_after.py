@@ -87,7 +87,7 @@ def rows(path: Path) -> list[list[str]]:
 
 def table(path: Path) -> str:
     lines = [f"**{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}**", "",
-             "| figure | report/1 (old) | report/2 (new, 95% interval) | n |",
+             "| figure | report/1 (old) | report/3 (now, 95% interval) | n |",
              "|---|---|---|---|"]
     lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in rows(path)]
     return "\n".join(lines) + "\n"

@@ -31,7 +31,7 @@ from hacaudit_cli.terminal import (
 @exit_codes
 def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
-    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/2), markdown (CI job summary) or html (one self-contained page: summary, sections, figures)."),
+    fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/3), markdown (CI job summary) or html (one self-contained page: summary, sections, figures)."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
     probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),

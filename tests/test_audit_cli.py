@@ -48,7 +48,7 @@ def test_report_json_is_one_document_with_the_schema(logs):
     r = invoke("report", logs["golden"], "--format", "json")
     assert r.exit_code == 0
     data = json.loads(r.stdout)  # exactly one document: json.loads rejects trailing data
-    assert data["schema"] == "hacaudit.report/2"
+    assert data["schema"] == "hacaudit.report/3"
     assert data["reach"]["per_episode_pooled"]["mean"] == 0.5
     assert data["meta"]["truncated"] is False and r.stderr == ""
 
@@ -205,6 +205,12 @@ def test_bad_baseline_is_exit_3(logs, tmp_path):
     bad.write_text("{not json")
     r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", bad, "--max-drop", "0.1")
     assert r.exit_code == 3 and one_line_error(r)
+    # a report of the previous version (another plan horizon) is refused, saying how to mend it
+    old = json.loads(invoke("report", logs["perfect"], "--format", "json").stdout)
+    bad.write_text(json.dumps({**old, "schema": "hacaudit.report/2"}))
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", bad, "--max-drop", "0.1")
+    assert r.exit_code == 3 and one_line_error(r)
+    assert "'hacaudit.report/2'" in r.output and "hacaudit report LOG --format json" in r.output
 
 
 # ----------------------------------------------------------------- compare
@@ -245,5 +251,5 @@ def test_help_documents_exit_codes():
 def test_plots_with_matplotlib(logs, tmp_path):
     pytest.importorskip("matplotlib")
     r = invoke("report", logs["golden"], "--plots", tmp_path / "figs", "--format", "json")
-    assert r.exit_code == 0 and json.loads(r.stdout)["schema"] == "hacaudit.report/2"
+    assert r.exit_code == 0 and json.loads(r.stdout)["schema"] == "hacaudit.report/3"
     assert (tmp_path / "figs" / "reach_rate_histogram.png").stat().st_size > 0

@@ -171,7 +171,7 @@ def test_json_is_plain_and_versioned(golden):
     data = to_json_dict(golden)
     text = json.dumps(data, allow_nan=False)
     back = json.loads(text)
-    assert next(iter(back)) == "schema" and back["schema"] == "hacaudit.report/2"
+    assert next(iter(back)) == "schema" and back["schema"] == "hacaudit.report/3"
     assert back["meta"]["truncated"] is False
     assert back["reach"]["per_episode_pooled"]["median"] == 0.5
     assert back["reliability"]["first_break"] == {"2": 1}

@@ -226,7 +226,7 @@ def test_report_picks_up_the_companion_log(real, tmp_path):
     assert "| goal >= 1 thr. |" in md.stdout and "| length changed | reward change, median |" in md.stdout
     js = invoke("report", run_log, "--format", "json")
     data = json.loads(js.stdout)
-    assert data["schema"] == "hacaudit.report/2"
+    assert data["schema"] == "hacaudit.report/3"
     sens = data["sensitivity"]
     assert sens["available"] and sens["probes"] == 20 and sens["samples"] == 10
     assert sens["source"] == str(folder / "eval.probe.mcap")

@@ -1,7 +1,7 @@
 """Audit a run from its MCAP log alone: no simulator, no checkpoint.
 
 * :func:`audit_log` reads a log once and returns a :class:`Report` (frozen
-  dataclasses; :func:`to_json_dict` gives its ``hacaudit.report/2`` JSON form).
+  dataclasses; :func:`to_json_dict` gives its ``hacaudit.report/3`` JSON form).
 * :func:`check` gates a report on a confidence bound of its per-episode reach rate;
   :func:`compare` puts two reports side by side with Welch intervals.
 * :mod:`hacaudit.audit.metrics` holds the per-episode definitions (plan reliability,

@@ -91,7 +91,8 @@ def load_baseline(path: str | os.PathLike[str]) -> Baseline:
                            f"({type(e).__name__})") from None
     if not isinstance(data, dict) or data.get("schema") != REPORT_SCHEMA:
         found = data.get("schema") if isinstance(data, dict) else None
-        raise LogError(f"baseline {p} is not a {REPORT_SCHEMA} report (schema: {found!r})")
+        raise LogError(f"baseline {p} is not a {REPORT_SCHEMA} report (schema: {found!r}); write it "
+                       f"again from its log (hacaudit report LOG --format json), or give the log itself")
     try:
         d = data["reach"]["per_episode"]
         n, mean, std = int(d["n"]), d["mean"], d["std"]

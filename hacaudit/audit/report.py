@@ -1,13 +1,15 @@
 """The typed audit report (frozen dataclasses) and its JSON form.
 
 :class:`Report` is what :func:`hacaudit.audit.audit_log` returns. :func:`to_json_dict`
-turns it into plain JSON data with ``"schema": "hacaudit.report/2"`` first; undefined
+turns it into plain JSON data with ``"schema": "hacaudit.report/3"`` first; undefined
 figures (a mean of nothing, a share of zero goals) are ``null``. Field names in the
 JSON are the dataclass field names; mappings keyed by an int (plan lengths, levels,
 first breaks) have string keys there.
 
 The schema version changes its number when a field is removed or changes meaning;
-fields may be added within a version.
+fields may be added within a version. Version 3 differs from 2 in the plan horizon alone:
+``plan_horizon.steps``, ``mean_steps`` and ``share_of_remaining`` count the rest of the
+episode for a plan whose stable end came true; version 2's figure is ``to_last_goal``.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from hacaudit.audit.intervals import Estimate
 from hacaudit.audit.stats import Distribution, Histogram
 
 #: Version of the JSON report written by ``hacaudit report --format json``.
-REPORT_SCHEMA = "hacaudit.report/2"
+REPORT_SCHEMA = "hacaudit.report/3"
 
 
 @dataclass(frozen=True)
