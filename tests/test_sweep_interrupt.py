@@ -147,8 +147,10 @@ def test_a_worker_whose_sweep_dies_stops_as_on_ctrl_c(tmp_path):
     assert r.returncode == 0 and r.stdout.strip() == "stopped", r.stderr
 
 
-_UNTIL_SIGINT = (  # a stand-in for a run: says it is running, then runs until a SIGINT (or, failing, 120 s)
-    "import pathlib, sys, time\n"
+_UNTIL_SIGINT = (  # a stand-in for a run: says it is running, then runs until a SIGINT (or, failing, 120 s);
+    # like a run, it sets its own SIGINT handler, so that a SIGINT ignored where it was started counts too
+    "import pathlib, signal, sys, time\n"
+    "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
     "pathlib.Path(sys.argv[1]).write_text('running')\n"
     "try:\n"
     "    time.sleep(120)\n"
