@@ -151,8 +151,8 @@ _UNTIL_SIGINT = (  # a stand-in for a run: says it is running, then runs until a
     # like a run, it sets its own SIGINT handler, so that a SIGINT ignored where it was started counts too
     "import pathlib, signal, sys, time\n"
     "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
-    "pathlib.Path(sys.argv[1]).write_text('running')\n"
-    "try:\n"
+    "try:\n"  # the SIGINT may come as soon as the file is written
+    "    pathlib.Path(sys.argv[1]).write_text('running')\n"
     "    time.sleep(120)\n"
     "except KeyboardInterrupt:\n"
     "    sys.exit(0)\n"

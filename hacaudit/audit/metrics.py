@@ -277,28 +277,23 @@ def plan_end_came_true(
     P = lengths.size
     if P == 0 or goal_states.shape[1] == 0:
         return np.zeros(P, dtype=bool)
-    T, d = states.shape[0] - 1, states.shape[1]
+    T = states.shape[0] - 1
     rows = np.arange(P)
     last = np.clip(lengths - 1, 0, None)
     n_max = int(lengths.max())
     tau = np.asarray(tau)[:, :n_max]
     held = (lengths > 0) & ((tau >= 0) | (np.arange(n_max)[None, :] >= lengths[:, None])).all(axis=1)
     cand = np.asarray(foretells_end, dtype=bool) & held
-    goal = goal_states[rows, last]
+    goal, tau_n = goal_states[rows, last], tau[rows, last]
     with np.errstate(invalid="ignore"):
         ends_there = threshold_distance(states[T], goal, thresholds) < 1.0
+        # every state from tau_n on is within the goal's box iff the largest and the smallest
+        # of them are: suffix maxima and minima (NaN propagates, and is never within)
+        hi = np.maximum.accumulate(states[::-1], axis=0)[::-1][tau_n]
+        lo = np.minimum.accumulate(states[::-1], axis=0)[::-1][tau_n]
+        stayed = ((hi - goal < thresholds) & (goal - lo < thresholds)).all(axis=1)
     in_time = T <= np.asarray(plan_times, dtype=np.int64) + (lengths + 2) * H
-    out = cand & bool(terminated) & in_time & ends_there
-    stay = np.flatnonzero(cand & ~out & ends_there)  # the rest: did they stay to the end?
-    tau_n = tau[rows, last]
-    steps = np.arange(T + 1)
-    block = max(1, BLOCK_ELEMENTS // (d * (T + 1)))
-    for lo in range(0, stay.size, block):
-        idx = stay[lo:lo + block]
-        with np.errstate(invalid="ignore"):
-            near = threshold_distance(states[None, :, :], goal[idx, None, :], thresholds) < 1.0
-        out[idx] = (near | (steps[None, :] < tau_n[idx, None])).all(axis=1)
-    return out
+    return cand & ((bool(terminated) & in_time & ends_there) | stayed)
 
 
 __all__ = [

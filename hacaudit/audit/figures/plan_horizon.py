@@ -80,17 +80,16 @@ class PlanHorizon:
         whole = (v.plan_times < v.T) & (ev == in_plan).all(axis=1)
         if not whole.any():
             return
-        tau = v.tau(True)
-        foretold = np.isin(v.plan_ends, STABLE_ENDS)
-        came_true = metrics.plan_end_came_true(v.states, v.terminated, v.plan_times, v.goal_states,
-                                               v.plan_lengths, foretold, tau, v.H, v.thresholds)[whole]
-        tau, t = tau[whole], v.plan_times[whole]
+        tau, t = v.tau(True)[whole], v.plan_times[whole]
+        foretold = np.isin(v.plan_ends[whole], STABLE_ENDS)
+        came_true = metrics.plan_end_came_true(v.states, v.terminated, t, v.goal_states[whole],
+                                               v.plan_lengths[whole], foretold, tau, v.H, v.thresholds)
         last = np.where(tau >= 0, tau, -1).max(axis=1) if n else np.full(t.size, -1)
         to_goal = np.where(last >= 0, last - t, 0).astype(np.float64)
         steps = np.where(came_true, v.T - t, to_goal).astype(np.float64)
         self.steps.extend(steps.tolist())
         self.to_goal.extend(to_goal.tolist())
-        self.ended.add(int(foretold[whole].sum()), float(came_true.sum()))
+        self.ended.add(int(foretold.sum()), float(came_true.sum()))
         self.shares.extend((steps / (v.T - t)).tolist())
         self.left.extend((v.T - t).astype(np.float64).tolist())
         self.mean.add(int(steps.size), float(steps.sum()))
