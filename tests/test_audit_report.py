@@ -197,7 +197,7 @@ def test_simple_episodes_rates(tmp_path):
 def test_how_plans_ended_is_reported_and_old_logs_say_unknown(tmp_path, golden):
     # the golden plans carry no end reason: a log of schema 1.1 reads the same
     assert golden.plan_length.ends == {"unknown": 8}
-    from hacaudit.events import PlanEnd
+    from hacaudit.events import PlanEnd, PlanStop
 
     eps = golden_episodes()
     ends = [PlanEnd.FIXED_POINT, PlanEnd.ENDS_EPISODE, PlanEnd.MAX_GOALS]
@@ -205,3 +205,13 @@ def test_how_plans_ended_is_reported_and_old_logs_say_unknown(tmp_path, golden):
                     for i, (t, gs, stop) in enumerate(eps[0].plans)]
     r = audit_log(write_log(tmp_path / "ends.mcap", eps))
     assert r.plan_length.ends == {"max_goals": 2, "fixed_point": 3, "ends_episode": 2, "unknown": 1}
+    # as the planner writes them: a plan at a goal that ends the episode carries the stop
+    # flag MAX_GOALS, yet it did not stop at the goal limit; it is in neither count
+    eps = golden_episodes()
+    ends = {0: PlanEnd.ENDS_EPISODE, 1: PlanEnd.MAX_GOALS}
+    eps[0].plans = [(t, gs, stop, [-1.0] * len(gs), ends.get(i, PlanEnd.FIXED_POINT))
+                    for i, (t, gs, stop) in enumerate(eps[0].plans)]
+    pl = audit_log(write_log(tmp_path / "flags.mcap", eps)).plan_length
+    assert eps[0].plans[0][2] == PlanStop.MAX_GOALS
+    assert (pl.plans, pl.stabilised, pl.max_goals) == (8, 6, 1)
+    assert pl.ends == {"max_goals": 1, "fixed_point": 5, "ends_episode": 1, "unknown": 1}

@@ -121,6 +121,11 @@ def test_the_summary_says_per_area_whether_to_trust_and_links_there(pages):
     alone = doc["plan_horizon"]["to_last_goal"]["median"]  # the horizon without foretold ends
     assert f"to their last goal alone, {alone:g}" in summary
     assert "no probe data" in summary  # the sample log has no probes: said, not judged
+    pl = doc["plan_length"]  # a plan at a goal that ends the episode did stop before the limit
+    assert pl["ends"].get("ends_episode", 0) > 0
+    before = 100 * (1 - pl["max_goals"] / pl["plans"])
+    assert before >= 100 * (pl["stabilised"] + pl["ends"]["ends_episode"]) / pl["plans"] - 0.05
+    assert f"{before:.1f}% of them stopped before the goal limit" in summary
 
 
 def test_self_contained_small_and_printable(pages):

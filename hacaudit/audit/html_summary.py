@@ -122,10 +122,11 @@ def _stability(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
 def _plan_length(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
     pl = doc.get("plan_length")
     if isinstance(pl, dict) and is_num(pl.get("plans")):
-        stab = pl.get("stabilised")
-        share = stab / pl["plans"] if is_num(stab) and pl["plans"] else None
+        limit = pl.get("max_goals")
+        share = 1.0 - limit / pl["plans"] if is_num(limit) and pl["plans"] else None
         found.append(("plan_length", "info", f"Plans hold {fmt_num(pl.get('mean'))} goals on average; "
-                                           f"{fmt_pct(share)} of them stabilised before the maximum."))
+                                           f"{fmt_pct(share)} of them stopped before the goal limit "
+                                           "(at a fixed point, or a goal that ends the episode)."))
 
 
 def _sensitivity(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:

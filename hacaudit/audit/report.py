@@ -168,7 +168,9 @@ class PlanLengthReport:
 
     plans: int
     stabilised: int  #: stopped because the next goal stayed within the thresholds
-    max_goals: int  #: stopped at the requested number of goals
+    #: stopped at the requested number of goals (the goal limit, or a fixed number asked
+    #: for); a plan that ended at a goal in the env's terminal region is in neither count
+    max_goals: int
     lengths: dict[int, int]  #: goals in the plan -> plans
     mean: float | None
     ends: dict[str, int] = field(default_factory=dict)  #: how plans ended (PlanEnd name) -> plans

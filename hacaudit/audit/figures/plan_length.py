@@ -15,6 +15,8 @@ from hacaudit.audit.tables import DASH, Section, Table, num, pct
 from hacaudit.events import PlanEnd, PlanStop
 
 _STABILISED = int(PlanStop.STABILISED)
+#: the ends at which a plan stopped because it had as many goals as it was asked for
+_AT_LIMIT = (int(PlanEnd.MAX_GOALS), int(PlanEnd.FIXED_K))
 
 END_LABEL = {
     "fixed_point": "a fixed point (Appendix E)",
@@ -46,18 +48,22 @@ class PlanLength:
         self.lengths: Counter[int] = Counter()
         self.stops: Counter[int] = Counter()
         self.ends: Counter[int] = Counter()
+        self.at_limit = 0
 
     def add(self, v: EpisodeView) -> None:
         for n, stop, end in v.plan_records:
             self.lengths[n] += 1
             self.stops[stop] += 1
             self.ends[end] += 1
+            # a plan that ended at a goal in the terminal region is not stabilised either;
+            # only a log without end reasons leaves the stop flag to say it
+            self.at_limit += end in _AT_LIMIT or (end == int(PlanEnd.UNKNOWN) and stop != _STABILISED)
 
     def result(self, ctx: Context) -> PlanLengthReport:
         n_plans = sum(self.lengths.values())
         stabilised = int(self.stops.get(_STABILISED, 0))
         return PlanLengthReport(
-            plans=n_plans, stabilised=stabilised, max_goals=n_plans - stabilised,
+            plans=n_plans, stabilised=stabilised, max_goals=self.at_limit,
             lengths={int(k): int(v) for k, v in sorted(self.lengths.items())},
             mean=(sum(k * v for k, v in self.lengths.items()) / n_plans) if n_plans else None,
             ends={end_name(k): int(v) for k, v in sorted(self.ends.items())},
