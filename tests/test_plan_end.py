@@ -6,7 +6,7 @@ plan says the agent stays, and the episode ends, there. The plan horizon counts 
 steps after its last goal only when every goal came true in order and in time, the episode
 terminated by ``t + (n + 2) H`` and its last state lies within that goal's thresholds, or
 every state from that goal's coming true to the episode's last stayed within them
-(:func:`hacaudit.audit.metrics.plan_end_came_true`). Each case below is built so that the
+(:func:`hacaudit.audit.metrics.plan_end_outcomes`). Each case below is built so that the
 answer is known; the last test draws the outcome at random and checks the estimate and
 its interval against the probability it was drawn with.
 """
@@ -44,24 +44,24 @@ def _episode(T: int = 14, final=LAND, terminated: bool = True, end=PlanEnd.ENDS_
     return Ep(_states(T, final, bounce), [-1.0] * T, windows, plans, terminated=terminated)
 
 
-@pytest.mark.parametrize("case, episode, explained", [
-    ("ended at the landing goal after a bounce", _episode(), 14),
-    ("ended elsewhere (a crash)", _episode(final=FAR), 8),
-    ("cut by the time limit", _episode(terminated=False), 8),
-    ("no end foretold (the max goals)", _episode(end=PlanEnd.MAX_GOALS), 8),
-    ("a fixed point, ended there", _episode(end=PlanEnd.FIXED_POINT), 14),
-    ("a fixed point, ended elsewhere", _episode(end=PlanEnd.FIXED_POINT, final=FAR), 8),
-    ("a log from before plan ends", _episode(end=PlanEnd.UNKNOWN), 8),
-    ("ended after t + (n + 2) H = 16", _episode(T=17), 8),
-    ("ended after t + (n + 2) H = 16, staying all along", _episode(T=17, bounce=False), 17),
-    ("cut by the time limit, staying all along", _episode(terminated=False, bounce=False), 14),
+@pytest.mark.parametrize("case, episode, explained, outcome", [
+    ("ended at the landing goal after a bounce", _episode(), 14, "came_true"),
+    ("ended elsewhere (a crash)", _episode(final=FAR), 8, "ended_elsewhere"),
+    ("cut by the time limit", _episode(terminated=False), 8, "cut_off"),
+    ("no end foretold (the max goals)", _episode(end=PlanEnd.MAX_GOALS), 8, None),
+    ("a fixed point, ended there", _episode(end=PlanEnd.FIXED_POINT), 14, "came_true"),
+    ("a fixed point, ended elsewhere", _episode(end=PlanEnd.FIXED_POINT, final=FAR), 8, "ended_elsewhere"),
+    ("a log from before plan ends", _episode(end=PlanEnd.UNKNOWN), 8, None),
+    ("ended after t + (n + 2) H = 16", _episode(T=17), 8, "ended_there_late"),
+    ("ended after t + (n + 2) H = 16, staying all along", _episode(T=17, bounce=False), 17, "came_true"),
+    ("cut by the time limit, staying all along", _episode(terminated=False, bounce=False), 14, "came_true"),
     ("a fixed point held to the time limit", _episode(terminated=False, bounce=False,
-                                                      end=PlanEnd.FIXED_POINT), 14),
-    ("the max goals, staying all along", _episode(bounce=False, end=PlanEnd.MAX_GOALS), 8),
-    ("ended at t + (n + 2) H = 16", _episode(T=16), 16),
-    ("goal 2 never came true", _episode(goals=(G1, (60.0, 0.0))), 4),
+                                                      end=PlanEnd.FIXED_POINT), 14, "came_true"),
+    ("the max goals, staying all along", _episode(bounce=False, end=PlanEnd.MAX_GOALS), 8, None),
+    ("ended at t + (n + 2) H = 16", _episode(T=16), 16, "came_true"),
+    ("goal 2 never came true", _episode(goals=(G1, (60.0, 0.0))), 4, "broke"),
 ])
-def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episode, explained):
+def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episode, explained, outcome):
     r, _ = audit(write_log(tmp_path / "e.mcap", [episode] * 3))
     h = r.plan_horizon
     assert h.plans == 3, case
@@ -72,6 +72,8 @@ def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episod
     assert h.end_came_true.n == (3 if foretold else 0), case
     if foretold:
         assert h.end_came_true.total == (3 if explained > 8 else 0), case
+    # how each foretold end turned out: the three plans in one row, the others at 0
+    assert h.end_outcomes == {k: (3 if k == outcome else 0) for k in metrics.END_OUTCOMES.values()}, case
 
 
 def test_the_pure_function_on_one_episode():
@@ -81,16 +83,22 @@ def test_the_pure_function_on_one_episode():
     lengths = np.array([2, 2, 1])
     tau = np.array([[4, 8], [4, 8], [4, -1]])
     foretold = np.array([True, False, True])
-    got = metrics.plan_end_came_true(s, True, times, goals, lengths, foretold, tau, H, THR)
+
+    def outcomes(states, terminated, tau=tau, times=times, goals=goals, lengths=lengths, foretold=foretold):
+        return metrics.plan_end_outcomes(states, terminated, times, goals, lengths, foretold, tau, H,
+                                         THR).tolist()
+
     # plan 0 holds and ends; plan 1 foretells nothing; plan 2's one goal (G1) is not where it ended
-    assert got.tolist() == [True, False, False]
+    assert outcomes(s, True) == [metrics.END_CAME_TRUE, metrics.END_NOT_FORETOLD, metrics.END_ELSEWHERE]
     # cut by a time limit: only a plan whose states stayed within its last goal to the end
-    assert not metrics.plan_end_came_true(s, False, times, goals, lengths, foretold, tau, H, THR).any()
+    assert outcomes(s, False) == [metrics.END_CUT, metrics.END_NOT_FORETOLD, metrics.END_CUT]
     still = np.asarray(_states(14, bounce=False))
-    assert metrics.plan_end_came_true(still, False, times, goals, lengths, foretold, tau, H,
-                                      THR).tolist() == [True, False, False]
-    assert metrics.plan_end_came_true(s, True, times[:0], goals[:0], lengths[:0], foretold[:0],
-                                      tau[:0], H, THR).shape == (0,)
+    assert outcomes(still, False) == [metrics.END_CAME_TRUE, metrics.END_NOT_FORETOLD, metrics.END_CUT]
+    # a goal of plan 0 broke; plan 2 has one goal, which came true
+    broke = np.array([[4, -1], [4, 8], [4, -1]])
+    assert outcomes(s, True, tau=broke) == [metrics.END_BROKE, metrics.END_NOT_FORETOLD, metrics.END_ELSEWHERE]
+    assert outcomes(s, True, tau=tau[:0], times=times[:0], goals=goals[:0], lengths=lengths[:0],
+                    foretold=foretold[:0]) == []
 
 
 PE = 0.7  # the probability that an episode ends at the landing goal its plans foretold

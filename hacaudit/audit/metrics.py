@@ -240,7 +240,19 @@ def consecutive_plan_distances(
     return same, same_rows, change.reshape(len(change_rows), max(n - 1, 0)), change_rows
 
 
-def plan_end_came_true(
+#: Outcome codes of :func:`plan_end_outcomes`, for the plans that ended at a stable goal.
+END_NOT_FORETOLD, END_CAME_TRUE, END_BROKE, END_ELSEWHERE, END_LATE, END_CUT = range(6)
+#: The report's name of each outcome code (``END_NOT_FORETOLD`` is never counted).
+END_OUTCOMES = {
+    END_CAME_TRUE: "came_true",  # the episode ended at the plan's last goal, or stayed there
+    END_BROKE: "broke",  # a goal of the plan did not come true in order and in time
+    END_ELSEWHERE: "ended_elsewhere",  # held; the episode terminated outside the last goal
+    END_LATE: "ended_there_late",  # held; terminated within it, after t + (n+2)*H
+    END_CUT: "cut_off",  # held; a time limit ended the episode, after the states left it
+}
+
+
+def plan_end_outcomes(
     states: np.ndarray,
     terminated: bool,
     plan_times: np.ndarray,
@@ -251,14 +263,14 @@ def plan_end_came_true(
     H: int,
     thresholds: np.ndarray,
 ) -> np.ndarray:
-    """Per plan: whether it foretold where its episode ends, and the episode ended there.
+    """Per plan: whether it foretold where its episode ends, and how that turned out.
 
     **Definition.** A plan whose planner stopped at a stable goal (``foretells_end``:
     ``PlanEnd.FIXED_POINT``, Appendix E's "stay here", or ``PlanEnd.ENDS_EPISODE``, a
     goal in the env's terminal region) says more than its goals: that the agent stays,
-    and the episode ends, at its last goal ``g_n``. That came true when every goal came
-    true in order and in time (``tau_n >= 0``, :func:`plan_goals_in_order`) and then
-    either
+    and the episode ends, at its last goal ``g_n``. That came true
+    (:data:`END_CAME_TRUE`) when every goal came true in order and in time (``tau_n >= 0``,
+    :func:`plan_goals_in_order`) and then either
 
     * the episode *terminated* by ``i + (n + 2) * H`` (the deadline a goal ``n + 1`` would
       have) with its last state ``s_T`` within the thresholds of ``g_n``; the states
@@ -267,23 +279,33 @@ def plan_end_came_true(
     * every state from ``s_{tau_n}`` to ``s_T`` is within the thresholds of ``g_n``,
       however the episode ended (a pendulum held up until the time limit).
 
+    Otherwise, in this order: a goal broke (:data:`END_BROKE`); the episode terminated
+    with ``s_T`` outside ``g_n`` (:data:`END_ELSEWHERE`); it terminated within ``g_n``
+    after the deadline (:data:`END_LATE`); or a time limit ended it after the states had
+    left ``g_n`` (:data:`END_CUT`). A plan that foretold nothing is
+    :data:`END_NOT_FORETOLD`.
+
     :param foretells_end: ``(P,)`` bool, the plans that ended at a stable goal.
     :param tau: ``(P, n)`` from :func:`plan_goals_in_order` (``-1``: did not come true).
-    :returns: ``(P,)`` bool.
+    :returns: ``(P,)`` int64 outcome codes.
     """
     states = np.asarray(states, dtype=np.float64)
     lengths = np.asarray(lengths, dtype=np.int64)
     goal_states = np.asarray(goal_states, dtype=np.float64)
     P = lengths.size
-    if P == 0 or goal_states.shape[1] == 0:
-        return np.zeros(P, dtype=bool)
+    foretold = np.asarray(foretells_end, dtype=bool)
+    out = np.full(P, END_NOT_FORETOLD, dtype=np.int64)
+    if P == 0:
+        return out
+    if goal_states.shape[1] == 0:
+        out[foretold] = END_BROKE  # a plan without goals foretells nothing that came true
+        return out
     T = states.shape[0] - 1
     rows = np.arange(P)
     last = np.clip(lengths - 1, 0, None)
     n_max = int(lengths.max())
     tau = np.asarray(tau)[:, :n_max]
     held = (lengths > 0) & ((tau >= 0) | (np.arange(n_max)[None, :] >= lengths[:, None])).all(axis=1)
-    cand = np.asarray(foretells_end, dtype=bool) & held
     goal, tau_n = goal_states[rows, last], tau[rows, last]
     with np.errstate(invalid="ignore"):
         ends_there = threshold_distance(states[T], goal, thresholds) < 1.0
@@ -293,16 +315,23 @@ def plan_end_came_true(
         lo = np.minimum.accumulate(states[::-1], axis=0)[::-1][tau_n]
         stayed = ((hi - goal < thresholds) & (goal - lo < thresholds)).all(axis=1)
     in_time = T <= np.asarray(plan_times, dtype=np.int64) + (lengths + 2) * H
-    return cand & ((bool(terminated) & in_time & ends_there) | stayed)
+    came_true = (bool(terminated) & in_time & ends_there) | stayed
+    if terminated:
+        failed = np.where(ends_there, END_LATE, END_ELSEWHERE)
+    else:
+        failed = np.full(P, END_CUT, dtype=np.int64)
+    code = np.where(~held, END_BROKE, np.where(came_true, END_CAME_TRUE, failed))
+    return np.where(foretold, code, END_NOT_FORETOLD).astype(np.int64)
 
 
 __all__ = [
     "CENSORED",
+    "END_OUTCOMES",
     "HELD",
     "consecutive_plan_distances",
     "first_break",
     "goal_in_force",
-    "plan_end_came_true",
+    "plan_end_outcomes",
     "plan_goals_evaluated",
     "plan_goals_in_order",
     "plan_goals_in_order_many",

@@ -7,7 +7,7 @@ order and in time (reward met), goal ``m + 1`` not, explains ``tau_m - t`` env s
 ended at a stable goal (``PlanEnd.FIXED_POINT``, Appendix E's "stay here", or
 ``PlanEnd.ENDS_EPISODE``: landed, the flag) also said *the episode ends there*; when
 that came true too
-(:func:`~hacaudit.audit.metrics.plan_end_came_true`: it held, and the episode
+(:func:`~hacaudit.audit.metrics.plan_end_outcomes`: it held, and the episode
 terminated in time with its last state within that goal's thresholds, or every state
 after that goal came true stayed within them to the episode's end) it explains the
 whole rest of its episode, ``T - t``. Its share of the remaining episode is the steps
@@ -21,7 +21,7 @@ whether a horizon is short for want of episode or of plan.
 from __future__ import annotations
 
 from array import array
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -42,6 +42,15 @@ DEFINITION = (
 )
 
 
+#: the report's words for each outcome of a plan that ended at a stable goal
+END_LABEL = {
+    "came_true": "the episode ended there (came true)",
+    "broke": "a goal broke before the last",
+    "ended_elsewhere": "held; the episode ended elsewhere",
+    "ended_there_late": "held; ended there after t + (n+2)*H",
+    "cut_off": "held; a time limit, after the states left it",
+}
+
 #: the plan ends that say where the episode ends: at the plan's last goal
 STABLE_ENDS = (int(PlanEnd.FIXED_POINT), int(PlanEnd.ENDS_EPISODE))
 
@@ -56,6 +65,10 @@ class PlanHorizonReport:
     to_last_goal: Distribution  #: env steps to the last goal realised, not counting a foretold end
     end_came_true: Estimate  #: share of the plans whose foretold end of the episode came true
     definition: str
+    #: the plans that ended at a stable goal, by how that end turned out
+    #: (:data:`~hacaudit.audit.metrics.END_OUTCOMES`: came_true, broke, ended_elsewhere,
+    #: ended_there_late, cut_off)
+    end_outcomes: dict[str, int] = field(default_factory=dict)
 
 
 class PlanHorizon:
@@ -70,6 +83,7 @@ class PlanHorizon:
         self.to_goal = array("d")
         self.mean = ClusterSums()
         self.ended = ClusterSums()
+        self.outcomes = np.zeros(len(metrics.END_OUTCOMES) + 1, dtype=np.int64)
 
     def add(self, v: EpisodeView) -> None:
         if not v.has_plans:
@@ -82,8 +96,10 @@ class PlanHorizon:
             return
         tau, t = v.tau(True)[whole], v.plan_times[whole]
         foretold = np.isin(v.plan_ends[whole], STABLE_ENDS)
-        came_true = metrics.plan_end_came_true(v.states, v.terminated, t, v.goal_states[whole],
-                                               v.plan_lengths[whole], foretold, tau, v.H, v.thresholds)
+        outcome = metrics.plan_end_outcomes(v.states, v.terminated, t, v.goal_states[whole],
+                                            v.plan_lengths[whole], foretold, tau, v.H, v.thresholds)
+        self.outcomes += np.bincount(outcome, minlength=self.outcomes.size)
+        came_true = outcome == metrics.END_CAME_TRUE
         last = np.where(tau >= 0, tau, -1).max(axis=1) if n else np.full(t.size, -1)
         to_goal = np.where(last >= 0, last - t, 0).astype(np.float64)
         steps = np.where(came_true, v.T - t, to_goal).astype(np.float64)
@@ -101,7 +117,8 @@ class PlanHorizon:
         to_goal = np.frombuffer(self.to_goal, dtype=np.float64) if self.to_goal else np.zeros(0)
         return PlanHorizonReport(int(steps.size), describe(steps), self.mean.mean(ctx.confidence),
                                  describe(shares), describe(left), describe(to_goal),
-                                 self.ended.share(ctx.confidence), DEFINITION)
+                                 self.ended.share(ctx.confidence), DEFINITION,
+                                 {name: int(self.outcomes[code]) for code, name in metrics.END_OUTCOMES.items()})
 
     def sections(self, r: PlanHorizonReport) -> list[Section]:
         sec = Section("Plan horizon")
@@ -117,6 +134,10 @@ class PlanHorizon:
             ["mean env steps explained", est_mean(r.mean_steps, 1)],
             ["plans that ended at a stable goal: the episode ended there", est_share(r.end_came_true)],
         ]))
+        foretold = sum(r.end_outcomes.values())
+        if foretold:
+            sec.tables.append(Table(["plans that ended at a stable goal", "plans", "share"], [
+                [END_LABEL[k], f"{v:,}", pct(v / foretold)] for k, v in r.end_outcomes.items()]))
         sec.notes.append(f"definition: {r.definition}")
         return [sec]
 
