@@ -74,6 +74,8 @@ def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episod
         assert h.end_came_true.total == (3 if explained > 8 else 0), case
     # how each foretold end turned out: the three plans in one row, the others at 0
     assert h.end_outcomes == {k: (3 if k == outcome else 0) for k in metrics.END_OUTCOMES.values()}, case
+    # where an episode ended elsewhere, the dim that was off (the crash is off in x alone)
+    assert h.elsewhere_off_in == ({"s[0]": 3, "s[2]": 0} if outcome == "ended_elsewhere" else {}), case
 
 
 def test_the_pure_function_on_one_episode():

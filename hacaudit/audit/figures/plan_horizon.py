@@ -69,6 +69,9 @@ class PlanHorizonReport:
     #: (:data:`~hacaudit.audit.metrics.END_OUTCOMES`: came_true, broke, ended_elsewhere,
     #: ended_there_late, cut_off)
     end_outcomes: dict[str, int] = field(default_factory=dict)
+    #: of the plans that held while the episode ended elsewhere: per goal dim (``s[i]``), in
+    #: how many the last state lay a threshold or more from the last goal (what differed)
+    elsewhere_off_in: dict[str, int] = field(default_factory=dict)
 
 
 class PlanHorizon:
@@ -84,6 +87,7 @@ class PlanHorizon:
         self.mean = ClusterSums()
         self.ended = ClusterSums()
         self.outcomes = np.zeros(len(metrics.END_OUTCOMES) + 1, dtype=np.int64)
+        self.off_in: dict[int, int] = {}
 
     def add(self, v: EpisodeView) -> None:
         if not v.has_plans:
@@ -99,6 +103,13 @@ class PlanHorizon:
         outcome = metrics.plan_end_outcomes(v.states, v.terminated, t, v.goal_states[whole],
                                             v.plan_lengths[whole], foretold, tau, v.H, v.thresholds)
         self.outcomes += np.bincount(outcome, minlength=self.outcomes.size)
+        elsewhere = outcome == metrics.END_ELSEWHERE
+        if elsewhere.any():
+            rows = np.flatnonzero(whole)[elsewhere]
+            last_goal = v.goal_states[rows, v.plan_lengths[rows] - 1]
+            off = (np.abs(v.states[v.T] - last_goal) >= v.thresholds).sum(axis=0)
+            for dim, c in zip(v.goal_dims, off.tolist()):
+                self.off_in[dim] = self.off_in.get(dim, 0) + int(c)
         came_true = outcome == metrics.END_CAME_TRUE
         last = np.where(tau >= 0, tau, -1).max(axis=1) if n else np.full(t.size, -1)
         to_goal = np.where(last >= 0, last - t, 0).astype(np.float64)
@@ -118,7 +129,8 @@ class PlanHorizon:
         return PlanHorizonReport(int(steps.size), describe(steps), self.mean.mean(ctx.confidence),
                                  describe(shares), describe(left), describe(to_goal),
                                  self.ended.share(ctx.confidence), DEFINITION,
-                                 {name: int(self.outcomes[code]) for code, name in metrics.END_OUTCOMES.items()})
+                                 {name: int(self.outcomes[code]) for code, name in metrics.END_OUTCOMES.items()},
+                                 {f"s[{d}]": c for d, c in sorted(self.off_in.items())})
 
     def sections(self, r: PlanHorizonReport) -> list[Section]:
         sec = Section("Plan horizon")
@@ -138,6 +150,10 @@ class PlanHorizon:
         if foretold:
             sec.tables.append(Table(["plans that ended at a stable goal", "plans", "share"], [
                 [END_LABEL[k], f"{v:,}", pct(v / foretold)] for k, v in r.end_outcomes.items()]))
+        elsewhere = r.end_outcomes.get("ended_elsewhere", 0)
+        if elsewhere:
+            sec.notes.append("ended elsewhere, last state a threshold or more off the last goal in: " + ", ".join(
+                f"{d} {pct(c / elsewhere)}" for d, c in r.elsewhere_off_in.items()))
         sec.notes.append(f"definition: {r.definition}")
         return [sec]
 
