@@ -215,3 +215,19 @@ def test_how_plans_ended_is_reported_and_old_logs_say_unknown(tmp_path, golden):
     assert eps[0].plans[0][2] == PlanStop.MAX_GOALS
     assert (pl.plans, pl.stabilised, pl.max_goals) == (8, 6, 1)
     assert pl.ends == {"max_goals": 1, "fixed_point": 5, "ends_episode": 1, "unknown": 1}
+
+
+def test_a_log_that_trained_nothing_says_its_hindsight_shares_are_no_figure(short_run):
+    from hacaudit.audit.figures.hindsight import NOT_TRAINED
+    from hacaudit.audit.render import report_sections, to_markdown
+
+    def text(log):
+        r = audit_log(short_run.folder / log)
+        return r.hindsight, to_markdown(report_sections(r))
+
+    ev, ev_text = text("eval.mcap")
+    assert ev.replaced.total > 0 and ev.replaced.count == 0 and ev.hindsight_goals == 0
+    assert NOT_TRAINED in ev_text
+    tr, tr_text = text("train.mcap")  # a training log relabels: its shares are figures
+    assert tr.hindsight_goals > 0
+    assert NOT_TRAINED not in tr_text

@@ -19,6 +19,10 @@ from hacaudit.audit.report import HindsightReport, Share
 from hacaudit.audit.stats import describe
 from hacaudit.audit.tables import Section, Table, est_share, num, share
 
+#: said under a log that relabelled and tested nothing, where a 0% says nothing
+NOT_TRAINED = ("nothing in this log was relabelled or tested, as in an evaluation, which does not "
+               "train: its 0% of goals replaced is not a figure of the agent")
+
 
 class Hindsight:
     """Accumulator of :class:`~hacaudit.audit.report.HindsightReport`."""
@@ -74,4 +78,6 @@ class Hindsight:
              if h.subgoal_test_failures_estimate else share(h.subgoal_test_failures)],
         ]
         sec.tables.append(Table(["", ""], rows))
+        if h.replaced.total and not (h.replaced.count or h.hindsight_goals or h.subgoal_test_failures.total):
+            sec.notes.append(NOT_TRAINED)
         return [sec]
