@@ -99,14 +99,14 @@ class PlanHorizon:
         if not whole.any():
             return
         tau, t = v.tau(True)[whole], v.plan_times[whole]
+        goals, lengths = v.goal_states[whole], v.plan_lengths[whole]
         foretold = np.isin(v.plan_ends[whole], STABLE_ENDS)
-        outcome = metrics.plan_end_outcomes(v.states, v.terminated, t, v.goal_states[whole],
-                                            v.plan_lengths[whole], foretold, tau, v.H, v.thresholds)
+        outcome = metrics.plan_end_outcomes(v.states, v.terminated, t, goals, lengths, foretold, tau,
+                                            v.H, v.thresholds)
         self.outcomes += np.bincount(outcome, minlength=self.outcomes.size)
-        elsewhere = outcome == metrics.END_ELSEWHERE
-        if elsewhere.any():
-            rows = np.flatnonzero(whole)[elsewhere]
-            last_goal = v.goal_states[rows, v.plan_lengths[rows] - 1]
+        elsewhere = np.flatnonzero(outcome == metrics.END_ELSEWHERE)
+        if elsewhere.size:
+            last_goal = goals[elsewhere, lengths[elsewhere] - 1]
             off = (np.abs(v.states[v.T] - last_goal) >= v.thresholds).sum(axis=0)
             for dim, c in zip(v.goal_dims, off.tolist()):
                 self.off_in[dim] = self.off_in.get(dim, 0) + int(c)
