@@ -157,6 +157,20 @@ def test_unknown_keys_get_a_table_and_known_shapes_a_figure():
     assert "Calibration" in page.h2 and "free text" in report_html(doc)
 
 
+def test_a_map_of_names_to_counts_gets_a_figure_and_one_row():
+    """The plan horizon's outcomes (and the plan ends) are counts per name: one bar chart
+    of the counts, and one row that names each count, in the document's order."""
+    doc = report_doc(LOGS["mountaincar"])
+    outcomes = doc["plan_horizon"]["end_outcomes"]
+    assert len(outcomes) > 1 and sum(outcomes.values()) > 0
+    text = report_html(doc)
+    page = Page(text)
+    assert {"fig-plan-horizon-end-outcomes", "fig-plan-length-ends"} <= page.ids("figure")
+    row = ", ".join(f"{k.replace('_', ' ')}: {n:,}" for k, n in outcomes.items())
+    assert f"<th>end outcomes</th><td>{html.escape(row)}</td>" in text
+    assert "end outcomes.came_true" not in text  # not flattened into a row per name
+
+
 def test_an_unwritable_out_is_exit_5_in_one_line(tmp_path):
     for out in (tmp_path / "missing" / "r.html", tmp_path):
         r = invoke("report", LOGS["mountaincar"], "--format", "html", "--out", out)

@@ -10,7 +10,7 @@ report's classes, and is generic:
 * shapes it recognises get a figure, wherever they are: ``{"edges", "counts"}`` a
   histogram, a summary of a sample (``n``, ``min``, ``q1``, ``median``, ``q3``,
   ``max``) a box plot, a list of rows with a ``share`` (or a ``mean``) a bar chart
-  by its first field, a map of integer keys to counts a bar chart;
+  by its first field, a map of values or names to counts a bar chart of the counts;
 * everything else is a plain table (nested keys as dotted names, lists of rows
   as tables), so sections and figures added to the report later appear without
   editing this module.
@@ -87,14 +87,18 @@ def _is_hist(v: Any) -> bool:
         and len(v["edges"]) == len(v["counts"]) + 1
 
 
-def _int_counts(v: Any) -> bool:
-    if not isinstance(v, dict) or not v:
-        return False
+def _counts(v: Any) -> bool:
+    """A map of values or names to counts (``{"1": 405, "2": 233}``, ``{"came_true": 7}``)."""
+    return isinstance(v, dict) and bool(v) and all(
+        isinstance(x, int) and not isinstance(x, bool) for x in v.values())
+
+
+def _count_keys(v: dict[str, int]) -> list[str]:
+    """Integer keys in numeric order, names in the document's order."""
     try:
-        [int(k) for k in v]
-    except (TypeError, ValueError):
-        return False
-    return all(is_num(x) for x in v.values())
+        return sorted(v, key=int)
+    except ValueError:
+        return list(v)
 
 
 def _rows(v: Any) -> bool:
@@ -104,7 +108,7 @@ def _rows(v: Any) -> bool:
 def _flat(d: dict[str, Any], prefix: str = "") -> Iterable[tuple[str, Any]]:
     for k, v in d.items():
         name = f"{prefix}{k}"
-        if isinstance(v, dict) and v and not is_summary(v) and not _is_hist(v) and not _int_counts(v) \
+        if isinstance(v, dict) and v and not is_summary(v) and not _is_hist(v) and not _counts(v) \
                 and set(v) != {"count", "total", "share"} and not is_interval(v):
             yield from _flat(v, name + ".")
         else:
@@ -122,8 +126,8 @@ def _value(v: Any) -> str:
                 f"n = {fmt_num(v['n'])}")
     if isinstance(v, list) and all(not isinstance(x, (dict, list)) for x in v):
         return ", ".join(fmt_num(x) for x in v) if v else "—"
-    if _int_counts(v):
-        return esc(", ".join(f"{k}: {fmt_num(n)}" for k, n in sorted(v.items(), key=lambda kv: int(kv[0]))))
+    if _counts(v):
+        return esc(", ".join(f"{k.replace('_', ' ')}: {fmt_num(v[k])}" for k in _count_keys(v)))
     if isinstance(v, (dict, list)):
         return f'<code>{esc(v)}</code>'
     return esc(fmt_num(v))
@@ -177,11 +181,11 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
         if is_summary(v):
             figs.add(name, box_plot(f"{section_title(section)}: {label}", v, label),
                      f"{section_title(section)}: distribution of {label}.")
-        if _int_counts(v):
-            keys = sorted(v, key=int)
-            figs.add(name, bar_chart(f"{section_title(section)}: {label}", keys, [v[k] for k in keys],
-                                     y_label="count", x_label=label),
-                     f"{section_title(section)}: {label}, count per value.")
+        if _counts(v) and len(v) > 1:
+            keys = _count_keys(v)
+            figs.add(name, bar_chart(f"{section_title(section)}: {label}", [k.replace("_", " ") for k in keys],
+                                     [v[k] for k in keys], y_label="count", x_label=label),
+                     f"{section_title(section)}: {label}, count of each.")
         if _rows(v):
             first = next(iter(v[0]))
             for metric, get in _row_metrics(v)[:3]:
