@@ -74,6 +74,11 @@ def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episod
         assert h.end_came_true.total == (3 if explained > 8 else 0), case
     # how each foretold end turned out: the three plans in one row, the others at 0
     assert h.end_outcomes == {k: (3 if k == outcome else 0) for k in metrics.END_OUTCOMES.values()}, case
+    # and the same counts under the kind of stable goal the plans ended at, none under the other
+    kind = {PlanEnd.FIXED_POINT: "fixed_point", PlanEnd.ENDS_EPISODE: "ends_episode"}.get(episode.plans[0][4])
+    none = {k: 0 for k in metrics.END_OUTCOMES.values()}
+    assert h.end_outcomes_by_end == {k: (h.end_outcomes if k == kind else none)
+                                     for k in ("fixed_point", "ends_episode")}, case
     # where an episode ended elsewhere, the dim that was off (the crash is off in x alone)
     assert h.elsewhere_off_in == ({"s[0]": 3, "s[2]": 0} if outcome == "ended_elsewhere" else {}), case
 

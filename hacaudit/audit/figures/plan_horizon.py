@@ -53,6 +53,9 @@ END_LABEL = {
 
 #: the plan ends that say where the episode ends: at the plan's last goal
 STABLE_ENDS = (int(PlanEnd.FIXED_POINT), int(PlanEnd.ENDS_EPISODE))
+#: the JSON key of each stable end, and the report's words for it
+END_KIND = {int(PlanEnd.FIXED_POINT): "fixed_point", int(PlanEnd.ENDS_EPISODE): "ends_episode"}
+END_KIND_LABEL = {"fixed_point": "at a fixed point", "ends_episode": "at a goal that ends the episode"}
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,9 @@ class PlanHorizonReport:
     #: of the plans that held while the episode ended elsewhere: per goal dim (``s[i]``), in
     #: how many the last state lay a threshold or more from the last goal (what differed)
     elsewhere_off_in: dict[str, int] = field(default_factory=dict)
+    #: ``end_outcomes`` split by the kind of stable goal the plan ended at (``fixed_point``,
+    #: ``ends_episode``); each kind's counts sum to its plans, the kinds to ``end_outcomes``
+    end_outcomes_by_end: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
 class PlanHorizon:
@@ -86,7 +92,7 @@ class PlanHorizon:
         self.to_goal = array("d")
         self.mean = ClusterSums()
         self.ended = ClusterSums()
-        self.outcomes = np.zeros(len(metrics.END_OUTCOMES) + 1, dtype=np.int64)
+        self.outcomes = np.zeros((len(STABLE_ENDS), len(metrics.END_OUTCOMES) + 1), dtype=np.int64)
         self.off_in: dict[int, int] = {}
 
     def add(self, v: EpisodeView) -> None:
@@ -100,10 +106,12 @@ class PlanHorizon:
             return
         tau, t = v.tau(True)[whole], v.plan_times[whole]
         goals, lengths = v.goal_states[whole], v.plan_lengths[whole]
-        foretold = np.isin(v.plan_ends[whole], STABLE_ENDS)
+        ends = v.plan_ends[whole]
+        foretold = np.isin(ends, STABLE_ENDS)
         outcome = metrics.plan_end_outcomes(v.states, v.terminated, t, goals, lengths, foretold, tau,
                                             v.H, v.thresholds)
-        self.outcomes += np.bincount(outcome, minlength=self.outcomes.size)
+        for i, end in enumerate(STABLE_ENDS):
+            self.outcomes[i] += np.bincount(outcome[ends == end], minlength=self.outcomes.shape[1])
         elsewhere = np.flatnonzero(outcome == metrics.END_ELSEWHERE)
         if elsewhere.size:
             last_goal = goals[elsewhere, lengths[elsewhere] - 1]
@@ -129,8 +137,13 @@ class PlanHorizon:
         return PlanHorizonReport(int(steps.size), describe(steps), self.mean.mean(ctx.confidence),
                                  describe(shares), describe(left), describe(to_goal),
                                  self.ended.share(ctx.confidence), DEFINITION,
-                                 {name: int(self.outcomes[code]) for code, name in metrics.END_OUTCOMES.items()},
-                                 {f"s[{d}]": c for d, c in sorted(self.off_in.items())})
+                                 self._counts(self.outcomes.sum(axis=0)),
+                                 {f"s[{d}]": c for d, c in sorted(self.off_in.items())},
+                                 {END_KIND[end]: self._counts(self.outcomes[i]) for i, end in enumerate(STABLE_ENDS)})
+
+    @staticmethod
+    def _counts(by_code: np.ndarray) -> dict[str, int]:
+        return {name: int(by_code[code]) for code, name in metrics.END_OUTCOMES.items()}
 
     def sections(self, r: PlanHorizonReport) -> list[Section]:
         sec = Section("Plan horizon")
@@ -148,8 +161,12 @@ class PlanHorizon:
         ]))
         foretold = sum(r.end_outcomes.values())
         if foretold:
-            sec.tables.append(Table(["plans that ended at a stable goal", "plans", "share"], [
-                [END_LABEL[k], f"{v:,}", pct(v / foretold)] for k, v in r.end_outcomes.items()]))
+            kinds = [(k, c, sum(c.values())) for k, c in r.end_outcomes_by_end.items()]
+            kinds = [(k, c, n) for k, c, n in kinds if n]
+            sec.tables.append(Table(
+                ["plans that ended at a stable goal", "plans", "share"] + [END_KIND_LABEL[k] for k, _, _ in kinds],
+                [[END_LABEL[k], f"{v:,}", pct(v / foretold)] + [f"{c[k]:,} ({pct(c[k] / n)})" for _, c, n in kinds]
+                 for k, v in r.end_outcomes.items()]))
         elsewhere = r.end_outcomes.get("ended_elsewhere", 0)
         if elsewhere:
             sec.notes.append("ended elsewhere, last state a threshold or more off the last goal in: " + ", ".join(
