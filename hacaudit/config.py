@@ -83,6 +83,11 @@ class LearnerConfig:
     ``min_lead``; where it stood still, "stay here" goals cost nothing. 0: off."""
     min_lead: float = 1.5
     """The lead, in reach thresholds (largest over the goal dims), that lead_weight asks of a goal."""
+    lead_free: str = "still"
+    """Where lead_weight leaves "stay here" goals free: ``"still"``, where the world moved
+    less than ``min_lead`` thresholds during the window; ``"at_rest"``, where the state is
+    at rest by the env spec (``env.rest_dims``, the velocities, within their thresholds of
+    0), however short the window was."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("td3", "ddpg", "sac"):
@@ -96,6 +101,8 @@ class LearnerConfig:
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be finite and not negative, not {v}")
+        if self.lead_free not in ("still", "at_rest"):
+            raise ConfigError(f"lead_free must be 'still' or 'at_rest', not {self.lead_free!r}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"gamma must be in [0, 1], not {self.gamma}")
         if not self.hidden or any(h <= 0 for h in self.hidden):

@@ -64,6 +64,24 @@ def test_lead_shortfall_is_charged_only_where_the_world_moved():
     assert float(lead_shortfall(echo(), GEO, obs, t([[0.0, 0.0], [0.0, 0.1]]), 1.5)) == 0.0
 
 
+# Dim 1 is a velocity: at rest within a threshold (0.1) of 0, which lies at input 0.2.
+REST_GEO = GoalGeometry.of([0, 1], [1.0, 1.0], [0.0, 0.0], [10.0, 10.0], rest=[1], rest_zero=[0.2])
+
+
+def test_at_rest_a_stay_here_goal_is_free_and_moving_it_is_charged_however_short_the_window():
+    obs = t([[0.0, 0.25], [0.0, 0.5], [0.0, 0.31]])  # speed -0.05: at rest; 0.3 and 0.11: moving
+    nobs = obs.clone()  # one-step windows: the world did not move
+    # "still" leaves all three free; "at_rest" charges the two that move, 1.5^2 each
+    assert float(lead_shortfall(echo(), REST_GEO, obs, nobs, 1.5)) == 0.0
+    assert float(lead_shortfall(echo(), REST_GEO, obs, nobs, 1.5, "at_rest")) == pytest.approx(1.5 ** 2)
+    # a goal 1 threshold ahead falls short by 0.5 on each moving row
+    ahead = echo((0.1, 0.0, 0.0))
+    assert float(lead_shortfall(ahead, REST_GEO, obs, nobs, 1.5, "at_rest")) == pytest.approx(0.25, rel=1e-5)
+    assert float(lead_shortfall(echo(), REST_GEO, obs[:1], nobs[:1], 1.5, "at_rest")) == 0.0
+    # without rest dims no state is at rest: every stay-here goal is charged
+    assert float(lead_shortfall(echo(), GEO, obs, nobs, 1.5, "at_rest")) == pytest.approx(1.5 ** 2)
+
+
 def test_the_geometry_is_the_planners():
     """The agent's geometry puts a goal action where its plan puts the goal state."""
     from hacaudit.agent.hierarchy import HierarchicalAgent
@@ -81,6 +99,12 @@ def test_the_geometry_is_the_planners():
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
     one_thr = agent.top_input(goal_states[0] + spec.arrays().thresholds) - agent.top_input(goal_states[0])
     np.testing.assert_allclose(one_thr * geo.to_thr.numpy(), np.ones(n), rtol=1e-5)
+    # at rest by the geometry exactly where the env spec says a goal state is at rest
+    states = np.random.default_rng(2).uniform(-0.3, 0.3, (400, n))
+    want_rest = spec.arrays().at_rest(states)
+    assert 0 < want_rest.sum() < len(states)
+    got_rest = geo.at_rest(torch.from_numpy(agent.top_input(states).astype(np.float32))).numpy()
+    np.testing.assert_array_equal(got_rest, want_rest)
 
 
 # ---- trained actors ------------------------------------------------------------------------
@@ -154,12 +178,36 @@ def test_the_lead_term_moves_goals_off_the_current_state():
     assert outside_plain < 0.4 and outside_term > 0.9, (outside_plain, outside_term)
 
 
+def test_the_lead_term_at_rest_moves_a_moving_agents_goals_off_its_state():
+    """One-step windows (the world barely moved), "stay here" rewarded: judged by the
+    window ("still") the term leaves the goals where they are; judged by rest ("at_rest",
+    dim 1 a speed, at rest only near input 0.2) it moves the moving states' goals off."""
+    def one_step(s, a, data):
+        return s.copy()
+    plain, term = _learner(lead_weight=5.0, min_lead=1.5), _learner(lead_weight=5.0, min_lead=1.5,
+                                                                      lead_free="at_rest")
+    for lr in (plain, term):
+        lr._geometry = REST_GEO
+        _fill(lr, one_step, _stay)
+        lr.train(1000)
+    s = np.random.default_rng(8).uniform(-0.8, 0.8, (400, 2))
+    moving = np.abs(s[:, 1] - 0.2) * 10 >= 1.0
+    def ahead(learner):
+        g = np.array([learner.act(v)[:2] for v in s])
+        return np.abs(g - s).max(axis=1) * 10 >= 1.0
+    a_plain, a_term = ahead(plain), ahead(term)
+    assert a_plain[moving].mean() < 0.4 and a_term[moving].mean() > 0.9, (a_plain[moving].mean(),
+                                                                            a_term[moving].mean())
+
+
 def test_the_settings_are_checked():
     for name in ("consistency_weight", "lead_weight", "min_lead"):
         with pytest.raises(ConfigError, match=name):
             LearnerConfig(**{name: -1.0})
         with pytest.raises(ConfigError, match=name):
             LearnerConfig(**{name: float("nan")})
+    with pytest.raises(ConfigError, match="lead_free must be 'still' or 'at_rest'"):
+        LearnerConfig(lead_free="moving")
     for name in ("consistency_weight", "lead_weight"):
         with pytest.raises(ConfigError, match="top level"):
             HACConfig(bottom=dataclasses.replace(HACConfig().bottom, **{name: 1.0}))

@@ -104,7 +104,9 @@ class HierarchicalAgent:
         self.bottom_out = len(self.act_low)
         noise = np.zeros(n_obs)  # the smoothness term's input noise: goal dims, in thresholds
         noise[self.dims] = hac.top.smooth_noise * self.goal.thresholds / self.obs_half[self.dims]
-        geometry = GoalGeometry.of(self.dims, *self._goal_map())
+        rest = self.goal.rest_dims
+        geometry = GoalGeometry.of(self.dims, *self._goal_map(), rest=rest,
+                                   rest_zero=-self.obs_centre[self.dims][rest] / self.obs_half[self.dims][rest])
         self.top = Learner(self.top_in, self.top_out, hac.top, rng, input_noise=noise, geometry=geometry)
         self.bottom = Learner(
             self.bottom_in, self.bottom_out, hac.bottom, rng, q_low=-float(hac.H), q_high=0.0

@@ -148,7 +148,8 @@ class Learner:
         if cfg.consistency_weight > 0:
             loss = loss + cfg.consistency_weight * consistency(self.actor, geo, obs, act, nobs)
         if cfg.lead_weight > 0:
-            loss = loss + cfg.lead_weight * lead_shortfall(self.actor, geo, obs, nobs, cfg.min_lead)
+            loss = loss + cfg.lead_weight * lead_shortfall(self.actor, geo, obs, nobs, cfg.min_lead,
+                                                             cfg.lead_free)
         return loss
 
     def _smoothness(self, obs: torch.Tensor) -> torch.Tensor:

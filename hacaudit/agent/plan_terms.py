@@ -11,10 +11,15 @@ measure goals in reach thresholds, so one weight means the same on every env.
   reached its goal, the term pulls the goal picked from ``s'`` towards the goal picked
   from the planned state (held fixed), so that the plan's next goal is the goal the
   agent will pursue.
-* **Goals that lie ahead** (``LearnerConfig.lead_weight``, ``min_lead``). Where the
-  world itself moved on during the window (``s'`` at least ``min_lead`` thresholds from
-  ``s``), a goal within ``min_lead`` thresholds of ``s`` says nothing: the term is the
-  squared shortfall of its lead. Where the world stood still, "stay here" goals stay free.
+* **Goals that lie ahead** (``LearnerConfig.lead_weight``, ``min_lead``). Where a
+  "stay here" goal cannot be meant, a goal within ``min_lead`` thresholds of ``s`` says
+  nothing: the term is the squared shortfall of its lead. Where it can, such goals stay
+  free. ``LearnerConfig.lead_free`` says where that is: ``"still"``, where the world
+  itself stood still during the window (``s'`` within ``min_lead`` thresholds of ``s``);
+  ``"at_rest"``, where ``s`` is at rest by the env spec (its ``rest_dims``, the
+  velocities, within their thresholds of 0). A goal reached at once ends its window after
+  one step, in which the world barely moves, so only ``"at_rest"`` charges a moving
+  agent's "here, as I am" goals.
 """
 
 from __future__ import annotations
@@ -38,12 +43,16 @@ class GoalGeometry:
     scale: torch.Tensor
     shift: torch.Tensor
     to_thr: torch.Tensor
+    rest: torch.Tensor  #: (rest dims,) long: positions in the goal dims of the env's rest dims
+    rest_zero: torch.Tensor  #: (rest dims,) where 0 lies in the normalised input of each
 
     @classmethod
-    def of(cls, dims, scale, shift, to_thr) -> GoalGeometry:
+    def of(cls, dims, scale, shift, to_thr, rest=(), rest_zero=()) -> GoalGeometry:
         def f32(v):
             return torch.as_tensor(np.asarray(v, dtype=np.float32))
-        return cls(torch.as_tensor(np.asarray(dims, dtype=np.int64)), f32(scale), f32(shift), f32(to_thr))
+        def i64(v):
+            return torch.as_tensor(np.asarray(v, dtype=np.int64).reshape(-1))
+        return cls(i64(dims), f32(scale), f32(shift), f32(to_thr), i64(rest), f32(rest_zero).reshape(-1))
 
     def goal_input(self, action: torch.Tensor) -> torch.Tensor:
         """The goal dims of the normalised input at which ``action``'s goal state lies."""
@@ -52,6 +61,13 @@ class GoalGeometry:
     def lead(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """Per row: the largest distance in thresholds between two goal-dim inputs."""
         return ((x - y).abs() * self.to_thr).amax(dim=1)
+
+    def at_rest(self, x: torch.Tensor) -> torch.Tensor:
+        """Per row of goal-dim inputs: every rest dim within its threshold of 0 (never, for
+        an env spec without rest dims)."""
+        if self.rest.numel() == 0:
+            return torch.zeros(x.shape[0], dtype=torch.bool)
+        return ((x[:, self.rest] - self.rest_zero).abs() * self.to_thr[self.rest] < 1.0).all(dim=1)
 
 
 def consistency(actor, geo: GoalGeometry, obs: torch.Tensor, act: torch.Tensor,
@@ -72,12 +88,17 @@ def consistency(actor, geo: GoalGeometry, obs: torch.Tensor, act: torch.Tensor,
 
 
 def lead_shortfall(actor, geo: GoalGeometry, obs: torch.Tensor, nobs: torch.Tensor,
-                   min_lead: float) -> torch.Tensor:
+                   min_lead: float, free: str = "still") -> torch.Tensor:
     """Mean squared shortfall (thresholds) of the picked goal's lead below ``min_lead``,
-    over the batch's windows whose world moved at least ``min_lead`` (0 if none did)."""
+    over the batch's rows where a "stay here" goal is not free (0 if there are none):
+    ``free="still"``, rows whose world moved at least ``min_lead`` during the window;
+    ``free="at_rest"``, rows whose state is not at rest (:meth:`GoalGeometry.at_rest`)."""
     here = obs[:, geo.dims]
-    moved = geo.lead(nobs[:, geo.dims], here) >= min_lead
-    if not bool(moved.any()):
+    if free == "at_rest":
+        charged = ~geo.at_rest(here)
+    else:
+        charged = geo.lead(nobs[:, geo.dims], here) >= min_lead
+    if not bool(charged.any()):
         return obs.new_zeros(())
-    goal = geo.goal_input(actor(obs[moved]))
-    return torch.relu(min_lead - geo.lead(goal, here[moved])).pow(2).mean()
+    goal = geo.goal_input(actor(obs[charged]))
+    return torch.relu(min_lead - geo.lead(goal, here[charged])).pow(2).mean()
