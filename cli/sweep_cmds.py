@@ -34,7 +34,8 @@ def _fmt(x, spec: str) -> str:
 
 
 def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
-    """One row per run folder, from its logs (status from this sweep where given)."""
+    """One row per run folder, from its logs (status from this sweep where given); a folder
+    whose log cannot be read gets its reason as ``error``."""
     from hacaudit.audit.runs import summarize_run
     from hacaudit.errors import LogError
 
@@ -43,8 +44,8 @@ def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
         row: dict[str, object] = {"run": folder.name, "status": statuses.get(folder.name, "")}
         try:
             s = summarize_run(folder)
-        except LogError:
-            rows.append(row)
+        except LogError as e:
+            rows.append({**row, "error": str(e)})
             continue
         row.update(
             algorithm=s.algorithm, seed=s.seed,
@@ -167,7 +168,8 @@ def _print_table(rows: list[dict]) -> None:
     for h in ("algorithm", "seed", "status", "stop", "env steps", "solved at", "train s", "return", "reach"):
         t.add_column(h, justify="left" if h in ("algorithm", "status", "stop") else "right", no_wrap=True)
     for r in rows:
-        t.add_row(r.get("algorithm") or r["run"], _fmt(r.get("seed"), "d"), r["status"], r.get("stop") or "—",
+        stop = "unreadable log" if r.get("error") else r.get("stop") or "—"
+        t.add_row(r.get("algorithm") or r["run"], _fmt(r.get("seed"), "d"), r["status"], stop,
                   _fmt(r.get("env_steps"), ","),
                   _fmt(r.get("solved_at_step"), ","), _fmt(r.get("train_wall_s"), ".1f"),
                   _fmt(r.get("final_return"), ".2f"), _fmt(r.get("final_reach"), ".1%"))
@@ -175,6 +177,9 @@ def _print_table(rows: list[dict]) -> None:
 
     # at least 120 columns, so that a pipe or a log file gets whole numbers
     Console(width=max(out.width, 120), highlight=False).print(t)
+    for r in rows:
+        if r.get("error"):
+            say(err, f"{r['run']}: its log cannot be read: {r['error']}")
 
 
 @exit_codes

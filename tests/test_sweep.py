@@ -187,6 +187,23 @@ def test_an_unfinished_run_of_another_config_or_an_unreadable_log_is_a_conflict(
     assert state == "conflict" and "cannot be read" in why
 
 
+def test_the_summary_of_a_folder_whose_log_cannot_be_read_says_why(tmp_path, capsys):
+    from hacaudit_cli.sweep_cmds import _print_table, summary_rows
+
+    folder = tmp_path / "r"
+    folder.mkdir()
+    (folder / "train.mcap").write_bytes(b"not an mcap file at all")
+    [row] = summary_rows([folder], {"r": "done"})
+    assert row["status"] == "done" and "algorithm" not in row
+    with pytest.raises(LogError) as e:
+        summarize_run(folder)
+    assert row["error"] == str(e.value)
+    _print_table([row])
+    got = capsys.readouterr()
+    assert "unreadable log" in got.out
+    assert f"r: its log cannot be read: {e.value}" in got.err
+
+
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs ray (the dev extra installs it)")
 @pytest.mark.slow
 def test_the_ray_engine_runs_on_a_local_ray_cluster(tmp_path, monkeypatch):
