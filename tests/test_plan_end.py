@@ -74,13 +74,34 @@ def test_steps_explained_by_a_plan_that_foretells_the_end(tmp_path, case, episod
         assert h.end_came_true.total == (3 if explained > 8 else 0), case
     # how each foretold end turned out: the three plans in one row, the others at 0
     assert h.end_outcomes == {k: (3 if k == outcome else 0) for k in metrics.END_OUTCOMES.values()}, case
-    # and the same counts under the kind of stable goal the plans ended at, none under the other
+    # and the same counts under the kind of stable goal the plans ended at (the synthetic
+    # log's config names no rest dims, so a fixed point is not split by rest)
     kind = {PlanEnd.FIXED_POINT: "fixed_point", PlanEnd.ENDS_EPISODE: "ends_episode"}.get(episode.plans[0][4])
-    none = {k: 0 for k in metrics.END_OUTCOMES.values()}
-    assert h.end_outcomes_by_end == {k: (h.end_outcomes if k == kind else none)
-                                     for k in ("fixed_point", "ends_episode")}, case
+    assert h.end_outcomes_by_end == ({kind: h.end_outcomes} if kind else {}), case
     # where an episode ended elsewhere, the dim that was off (the crash is off in x alone)
     assert h.elsewhere_off_in == ({"s[0]": 3, "s[2]": 0} if outcome == "ended_elsewhere" else {}), case
+
+
+@pytest.mark.parametrize("rest_dims, kind", [([1], "fixed_point_at_rest"), ([0], "fixed_point_moving"),
+                                             ([], "fixed_point")])
+def test_a_fixed_point_end_is_split_by_whether_its_goal_is_at_rest(tmp_path, rest_dims, kind):
+    """The landing goal (20, 0) is at rest when dim 1 is the env's velocity, in motion when
+    dim 0 is; a log whose config names no rest dims keeps the fixed points whole. The
+    outcomes are the same either way (ended there; ended elsewhere)."""
+    import dataclasses
+    import json
+
+    from hacaudit.audit.aggregate import READ_TOPICS, Auditor
+    from hacaudit.recording import LogReader
+
+    for final, outcome in ((LAND, "came_true"), (FAR, "ended_elsewhere")):
+        path = write_log(tmp_path / f"{kind}-{outcome}.mcap", [_episode(end=PlanEnd.FIXED_POINT, final=final)] * 3)
+        reader = LogReader(path)
+        config = {**json.loads(reader.metadata.config_json), "env": {"rest_dims": rest_dims}}
+        a = Auditor(dataclasses.replace(reader.metadata, config_json=json.dumps(config)), path=str(path))
+        a.consume(reader.messages(READ_TOPICS))
+        h = a.finish().plan_horizon
+        assert h.end_outcomes_by_end == {kind: {k: (3 if k == outcome else 0) for k in metrics.END_OUTCOMES.values()}}
 
 
 def test_the_pure_function_on_one_episode():

@@ -129,6 +129,7 @@ class Auditor:
             if H is not None:
                 self.H_source = "config"
         self.H = H
+        self.rest_dims = _config_rest_dims(run.config_json, self.d)
         self._max_used = 0
         self.open: dict[int, _Episode] = {}
         self._pending: list[EpisodeView] = []  # complete episodes not yet given to the figures
@@ -260,7 +261,8 @@ class Auditor:
         return EpisodeView(T, bool(summary.terminated), states, cum, H, self.thr, times, G, R,
                            lengths, stops, skipped, proposals, outcomes, summary,
                            tuple(int(g) for g in self.dims), buf.hindsight, buf.penalties,
-                           buf.hindsight_goals, [(p[2], p[3], p[5]) for p in buf.plans], ends)
+                           buf.hindsight_goals, [(p[2], p[3], p[5]) for p in buf.plans], ends,
+                           self.rest_dims)
 
     # ------------------------------------------------------------------ the report
     def finish(self, *, truncated: bool = False, stop_reason: str | None = None) -> Report:
@@ -313,6 +315,18 @@ def _config_H(config_json: str) -> int | None:
     except (ValueError, KeyError, TypeError):
         return None
     return int(h) if isinstance(h, (int, float)) and h >= 1 else None
+
+
+def _config_rest_dims(config_json: str, n_goal_dims: int) -> tuple[int, ...]:
+    """The env spec's rest dims (positions in the goal dims: the velocities) in the log's
+    config; none where the config names none or names them wrongly."""
+    try:
+        dims = json.loads(config_json)["env"]["rest_dims"]
+    except (ValueError, KeyError, TypeError):
+        return ()
+    if not isinstance(dims, list) or not all(isinstance(i, int) and 0 <= i < n_goal_dims for i in dims):
+        return ()
+    return tuple(dims)
 
 
 def audit_log(path: str | os.PathLike[str], *, H: int | None = None,

@@ -72,6 +72,9 @@ class EpisodeView:
     #: (goals, stop, end) of every logged plan, also those left out of the arrays above
     plan_records: list[tuple[int, int, int]] = field(default_factory=list)
     plan_ends: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: positions in the goal dims that the run's env spec calls at rest within their
+    #: thresholds of 0 (the velocities; ``env.rest_dims`` of the log's config)
+    rest_dims: tuple[int, ...] = ()
 
     @property
     def has_plans(self) -> bool:

@@ -53,9 +53,15 @@ END_LABEL = {
 
 #: the plan ends that say where the episode ends: at the plan's last goal
 STABLE_ENDS = (int(PlanEnd.FIXED_POINT), int(PlanEnd.ENDS_EPISODE))
-#: the JSON key of each stable end, and the report's words for it
-END_KIND = {int(PlanEnd.FIXED_POINT): "fixed_point", int(PlanEnd.ENDS_EPISODE): "ends_episode"}
-END_KIND_LABEL = {"fixed_point": "at a fixed point", "ends_episode": "at a goal that ends the episode"}
+#: the kinds of stable end, in the report's order, and its words for each: a fixed point
+#: is split by whether its goal is at rest by the env spec (its rest dims, the velocities,
+#: within their thresholds of 0) where the log's config names rest dims
+END_KIND_LABEL = {
+    "fixed_point_at_rest": "at a fixed point at rest",
+    "fixed_point_moving": "at a fixed point in motion",
+    "fixed_point": "at a fixed point",
+    "ends_episode": "at a goal that ends the episode",
+}
 
 
 @dataclass(frozen=True)
@@ -75,8 +81,10 @@ class PlanHorizonReport:
     #: of the plans that held while the episode ended elsewhere: per goal dim (``s[i]``), in
     #: how many the last state lay a threshold or more from the last goal (what differed)
     elsewhere_off_in: dict[str, int] = field(default_factory=dict)
-    #: ``end_outcomes`` split by the kind of stable goal the plan ended at (``fixed_point``,
-    #: ``ends_episode``); each kind's counts sum to its plans, the kinds to ``end_outcomes``
+    #: ``end_outcomes`` split by the kind of stable goal the plan ended at
+    #: (:data:`END_KIND_LABEL`: a fixed point at rest or in motion, or ``fixed_point`` where
+    #: the env spec names no rest dims; ``ends_episode``), the kinds that ended a plan;
+    #: each kind's counts sum to its plans, the kinds to ``end_outcomes``
     end_outcomes_by_end: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
@@ -92,7 +100,7 @@ class PlanHorizon:
         self.to_goal = array("d")
         self.mean = ClusterSums()
         self.ended = ClusterSums()
-        self.outcomes = np.zeros((len(STABLE_ENDS), len(metrics.END_OUTCOMES) + 1), dtype=np.int64)
+        self.outcomes = np.zeros((len(END_KIND_LABEL), len(metrics.END_OUTCOMES) + 1), dtype=np.int64)
         self.off_in: dict[int, int] = {}
 
     def add(self, v: EpisodeView) -> None:
@@ -110,8 +118,9 @@ class PlanHorizon:
         foretold = np.isin(ends, STABLE_ENDS)
         outcome = metrics.plan_end_outcomes(v.states, v.terminated, t, goals, lengths, foretold, tau,
                                             v.H, v.thresholds)
-        for i, end in enumerate(STABLE_ENDS):
-            self.outcomes[i] += np.bincount(outcome[ends == end], minlength=self.outcomes.shape[1])
+        kinds = self._kinds(ends, goals, lengths, v)
+        for i in range(len(END_KIND_LABEL)):
+            self.outcomes[i] += np.bincount(outcome[kinds == i], minlength=self.outcomes.shape[1])
         elsewhere = np.flatnonzero(outcome == metrics.END_ELSEWHERE)
         if elsewhere.size:
             last_goal = goals[elsewhere, lengths[elsewhere] - 1]
@@ -139,7 +148,26 @@ class PlanHorizon:
                                  self.ended.share(ctx.confidence), DEFINITION,
                                  self._counts(self.outcomes.sum(axis=0)),
                                  {f"s[{d}]": c for d, c in sorted(self.off_in.items())},
-                                 {END_KIND[end]: self._counts(self.outcomes[i]) for i, end in enumerate(STABLE_ENDS)})
+                                 {kind: self._counts(self.outcomes[i]) for i, kind in enumerate(END_KIND_LABEL)
+                                  if self.outcomes[i].sum()})
+
+    @staticmethod
+    def _kinds(ends: np.ndarray, goals: np.ndarray, lengths: np.ndarray, v: EpisodeView) -> np.ndarray:
+        """Per plan: its row of :data:`END_KIND_LABEL` (-1: not a stable end)."""
+        kinds = np.full(ends.size, -1, dtype=np.int64)
+        row = {k: i for i, k in enumerate(END_KIND_LABEL)}
+        kinds[ends == int(PlanEnd.ENDS_EPISODE)] = row["ends_episode"]
+        fixed = ends == int(PlanEnd.FIXED_POINT)
+        if not v.rest_dims:
+            kinds[fixed] = row["fixed_point"]
+            return kinds
+        r = np.asarray(v.rest_dims)
+        last = goals[np.arange(ends.size), np.clip(lengths - 1, 0, None)][:, r]
+        with np.errstate(invalid="ignore"):
+            at_rest = np.all(np.abs(last) < v.thresholds[r], axis=1)
+        kinds[fixed & at_rest] = row["fixed_point_at_rest"]
+        kinds[fixed & ~at_rest] = row["fixed_point_moving"]
+        return kinds
 
     @staticmethod
     def _counts(by_code: np.ndarray) -> dict[str, int]:
