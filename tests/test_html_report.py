@@ -171,6 +171,20 @@ def test_a_map_of_names_to_counts_gets_a_figure_and_one_row():
     assert "end outcomes.came_true" not in text  # not flattened into a row per name
 
 
+def test_the_summary_counts_the_plans_that_ended_at_a_fixed_point_in_motion():
+    doc = report_doc(LOGS["lunarlander"])
+    assert "fixed_point_moving" not in doc["plan_horizon"]["end_outcomes_by_end"]
+    assert "fixed point in motion" not in report_html(doc)  # the sample has none: nothing said
+    outcomes = dict.fromkeys(doc["plan_horizon"]["end_outcomes"], 0)
+    doc["plan_horizon"]["end_outcomes_by_end"] = {
+        "ends_episode": {**outcomes, "came_true": 70}, "fixed_point_moving": {**outcomes, "broke": 20, "ended_elsewhere": 9,
+                                                                              "came_true": 1}}
+    text = report_html(doc)
+    summary = text[text.index('<section id="summary">'):text.index("</section>")]
+    assert ("30 of the 100 plans that ended at a stable goal (30.0%) ended at a fixed point in motion, "
+            "a goal that the world cannot hold; 1 of those came true.") in summary
+
+
 def test_an_unwritable_out_is_exit_5_in_one_line(tmp_path):
     for out in (tmp_path / "missing" / "r.html", tmp_path):
         r = invoke("report", LOGS["mountaincar"], "--format", "html", "--out", out)

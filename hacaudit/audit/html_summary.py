@@ -106,7 +106,23 @@ def _plan_horizon(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> Non
                                             f"steps ahead before their first goal that fails, or to the "
                                             f"episode's end where it ended, or stayed, at their stable last goal (quartiles "
                                             f"{fmt_num(hz['steps']['q1'])} to {fmt_num(hz['steps']['q3'])}, "
-                                            f"{fmt_num(hz.get('plans'))} plans{alone}{room})."))
+                                            f"{fmt_num(hz.get('plans'))} plans{alone}{room})."
+                                            + _moving_fixed_points(hz)))
+
+
+def _moving_fixed_points(hz: dict[str, Any]) -> str:
+    """A sentence on the plans that ended at a fixed point in motion, where there are any."""
+    by_end = hz.get("end_outcomes_by_end")
+    if not isinstance(by_end, dict) or not isinstance(by_end.get("fixed_point_moving"), dict):
+        return ""
+    moving = by_end["fixed_point_moving"]
+    n = sum(v for v in moving.values() if is_num(v))
+    stable = sum(v for c in by_end.values() if isinstance(c, dict) for v in c.values() if is_num(v))
+    if not n or not stable:
+        return ""
+    return (f" {fmt_num(n)} of the {fmt_num(stable)} plans that ended at a stable goal ({fmt_pct(n / stable)}) "
+            f"ended at a fixed point in motion, a goal that the world cannot hold; "
+            f"{fmt_num(moving.get('came_true', 0))} of those came true.")
 
 
 def _stability(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
