@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hacaudit.audit.probe import load_agent
+from hacaudit.audit.probe import check_pairing, load_agent
 from hacaudit.errors import HacauditError
-from hacaudit.events import Plan, PlanEnd, RunStarted
+from hacaudit.events import Plan, PlanEnd
 from hacaudit.recording import LogReader
 
 
@@ -60,17 +60,15 @@ def main() -> int:
     try:
         cfg, agent = load_agent(args.checkpoint)
         reader = LogReader(args.log)
-        run = next(iter(reader.events(RunStarted)))
-        if run.env_id != cfg.env.env_id:
-            raise HacauditError(f"{args.log} is a log of {run.env_id}; {args.checkpoint} is of {cfg.env.env_id}")
+        check_pairing(reader.metadata, cfg, int(agent.obs_low.size), args.log, args.checkpoint)
         states, goals, plans = [], [], 0
         for ev in reader.events(Plan):
             plans += 1
             if ev.end == PlanEnd.FIXED_POINT:
                 states.append(np.asarray(ev.state, dtype=np.float64))
                 goals.append(np.asarray(ev.goal_states, dtype=np.float64)[-1])
-    except (HacauditError, OSError, StopIteration) as e:
-        print(f"error: {e or 'the log has no RunStarted record'}", file=sys.stderr)
+    except (HacauditError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"{args.log}: {plans:,} plans, {len(states):,} ended at a fixed point; load {os.getloadavg()[0]:.2f}")
     if not states:

@@ -138,7 +138,8 @@ def load_agent(checkpoint: Path):
     return cfg, agent
 
 
-def _check_pairing(run: RunStarted, cfg, n_obs: int, log_path: Path, checkpoint: Path) -> None:
+def check_pairing(run: RunStarted, cfg, n_obs: int, log_path: Path, checkpoint: Path) -> None:
+    """A ``ConfigError`` unless the log and the checkpoint are of the same env and goal space."""
     if run.env_id != cfg.env.env_id:
         raise ConfigError(f"{log_path} is a log of {run.env_id}; checkpoint {checkpoint} is of "
                           f"{cfg.env.env_id}")
@@ -259,7 +260,7 @@ def probe(
     cfg, agent = load_agent(checkpoint)
     reader = LogReader(log_path)
     n_obs = int(agent.obs_low.size)
-    _check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
+    check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
     if out.exists() and not overwrite:  # checked again, atomically, by the recorder
         raise OutputExistsError(f"{out} exists")
 
@@ -290,6 +291,7 @@ def probe(
 
 __all__ = [
     "DEFAULT_NOISE_SCALES",
+    "check_pairing",
     "ProbeOutcome",
     "companion_path",
     "load_agent",

@@ -27,6 +27,17 @@ def dims_reached(achieved: np.ndarray, goal: np.ndarray, thresholds: np.ndarray)
     return np.abs(achieved - goal) < thresholds
 
 
+def at_rest(goal_states: np.ndarray, rest_dims: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
+    """Per row of goal states: every rest dim (positions in the goal dims: the velocities)
+    within its threshold of 0; never, without rest dims (NaN is never within)."""
+    g = np.asarray(goal_states, dtype=np.float64)
+    r = np.asarray(rest_dims, dtype=np.int64)
+    if r.size == 0:
+        return np.zeros(g.shape[:-1], dtype=bool)
+    with np.errstate(invalid="ignore"):
+        return np.all(np.abs(g[..., r]) < np.asarray(thresholds)[r], axis=-1)
+
+
 def reward_met(reward_collected, goal_reward: float):
     """Whether the collected reward meets the goal's minimum (elementwise for arrays).
 

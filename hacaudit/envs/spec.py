@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from hacaudit.envs.goals import at_rest
 from hacaudit.errors import ConfigError
 
 
@@ -137,11 +138,7 @@ class GoalSpace:
 
     def at_rest(self, goal_states: np.ndarray) -> np.ndarray:
         """Per row of goal states: whether its rest dims are within their thresholds of 0."""
-        g = np.asarray(goal_states, dtype=np.float64)
-        if self.rest_dims.size == 0:
-            return np.zeros(g.shape[:-1], dtype=bool)
-        r = self.rest_dims
-        return np.all(np.abs(g[..., r]) < self.thresholds[r], axis=-1)
+        return at_rest(goal_states, self.rest_dims, self.thresholds)
 
     def ends_episode(self, goal_states: np.ndarray) -> np.ndarray:
         """Per row of goal states: whether it lies in the env's terminal box."""

@@ -30,6 +30,7 @@ from hacaudit.audit.figures.base import Context, EpisodeView
 from hacaudit.audit.intervals import ClusterSums, Estimate
 from hacaudit.audit.stats import Distribution, describe
 from hacaudit.audit.tables import Section, Table, est_mean, est_share, num, pct
+from hacaudit.envs.goals import at_rest
 from hacaudit.events import PlanEnd
 
 DEFINITION = (
@@ -62,6 +63,7 @@ END_KIND_LABEL = {
     "fixed_point": "at a fixed point",
     "ends_episode": "at a goal that ends the episode",
 }
+_KIND_ROW = {k: i for i, k in enumerate(END_KIND_LABEL)}
 
 
 @dataclass(frozen=True)
@@ -155,18 +157,15 @@ class PlanHorizon:
     def _kinds(ends: np.ndarray, goals: np.ndarray, lengths: np.ndarray, v: EpisodeView) -> np.ndarray:
         """Per plan: its row of :data:`END_KIND_LABEL` (-1: not a stable end)."""
         kinds = np.full(ends.size, -1, dtype=np.int64)
-        row = {k: i for i, k in enumerate(END_KIND_LABEL)}
+        row = _KIND_ROW
         kinds[ends == int(PlanEnd.ENDS_EPISODE)] = row["ends_episode"]
         fixed = ends == int(PlanEnd.FIXED_POINT)
         if not v.rest_dims:
             kinds[fixed] = row["fixed_point"]
             return kinds
-        r = np.asarray(v.rest_dims)
-        last = goals[np.arange(ends.size), np.clip(lengths - 1, 0, None)][:, r]
-        with np.errstate(invalid="ignore"):
-            at_rest = np.all(np.abs(last) < v.thresholds[r], axis=1)
-        kinds[fixed & at_rest] = row["fixed_point_at_rest"]
-        kinds[fixed & ~at_rest] = row["fixed_point_moving"]
+        rest = at_rest(goals[np.arange(ends.size), np.clip(lengths - 1, 0, None)], v.rest_dims, v.thresholds)
+        kinds[fixed & rest] = row["fixed_point_at_rest"]
+        kinds[fixed & ~rest] = row["fixed_point_moving"]
         return kinds
 
     @staticmethod
