@@ -87,7 +87,7 @@ class LearnerConfig:
     """Where lead_weight leaves "stay here" goals free: ``"still"``, where the world moved
     less than ``min_lead`` thresholds during the window; ``"at_rest"``, where the state is
     at rest by the env spec (``env.rest_dims``, the velocities, within their thresholds of
-    0), however short the window was."""
+    0), however short the window was; ``"none"``, nowhere: every goal must lead."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("td3", "ddpg", "sac"):
@@ -101,13 +101,16 @@ class LearnerConfig:
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be finite and not negative, not {v}")
-        if self.lead_free not in ("still", "at_rest"):
-            raise ConfigError(f"lead_free must be 'still' or 'at_rest', not {self.lead_free!r}")
+        if self.lead_free not in LEAD_FREE:
+            raise ConfigError(f"lead_free must be 'still', 'at_rest' or 'none', not {self.lead_free!r}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"gamma must be in [0, 1], not {self.gamma}")
         if not self.hidden or any(h <= 0 for h in self.hidden):
             raise ConfigError("hidden must list positive layer widths")
 
+
+#: Where LearnerConfig.lead_free may leave "stay here" goals free.
+LEAD_FREE = ("still", "at_rest", "none")
 
 #: LearnerConfig weights of terms only the two-level agent's goal-picker has.
 TOP_LEVEL_TERMS = ("smooth_weight", "consistency_weight", "lead_weight")

@@ -82,6 +82,17 @@ def test_at_rest_a_stay_here_goal_is_free_and_moving_it_is_charged_however_short
     assert float(lead_shortfall(echo(), GEO, obs, nobs, 1.5, "at_rest")) == pytest.approx(1.5 ** 2)
 
 
+def test_with_none_free_every_stay_here_goal_is_charged_at_rest_or_still():
+    obs = t([[0.0, 0.25], [0.0, 0.5], [0.0, 0.31]])  # at rest, moving, moving
+    nobs = obs.clone()
+    assert float(lead_shortfall(echo(), REST_GEO, obs[:1], nobs[:1], 1.5, "none")) == pytest.approx(1.5 ** 2)
+    assert float(lead_shortfall(echo(), REST_GEO, obs, nobs, 1.5, "none")) == pytest.approx(1.5 ** 2)
+
+    def ahead_by_row(x):  # row 0: 1 threshold ahead (short by 0.5); rows 1 and 2: 2 (not short)
+        return torch.cat([x, torch.zeros(len(x), 1)], dim=1) + t([[0.1, 0, 0], [0.2, 0, 0], [0.2, 0, 0]])
+    assert float(lead_shortfall(ahead_by_row, REST_GEO, obs, nobs, 1.5, "none")) == pytest.approx(0.25 / 3, rel=1e-5)
+
+
 def test_the_geometry_is_the_planners():
     """The agent's geometry puts a goal action where its plan puts the goal state."""
     from hacaudit.agent.hierarchy import HierarchicalAgent
@@ -206,7 +217,7 @@ def test_the_settings_are_checked():
             LearnerConfig(**{name: -1.0})
         with pytest.raises(ConfigError, match=name):
             LearnerConfig(**{name: float("nan")})
-    with pytest.raises(ConfigError, match="lead_free must be 'still' or 'at_rest'"):
+    with pytest.raises(ConfigError, match="lead_free must be 'still', 'at_rest' or 'none'"):
         LearnerConfig(lead_free="moving")
     for name in ("consistency_weight", "lead_weight"):
         with pytest.raises(ConfigError, match="top level"):

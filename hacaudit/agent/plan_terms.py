@@ -17,8 +17,9 @@ measure goals in reach thresholds, so one weight means the same on every env.
   free. ``LearnerConfig.lead_free`` says where that is: ``"still"``, where the world
   itself stood still during the window (``s'`` within ``min_lead`` thresholds of ``s``);
   ``"at_rest"``, where ``s`` is at rest by the env spec (its ``rest_dims``, the
-  velocities, within their thresholds of 0). A goal reached at once ends its window after
-  one step, in which the world barely moves, so only ``"at_rest"`` charges a moving
+  velocities, within their thresholds of 0); ``"none"``, nowhere, for envs where staying
+  put is never the task (a hover is charged too). A goal reached at once ends its window
+  after one step, in which the world barely moves, so ``"still"`` never charges a moving
   agent's "here, as I am" goals.
 """
 
@@ -92,9 +93,12 @@ def lead_shortfall(actor, geo: GoalGeometry, obs: torch.Tensor, nobs: torch.Tens
     """Mean squared shortfall (thresholds) of the picked goal's lead below ``min_lead``,
     over the batch's rows where a "stay here" goal is not free (0 if there are none):
     ``free="still"``, rows whose world moved at least ``min_lead`` during the window;
-    ``free="at_rest"``, rows whose state is not at rest (:meth:`GoalGeometry.at_rest`)."""
+    ``free="at_rest"``, rows whose state is not at rest (:meth:`GoalGeometry.at_rest`);
+    ``free="none"``, every row."""
     here = obs[:, geo.dims]
-    if free == "at_rest":
+    if free == "none":
+        charged = torch.ones(len(here), dtype=torch.bool, device=here.device)
+    elif free == "at_rest":
         charged = ~geo.at_rest(here)
     else:
         charged = geo.lead(nobs[:, geo.dims], here) >= min_lead
