@@ -1,4 +1,4 @@
-"""Numerics that give the same bits on any x86-64 CPU with AVX2.
+"""Numerics that give the same bits on any x86-64 CPU with AVX2, Intel or AMD.
 
 A CPU model changes results in the last bits in three places, and hacaudit pins each:
 
@@ -9,14 +9,20 @@ A CPU model changes results in the last bits in three places, and hacaudit pins 
   LunarLander checkpoint with OpenBLAS's SkylakeX kernel gave another action at
   step 7 than with its Haswell or Zen kernel; with :func:`matmul`, all agree.)
 * **torch's MKL** (training): its code path is picked for the CPU too. ``MKL_CBWR``
-  (MKL's conditional numerical reproducibility) fixes it to the AVX2 path.
+  (MKL's conditional numerical reproducibility) fixes it to the ``COMPATIBLE``
+  branch, the one MKL runs alike on Intel and AMD CPUs. (Its ``AVX2`` branch is
+  Intel's only: on an AMD EPYC, MKL_VERBOSE shows ``CNR:AUTO`` under ``MKL_CBWR=AVX2``,
+  and a training's first update differed from an Intel Xeon's in the 8th digit.)
+  It costs 5% to 10% of a short MountainCar training's CPU time.
 * **torch's own kernels**: ``ATEN_CPU_CAPABILITY`` fixes ATen's vectorised kernels to
   their AVX2 build, whatever wider vectors the CPU has.
 
 numpy's elementwise functions (``tanh``) have one implementation for AVX2 and
 AVX-512 CPUs and another for older ones; hence the promise covers CPUs with AVX2
-(x86-64-v3: Intel since Haswell, AMD since Excavator and every Zen). One torch
-thread per process is part of it (``torch.set_num_threads(1)``, as hacaudit sets).
+(x86-64-v3: Intel since Haswell, AMD since Excavator and every Zen). Some of numpy's
+float64 functions (``arctan2``) and BLAS (``np.dot``) are not alike: hacaudit's
+deterministic paths use :mod:`math` and plain sums for them. One torch thread per
+process is part of it (``torch.set_num_threads(1)``, as hacaudit sets).
 
 :func:`pin` sets the two variables unless the user set them, and must run before
 torch first calls MKL: ``import hacaudit`` does it. ``HACAUDIT_NUMERICS=native``
@@ -30,13 +36,13 @@ import os
 
 import numpy as np
 
-PINNED = {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2"}
+PINNED = {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "avx2"}
 OPT_OUT = "HACAUDIT_NUMERICS"
 NATIVE = os.environ.get(OPT_OUT, "").lower() == "native"
 
 
 def pin() -> None:
-    """Fix MKL's and ATen's code paths to AVX2, unless opted out or already set."""
+    """Fix MKL's code path to its COMPATIBLE branch and ATen's to AVX2, unless opted out or already set."""
     if NATIVE:
         return
     for key, value in PINNED.items():

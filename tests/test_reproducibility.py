@@ -1,8 +1,8 @@
 """What hacaudit promises about reproducibility, checked as stated in the README:
 
 * the same seed on the same machine gives the same event stream (``test_train_e2e.py``);
-* on any x86-64 CPU with AVX2, the same bits too (``hacaudit/numerics.py`` pins the code
-  paths a CPU model would pick). Here other CPUs are emulated by forcing the code paths
+* on any x86-64 CPU with AVX2, Intel or AMD, the same bits too (``hacaudit/numerics.py``
+  pins the code paths a CPU model would pick). Here other CPUs are emulated by forcing the code paths
   they would take: MKL's instruction set and numpy's (AVX-512 off), in a child process;
 * every shipped sample checkpoint, evaluated again, gives its logged evaluation, event for
   event, on this CPU and on the emulated ones.
@@ -46,9 +46,19 @@ def test_importing_hacaudit_pins_the_code_paths():
     code = "import hacaudit, os, torch; print(os.environ['MKL_CBWR'], torch.backends.cpu.get_cpu_capability())"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=unpinned_env())
     assert r.returncode == 0, r.stderr
-    assert r.stdout.split() == ["AVX2", "AVX2"]
+    assert r.stdout.split() == ["COMPATIBLE", "AVX2"]
     started = next(LogReader(SAMPLES / "mountaincar" / "eval.mcap").events(RunStarted))
-    assert "MKL_CBWR=AVX2" in started.versions["numerics"]  # the samples were made so
+    assert "einsum inference" in started.versions["numerics"]  # the samples were made so
+
+
+def test_torchs_mkl_runs_the_branch_that_intel_and_amd_cpus_share():
+    """MKL reports the branch it took; its AVX2 branch would read ``CNR:AUTO`` on an AMD CPU."""
+    code = "import hacaudit, torch; torch.ones(64, 64) @ torch.ones(64, 64)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=unpinned_env(MKL_VERBOSE="1"))
+    assert r.returncode == 0, r.stderr
+    calls = [line for line in r.stdout.splitlines() if "GEMM" in line]
+    assert calls and all("CNR:COMPATIBLE" in line for line in calls), r.stdout[-2000:]
 
 
 @pytest.mark.slow

@@ -85,7 +85,8 @@ def slope(y: Sequence[float] | np.ndarray) -> float | None:
         return None
     x = np.arange(n, dtype=np.float64)
     x -= x.mean()
-    return float(np.dot(x, y - y.mean()) / np.dot(x, x))
+    # sums, not np.dot: BLAS picks its kernel (and so its order of summation) for the CPU
+    return float(np.sum(x * (y - y.mean())) / np.sum(x * x))
 
 
 # --------------------------------------------------------------------------- Student t

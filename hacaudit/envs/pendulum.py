@@ -3,6 +3,8 @@ the viewer draws its goal dims as time series)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hacaudit.envs.builtin import BuiltinEnv
@@ -96,7 +98,8 @@ class PendulumSwingUp:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         c, s, theta_dot = float(obs[0]), float(obs[1]), float(obs[2])
         if c > self.cos_balance:
-            u = -(self.k_p * np.arctan2(s, c) + self.k_d * theta_dot)
+            # math, not numpy: numpy's arctan2 takes another implementation on AVX-512 CPUs
+            u = -(self.k_p * math.atan2(s, c) + self.k_d * theta_dot)
         else:
             energy = 0.5 * theta_dot * theta_dot + self.w2 * c
             u = self.k_energy * (self.w2 - energy) * (1.0 if theta_dot >= 0 else -1.0)

@@ -10,10 +10,13 @@ an evaluation of a shipped checkpoint, a sensitivity probe and the reports of th
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from hacaudit import numerics
 
 ROOT = Path(__file__).resolve().parents[2]
 LUNAR_CHECKPOINT = ROOT / "sample_logs" / "lunarlander" / "checkpoint.pt"
@@ -28,10 +31,17 @@ TRAININGS: dict[str, list[str]] = {
 }
 
 
+#: numpy's AVX2 code paths on every CPU (its AVX-512 ones off), so that files recorded on
+#: one CPU hold on another: what AVX-512 changes is tests/test_reproducibility.py's to check.
+#: hacaudit's own pins (hacaudit/numerics.py) apply as they do for a user.
+AVX2_NUMPY = {"NPY_DISABLE_CPU_FEATURES": "AVX512_ICL,AVX512_SPR,X86_V4"}
+
+
 def hacaudit(out: Path, *args: str) -> None:
     """Run one command in ``out`` with paths relative to it, so no file names where it was made."""
+    env = {k: v for k, v in os.environ.items() if k not in numerics.PINNED}
     subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], check=True, cwd=out,
-                   stdout=subprocess.DEVNULL)
+                   stdout=subprocess.DEVNULL, env={**env, **AVX2_NUMPY})
 
 
 def record(out: Path) -> list[Path]:
