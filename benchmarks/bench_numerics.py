@@ -1,8 +1,9 @@
 """What the cross-CPU numerics cost (hacaudit/numerics.py), and that they hold.
 
 1. **Cost.** The same training run (a fixed env-step budget, short enough that no run
-   is solved and stops early) with the pinned numerics (the default) and with
-   ``HACAUDIT_NUMERICS=native`` (MKL's and ATen's fastest paths for this CPU).
+   is solved and stops early) with the pinned numerics (the default), with MKL's AVX2
+   branch instead of its COMPATIBLE one (``MKL_CBWR=AVX2``, which only Intel CPUs run),
+   and with ``HACAUDIT_NUMERICS=native`` (MKL's and ATen's fastest paths for this CPU).
    The two differ in the last bits, not in the work done: both take every step of
    the budget. Runs alternate, and the medians are compared. The inference part
    alone (einsum against BLAS matmul, one state and a batch) is timed too.
@@ -77,13 +78,15 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/bench_numerics"))
     args = ap.parse_args()
     print(f"MountainCar seed 0, {args.steps:,} env steps, {args.repeats} pairs; load {os.getloadavg()[0]:.2f}")
-    pinned, native = [], []
+    pinned, avx2, native = [], [], []
     for i in range(args.repeats):
         pinned.append(train(args.out / "pinned", args.steps, {}))
+        avx2.append(train(args.out / "mkl-avx2", args.steps, {"MKL_CBWR": "AVX2"}))
         native.append(train(args.out / "native", args.steps, {"HACAUDIT_NUMERICS": "native"}))
-        print(f"pair {i}: pinned {pinned[-1]:.2f} s, native {native[-1]:.2f} s")
-    a, b = statistics.median(pinned), statistics.median(native)
+        print(f"round {i}: pinned {pinned[-1]:.2f} s, MKL's AVX2 branch {avx2[-1]:.2f} s, native {native[-1]:.2f} s")
+    a, m, b = statistics.median(pinned), statistics.median(avx2), statistics.median(native)
     print(f"median pinned {a:.2f} s, median native {b:.2f} s: ratio {a / b:.3f} ({(a / b - 1) * 100:+.1f}%)")
+    print(f"median with MKL's AVX2 branch (Intel's only; the pin before) {m:.2f} s: pinned / it {a / m:.3f}")
     print("inference, one layer (median of 5 x 500 calls):")
     inference_times()
     print("other CPUs, emulated (train and eval logs against the default run):")
