@@ -30,10 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-NO_AVX512 = "AVX512_ICL,AVX512_SPR,X86_V4"
+from hacaudit.numerics import NUMPY_WITHOUT_AVX512, PINNED
+
 EMULATED = {
     "MKL AVX2": {"MKL_ENABLE_INSTRUCTIONS": "AVX2"},
-    "numpy without AVX-512": {"NPY_DISABLE_CPU_FEATURES": NO_AVX512},
+    "numpy without AVX-512": {"NPY_DISABLE_CPU_FEATURES": NUMPY_WITHOUT_AVX512},
     "OpenBLAS Haswell kernel": {"OPENBLAS_CORETYPE": "Haswell"},
     "OpenBLAS Sandybridge kernel": {"OPENBLAS_CORETYPE": "Sandybridge"},
 }
@@ -43,7 +44,9 @@ def train(out: Path, steps: int, env: dict[str, str]) -> float:
     cmd = [sys.executable, "-m", "hacaudit_cli.main", "train", "--seed", "0", "--steps", str(steps),
            "--eval-episodes", "2", "--out", str(out), "--quiet", "--overwrite"]
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, **env})
+    # a user's shell: without the pins that importing hacaudit set in this process
+    shell = {k: v for k, v in os.environ.items() if k not in PINNED}
+    subprocess.run(cmd, check=True, capture_output=True, env={**shell, **env})
     return time.perf_counter() - t0
 
 

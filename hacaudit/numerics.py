@@ -37,6 +37,9 @@ import os
 import numpy as np
 
 PINNED = {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "avx2"}
+#: ``NPY_DISABLE_CPU_FEATURES`` that gives a CPU with AVX-512 numpy's code paths of one
+#: without it (tests and benchmarks force other CPUs' paths with it).
+NUMPY_WITHOUT_AVX512 = "AVX512_ICL,AVX512_SPR,X86_V4"
 OPT_OUT = "HACAUDIT_NUMERICS"
 NATIVE = os.environ.get(OPT_OUT, "").lower() == "native"
 

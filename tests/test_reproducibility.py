@@ -26,7 +26,7 @@ from hacaudit.recording import LogReader
 from hacaudit.recording.compare import event_stream, first_difference
 
 #: The code paths of a CPU without AVX-512 (MKL's and numpy's), forced on this one.
-AVX2_CPU = {"MKL_ENABLE_INSTRUCTIONS": "AVX2", "NPY_DISABLE_CPU_FEATURES": "AVX512_ICL,AVX512_SPR,X86_V4"}
+AVX2_CPU = {"MKL_ENABLE_INSTRUCTIONS": "AVX2", "NPY_DISABLE_CPU_FEATURES": numerics.NUMPY_WITHOUT_AVX512}
 CPUS = {"this CPU": {}, "an AVX2 CPU (emulated)": AVX2_CPU}
 
 

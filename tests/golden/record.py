@@ -34,7 +34,7 @@ TRAININGS: dict[str, list[str]] = {
 #: numpy's AVX2 code paths on every CPU (its AVX-512 ones off), so that files recorded on
 #: one CPU hold on another: what AVX-512 changes is tests/test_reproducibility.py's to check.
 #: hacaudit's own pins (hacaudit/numerics.py) apply as they do for a user.
-AVX2_NUMPY = {"NPY_DISABLE_CPU_FEATURES": "AVX512_ICL,AVX512_SPR,X86_V4"}
+AVX2_NUMPY = {"NPY_DISABLE_CPU_FEATURES": numerics.NUMPY_WITHOUT_AVX512}
 
 
 def hacaudit(out: Path, *args: str) -> None:
