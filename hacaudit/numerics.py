@@ -13,7 +13,7 @@ A CPU model changes results in the last bits in three places, and hacaudit pins 
   branch, the one MKL runs alike on Intel and AMD CPUs. (Its ``AVX2`` branch is
   Intel's only: on an AMD EPYC, MKL_VERBOSE shows ``CNR:AUTO`` under ``MKL_CBWR=AVX2``,
   and a training's first update differed from an Intel Xeon's in the 8th digit.)
-  It costs about 10% of a short MountainCar training's time (benchmarks/bench_numerics.py).
+  It costs 10% to 18% of a short MountainCar training's time (benchmarks/bench_numerics.py).
 * **torch's own kernels**: ``ATEN_CPU_CAPABILITY`` fixes ATen's vectorised kernels to
   their AVX2 build, whatever wider vectors the CPU has.
 
