@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hacaudit.numerics import NUMPY_WITHOUT_AVX512, PINNED
+from hacaudit.numerics import NUMPY_WITHOUT_AVX512, unpinned_env
 
 EMULATED = {
     "MKL AVX2": {"MKL_ENABLE_INSTRUCTIONS": "AVX2"},
@@ -44,9 +44,7 @@ def train(out: Path, steps: int, env: dict[str, str]) -> float:
     cmd = [sys.executable, "-m", "hacaudit_cli.main", "train", "--seed", "0", "--steps", str(steps),
            "--eval-episodes", "2", "--out", str(out), "--quiet", "--overwrite"]
     t0 = time.perf_counter()
-    # a user's shell: without the pins that importing hacaudit set in this process
-    shell = {k: v for k, v in os.environ.items() if k not in PINNED}
-    subprocess.run(cmd, check=True, capture_output=True, env={**shell, **env})
+    subprocess.run(cmd, check=True, capture_output=True, env={**unpinned_env(), **env})
     return time.perf_counter() - t0
 
 

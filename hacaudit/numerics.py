@@ -52,6 +52,13 @@ def pin() -> None:
         os.environ.setdefault(key, value)
 
 
+def unpinned_env(environ=None) -> dict[str, str]:
+    """``environ`` (this process's by default) without the numerics variables: what a
+    user's shell has before ``import hacaudit`` pins them, for starting child processes."""
+    env = os.environ if environ is None else environ
+    return {k: v for k, v in env.items() if k not in (*PINNED, OPT_OUT)}
+
+
 def describe() -> str:
     """The numerical settings in force, in one line, for a log's metadata."""
     if NATIVE:

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -32,8 +31,7 @@ CPUS = {"this CPU": {}, "an AVX2 CPU (emulated)": AVX2_CPU}
 
 def unpinned_env(**extra: str) -> dict[str, str]:
     """This process's environment without the numerics variables (as a user's shell has it)."""
-    env = {k: v for k, v in os.environ.items() if k not in (*numerics.PINNED, numerics.OPT_OUT)}
-    return {**env, **extra}
+    return {**numerics.unpinned_env(), **extra}
 
 
 def hacaudit(*args: str, env: dict[str, str]) -> None:

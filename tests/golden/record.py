@@ -10,7 +10,6 @@ an evaluation of a shipped checkpoint, a sensitivity probe and the reports of th
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -39,9 +38,8 @@ AVX2_NUMPY = {"NPY_DISABLE_CPU_FEATURES": numerics.NUMPY_WITHOUT_AVX512}
 
 def hacaudit(out: Path, *args: str) -> None:
     """Run one command in ``out`` with paths relative to it, so no file names where it was made."""
-    env = {k: v for k, v in os.environ.items() if k not in numerics.PINNED}
     subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], check=True, cwd=out,
-                   stdout=subprocess.DEVNULL, env={**env, **AVX2_NUMPY})
+                   stdout=subprocess.DEVNULL, env={**numerics.unpinned_env(), **AVX2_NUMPY})
 
 
 def record(out: Path) -> list[Path]:
