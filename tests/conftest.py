@@ -3,7 +3,9 @@
 ``short_run`` is one short real MountainCar training run per session (train.mcap,
   checkpoint.pt, resume.pt, eval.mcap), for the tests that need a trained agent
   or real logs but do not test training itself. Tests read it and never write
-  into its folder; one that needs a writable copy copies it.
+  into its folder; one that needs a writable copy copies it. ``pytest`` runs the
+  test files in worker processes (pyproject.toml), and each worker's session trains
+  its own, the same run by determinism.
 
 The sample logs in sample_logs/ are named once, in tests/samples.py (a module, since
 ``parametrize`` needs their paths at collection time).
