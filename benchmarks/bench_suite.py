@@ -58,6 +58,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
+    if args.workers < 1:
+        ap.error("--workers must be at least 1 (the one-process run is always made)")
     print(f"load average before: {os.getloadavg()[0]:.2f}; {os.cpu_count()} CPUs; files: {' '.join(args.files)}")
     rows: dict[int, list[tuple[float, float]]] = {0: [], args.workers: []}
     for i in range(args.repeats):
