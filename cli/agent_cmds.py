@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from hacaudit_cli.terminal import eval_line, exit_codes, out, progress
+from hacaudit_cli.terminal import NUMERICS_HELP, eval_line, exit_codes, out, progress, use_numerics
 
 
 @exit_codes
@@ -18,12 +18,14 @@ def eval_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     rerun_to: str | None = typer.Option(None, "--rerun", help="Also stream it live to Rerun (needs rerun-sdk): spawn (a new viewer), HOST:PORT or rerun+http:// URL (a running viewer), or FILE.rrd."),
     seed_offset: int | None = typer.Option(None, "--seed-offset", help="Episode i uses env seed OFFSET + i (default: the run's eval.seed_offset, 1,000,000). Training's reset seeds all lie below 2147483648, so an offset of at least that evaluates on seeds training never met."),
+    numerics: str | None = typer.Option(None, "--numerics", help=NUMERICS_HELP),
 ) -> None:
     """Evaluate a checkpoint deterministically, without the teacher, a plan logged at every step.
 
     Example: hacaudit eval runs/x/checkpoint.pt --episodes 100 --out eval.mcap
     Held out: hacaudit eval runs/x/checkpoint.pt --episodes 200 --seed-offset 2147483648 --out held_out.mcap
     """
+    use_numerics(numerics)
     from hacaudit import runs as run
 
     watchers = () if quiet else (progress(episodes, "eval", per_episode=True),)

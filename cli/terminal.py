@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import sys
 
 import typer
 from rich.console import Console
@@ -35,6 +37,24 @@ def eval_line(result) -> str:
         plans = f", plan goal {', goal '.join(came)} realised"
     return (f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} episodes, "
             f"goal reach {result.mean_reach_rate:.1%}{hard}{plans}, {'solved' if result.solved else 'not solved'}")
+
+
+NUMERICS_HELP = ("fast (this machine's fastest code paths: the same bits on the same CPU model) or "
+                 "portable (the same bits on any x86-64 CPU with AVX2, Intel or AMD; slower: the README's "
+                 "faults table says how much). Default: $HACAUDIT_NUMERICS, else fast.")
+
+
+def use_numerics(mode: str | None) -> None:
+    """Run this command in the numerics mode ``mode`` (None: ``$HACAUDIT_NUMERICS``'s, else fast).
+
+    hacaudit reads the mode once, when it is first imported (hacaudit/numerics.py), so the
+    variable is set before that; child processes inherit it.
+    """
+    if mode is not None and "hacaudit" not in sys.modules:
+        os.environ["HACAUDIT_NUMERICS"] = mode
+    from hacaudit import numerics
+
+    numerics.choose(mode)
 
 
 def fail(message: str, code: int) -> None:

@@ -11,11 +11,13 @@ from hacaudit_cli.flags import PRESET_HELP, config_from_flags
 from hacaudit_cli.terminal import (
     EXIT_FAULT,
     EXIT_INTERRUPTED,
+    NUMERICS_HELP,
     err,
     eval_line,
     exit_codes,
     out,
     progress,
+    use_numerics,
     warn,
 )
 from rich.markup import escape
@@ -36,6 +38,7 @@ def train(
     no_log: bool = typer.Option(False, "--no-log", help="Do not record train.mcap / eval.mcap."),
     overwrite: bool = typer.Option(False, help="Replace existing outputs in the run folder."),
     threads: int | None = typer.Option(None, help="torch threads (one per process is fastest on small CPUs). Default: 1."),
+    numerics: str | None = typer.Option(None, "--numerics", help=NUMERICS_HELP),
     settings: list[str] = typer.Option([], "--set", help="Any config field, e.g. --set hac.H=10 (repeatable; applied last)."),
     tensorboard: Path | None = typer.Option(None, "--tensorboard", help="Also write TensorBoard scalars into this folder (needs: pip install \"hacaudit\\[tensorboard]\")."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; print only the summary."),
@@ -54,7 +57,10 @@ def train(
     Example: hacaudit train --resume runs/x   (after a crash or Ctrl-C)
 
     Example: hacaudit train --resume runs/x --steps 2000000   (train a finished run further)
+
+    Example: hacaudit train --numerics portable   (the same bits on any CPU with AVX2)
     """
+    use_numerics(numerics)
     from hacaudit import runs
 
     if resume is not None:

@@ -12,14 +12,22 @@ The sample logs in sample_logs/ are named once, in tests/samples.py (a module, s
 
 Tests whose point is training itself (determinism, resume, kill, interrupt, a
 full disk, non-finite values, custom envs) still train their own agents.
+
+The suite runs in the portable numerics (``HACAUDIT_NUMERICS=portable``, set here before
+anything imports hacaudit, and inherited by the processes tests start): the sample logs
+and the golden files were recorded in it, and so hold on any CPU with AVX2. The fast
+default is tested in processes started for it (tests/test_reproducibility.py).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 import pytest
+
+os.environ["HACAUDIT_NUMERICS"] = "portable"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -32,14 +32,14 @@ TRAININGS: dict[str, list[str]] = {
 
 #: numpy's AVX2 code paths on every CPU (its AVX-512 ones off), so that files recorded on
 #: one CPU hold on another: what AVX-512 changes is tests/test_reproducibility.py's to check.
-#: hacaudit's own pins (hacaudit/numerics.py) apply as they do for a user.
+#: The portable numerics (hacaudit/numerics.py) apply as they do for a user who asks for them.
 AVX2_NUMPY = {"NPY_DISABLE_CPU_FEATURES": numerics.NUMPY_WITHOUT_AVX512}
 
 
 def hacaudit(out: Path, *args: str) -> None:
     """Run one command in ``out`` with paths relative to it, so no file names where it was made."""
     subprocess.run([sys.executable, "-m", "hacaudit_cli.main", *args], check=True, cwd=out,
-                   stdout=subprocess.DEVNULL, env={**numerics.unpinned_env(), **AVX2_NUMPY})
+                   stdout=subprocess.DEVNULL, env={**numerics.env_for(numerics.PORTABLE), **AVX2_NUMPY})
 
 
 def record(out: Path) -> list[Path]:
