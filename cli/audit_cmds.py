@@ -11,6 +11,7 @@ from pathlib import Path
 
 import typer
 from hacaudit_cli.audit_output import (
+    CheckFormat,
     Format,
     check_out,
     print_sections,
@@ -33,6 +34,7 @@ def report_cmd(
     log: Path = typer.Argument(..., help="A hacaudit log: train.mcap or eval.mcap."),
     fmt: Format = typer.Option(Format.text, "--format", help="text (terminal), json (one document on stdout, schema hacaudit.report/3), markdown (CI job summary) or html (one self-contained page: summary, sections, figures)."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out file."),
     plots: Path | None = typer.Option(None, "--plots", help="Also write PNG figures into this folder (needs matplotlib: pip install matplotlib)."),
     probe: Path | None = typer.Option(None, "--probe", help="Read the sensitivity figures from this probe log (hacaudit probe) instead of the log's /probe topic or RUN.probe.mcap."),
     episodes: str | None = typer.Option(None, "--episodes", help="Only these episodes, e.g. 0-4,9: read through the log's index, so a few episodes of a long log are quick. Evaluation results are then left out."),
@@ -53,8 +55,9 @@ def report_cmd(
     network, no script): a summary of whether the explanations can be
     trusted, every section with its definition, and the figures.
 
-    Exit codes: 0 ok, 2 usage error (or --plots without matplotlib, or
-    --episodes matching no episode of the log), 3 unreadable log or --probe
+    Exit codes: 0 ok, 2 usage error (or --plots without matplotlib,
+    --episodes matching no episode of the log, or --out exists and no
+    --overwrite), 3 unreadable log or --probe
     log (missing, not MCAP, not a hacaudit log, unknown schema version, a
     probe log of another env), 5 --out cannot be written.
     """
@@ -65,7 +68,7 @@ def report_cmd(
     if plots is not None and not matplotlib_available():
         fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
              "(or the 'plots' extra of hacaudit)", EXIT_USAGE)
-    check_out(out_path, fmt)
+    check_out(out_path, fmt, overwrite)
     selected = selected_episodes(log, episodes)
     report = audit_log(log, probe=probe, companion=True, episodes=selected)
     if selected is not None and report.meta.episodes == 0:
@@ -101,7 +104,7 @@ def check_cmd(
     rules: list[str] = typer.Option([], "--rule", help="A rule, repeatable: 'reach_nontrivial >= 0.8', 'reliability@2 >= 0.3', 'sensitivity@0.5 <= 0.2', 'reach drop <= 0.05'."),
     question: str = typer.Option("noninferior", "--question", help="Default question of the --rule rules: noninferior (pass only when confident it is not worse; the default) or worse (fail only when confident it is worse)."),
     junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file."),
-    fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
+    fmt: CheckFormat = typer.Option(CheckFormat.text, "--format", help="text, json or markdown."),
 ) -> None:
     """CI gate on any figure of the report, decided on confidence bounds.
 
@@ -124,9 +127,7 @@ def check_cmd(
     """
     from hacaudit.audit import audit_log, load_baseline
 
-    if fmt is Format.html:
-        fail("check prints text, json or markdown; for a page use: hacaudit report --format html",
-             EXIT_USAGE)
+    fmt = Format(fmt.value)
     _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules)
     chosen, level = _policy_rules(policy, rules, question, min_reach_rate, max_drop)
     level = confidence if confidence is not None else (level or 0.95)
@@ -237,13 +238,15 @@ def compare_cmd(
     confidence: float = typer.Option(0.95, help="Confidence level of the two-sided intervals."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json, markdown or html."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out file."),
 ) -> None:
     """The headline figures of two logs side by side: B - A, with Welch-t intervals.
 
     Intervals are given for per-episode figures (reach rate, return,
     length); pooled figures show the difference only.
 
-    Exit codes: 0 ok, 2 usage error, 3 unreadable log, 5 --out cannot be written.
+    Exit codes: 0 ok, 2 usage error (or --out exists and no --overwrite), 3
+    unreadable log, 5 --out cannot be written.
     """
     from dataclasses import asdict
 
@@ -252,7 +255,7 @@ def compare_cmd(
 
     if not 0.0 < confidence < 1.0:
         fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", EXIT_USAGE)
-    check_out(out_path, fmt)
+    check_out(out_path, fmt, overwrite)
     ra = audit_log(a)
     rb = audit_log(b)
     say_truncated(ra)

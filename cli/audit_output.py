@@ -17,6 +17,14 @@ class Format(str, enum.Enum):
     html = "html"
 
 
+class CheckFormat(str, enum.Enum):
+    """``check``'s formats: a gate's lines, not a page."""
+
+    text = "text"
+    json = "json"
+    markdown = "markdown"
+
+
 def say_truncated(report) -> None:
     """A warning on stderr when the report's log is truncated."""
     m = report.meta
@@ -26,8 +34,9 @@ def say_truncated(report) -> None:
             f"episodes, {m.incomplete_episodes} incomplete left out", soft_wrap=True)
 
 
-def check_out(path: Path | None, fmt: Format) -> None:
-    """``--out``: a file that can be written (else exit 5, one line), not with text output."""
+def check_out(path: Path | None, fmt: Format, overwrite: bool = False) -> None:
+    """``--out``: a file that can be written (else exit 5, one line), not with text output;
+    an existing one only with ``--overwrite`` (exit 2)."""
     if path is None:
         return
     if fmt is Format.text:
@@ -37,6 +46,8 @@ def check_out(path: Path | None, fmt: Format) -> None:
     parent = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
         fail(f"cannot write {path}: it is a directory", EXIT_WRITE_FAILED)
+    if path.exists() and not overwrite:
+        fail(f"{path} exists (pass --overwrite to replace it)", EXIT_USAGE)
     if not parent.is_dir():
         fail(f"cannot write {path}: folder {parent} does not exist", EXIT_WRITE_FAILED)
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):

@@ -24,6 +24,22 @@ was written is kept), 130 interrupted (Ctrl-C; log finished, checkpoint saved).
 """
 
 app = typer.Typer(help=HELP, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False)
+
+
+def _version(asked: bool) -> None:
+    if asked:
+        from importlib.metadata import version
+
+        print(f"hacaudit {version('hacaudit')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print hacaudit's version and exit.")) -> None:
+    """The options of ``hacaudit`` itself, before a command."""
+
+
 config_app = typer.Typer(help="Config files for hacaudit train --config.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
 config_app.command("show")(train_cmds.config_show)

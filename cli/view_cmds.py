@@ -55,10 +55,10 @@ def view_cmd(
     from hacaudit.viz import convert_log, import_rerun, new_recording, parse_episodes
     from hacaudit.viz.convert import open_log
 
+    selected = parse_episodes(episodes)
     way = _check_view_options(save, spawn, connect, serve, bind, grpc_port, web_port)
     quiet_rerun_sdk()
     import_rerun()
-    selected = parse_episodes(episodes)
     reader, _scene, _why = open_log(log)
     if selected is not None and reader.episode_index() is not None:
         from hacaudit.recording.reader import check_episodes

@@ -206,6 +206,10 @@ class PlanConfig:
 BUDGET_FIELDS = {"env steps": "max_env_steps", "wall time": "max_wall_s"}
 
 
+#: The largest ``seed``: the env's, numpy's and torch's seeds all take it.
+MAX_SEED = 2**32 - 1
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything a training run needs."""
@@ -240,6 +244,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         positive(self, "max_env_steps", "torch_threads")
+        if not 0 <= self.seed <= MAX_SEED:
+            raise ConfigError(f"seed must be a whole number from 0 to {MAX_SEED:,}, not {self.seed}")
         if self.max_wall_s <= 0:
             raise ConfigError("max_wall_s must be positive")
         if self.resume_every_episodes < 0:

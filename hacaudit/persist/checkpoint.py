@@ -57,14 +57,22 @@ def atomic_save(path: Path, state: dict, what: str) -> None:
         raise RecordingError(f"writing the {what} {path} failed: {why} (is the disk full?)") from None
 
 
+def _why_not_loadable(error: Exception) -> str:
+    """torch's reason in a few words. Its own message for a file that is not tensors advises
+    loading it with ``weights_only=False``, which would run code from the file: not repeated."""
+    text = str(error).strip()
+    if "weights_only" in text or "Weights only load failed" in text:
+        return "not a file of tensors that hacaudit wrote (torch.save of a checkpoint)"
+    return text.splitlines()[0] if text else type(error).__name__
+
+
 def safe_load(path: Path, fmt: str, version: int, required: tuple[str, ...], what: str) -> dict:
     """A ``torch.load(weights_only=True)`` of a hacaudit file, checked for format and version."""
     path = Path(path)
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many kinds; all mean "not loadable safely"
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise CheckpointError(f"{path} is not a loadable hacaudit {what}: {first}") from None
+        raise CheckpointError(f"{path} is not a hacaudit {what}: {_why_not_loadable(e)}") from None
     if not isinstance(state, dict) or state.get("format") != fmt:
         raise CheckpointError(f"{path} is not a hacaudit {what}")
     if state.get("version") != version:

@@ -32,6 +32,21 @@ def parse_state(text: str) -> np.ndarray:
     return np.array(values)
 
 
+#: The most goals a plan from ``explain`` may have (a plan is far shorter: it stops when it
+#: stabilises, or at the env's terminal region).
+MAX_GOALS = 10_000
+
+
+def _check_in_box(state: np.ndarray, low: np.ndarray, high: np.ndarray, env_id: str) -> None:
+    """A :class:`ConfigError` naming the first value of ``state`` outside the observation box:
+    the agent never saw such a state, so its plan from there explains nothing."""
+    outside = np.flatnonzero((state < low) | (state > high))
+    if outside.size:
+        i = int(outside[0])
+        raise ConfigError(f"the state is outside {env_id}'s observation box: value {i} is {state[i]:g}, "
+                          f"the box is [{low[i]:g}, {high[i]:g}] there")
+
+
 _END_TEXT = {
     PlanEnd.FIXED_POINT: "stopped: a fixed point, the agent means to stay there (Appendix E)",
     PlanEnd.ENDS_EPISODE: "stopped: the last goal ends the episode (the env's terminal region)",
@@ -46,12 +61,14 @@ def explain_state(
     """Load the agent of ``checkpoint`` and plan from ``state``. No env step is taken."""
     from hacaudit.runs.setup import new_agent
 
-    if max_goals <= 0:
-        raise ConfigError(f"the number of goals must be positive, not {max_goals}")
+    if not 0 < max_goals <= MAX_GOALS:
+        raise ConfigError(f"the number of goals (--goals) must be from 1 to {MAX_GOALS:,}, not {max_goals}")
     cfg, ckpt = load_checkpoint(checkpoint)
     shapes = ckpt["shapes"]
     if len(state) != len(shapes["obs_low"]):
         raise ConfigError(f"the state has {len(state)} values; {cfg.env.env_id} observations have {len(shapes['obs_low'])}")
+    _check_in_box(state, np.asarray(shapes["obs_low"], float), np.asarray(shapes["obs_high"], float),
+                  cfg.env.env_id)
     agent = new_agent(cfg, shapes["obs_low"], shapes["obs_high"], shapes["act_low"], shapes["act_high"],
                        np.random.default_rng(0))
     agent.load_state_dict(ckpt["agent"])
