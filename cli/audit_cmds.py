@@ -15,6 +15,8 @@ from hacaudit_cli.audit_output import (
     Format,
     check_out,
     print_sections,
+    require_complete_episode,
+    require_episodes,
     say_truncated,
     selected_episodes,
 )
@@ -76,6 +78,7 @@ def report_cmd(
         from hacaudit.recording.reader import check_episodes
 
         check_episodes(LogReader(log), selected)  # a log without an index: raises, naming its range
+    require_episodes(report)
     say_truncated(report)
     if report.sensitivity.problem:
         err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)
@@ -99,20 +102,23 @@ def check_cmd(
     min_reach_rate: float | None = typer.Option(None, "--min-reach-rate", help="Pass only if the lower confidence bound of the mean per-episode reach rate of the agent's goals is at least this (0 to 1)."),
     confidence: float | None = typer.Option(None, help="Confidence level of the bounds (one-sided). Default: the policy's, else 0.95."),
     baseline: Path | None = typer.Option(None, "--baseline", help="A report (report --format json) or a log to compare with; needs --max-drop or a drop rule."),
-    max_drop: float | None = typer.Option(None, "--max-drop", help="Fail if the reach rate is, with --confidence, more than this below the baseline's (question: worse)."),
+    max_drop: float | None = typer.Option(None, "--max-drop", help="Pass only if the reach rate is, with --confidence, at most this below the baseline's (--question worse: fail only if confident it is more than this below)."),
     policy: Path | None = typer.Option(None, "--policy", help="A TOML policy file: [[rule]] tables over any figure (see docs/auditing.md)."),
     rules: list[str] = typer.Option([], "--rule", help="A rule, repeatable: 'reach_nontrivial >= 0.8', 'reliability@2 >= 0.3', 'sensitivity@0.5 <= 0.2', 'reach drop <= 0.05'."),
-    question: str = typer.Option("noninferior", "--question", help="Default question of the --rule rules: noninferior (pass only when confident it is not worse; the default) or worse (fail only when confident it is worse)."),
-    junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file."),
+    question: str = typer.Option("noninferior", "--question", help="The question of --max-drop and of the --rule rules: noninferior (pass only when confident it is not worse; the default) or worse (fail only when confident it is worse)."),
+    allow_truncated: bool = typer.Option(False, "--allow-truncated", help="Gate a truncated log on its complete episodes (without it, a truncated log fails the check)."),
+    junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file (replaced if it exists; missing folders are made)."),
     fmt: CheckFormat = typer.Option(CheckFormat.text, "--format", help="text, json or markdown."),
 ) -> None:
     """CI gate on any figure of the report, decided on confidence bounds.
 
     With --min-reach-rate only: passes when the one-sided Student-t lower
     bound (at --confidence) of the mean per-episode reach rate is at least
-    it (needs 2+ episodes); with --baseline, also fails when the one-sided
-    Welch-t lower bound of the drop below the baseline exceeds --max-drop.
-    Prints a one-line PASS/FAIL reason, then the figures.
+    it (needs 2+ episodes); with --baseline, also passes only when the
+    one-sided Welch-t upper bound of the drop below the baseline is at most
+    --max-drop (--question worse: fails only when its lower bound is above).
+    Prints a one-line PASS/FAIL verdict first, whatever else fails, then the
+    figures. A truncated log fails unless --allow-truncated.
 
     With --policy FILE or --rule: one line per rule (figures: reach,
     reach_nontrivial, trivial, reliability@K, reliability_state@K, horizon,
@@ -123,23 +129,65 @@ def check_cmd(
     Example: hacaudit check run/eval.mcap --rule 'reach_nontrivial >= 0.8' --junit audit.xml
 
     Exit codes: 0 pass, 1 check failed, 2 usage error (a bad policy or rule,
-    named), 3 unreadable log or baseline, 5 --junit could not be written.
+    named), 3 unreadable log or baseline (or no complete episode), 5 --junit
+    could not be written (after the verdict line).
     """
     from hacaudit.audit import audit_log, load_baseline
+    from hacaudit.audit.policy import QUESTIONS
+    from hacaudit.errors import HacauditError
 
     fmt = Format(fmt.value)
     _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules)
+    if question not in QUESTIONS:
+        fail(f"--question must be one of {', '.join(QUESTIONS)}, not {question!r}", EXIT_USAGE)
     chosen, level = _policy_rules(policy, rules, question, min_reach_rate, max_drop)
     level = confidence if confidence is not None else (level or 0.95)
-    base = load_baseline(baseline) if baseline is not None else None
-    report = audit_log(log)
+    try:
+        base = load_baseline(baseline) if baseline is not None else None
+        report = audit_log(log)
+        require_episodes(report)
+    except HacauditError as e:  # the verdict line still comes (on stdout), then the error
+        _not_checked(str(e), fmt, junit)
+        raise
     say_truncated(report)
+    cut = None if allow_truncated or not report.meta.truncated else _truncation_line(report)
     if chosen is None:
-        passed = _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit)
+        passed, results = _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, cut)
     else:
-        passed = _policy_check(report, chosen, level, base, fmt, junit)
+        passed, results = _policy_check(report, chosen, level, base, fmt, cut)
+    _write_junit(junit, results)
     if not passed:
         raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+def _not_checked(why: str, fmt: Format, junit: Path | None) -> None:
+    """The verdict of a gate that could not look at its log: FAIL, in ``fmt``, and in the
+    JUnit file when one is asked for (as far as it can be written: the error is said anyway)."""
+    from hacaudit.audit.policy import Rule, RuleResult
+
+    line = f"FAIL: not checked: {why}"
+    if fmt is Format.json:
+        sys.stdout.write(json.dumps({"schema": "hacaudit.check/2", "passed": False, "error": why,
+                                     "rules": []}) + "\n")
+    elif fmt is Format.markdown:
+        sys.stdout.write(f"### ❌ hacaudit check\n\n{line}\n")
+    else:
+        out.print(line, soft_wrap=True, markup=False)
+    if junit is not None:
+        _write_junit(junit, [RuleResult(Rule("hacaudit check", "log", "==", 1.0, "noninferior"), False,
+                                        line, None, None, 0)], quiet=True)
+
+
+def _truncation_line(report) -> str:
+    m = report.meta
+    return (f"FAIL: {m.path} is truncated: {m.episodes} complete episodes, {m.incomplete_episodes} "
+            f"incomplete (pass --allow-truncated to gate on the complete ones)")
+
+
+def _truncation_result(line: str):
+    from hacaudit.audit.policy import Rule, RuleResult
+
+    return RuleResult(Rule("complete log", "complete", "==", 1.0, "noninferior"), False, line, None, None, 0)
 
 
 def _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules) -> None:
@@ -168,28 +216,36 @@ def _policy_rules(policy, rules, question, min_reach_rate, max_drop):
     if min_reach_rate is not None:
         chosen.append(parse_rule(f"reach >= {min_reach_rate!r}", "noninferior"))
     if max_drop is not None:
-        chosen.append(parse_rule(f"reach drop <= {max_drop!r}", "worse"))
+        chosen.append(parse_rule(f"reach drop <= {max_drop!r}", question))
     return chosen, level
 
 
-def _write_junit(junit, results) -> None:
+def _write_junit(junit, results, quiet: bool = False) -> None:
+    """Write the JUnit file, its missing folders made (exit 5, one line, when it cannot be
+    written; ``quiet``: nothing said, for a command that is failing already)."""
     from hacaudit.audit.policy import junit_xml
 
     if junit is None:
         return
     try:
+        if junit.is_dir():
+            raise IsADirectoryError(21, "it is a directory")
+        junit.parent.mkdir(parents=True, exist_ok=True)
         junit.write_text(junit_xml(results), encoding="utf-8")
     except OSError as e:
-        fail(f"cannot write {junit}: {e.strerror or e}", EXIT_WRITE_FAILED)
+        if not quiet:
+            fail(f"cannot write --junit {junit}: {e.strerror or e}", EXIT_WRITE_FAILED)
 
 
-def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
+def _policy_check(report, chosen, level, base, fmt, cut):
+    """Print the rules' verdict (the overall line first in text); (passed, the results)."""
     from hacaudit.audit import to_json_dict
     from hacaudit.audit.policy import evaluate
 
     results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
+    if cut is not None:
+        results = [_truncation_result(cut), *results]
     passed = all(r.passed for r in results)
-    _write_junit(junit, results)
     if fmt is Format.json:
         rows = [{"name": r.rule.name, "figure": r.rule.figure, "op": r.rule.op,
                  "threshold": r.rule.threshold, "question": r.rule.question, "passed": r.passed,
@@ -202,22 +258,28 @@ def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
         lines += [f"| {r.rule.name} | {r.line.replace('|', '/')} |" for r in results]
         sys.stdout.write("\n".join(lines) + "\n")
     else:
-        for r in results:
-            out.print(r.line, soft_wrap=True, markup=False)
-    return passed
+        failed = sum(not r.passed for r in results)
+        verdict = (f"PASS: {len(results)} of {len(results)} rules" if passed
+                   else f"FAIL: {failed} of {len(results)} rules failed")
+        for line in (verdict, *(r.line for r in results)):
+            out.print(line, soft_wrap=True, markup=False)
+    return passed, results
 
 
-def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit) -> bool:
+def _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, cut):
+    """Print the reach-rate gate's verdict line, then its figures; (passed, its result as a rule)."""
+    from dataclasses import replace
+
     from hacaudit.audit import check
     from hacaudit.audit.policy import RuleResult, parse_rule
     from hacaudit.audit.render import check_markdown
 
-    result = check(report, min_reach_rate, level, base, max_drop)
+    result = check(report, min_reach_rate, level, base, max_drop, question)
+    if cut is not None:
+        result = replace(result, passed=False, reason=f"{cut}; {result.reason}")
     rule = parse_rule(f"reach >= {min_reach_rate!r}", "noninferior")
-    _write_junit(junit, [RuleResult(rule, result.passed, result.reason,
-                                    result.figures.get("mean"),
-                                    result.figures.get("lower_bound"),
-                                    int(result.figures.get("episodes") or 0))])
+    results = [RuleResult(rule, result.passed, result.reason, result.figures.get("mean"),
+                          result.figures.get("lower_bound"), int(result.figures.get("episodes") or 0))]
     if fmt is Format.json:
         sys.stdout.write(json.dumps({"schema": "hacaudit.check/1", "passed": result.passed,
                                      "reason": result.reason, "figures": result.figures},
@@ -228,7 +290,7 @@ def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit) -> 
         out.print(result.reason, soft_wrap=True, markup=False)
         out.print("  " + "  ".join(f"{k}={_fig(v)}" for k, v in result.figures.items()),
                   soft_wrap=True, markup=False)
-    return result.passed
+    return result.passed, results
 
 
 @exit_codes
@@ -245,8 +307,8 @@ def compare_cmd(
     Intervals are given for per-episode figures (reach rate, return,
     length); pooled figures show the difference only.
 
-    Exit codes: 0 ok, 2 usage error (or --out exists and no --overwrite), 3
-    unreadable log, 5 --out cannot be written.
+    Exit codes: 0 ok, 2 usage error (or --out exists and no --overwrite),
+    3 unreadable log, 5 --out cannot be written.
     """
     from dataclasses import asdict
 
@@ -258,6 +320,8 @@ def compare_cmd(
     check_out(out_path, fmt, overwrite)
     ra = audit_log(a)
     rb = audit_log(b)
+    require_episodes(ra)
+    require_episodes(rb)
     say_truncated(ra)
     say_truncated(rb)
     c = compare(ra, rb, confidence)
@@ -301,8 +365,10 @@ def probe_cmd(
         fail(f"--samples must be positive, got {samples}", EXIT_USAGE)
     if seed < 0:
         fail(f"--seed must be >= 0, got {seed}", EXIT_USAGE)
-    outcome = run_probe(checkpoint, log, out_path, samples=samples,
-                        noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite)
+    scales = parse_noise_scales(noise)
+    require_complete_episode(log)
+    outcome = run_probe(checkpoint, log, out_path, samples=samples, noise_scales=scales, seed=seed,
+                        overwrite=overwrite)
     if outcome.log_truncated:
         err.print(f"warning: {log} is truncated: sampled from its complete chunks",
                   soft_wrap=True, markup=False)

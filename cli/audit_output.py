@@ -41,17 +41,48 @@ def check_out(path: Path | None, fmt: Format, overwrite: bool = False) -> None:
         return
     if fmt is Format.text:
         fail("--out goes with --format json, markdown or html", EXIT_USAGE)
+    if path.exists() and not path.is_dir() and not overwrite:
+        fail(f"{path} exists (pass --overwrite to replace it)", EXIT_USAGE)
+    check_writable(path, "--out")
+
+
+def check_writable(path: Path | None, option: str) -> None:
+    """An output file that can be written, its missing folders made when it is (exit 5, one
+    line, before any work otherwise): not a folder, under a folder that is one and that this
+    process may write into."""
     import os
 
-    parent = path.parent if str(path.parent) else Path(".")
+    if path is None:
+        return
     if path.is_dir():
-        fail(f"cannot write {path}: it is a directory", EXIT_WRITE_FAILED)
-    if path.exists() and not overwrite:
-        fail(f"{path} exists (pass --overwrite to replace it)", EXIT_USAGE)
-    if not parent.is_dir():
-        fail(f"cannot write {path}: folder {parent} does not exist", EXIT_WRITE_FAILED)
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        fail(f"cannot write {path}: permission denied", EXIT_WRITE_FAILED)
+        fail(f"cannot write {option} {path}: it is a directory", EXIT_WRITE_FAILED)
+    folder = path.parent if str(path.parent) else Path(".")
+    while not folder.exists() and folder != folder.parent:  # the nearest folder that exists
+        folder = folder.parent
+    if not folder.is_dir():
+        fail(f"cannot write {option} {path}: {folder} is a file, not a folder", EXIT_WRITE_FAILED)
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        fail(f"cannot write {option} {path}: permission denied", EXIT_WRITE_FAILED)
+
+
+def require_complete_episode(log: Path, reader=None) -> None:
+    """:func:`require_episodes` for a command that reads the log itself (``view``, ``probe``)."""
+    from hacaudit.errors import LogError
+    from hacaudit.recording import LogReader
+
+    if not (reader or LogReader(log)).episode_numbers():
+        raise LogError(f"{log} has no complete episode")
+
+
+def require_episodes(report) -> None:
+    """A :class:`~hacaudit.errors.LogError` (exit 3) for a log without one complete episode:
+    there is nothing to report on, and nothing to gate."""
+    from hacaudit.errors import LogError
+
+    m = report.meta
+    if m.episodes == 0:
+        extra = f" ({m.incomplete_episodes} incomplete: a run killed early?)" if m.incomplete_episodes else ""
+        raise LogError(f"{m.path} has no complete episode{extra}")
 
 
 def write_out(path: Path, text: str) -> None:
@@ -61,6 +92,7 @@ def write_out(path: Path, text: str) -> None:
 
     tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import typer
+from hacaudit_cli.audit_output import check_writable, require_complete_episode
 from hacaudit_cli.terminal import EXIT_USAGE, err, exit_codes, fail, out, say
 
 
@@ -60,6 +61,7 @@ def view_cmd(
     quiet_rerun_sdk()
     import_rerun()
     reader, _scene, _why = open_log(log)
+    require_complete_episode(log, reader)
     if selected is not None and reader.episode_index() is not None:
         from hacaudit.recording.reader import check_episodes
 
@@ -72,6 +74,10 @@ def view_cmd(
     t0 = time.perf_counter()
     try:
         result = convert_log(log, rec, episodes=selected)
+        if result.complete_episodes == 0:  # e.g. an index that names episodes whose data is damaged
+            from hacaudit.errors import LogError
+
+            raise LogError(f"{log} has no complete episode")
         for w in result.warnings:
             say(err, f"warning: {w}")
         _flush(rec, way, where, server)
@@ -149,14 +155,14 @@ def _check_save(save: Path, overwrite: bool) -> None:
         raise OutputExistsError(f"{save} is a directory, not a recording file", replaceable=False)
     if save.exists() and not overwrite:
         raise OutputExistsError(f"{save} exists")
-    if not save.parent.exists():
-        fail(f"cannot write {save}: folder {save.parent} does not exist", EXIT_USAGE)
+    check_writable(save, "--save")
 
 
 def _send_to(rec, way: Way, save: Path | None, bind: str | None, grpc_port: int, web_port: int):
     """Point the recording at its destination: (where, in words; the viewer or server
     hacaudit started, else None; the address served on, else None)."""
     if way.kind == "save":
+        save.parent.mkdir(parents=True, exist_ok=True)
         rec.save(str(save))
         return str(save), None, None
     if way.kind == "connect":

@@ -179,12 +179,19 @@ def test_check_against_a_json_baseline(logs):
     # drop 0.05; baseline has no spread, so the bound is 0.05 - t(0.95, 9) * s / sqrt(10) = 0.0194
     se = np.std([0.9] * 5 + [1.0] * 5, ddof=1) / math.sqrt(10)
     dlb = 0.05 - t_quantile(0.95, 9) * se
-    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.01")
-    assert r.exit_code == 1 and "dropped 0.050" in r.stdout and f"{dlb:.3f}" in r.stdout
-    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.03")
+    dub = 0.05 + t_quantile(0.95, 9) * se
+    worse = ("--question", "worse")
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.01", *worse)
+    assert r.exit_code == 1 and "drop +0.050" in r.stdout and f"lower bound on the drop {dlb:.3f}" in r.stdout
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.03", *worse)
     assert r.exit_code == 0 and r.stdout.startswith("PASS")
-    # a log works as a baseline too, and a run never fails against itself
-    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", logs["good"], "--max-drop", "0")
+    # the default question is the strict one: the upper bound must be under --max-drop
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.03")
+    assert r.exit_code == 1 and f"upper bound on the drop {dub:.3f} > --max-drop 0.03" in r.stdout
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", f"{dub + 0.001:.3f}")
+    assert r.exit_code == 0 and r.stdout.startswith("PASS")
+    # a log works as a baseline too, and under "worse" a run never fails against itself
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", logs["good"], "--max-drop", "0", *worse)
     assert r.exit_code == 0
 
 

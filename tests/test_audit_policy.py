@@ -33,7 +33,8 @@ def test_one_line_per_rule_and_the_exit_code(logs):
     r = invoke("check", logs["good"], "--rule", "reach >= 0.9", "--rule", "reach >= 0.93",
                "--rule", "reach_nontrivial >= 0.8")
     assert r.exit_code == 1, r.output
-    lines = r.stdout.strip().splitlines()
+    verdict, *lines = r.stdout.strip().splitlines()
+    assert verdict == "FAIL: 1 of 3 rules failed"  # the verdict first, one line
     assert [x.split()[0] for x in lines] == ["PASS", "FAIL", "PASS"]
     lb = 0.95 - t_quantile(0.95, 9) * 0.0527046 / math.sqrt(10)  # the same bound as --min-reach-rate
     assert f"{lb:.4g}" in lines[0] and "0.93" in lines[1]
@@ -135,9 +136,11 @@ def test_the_projects_own_gate_policy_loads_and_the_mountaincar_sample_passes_it
     r = invoke("check", MOUNTAINCAR / "eval.mcap",
                "--policy", root / ".ci" / "gate.toml")
     assert r.exit_code == 0, r.output
-    assert len(r.stdout.strip().splitlines()) == 5
+    assert r.stdout.strip().splitlines()[0] == "PASS: 5 of 5 rules"
+    assert len(r.stdout.strip().splitlines()) == 1 + 5
 
 
 def test_a_junit_file_that_cannot_be_written_is_exit_5(logs, tmp_path):
     r = invoke("check", logs["good"], "--rule", "reach >= 0.5", "--junit", tmp_path)  # a folder
     assert r.exit_code == 5 and one_line_error(r), r.output
+    assert r.stdout.startswith("PASS: 1 of 1 rules")  # the verdict, whatever else fails

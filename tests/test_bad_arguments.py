@@ -89,9 +89,13 @@ def test_bad_argument(files, line, code, word):
     before = sorted(p.name for p in files.rglob("*"))
     args = line.format(root=files).split()
     r = runner.invoke(app, args)
-    text = r.output.strip()
-    assert r.exit_code == code, text
-    assert "Traceback" not in text
+    assert r.exit_code == code, r.output
+    assert "Traceback" not in r.output
+    if args[0] == "check" and r.stdout:  # check's verdict line comes first, whatever fails
+        assert r.stdout.startswith("FAIL: not checked") and "\n" not in r.stdout.strip(), r.stdout
+    else:
+        assert r.stdout == "", r.stdout
+    text = r.stderr.strip()
     assert word.lower() in text.lower(), text
     if text.startswith("error:"):
         assert "\n" not in text, text

@@ -8,11 +8,14 @@ handful of lucky or unlucky episodes does not flip it:
   ``mean - t(c, n - 1) * s / sqrt(n)`` (clipped to [0, 1]), must be at least X. It
   needs at least 2 episodes with a goal. The burden is on the run: a run passes only
   when its reach rate is, with confidence c, at least X.
-* ``--baseline REPORT --max-drop D``: the drop ``mean(baseline) - mean(run)`` fails
-  the gate only when its one-sided Welch-t lower bound at c exceeds D, i.e. when the
-  run is, with confidence c, more than D worse than the baseline. The burden is on
-  the regression: a rerun of the same agent does not fail it by chance. A baseline
-  with fewer than 2 episodes is taken as an exact figure (no variance of its own).
+* ``--baseline REPORT --max-drop D``: the drop ``mean(baseline) - mean(run)`` passes
+  the gate only when its one-sided Welch-t upper bound at c is at most D, i.e. when the
+  run is, with confidence c, not more than D worse than the baseline (the question
+  ``noninferior``, as for every rule: the burden is on the run). The lenient question
+  ``worse`` fails only when the lower bound exceeds D (the burden on the regression: a
+  rerun of the same agent never fails it by chance, and neither does a run with too few
+  episodes to tell). A baseline with fewer than 2 episodes is taken as an exact figure
+  (no variance of its own).
 
 Welch's t is used for the differences in :func:`compare` as well, with two-sided
 intervals.
@@ -108,6 +111,16 @@ def drop_lower_bound(current: Distribution, baseline: Baseline, confidence: floa
 
     ``None`` when either mean is missing or the run has fewer than 2 episodes.
     """
+    return _drop_bound(current, baseline, confidence, -1.0)
+
+
+def drop_upper_bound(current: Distribution, baseline: Baseline, confidence: float) -> float | None:
+    """One-sided Welch-t upper bound on ``mean(baseline) - mean(current)`` (``None`` as for
+    :func:`drop_lower_bound`)."""
+    return _drop_bound(current, baseline, confidence, 1.0)
+
+
+def _drop_bound(current: Distribution, baseline: Baseline, confidence: float, side: float) -> float | None:
     if current.mean is None or baseline.mean is None or current.n < 2 or current.std is None:
         return None
     drop = baseline.mean - current.mean
@@ -118,7 +131,7 @@ def drop_lower_bound(current: Distribution, baseline: Baseline, confidence: floa
         return drop
     den = va * va / (current.n - 1) + (vb * vb / (baseline.n - 1) if vb else 0.0)
     df = (va + vb) ** 2 / den
-    return drop - t_quantile(confidence, df) * se
+    return drop + side * t_quantile(confidence, df) * se
 
 
 def check(
@@ -127,8 +140,11 @@ def check(
     confidence: float = 0.95,
     baseline: Baseline | None = None,
     max_drop: float | None = None,
+    question: str = "noninferior",
 ) -> CheckResult:
-    """Gate a report on its per-episode reach rate (see the module docstring)."""
+    """Gate a report on its per-episode reach rate (see the module docstring); ``question``
+    is the drop's: ``noninferior`` passes only when the upper bound of the drop is at most
+    ``max_drop``, ``worse`` fails only when its lower bound is above it."""
     d = report.reach.per_episode
     pct = f"{confidence:.0%}" if round(confidence * 100) == confidence * 100 else f"{confidence:g}"
     lb = mean_lower_bound(d.mean, d.std, d.n, confidence) if d.n >= 2 else None
@@ -152,19 +168,20 @@ def check(
     if baseline is not None and max_drop is not None:
         drop = None if baseline.mean is None else baseline.mean - d.mean
         dlb = drop_lower_bound(d, baseline, confidence)
+        dub = drop_upper_bound(d, baseline, confidence)
         figs.update(baseline_mean=baseline.mean, baseline_episodes=baseline.n, drop=drop,
-                    drop_lower_bound=dlb, max_drop=max_drop)
+                    drop_lower_bound=dlb, drop_upper_bound=dub, max_drop=max_drop,
+                    drop_question=question)
         if drop is None:
             return CheckResult(False, "FAIL: the baseline has no reach rate to compare with", figs)
-        if dlb is not None and dlb > max_drop:
-            return CheckResult(
-                False,
-                f"FAIL: reach rate dropped {drop:.3f} below the baseline's {baseline.mean:.3f}; "
-                f"{pct} lower bound on the drop {dlb:.3f} > --max-drop {max_drop:g}",
-                figs,
-            )
-        reason += (f"; drop vs baseline {drop:+.3f} ({pct} lower bound {dlb:.3f} <= "
-                   f"--max-drop {max_drop:g})")
+        strict = question == "noninferior"
+        name, bound = ("upper", dub) if strict else ("lower", dlb)
+        said = (f"reach rate {d.mean:.3f} against the baseline's {baseline.mean:.3f}, drop {drop:+.3f}; "
+                f"{pct} {name} bound on the drop {bound:.3f}")
+        if bound > max_drop:
+            why = "" if strict else ": confident it is worse"
+            return CheckResult(False, f"FAIL: {said} > --max-drop {max_drop:g}{why}", figs)
+        reason += f"; {said} <= --max-drop {max_drop:g}"
     return CheckResult(True, reason, figs)
 
 
@@ -277,5 +294,6 @@ __all__ = [
     "check",
     "compare",
     "drop_lower_bound",
+    "drop_upper_bound",
     "load_baseline",
 ]

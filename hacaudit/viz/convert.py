@@ -49,6 +49,7 @@ class ViewResult:
     plans: int
     goals: int
     truncated: bool
+    complete_episodes: int = 0  #: episodes whose summary is in the log (a killed run's last one is not)
     warnings: list[str] = field(default_factory=list)
     rows: dict[str, int] = field(default_factory=dict)  #: rows sent per entity path
 
@@ -154,7 +155,7 @@ def convert_log(
     return ViewResult(
         path=Path(path), scene=scene.name, episodes=len(present), env_steps=cols.n_steps,
         plans=len(cols.plan_step), goals=len(cols.goal_step), truncated=reader.truncated,
-        warnings=warnings, rows=dict(sender.rows),
+        complete_episodes=len(set(cols.ep_episode.tolist())), warnings=warnings, rows=dict(sender.rows),
     )
 
 
