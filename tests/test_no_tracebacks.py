@@ -76,3 +76,11 @@ def test_version():
     r = invoke("--version")
     assert r.exit_code == 0
     assert r.stdout.strip() == f"hacaudit {version('hacaudit')}"
+
+
+@pytest.mark.parametrize("sample", [MOUNTAINCAR, LUNARLANDER], ids=["mountaincar", "lunarlander"])
+def test_plots_of_the_samples(tmp_path, sample):
+    pytest.importorskip("matplotlib")
+    r = invoke("report", sample / "eval.mcap", "--plots", tmp_path / "new" / "plots")
+    assert r.exit_code == 0, r.output
+    assert len(list((tmp_path / "new" / "plots").glob("*.png"))) >= 3

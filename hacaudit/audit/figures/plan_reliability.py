@@ -120,7 +120,8 @@ class PlanReliability:
             ks = [x.k + offset for x in rel.per_k if getattr(x, kind).enough]
             es = [getattr(x, kind) for x in rel.per_k if getattr(x, kind).enough]
             ax.bar(ks, [e.value for e in es], width=0.4, label=label,
-                   yerr=[[e.value - e.low for e in es], [e.high - e.value for e in es]], capsize=2)
+                   yerr=[[max(0.0, e.value - e.low) for e in es], [max(0.0, e.high - e.value) for e in es]],
+                   capsize=2)  # (a share of 100% has its upper end a rounding error below it)
         ax.set_xlabel("plan goal k (in order, in time)")
         ax.set_ylabel("share realised (95% interval)")
         ax.set_ylim(0, 1)
