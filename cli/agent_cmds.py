@@ -5,7 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from hacaudit_cli.terminal import NUMERICS_HELP, eval_line, exit_codes, out, progress, use_numerics
+from hacaudit_cli.terminal import (
+    NUMERICS_HELP,
+    eval_line,
+    exit_codes,
+    missed,
+    out,
+    progress,
+    say,
+    use_numerics,
+)
 
 
 @exit_codes
@@ -36,9 +45,14 @@ def eval_cmd(
     result = run.evaluate_checkpoint(checkpoint, out_path, episodes=episodes, overwrite=overwrite,
                                      record=out_path is not None, plans=not no_plans, watchers=watchers,
                                      seed_offset=seed_offset)
-    out.print(eval_line(result))
+    from hacaudit.persist.checkpoint import load_checkpoint
+
+    cfg, _ = load_checkpoint(checkpoint)
+    say(out, eval_line(result, cfg))
+    for bar in missed(result, cfg):
+        say(out, f"missed: {bar}")
     if out_path:
-        out.print(f"log: {out_path}")
+        say(out, f"log: {out_path}")
 
 
 @exit_codes

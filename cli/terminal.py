@@ -23,10 +23,18 @@ err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
 
 
-def eval_line(result) -> str:
+def missed(result, cfg) -> list[str]:
+    """The bars of ``cfg`` (a TrainConfig) that the evaluation ``result`` misses: empty when
+    it is solved, the one meaning of the word (:func:`hacaudit.algo.evaluate.missed_bars`)."""
+    from hacaudit.algo.evaluate import missed_bars
+
+    return missed_bars(result, cfg.env.solved_return, cfg.eval)
+
+
+def eval_line(result, cfg) -> str:
     """One evaluation (an EvalResult) in words: return, goal reach (and of the goals not
     satisfied at proposal, where the log counts them), plan goals 2 and 3 realised (where
-    the evaluation made plans), solved or not."""
+    the evaluation made plans), solved or not (by the bars of ``cfg``, the run's config)."""
     hard = plans = ""
     if result.nontrivial_goals:
         hard = (f" ({result.nontrivial_reach_rate:.1%} of the {result.nontrivial_goals:,} goals not "
@@ -36,7 +44,7 @@ def eval_line(result) -> str:
     if came:
         plans = f", plan goal {', goal '.join(came)} realised"
     return (f"mean return {result.mean_return:.2f} ± {result.std_return:.2f} over {result.episodes} episodes, "
-            f"goal reach {result.mean_reach_rate:.1%}{hard}{plans}, {'solved' if result.solved else 'not solved'}")
+            f"goal reach {result.mean_reach_rate:.1%}{hard}{plans}, {'not solved' if missed(result, cfg) else 'solved'}")
 
 
 NUMERICS_HELP = ("fast (this machine's fastest code paths: the same bits on the same CPU model) or "

@@ -15,8 +15,10 @@ from hacaudit_cli.terminal import (
     err,
     eval_line,
     exit_codes,
+    missed,
     out,
     progress,
+    say,
     use_numerics,
     warn,
 )
@@ -96,7 +98,7 @@ def train(
     else:
         outcome = runs.train(cfg, folder, record=record, overwrite=overwrite, final_eval=final,
                              watchers=watchers, warn=warn)
-    _say_how_it_ended(outcome, folder, tensorboard)
+    _say_how_it_ended(outcome, folder, tensorboard, cfg)
 
 
 def _check_resume_alone(resume: Path, given: dict[str, object]) -> None:
@@ -124,47 +126,51 @@ def _say_how_training_ended(outcome) -> None:
     """The line said once training is over, before the final evaluation (if any) starts."""
     p = outcome.progress
     if outcome.trained:
-        out.print(f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
-                  f"(stopped: {p.stop_reason})")
+        say(out, f"trained {p.env_steps:,} env steps, {p.episodes} episodes in {outcome.wall_s:.1f} s "
+                 f"(stopped: {p.stop_reason})")
     else:
-        out.print(f"training had ended ({p.stop_reason}) at {p.env_steps:,} env steps; "
-                  "running its final evaluation")
+        say(out, f"training had ended ({p.stop_reason}) at {p.env_steps:,} env steps; "
+                 "running its final evaluation")
 
 
-def _say_how_it_ended(outcome, folder: Path, tensorboard: Path | None) -> None:
-    """Say what the run wrote; a fault ends the command with exit code 4, an interruption with 130."""
+def _say_how_it_ended(outcome, folder: Path, tensorboard: Path | None, cfg) -> None:
+    """Say what the run wrote, each line whole (never wrapped: stdout may be a file or a CI
+    log), and what to run next; a fault ends the command with exit code 4, an interruption
+    with 130."""
     p = outcome.progress
     if outcome.complete:
-        out.print(f"nothing to resume: the run in {folder} ended ({p.stop_reason}) at "
-                  f"{p.env_steps:,} env steps and was evaluated ({outcome.eval_log})", soft_wrap=True)
+        say(out, f"nothing to resume: the run in {folder} ended ({p.stop_reason}) at "
+                 f"{p.env_steps:,} env steps and was evaluated ({outcome.eval_log})")
         return
     if outcome.fault:
         err.print(f"[red]error:[/red] training stopped: {escape(outcome.fault)}", soft_wrap=True)
-        out.print(f"checkpoint (from before the fault): {outcome.checkpoint}")
+        say(out, f"checkpoint (from before the fault): {outcome.checkpoint}")
     elif outcome.interrupted:
-        out.print(f"checkpoint: {outcome.checkpoint}")
+        say(out, f"checkpoint: {outcome.checkpoint}")
     if outcome.fault or outcome.interrupted:
         if outcome.train_log:
-            out.print(f"log:        {outcome.train_log}")
+            say(out, f"log:        {outcome.train_log}")
         raise typer.Exit(EXIT_FAULT if outcome.fault else EXIT_INTERRUPTED)
     result = outcome.final_eval
-    out.print(f"evaluation: {eval_line(result)}")
+    say(out, f"evaluation: {eval_line(result, cfg)}")
+    for bar in missed(result, cfg):
+        say(out, f"missed:     {bar}")
     if outcome.held_out_eval is not None:
-        out.print(f"held out:   {eval_line(outcome.held_out_eval)} (held-out env seeds)")
-    if outcome.train_log:
-        out.print(f"log:        {outcome.train_log}")
-    out.print(f"checkpoint: {outcome.checkpoint}")
-    if outcome.eval_log:
-        out.print(f"evaluation: {outcome.eval_log}")
-    if outcome.held_out_log:
-        out.print(f"held out:   {outcome.held_out_log}")
-    if outcome.probe_log:
-        out.print(f"probe:      {outcome.probe_log}")
+        say(out, f"held out:   {eval_line(outcome.held_out_eval, cfg)} (held-out env seeds)")
+    for label, path in (("log:", outcome.train_log), ("checkpoint:", outcome.checkpoint),
+                        ("evaluation:", outcome.eval_log), ("held out:", outcome.held_out_log),
+                        ("probe:", outcome.probe_log)):
+        if path:
+            say(out, f"{label:<11} {path}")
     if outcome.kept_outputs:
-        out.print(f"earlier:    {outcome.kept_outputs} (the outputs of the run's earlier end)", soft_wrap=True)
+        say(out, f"earlier:    {outcome.kept_outputs} (the outputs of the run's earlier end)")
     if tensorboard is not None:
-        out.print(f"tensorboard: {tensorboard}")
-    out.print(f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out my_eval.mcap")
+        say(out, f"tensorboard: {tensorboard}")
+    if outcome.eval_log:
+        say(out, f"next: hacaudit report {outcome.eval_log}")
+        say(out, f"      hacaudit view {outcome.eval_log}")
+    else:
+        say(out, f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out {folder}/eval.mcap")
 
 
 @exit_codes

@@ -34,15 +34,26 @@ ADDED_CONFIG_KEYS = tuple(
                               "held_out_episodes", "probe_samples", "return_confidence"))
 
 
-def without_added_keys(config_json: str) -> dict:
-    cfg = json.loads(config_json)
-    for path in ADDED_CONFIG_KEYS:
-        table = cfg
+#: Report fields added (or given their one meaning) since the golden reports were written:
+#: the verdict fields. Left out of the comparison on both sides; every other figure counts.
+#: ``evals.last_missed``: the bars of the run's config its last evaluation missed
+#: (``evals.last_solved`` now means none was missed; no golden report changes by it).
+ADDED_REPORT_KEYS = (("evals", "last_missed"),)
+
+
+def without(data: dict, paths) -> dict:
+    """``data`` with the keys at ``paths`` (tuples of keys) removed, where they are."""
+    for path in paths:
+        table = data
         for key in path[:-1]:
             table = table.get(key, {}) if isinstance(table, dict) else {}
         if isinstance(table, dict):
             table.pop(path[-1], None)
-    return cfg
+    return data
+
+
+def without_added_keys(config_json: str) -> dict:
+    return without(json.loads(config_json), ADDED_CONFIG_KEYS)
 
 
 def masked(value):
@@ -72,7 +83,7 @@ def events(path: Path) -> list[str]:
 
 
 def report(path: Path) -> str:
-    return canonical(json.loads(path.read_text()))
+    return canonical(without(json.loads(path.read_text()), ADDED_REPORT_KEYS))
 
 
 def first_difference(a: list, b: list) -> str:

@@ -13,7 +13,7 @@ from samples import LUNARLANDER, MOUNTAINCAR
 
 from hacaudit.algo.evaluate import evaluate, evaluate_during_training, passes
 from hacaudit.algo.progress import TrainProgress
-from hacaudit.config import EvalConfig
+from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.errors import ConfigError
 from hacaudit.events import EvalResult
 
@@ -152,8 +152,8 @@ def test_training_stops_only_when_the_share_bar_is_met_too():
 def test_the_commands_say_how_often_goals_not_satisfied_at_proposal_were_reached():
     from hacaudit_cli.terminal import eval_line
 
-    assert "(75.0% of the 20 goals not satisfied at proposal)" in eval_line(result())
-    assert "not satisfied" not in eval_line(result(nontrivial_goals=0, nontrivial_reached=0))  # an older log
+    assert "(75.0% of the 20 goals not satisfied at proposal)" in eval_line(result(), TrainConfig())
+    assert "not satisfied" not in eval_line(result(nontrivial_goals=0, nontrivial_reached=0), TrainConfig())  # an older log
 
 
 def tensorboard_of(folder, event):
@@ -324,8 +324,8 @@ def test_training_stops_only_when_its_plans_come_true_often_enough():
 def test_the_commands_say_how_often_plan_goals_came_true():
     from hacaudit_cli.terminal import eval_line
 
-    assert "plan goal 2 75.0% (n = 8), goal 3 50.0% (n = 6) realised" in eval_line(planned())
-    assert "plan goal" not in eval_line(result())  # no plans made (or an older log)
+    assert "plan goal 2 75.0% (n = 8), goal 3 50.0% (n = 6) realised" in eval_line(planned(), TrainConfig())
+    assert "plan goal" not in eval_line(result(), TrainConfig())  # no plans made (or an older log)
 
 
 def test_tensorboard_shows_plan_reliability_where_plans_were_made(tmp_path):

@@ -97,16 +97,39 @@ def passes(result: EvalResult, solved_return: float, bars: EvalConfig, *, confid
     the margin of ``bars.return_confidence``, :func:`return_bound`), its goal reach rate,
     the reach rate of its goals not satisfied at proposal, their share of its goals and the
     reliability of its plans at goals 2 and 3 are high enough. A bar above 0 on a figure the
-    evaluation could not measure (NaN: no such goal) fails."""
-    def clears(value: float, bar: float) -> bool:
-        return bar <= 0 or value >= bar  # NaN >= bar is False
+    evaluation could not measure (NaN: no such goal) fails. This is what "solved" means,
+    wherever hacaudit says it (:func:`missed_bars` says which bar a run missed)."""
+    return not missed_bars(result, solved_return, bars, confident=confident)
+
+
+def missed_bars(result: EvalResult, solved_return: float, bars: EvalConfig, *,
+                confident: bool = False) -> list[str]:
+    """The bars of :func:`passes` that ``result`` misses, each in words with its figure and
+    the config field that sets it; empty when it is solved.
+
+    >>> r = EvalResult(step=0, episodes=4, mean_return=95.0, std_return=0.0, mean_reach_rate=0.0,
+    ...                solved=True, returns=np.array([95.0] * 4))
+    >>> missed_bars(r, 90.0, EvalConfig())
+    ['goal reach 0.0% < 95% (eval.min_reach_rate)']
+    """
+    def pct(x: float) -> str:
+        return "not measured (no such goal)" if math.isnan(x) else f"{x:.1%}"
 
     ret = return_bound(result, bars.return_confidence) if confident else result.mean_return
-    return (ret >= solved_return and result.mean_reach_rate >= bars.min_reach_rate
-            and clears(result.nontrivial_reach_rate, bars.min_nontrivial_reach_rate)
-            and clears(result.nontrivial_share, bars.min_nontrivial_share)
-            and clears(result.reliability(2), bars.min_reliability_k2)
-            and clears(result.reliability(3), bars.min_reliability_k3))
+    what = f"{bars.return_confidence:.0%} lower bound of the mean return" if confident else "mean return"
+    missed = [] if ret >= solved_return else [f"{what} {ret:.2f} < {solved_return:g} (the env's solved return)"]
+    if not result.mean_reach_rate >= bars.min_reach_rate:
+        missed.append(f"goal reach {pct(result.mean_reach_rate)} < {bars.min_reach_rate:.0%} (eval.min_reach_rate)")
+    for value, bar, name, field in (
+            (result.nontrivial_reach_rate, bars.min_nontrivial_reach_rate,
+             "reach of the goals not satisfied at proposal", "min_nontrivial_reach_rate"),
+            (result.nontrivial_share, bars.min_nontrivial_share,
+             "share of goals not satisfied at proposal", "min_nontrivial_share"),
+            (result.reliability(2), bars.min_reliability_k2, "plan goal 2 realised", "min_reliability_k2"),
+            (result.reliability(3), bars.min_reliability_k3, "plan goal 3 realised", "min_reliability_k3")):
+        if bar > 0 and not value >= bar:  # NaN >= bar is False
+            missed.append(f"{name} {pct(value)} < {bar:.0%} (eval.{field})")
+    return missed
 
 
 def return_bound(result: EvalResult, level: float) -> float:

@@ -298,15 +298,34 @@ class Auditor:
 
     def _evals(self) -> EvalSummary:
         le = self.last_eval
+        missed = None if le is None else _missed_bars(le, self.run)
         return EvalSummary(
             results=self.eval_count,
             confirmations=self.confirm_count,
             last_mean_return=float(le.mean_return) if le is not None else None,
             last_mean_reach_rate=float(le.mean_reach_rate) if le is not None else None,
-            last_solved=bool(le.solved) if le is not None else None,
+            last_solved=None if le is None else (bool(le.solved) if missed is None else not missed),
+            last_missed=tuple(missed or ()),
             last_train_steps=int(le.train_steps) if le is not None else None,
             last_confirmation=bool(le.confirmation) if le is not None else None,
         )
+
+
+def _missed_bars(result, run: RunStarted) -> list[str] | None:
+    """The bars of the run's own config that ``result`` misses (what "solved" means, as
+    ``train`` says it: :func:`hacaudit.algo.evaluate.missed_bars`); ``None`` when the log's
+    config cannot be read as a config of its env (a log written by hand)."""
+    from hacaudit.algo.evaluate import missed_bars
+    from hacaudit.config import TrainConfig
+    from hacaudit.recording.codec import from_message
+
+    try:
+        cfg = TrainConfig.from_json(run.config_json)
+    except (ValueError, KeyError, TypeError):  # an older or hand-written config: the log's own flag stands
+        return None
+    if cfg.env.env_id != run.env_id:
+        return None
+    return missed_bars(from_message(result), cfg.env.solved_return, cfg.eval)
 
 
 def _config_H(config_json: str) -> int | None:

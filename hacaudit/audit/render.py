@@ -61,7 +61,8 @@ def report_sections(r: Report) -> list[Section]:
         last = "last (a confirmation, on fresh episodes)" if ev.last_confirmation else "last"
         out.append(Section("Evaluations during training", notes=[
             f"{ev.results} EvalResult(s){confirming}; {last}: mean return {num(ev.last_mean_return, 2)}, "
-            f"reach {pct(ev.last_mean_reach_rate)}, {'solved' if ev.last_solved else 'not solved'}"]))
+            f"reach {pct(ev.last_mean_reach_rate)}, {'solved' if ev.last_solved else 'not solved'}"
+            + (f" (missed: {'; '.join(ev.last_missed)})" if ev.last_missed else "")]))
     return out
 
 

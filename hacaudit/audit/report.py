@@ -261,6 +261,8 @@ class EvalSummary:
     last_train_steps: int | None
     confirmations: int = 0
     last_confirmation: bool | None = None  #: the last one was a confirming evaluation
+    #: the bars of the run's config the last one missed (empty: solved, or not known)
+    last_missed: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
