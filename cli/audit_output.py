@@ -107,26 +107,70 @@ def write_out(path: Path, text: str) -> None:
     say(err, f"wrote {path} ({len(text.encode()) / 1e3:,.0f} kB)")
 
 
+#: Lines of a text report's details (after its summary) unless ``--full``.
+DETAIL_LINES = 120
+
+
 def print_sections(sections, fmt: Format, title: str, data, path: Path | None = None,
-                   html_of=None) -> None:
-    """The report's sections in ``fmt``: on the terminal, on stdout, or into ``path``."""
+                   html_of=None, summary_first: bool = False, full: bool = True,
+                   more: str = "") -> None:
+    """The report's sections in ``fmt``: on the terminal, on stdout, or into ``path``.
+
+    ``summary_first``: the first section is the report's summary; in Markdown the others
+    go into a collapsed block below it, and on the terminal, unless ``full``, only the
+    details that fit in :data:`DETAIL_LINES` lines are printed, the rest named in one
+    line that ends with ``more`` (the command that prints all).
+    """
     from hacaudit.audit.render import to_markdown, to_rich
 
     text = None
     if fmt is Format.json:
         text = json.dumps(data, allow_nan=False) + "\n"
     elif fmt is Format.markdown:
-        text = to_markdown(sections, title) + "\n"
+        if summary_first and len(sections) > 1:
+            text = (to_markdown(sections[:1], title) + "\n<details><summary>All figures "
+                    f"({len(sections) - 1} sections)</summary>\n\n" + to_markdown(sections[1:]) + "\n</details>\n")
+        else:
+            text = to_markdown(sections, title) + "\n"
     elif fmt is Format.html:
         text = html_of(data, title)
     if text is None:
+        shown, left = (sections, []) if full or not summary_first else _fitting(sections)
         out.print(title, style="bold")
-        for r in to_rich(sections):
+        for r in to_rich(shown):
             out.print(r)
+        if left:
+            say(out, f"{len(left)} more sections ({', '.join(s.title for s in left)}): {more}")
     elif path is not None:
         write_out(path, text)
     else:
         sys.stdout.write(text)
+
+
+def _fitting(sections):
+    """(the summary and the detail sections that fit in DETAIL_LINES lines at this
+    terminal's width, in order; the sections left out)."""
+    import io
+
+    from rich.console import Console
+
+    from hacaudit.audit.render import to_rich
+
+    def lines(section) -> int:
+        probe = Console(file=io.StringIO(), width=out.width, highlight=False, color_system=None)
+        for r in to_rich([section]):
+            probe.print(r)
+        return probe.file.getvalue().count("\n")
+
+    shown, left, used = [sections[0]], [], 0
+    for s in sections[1:]:
+        n = lines(s)
+        if not left and used + n <= DETAIL_LINES:
+            shown.append(s)
+            used += n
+        else:
+            left.append(s)
+    return shown, left
 
 
 def selected_episodes(log: Path, episodes: str | None) -> frozenset[int] | None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 
 import typer
-from hacaudit_cli import agent_cmds, audit_cmds, sweep_cmds, train_cmds, view_cmds
+from hacaudit_cli import agent_cmds, audit_cmds, check_cmds, sweep_cmds, train_cmds, view_cmds
 from hacaudit_cli.terminal import EXIT_INTERRUPTED, err
 
 HELP = """Goal-based explanations for deep RL agents.
@@ -48,7 +48,7 @@ for name, command in (
     ("eval", agent_cmds.eval_cmd),
     ("explain", agent_cmds.explain),
     ("report", audit_cmds.report_cmd),
-    ("check", audit_cmds.check_cmd),
+    ("check", check_cmds.check_cmd),
     ("compare", audit_cmds.compare_cmd),
     ("probe", audit_cmds.probe_cmd),
     ("view", view_cmds.view_cmd),

@@ -38,7 +38,7 @@ def logs(tmp_path_factory):
 
 
 def test_report_text(logs):
-    r = invoke("report", logs["golden"])
+    r = invoke("report", logs["golden"], "--full")
     assert r.exit_code == 0, r.output
     for words in ("Goal-reach rate", "Plan reliability", "Plan stability", "no probe data", "Synthetic-v0"):
         assert words in r.stdout

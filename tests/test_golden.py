@@ -37,8 +37,9 @@ ADDED_CONFIG_KEYS = tuple(
 #: Report fields added (or given their one meaning) since the golden reports were written:
 #: the verdict fields. Left out of the comparison on both sides; every other figure counts.
 #: ``evals.last_missed``: the bars of the run's config its last evaluation missed
-#: (``evals.last_solved`` now means none was missed; no golden report changes by it).
-ADDED_REPORT_KEYS = (("evals", "last_missed"),)
+#: (``evals.last_solved`` now means none was missed; no golden report changes by it);
+#: ``summary``: the verdict that opens the report (hacaudit/audit/summary.py).
+ADDED_REPORT_KEYS = (("evals", "last_missed"), ("summary",))
 
 
 def without(data: dict, paths) -> dict:

@@ -186,13 +186,14 @@ def test_the_summary_counts_the_plans_that_ended_at_a_fixed_point_in_motion():
 
 
 def test_an_unwritable_out_is_exit_5_in_one_line(tmp_path):
-    for out in (tmp_path / "missing" / "r.html", tmp_path):
+    (tmp_path / "a-file").write_text("x")
+    for out in (tmp_path / "a-file" / "r.html", tmp_path):  # (a missing folder is made: tests/test_ci_door.py)
         r = invoke("report", LOGS["mountaincar"], "--format", "html", "--out", out)
         assert r.exit_code == 5 and one_line_error(r), r.output
     existing = tmp_path / "keep.html"
     existing.write_text("before")
     r = invoke("compare", LOGS["mountaincar"], LOGS["mountaincar"], "--format", "html", "--out",
-               tmp_path / "no" / "c.html")
+               tmp_path / "a-file" / "c.html")
     assert r.exit_code == 5 and one_line_error(r)
     assert existing.read_text() == "before"
     r = invoke("report", LOGS["mountaincar"], "--out", tmp_path / "t.txt")  # text has no --out

@@ -217,7 +217,7 @@ def test_report_picks_up_the_companion_log(real, tmp_path):
     assert again.exit_code == 2 and one_line_error(again)  # exists: --overwrite needed
     assert invoke("probe", ckpt, run_log, "--samples", 10, "--noise", "0.5,1", "--overwrite").exit_code == 0
 
-    text = invoke("report", run_log)
+    text = invoke("report", run_log, "--full")
     assert text.exit_code == 0, text.output
     assert "mean / unit" in text.stdout and "20 probes of 10 logged states" in text.stdout
     assert "eval.probe.mcap" in "".join(text.stdout.split())  # rich may wrap the path
@@ -323,7 +323,7 @@ def test_companion_hand_made_and_rendered(golden_run):
     assert companion_path(golden_run).name == "golden.probe.mcap"
     check_hand_figures(audit_log(golden_run, companion=True).sensitivity)
     assert not audit_log(golden_run).sensitivity.available  # library default: the log only
-    r = invoke("report", golden_run)
+    r = invoke("report", golden_run, "--full")
     assert r.exit_code == 0, r.output
     assert "6 probes of 4 logged states at 2 noise scale(s)" in r.stdout
     md = invoke("report", golden_run, "--format", "markdown").stdout
@@ -349,11 +349,11 @@ def test_probe_topic_inside_the_log_itself(tmp_path):
 def test_companion_of_another_env_is_not_used_but_reported(golden_run):
     other = dataclasses.replace(synth_run_started(), kind="probe", env_id="Other-v0")
     write_probe_log(companion_path(golden_run), other)
-    r = invoke("report", golden_run)
+    r = invoke("report", golden_run, "--full")
     assert r.exit_code == 0
     assert "warning:" in r.stderr and "Other-v0" in r.stderr
     assert "no probe data" in r.stdout
-    explicit = invoke("report", golden_run, "--probe", companion_path(golden_run))
+    explicit = invoke("report", golden_run, "--probe", companion_path(golden_run), "--full")
     assert explicit.exit_code == 3 and one_line_error(explicit)
     with pytest.raises(LogError):
         audit_log(golden_run, probe=companion_path(golden_run))

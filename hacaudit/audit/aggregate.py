@@ -43,6 +43,7 @@ from hacaudit.audit.report import (
     Report,
     SensitivityReport,
 )
+from hacaudit.audit.summary import missed_bars_of, with_summary
 from hacaudit.envs.goals import goal_distance
 from hacaudit.errors import LogError
 from hacaudit.events import (
@@ -277,11 +278,12 @@ class Auditor:
         returns, lengths = by_name["episodes"].arrays()
         series = EpisodeSeries(by_name["reach"].agent_rates().copy(), returns.copy(), lengths.copy(),
                                by_name["teacher"].end_steps().copy())
-        return Report(self._meta(ctx.H, steps, self.episodes, truncated, stop_reason), fig["reach"],
-                      fig["reward"], fig["goal_lead"], fig["reward_tightness"], fig["reliability"],
-                      fig["plan_horizon"], fig["stability"], fig["plan_length"],
-                      self.sensitivity.report("log", where="the log"), fig["hindsight"], fig["teacher"],
-                      fig["episodes"], self._evals(), series)
+        report = Report(self._meta(ctx.H, steps, self.episodes, truncated, stop_reason), fig["reach"],
+                        fig["reward"], fig["goal_lead"], fig["reward_tightness"], fig["reliability"],
+                        fig["plan_horizon"], fig["stability"], fig["plan_length"],
+                        self.sensitivity.report("log", where="the log"), fig["hindsight"], fig["teacher"],
+                        fig["episodes"], self._evals(), series)
+        return with_summary(report, self.run.config_json)
 
     def _meta(self, H: int | None, steps: int, episodes: int, truncated: bool,
               stop_reason: str | None) -> Meta:
@@ -298,7 +300,7 @@ class Auditor:
 
     def _evals(self) -> EvalSummary:
         le = self.last_eval
-        missed = None if le is None else _missed_bars(le, self.run)
+        missed = None if le is None else missed_bars_of(le, self.run)
         return EvalSummary(
             results=self.eval_count,
             confirmations=self.confirm_count,
@@ -309,23 +311,6 @@ class Auditor:
             last_train_steps=int(le.train_steps) if le is not None else None,
             last_confirmation=bool(le.confirmation) if le is not None else None,
         )
-
-
-def _missed_bars(result, run: RunStarted) -> list[str] | None:
-    """The bars of the run's own config that ``result`` misses (what "solved" means, as
-    ``train`` says it: :func:`hacaudit.algo.evaluate.missed_bars`); ``None`` when the log's
-    config cannot be read as a config of its env (a log written by hand)."""
-    from hacaudit.algo.evaluate import missed_bars
-    from hacaudit.config import TrainConfig
-    from hacaudit.recording.codec import from_message
-
-    try:
-        cfg = TrainConfig.from_json(run.config_json)
-    except (ValueError, KeyError, TypeError):  # an older or hand-written config: the log's own flag stands
-        return None
-    if cfg.env.env_id != run.env_id:
-        return None
-    return missed_bars(from_message(result), cfg.env.solved_return, cfg.eval)
 
 
 def _config_H(config_json: str) -> int | None:
@@ -391,7 +376,7 @@ def audit_log(path: str | os.PathLike[str], *, H: int | None = None,
             except LogError as e:
                 sens = SensitivityReport(False, f"no probe data (companion probe log not used: {e})",
                                          problem=str(e))
-    return dataclasses.replace(report, sensitivity=sens)
+    return with_summary(dataclasses.replace(report, sensitivity=sens), reader.metadata.config_json)
 
 
 __all__ = [

@@ -9,7 +9,7 @@ from __future__ import annotations
 from hacaudit.audit.figures import FIGURES, LATE_FIGURES
 from hacaudit.audit.gate import CheckResult, Comparison
 from hacaudit.audit.report import Report, SensitivityReport
-from hacaudit.audit.tables import DASH, Section, Table, est_share, num, pct, share_ci
+from hacaudit.audit.tables import DASH, Section, Table, est_share, interval_end, num, pct, share_ci
 
 
 def headline_section(r: Report) -> Section:
@@ -30,9 +30,27 @@ def headline_section(r: Report) -> Section:
     return sec
 
 
+def summary_section(r: Report) -> Section:
+    """The verdict that opens the report (:mod:`hacaudit.audit.summary`): what the run is in
+    the title, one row per figure against its bar, then whether it is solved."""
+    from hacaudit.audit.summary import counts_line, solved_line
+
+    s = r.summary
+    sec = Section(f"Summary: {s.run}", notes=[solved_line(s), counts_line(s)])
+    rows = []
+    for v in s.verdicts:
+        value = (f"{pct(v.value)} [{interval_end(v.low)}, {interval_end(v.high)}]"
+                 if v.value is not None else DASH)
+        own = "*" if v.bar_from.startswith("the run") else ""
+        rows.append([v.status, v.label, value, f"n={v.n:,}", f"{'≥' if v.op == '>=' else '≤'} {pct(v.bar, 0)}{own}"])
+    sec.tables.append(Table(["verdict", "figure", "value [95% interval]", "n", "bar"], rows, plain=True))
+    return sec
+
+
 def report_sections(r: Report) -> list[Section]:
+    """The report's sections: the summary first (when the report has one), then the details."""
     m = r.meta
-    out: list[Section] = []
+    out: list[Section] = [summary_section(r)] if r.summary is not None else []
 
     log = Section("Log")
     status = "TRUNCATED: only complete episodes are used" if m.truncated else "complete"
@@ -137,6 +155,12 @@ def to_rich(sections: list[Section]) -> list:
     for s in sections:
         out.append(Text(s.title, style="bold cyan"))
         for t in s.tables:
+            if t.plain:  # fixed columns, one line per row: never wrapped inside a cell
+                widths = [max(len(c) for c in col) for col in zip(*t.rows)] if t.rows else []
+                for row in t.rows:
+                    out.append(Text("  " + "  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip(),
+                                    style="bold red" if row[0] == "not trusted" else ""))
+                continue
             show_header = any(t.headers)
             rt = RichTable(box=box.SIMPLE if show_header else None, show_header=show_header,
                            caption=t.caption or None, pad_edge=False)

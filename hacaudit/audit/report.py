@@ -295,6 +295,8 @@ class Report:
     evals: EvalSummary
     series: EpisodeSeries = field(repr=False, compare=False)
     schema: str = REPORT_SCHEMA
+    #: the verdict that opens the report (:class:`~hacaudit.audit.summary.RunSummary`)
+    summary: Any = None
 
 
 # --------------------------------------------------------------------------- JSON

@@ -21,6 +21,7 @@ class Table:
     headers: list[str]
     rows: list[list[str]]
     caption: str = ""
+    plain: bool = False  #: on a terminal: fixed columns without headers, one line per row
 
 
 @dataclass
@@ -47,19 +48,37 @@ def share(s: Share) -> str:
     return f"{pct(s.share)} ({s.count:,}/{s.total:,})"
 
 
+def interval_end(x: float | None) -> str:
+    """An end of a share's interval in percent, with the digits that keep it off the point
+    it is not: 0.016% is written ``0.02``, not ``0.0``, so that an interval of a share of
+    0 of n never reads as having no width.
+
+    >>> interval_end(0.00016), interval_end(0.999987), interval_end(0.5), interval_end(0.0)
+    ('0.02', '99.999', '50.0', '0.0')
+    """
+    if x is None:
+        return DASH
+    v = 100 * x
+    for digits in range(1, 8):
+        text = f"{v:.{digits}f}"
+        if (float(text) != 0.0 or v == 0.0) and (float(text) != 100.0 or v == 100.0):
+            return text
+    return f"{v:.8f}"
+
+
 def share_ci(s: Share, confidence: float = 0.95) -> str:
     """A count of independent items with its Wilson interval: ``"25.0% [4.6, 69.9] (1/4)"``."""
     if not s.total:
         return share(s)
     low, high = wilson(s.count / s.total, s.total, confidence)
-    return f"{pct(s.share)} [{100 * low:.1f}, {100 * high:.1f}] ({s.count:,}/{s.total:,})"
+    return f"{pct(s.share)} [{interval_end(low)}, {interval_end(high)}] ({s.count:,}/{s.total:,})"
 
 
 def est_share(e: Estimate) -> str:
     """``"88.3% [86.1, 90.2] (n=2,953, 44 episodes)"``, or "not enough data (n=...)"."""
     if not e.enough:
         return f"{NOT_ENOUGH} (n={e.n:,}, {e.episodes:,} episodes)"
-    return (f"{pct(e.value)} [{100 * e.low:.1f}, {100 * e.high:.1f}] "
+    return (f"{pct(e.value)} [{interval_end(e.low)}, {interval_end(e.high)}] "
             f"(n={e.n:,}, {e.episodes:,} episodes)")
 
 
@@ -71,4 +90,5 @@ def est_mean(e: Estimate, digits: int = 2) -> str:
             f"(n={e.n:,}, {e.episodes:,} episodes)")
 
 
-__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "est_mean", "est_share", "num", "pct", "share", "share_ci"]
+__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "est_mean", "est_share", "interval_end", "num", "pct", "share",
+           "share_ci"]

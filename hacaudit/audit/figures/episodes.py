@@ -17,6 +17,14 @@ from hacaudit.audit.report import EpisodesReport, Trend
 from hacaudit.audit.stats import describe, slope
 from hacaudit.audit.tables import Section, Table, num
 
+#: Fewest episodes for a trend to be shown (a tenth of fewer is one or two episodes: noise).
+MIN_TREND_EPISODES = 20
+
+
+def trend_shown(n: int) -> bool:
+    """Whether a trend over ``n`` episodes is worth a line of the report."""
+    return n >= MIN_TREND_EPISODES
+
 
 def trend(values: np.ndarray) -> Trend:
     """The first and last tenth's means and the slope per episode of a per-episode figure."""
@@ -76,15 +84,18 @@ class Episodes:
             for label, d, fmt in (("return", ep.returns, lambda x: num(x, 2)),
                                   ("length", ep.lengths, lambda x: num(x, 1)))]))
         rt, lt = ep.return_trend, ep.length_trend
-        sec.tables.append(Table(["trend", "first 10%", "last 10%", "slope / episode"], [
-            ["return", num(rt.first_tenth_mean, 2), num(rt.last_tenth_mean, 2),
-             num(rt.slope_per_episode, 4)],
-            ["length", num(lt.first_tenth_mean, 1), num(lt.last_tenth_mean, 1),
-             num(lt.slope_per_episode, 4)],
-        ], caption=f"{rt.tenth} episodes at each end"))
+        if trend_shown(ep.returns.n):
+            sec.tables.append(Table(["trend", "first 10%", "last 10%", "slope / episode"], [
+                ["return", num(rt.first_tenth_mean, 2), num(rt.last_tenth_mean, 2),
+                 num(rt.slope_per_episode, 4)],
+                ["length", num(lt.first_tenth_mean, 1), num(lt.last_tenth_mean, 1),
+                 num(lt.slope_per_episode, 4)],
+            ], caption=f"{rt.tenth} episodes at each end"))
+        else:
+            sec.notes.append(f"no trend: {ep.returns.n} episodes (a trend is shown from {MIN_TREND_EPISODES})")
         sec.notes.append(f"{ep.terminated:,} terminated, {ep.truncated:,} truncated "
                          "(time limit or budget)")
         return [sec]
 
 
-__all__ = ["Episodes", "trend"]
+__all__ = ["MIN_TREND_EPISODES", "Episodes", "trend", "trend_shown"]

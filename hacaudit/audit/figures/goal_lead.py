@@ -109,11 +109,11 @@ class GoalLead:
             rows += [[f"{p.proposer}: satisfied at proposal", est_share(p.trivial)],
                      [f"{p.proposer}: reach rate, all goals", est_share(p.reach_all)],
                      [f"{p.proposer}: reach rate, non-trivial goals", est_share(p.reach_nontrivial)],
-                     [f"{p.proposer}: lead (threshold units), median [q1, q3]",
-                      f"{num(p.lead.median, 2)} [{num(p.lead.q1, 2)}, {num(p.lead.q3, 2)}]"],
-                     [f"{p.proposer}: steps used by reached trivial goals, median [q1, q3]",
+                     [f"{p.proposer}: lead (threshold units), median (quartiles)",
+                      f"{num(p.lead.median, 2)} (quartiles {num(p.lead.q1, 2)} to {num(p.lead.q3, 2)})"],
+                     [f"{p.proposer}: steps used by reached trivial goals, median (quartiles)",
                       _med(p.steps_trivial)],
-                     [f"{p.proposer}: steps used by reached non-trivial goals, median [q1, q3]",
+                     [f"{p.proposer}: steps used by reached non-trivial goals, median (quartiles)",
                       _med(p.steps_nontrivial)]]
         sec.tables.append(Table(["", "value"], rows))
         sec.notes.append(f"definition: {r.definition}")
@@ -121,7 +121,7 @@ class GoalLead:
 
 
 def _med(d: Distribution) -> str:
-    return f"{num(d.median, 1)} [{num(d.q1, 1)}, {num(d.q3, 1)}] (n={d.n:,})"
+    return f"{num(d.median, 1)} (quartiles {num(d.q1, 1)} to {num(d.q3, 1)}, n={d.n:,})"
 
 
 __all__ = ["DEFINITION", "GoalLead", "GoalLeadByProposer", "GoalLeadReport"]

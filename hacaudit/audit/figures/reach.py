@@ -13,7 +13,7 @@ from array import array
 import numpy as np
 
 from hacaudit.audit.figures.base import Context, EpisodeView
-from hacaudit.audit.figures.episodes import trend
+from hacaudit.audit.figures.episodes import trend, trend_shown
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import DimMiss, ReachReport, RewardReport, Share
 from hacaudit.audit.stats import describe, histogram
@@ -123,8 +123,9 @@ class Reach:
                  for dm in rc.dims_missed]
         sec.tables.append(Table(["goals", "reached"], rows))
         t = rc.trend
-        sec.notes.append(f"trend: first {t.tenth} episodes {pct(t.first_tenth_mean)}, "
-                         f"last {t.tenth} {pct(t.last_tenth_mean)}")
+        if trend_shown(rc.per_episode.n):
+            sec.notes.append(f"trend: first {t.tenth} episodes {pct(t.first_tenth_mean)}, "
+                             f"last {t.tenth} {pct(t.last_tenth_mean)}")
         if rc.episodes_without_goals:
             sec.notes.append(f"{rc.episodes_without_goals} episodes without a goal are left out")
         sec.notes.append(f"definition: {rc.definition}")

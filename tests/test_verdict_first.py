@@ -1,0 +1,109 @@
+"""Verdict first: the text and Markdown reports open with a summary of at most 15 lines,
+each figure's verdict with its 95% interval and its bar; the text details stop at 120
+lines unless ``--full``; a verdict and ``check --rule`` on the same bar agree; one
+notation for intervals; no interval of zero width for a share; trends only with enough
+episodes."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from cli_helpers import invoke
+from samples import LUNARLANDER, MOUNTAINCAR
+
+from hacaudit.audit.report import Share
+from hacaudit.audit.summary import DEFAULT_BARS, DOES_NOT_APPLY, NOT_TRUSTED, TRUSTED
+from hacaudit.audit.tables import share_ci
+
+SAMPLES = {"mountaincar": MOUNTAINCAR / "eval.mcap", "lunarlander": LUNARLANDER / "eval.mcap"}
+INTERVAL = re.compile(r"\d+(\.\d+)?% \[(\d+(?:\.\d+)?), (\d+(?:\.\d+)?)\]")
+
+
+def summary_block(text: str) -> list[str]:
+    """The lines from the summary's title to the blank line after it."""
+    lines = text.splitlines()
+    start = next(i for i, x in enumerate(lines) if x.startswith(("Summary:", "### Summary:")))
+    end = next(i for i in range(start + 1, len(lines)) if lines[i].strip() == "" and not lines[i + 1].startswith("|"))
+    return lines[start:end]
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_the_text_report_opens_with_its_verdict(name):
+    r = invoke("report", SAMPLES[name])
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert lines[1].startswith("Summary: ")  # right after the report's title
+    block = summary_block(r.stdout)
+    assert len(block) <= 15, block
+    verdict_lines = [x for x in block if x.split("  ")[1:2] and x.strip().startswith(
+        (TRUSTED, NOT_TRUSTED, "not enough data", DOES_NOT_APPLY))]
+    assert len(verdict_lines) == len(DEFAULT_BARS)
+    for x in verdict_lines:
+        assert re.search(r"[≥≤] \d+%", x), x  # the bar
+        if not x.strip().startswith(DOES_NOT_APPLY):
+            assert INTERVAL.search(x), x
+    assert any(x.strip().startswith("solved: ") for x in block)
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_text_details_stop_at_120_lines_unless_full(name):
+    short = invoke("report", SAMPLES[name]).stdout.splitlines()
+    full = invoke("report", SAMPLES[name], "--full").stdout.splitlines()
+    details = len(short) - 1 - len(summary_block("\n".join(short)))
+    assert details <= 120 + 2  # (the blank line after the summary, the line naming the rest)
+    assert len(full) > len(short)
+    assert short[-1].endswith(f"hacaudit report {SAMPLES[name]} --full")
+    for title in ("Sensitivity (Appendix D.2)", "Returns and episode lengths"):
+        assert any(x.startswith(title) for x in full)
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_markdown_opens_with_the_summary_and_folds_the_rest(name):
+    md = invoke("report", SAMPLES[name], "--format", "markdown").stdout
+    head = md.split("<details>")[0].strip().splitlines()
+    assert len(head) <= 15 + 2, head  # (the report's title and the blank line after it)
+    assert "| verdict | figure | value [95% interval] | n | bar |" in head
+    assert "</details>" in md
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_a_verdict_and_check_rule_on_its_bar_agree(name):
+    doc = json.loads(invoke("report", SAMPLES[name], "--format", "json").stdout)
+    judged = [v for v in doc["summary"]["verdicts"] if v["status"] in (TRUSTED, NOT_TRUSTED)]
+    assert judged
+    for v in judged:
+        r = invoke("check", SAMPLES[name], "--rule", f"{v['figure']} {v['op']} {v['bar']!r}")
+        assert r.exit_code == (0 if v["status"] == TRUSTED else 1), (v, r.output)
+        assert v["low"] <= v["value"] <= v["high"]
+
+
+def test_the_run_s_own_bars_are_used():
+    doc = json.loads(invoke("report", SAMPLES["mountaincar"], "--format", "json").stdout)
+    reach = next(v for v in doc["summary"]["verdicts"] if v["figure"] == "reach")
+    assert reach["bar"] == 0.95 and reach["bar_from"] == "the run's eval.min_reach_rate"
+    assert doc["summary"]["solved"] is True and doc["summary"]["missed"] == []
+
+
+def test_a_share_of_none_has_an_interval_above_zero():
+    text = share_ci(Share(0, 23_475, 0.0))
+    low, high = INTERVAL.search(text).group(2, 3)
+    assert float(low) == 0.0 and float(high) > 0.0, text
+    text = share_ci(Share(23_475, 23_475, 1.0))
+    low, high = INTERVAL.search(text).group(2, 3)
+    assert float(low) < 100.0 and float(high) == 100.0, text
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_brackets_are_95_intervals_only(name):
+    full = invoke("report", SAMPLES[name], "--full").stdout
+    assert "[q1, q3]" not in full and "median [" not in full
+    for m in INTERVAL.finditer(full):
+        assert float(m.group(2)) <= float(m.group(3))
+
+
+def test_no_trend_of_five_episodes():
+    full = invoke("report", SAMPLES["lunarlander"], "--full").stdout  # 5 episodes
+    assert "first 1 episodes" not in full and "no trend: 5 episodes" in full
+    assert "trend: first 10 episodes" in invoke("report", SAMPLES["mountaincar"], "--full").stdout
