@@ -107,3 +107,19 @@ def test_no_trend_of_five_episodes():
     full = invoke("report", SAMPLES["lunarlander"], "--full").stdout  # 5 episodes
     assert "first 1 episodes" not in full and "no trend: 5 episodes" in full
     assert "trend: first 10 episodes" in invoke("report", SAMPLES["mountaincar"], "--full").stdout
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_the_html_page_opens_with_the_same_verdicts(tmp_path, name):
+    doc = json.loads(invoke("report", SAMPLES[name], "--format", "json").stdout)
+    page = tmp_path / "r.html"
+    assert invoke("report", SAMPLES[name], "--format", "html", "--out", page).exit_code == 0
+    html = page.read_text(encoding="utf-8")
+    top = html[html.index('<section id="summary">'):html.index("</section>")]
+    rows = re.findall(r'<tr><td><span class="badge \w+">([a-z ]+)</span></td><td>([^<]+)</td>', top)
+    assert rows == [(v["status"], v["label"]) for v in doc["summary"]["verdicts"]]
+    statuses = [v["status"] for v in doc["summary"]["verdicts"]]
+    for status in set(statuses):  # the count of each verdict, at the top
+        assert f">{statuses.count(status)} {status}</span>" in top
+    for judged in ("can be trusted", "cannot be trusted", "Trusted"):  # no verdict but the table's
+        assert judged not in top.split("</table>", 1)[1]

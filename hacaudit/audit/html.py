@@ -42,8 +42,9 @@ from hacaudit.audit.html_format import (
     section_title,
     slug,
 )
-from hacaudit.audit.html_summary import REACH_RULE, RELIABLE_SHARE, summary
+from hacaudit.audit.html_summary import summary
 from hacaudit.audit.html_svg import bar_chart, box_plot, interval_plot
+from hacaudit.audit.tables import interval_end
 
 _ABOUT = {
     "reach": "The share of each episode's goals that were reached (Appendix C): each goal "
@@ -273,7 +274,7 @@ def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
         doc.get("schema")) if x)
     sections = []
     for key, data in doc.items():
-        if key == "schema":
+        if key in ("schema", "summary"):  # the summary opens the page
             continue
         figs = _Figures(key)
         tables = _generic(key, data, figs)
@@ -281,17 +282,43 @@ def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
         about = definition or _ABOUT.get(key, "")
         intro = f'<p class="definition">{esc(about)}</p>' if about else ""
         sections.append((slug(key), section_title(key), intro + "".join(figs.items) + tables))
-    items = summary(doc)
-    words = {"good": "trusted", "doubtful": "in part", "poor": "not trusted", "none": "no data", "info": "context"}
-    lis = "".join(f'<li><span class="badge {v}">{words[v]}</span>{esc(text)} '
-                  f'<a href="#{slug(sec)}">{esc(section_title(sec))}</a></li>' for sec, v, text in items)
-    rules = (f"Rules of thumb: a share of reached goals or met rewards of {REACH_RULE[0]:.0%} or more is "
-             f"trusted, below {REACH_RULE[1]:.0%} not; a plan goal holds when {RELIABLE_SHARE:.0%} of them "
-             "are realised; plans are stable when under 20% of next plans move their first goal a "
-             "threshold or more (unstable above 50%).")
+    # Each area in a sentence, as context: the verdicts are the table above it, decided as
+    # the text report and check --rule decide them (hacaudit/audit/summary.py).
+    lis = "".join(f'<li><span class="badge info">context</span>{esc(text)} '
+                  f'<a href="#{slug(sec)}">{esc(section_title(sec))}</a></li>' for sec, _v, text in summary(doc))
     summary_html = (f'<section id="summary"><h2>Summary: can the explanations be trusted?</h2>'
-                    f'<ul class="summary">{lis}</ul><p class="definition">{esc(rules)}</p></section>')
+                    f'{_verdicts_html(doc.get("summary"))}<ul class="summary">{lis}</ul></section>')
     return _page(title, subtitle, summary_html, sections)
+
+
+_BADGE = {"trusted": "good", "not trusted": "poor", "not enough data": "doubtful", "does not apply": "none"}
+
+
+def _verdicts_html(s: Any) -> str:
+    """The report's verdicts (its ``summary``): a count of each verdict, then one row per
+    figure with its 95% interval, its n, its bar and its verdict."""
+    if not isinstance(s, dict) or not isinstance(s.get("verdicts"), list):
+        return ""
+    vs = [v for v in s["verdicts"] if isinstance(v, dict)]
+    counts = " · ".join(f'<span class="badge {_BADGE.get(st, "none")}">{n} {esc(st)}</span>'
+                        for st in _BADGE if (n := sum(v.get("status") == st for v in vs)))
+    rows = "".join(
+        f'<tr><td><span class="badge {_BADGE.get(v.get("status"), "none")}">{esc(v.get("status"))}</span></td>'
+        f'<td>{esc(v.get("label"))}</td>'
+        f'<td>{fmt_pct(v.get("value"))}' + (f' [{interval_end(v["low"])}, {interval_end(v["high"])}]'
+                                           if is_num(v.get("low")) and is_num(v.get("high")) else "")
+        + f'</td><td>{fmt_num(v.get("n"))}</td>'
+        f'<td>{"≥" if v.get("op") == ">=" else "≤"} {fmt_pct(v.get("bar"))} ({esc(v.get("bar_from"))})</td></tr>'
+        for v in vs)
+    solved = s.get("solved")
+    said = ("solved: not known (no evaluation result in the log)" if solved is None else
+            "solved: yes (the mean return, the reach rate and the run's own bars)" if solved else
+            "solved: no; missed " + "; ".join(map(str, s.get("missed") or [])))
+    return (f'<p class="meta">{esc(s.get("run"))}. {esc(said)}</p><p class="counts">{counts}</p>'
+            '<table class="rows verdicts"><tr><th>verdict</th><th>figure</th><th>value [95% interval]</th>'
+            f'<th>n</th><th>bar</th></tr>{rows}</table><p class="definition">A figure is trusted when its '
+            'one-sided 95% bound clears its bar (the lower bound where higher is better), as '
+            '<code>hacaudit check --rule</code> decides; the bar is the run\'s own where its config sets one.</p>')
 
 
 def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:

@@ -1,5 +1,7 @@
-"""The summary at the top of the HTML report: one sentence per area the report document
-has, with a verdict (good, doubtful, poor, none or info) by the rules of thumb below."""
+"""The sentences under the HTML report's verdicts: one per area the report document has, in
+plain words without a judgement of their own (the verdicts are the report's summary,
+:mod:`hacaudit.audit.summary`, shown above them). The verdict each area once had by the
+rules of thumb below is still returned, for callers that sort by it."""
 
 from __future__ import annotations
 
@@ -43,14 +45,12 @@ def _reach(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
     if isinstance(reach, dict):
         m = _get(reach, "per_episode", "mean")
         v = _verdict(m, *REACH_RULE)
-        word = {"good": "can be trusted", "doubtful": "can be trusted only in part",
-                "poor": "cannot be trusted", "none": "cannot be judged"}[v]
         nontrivial = _get(doc, "goal_lead", "by_proposer", "agent", "reach_nontrivial")
         trivial = _get(doc, "goal_lead", "by_proposer", "agent", "trivial")
         lead = (f" Of the goals not already satisfied when proposed, {interval_text(nontrivial)} were "
                 f"reached; {fmt_pct(point_of(trivial))} of goals were satisfied at proposal."
                 if is_interval(nontrivial) else "")
-        found.append(("reach", v, f"Goals {word}: a mean of {fmt_pct(m)} of each episode's goals were "
+        found.append(("reach", v, f"Goals: a mean of {fmt_pct(m)} of each episode's goals were "
                                 f"reached, over {fmt_num(_get(reach, 'per_episode', 'n'))} episodes.{lead}"))
 
 
@@ -59,8 +59,7 @@ def _reward(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
     if isinstance(reward, dict):
         m = _get(reward, "met", "share")
         v = _verdict(m, *REACH_RULE)
-        found.append(("reward", v, f"The desired rewards {'hold' if v == 'good' else 'hold only in part' if v == 'doubtful' else 'do not hold' if v == 'poor' else 'cannot be judged'}: "
-                                 f"{fmt_pct(m)} of goals collected at least their minimum "
+        found.append(("reward", v, f"Desired rewards: {fmt_pct(m)} of goals collected at least their minimum "
                                  f"(median margin {fmt_num(_get(reward, 'margin', 'median'))})."))
 
 
@@ -86,12 +85,11 @@ def _reliability(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None
         if not rows:
             sentence = "Plan reliability cannot be judged: the log has no plans."
         elif held:
-            sentence = (f"Plans can be trusted up to goal {held}: {upto} realised, in order and in time, "
-                        f"at least {RELIABLE_SHARE:.0%} of the time with 95% confidence. Goal 1: "
-                        f"{interval_text(rows[0][1])}{nxt}.")
+            sentence = (f"Plans: {upto} realised, in order and in time, at least {RELIABLE_SHARE:.0%} of "
+                        f"the time with 95% confidence. Goal 1: {interval_text(rows[0][1])}{nxt}.")
         else:
-            sentence = (f"Plans cannot be trusted beyond the current goal: goal 1 was realised in order "
-                        f"and in time in {fmt_pct(first)} of plans ({interval_text(rows[0][1])}).")
+            sentence = (f"Plans: goal 1 was realised in order and in time in {fmt_pct(first)} of plans "
+                        f"({interval_text(rows[0][1])}).")
         found.append(("reliability", v, sentence))
 
 
@@ -130,7 +128,7 @@ def _stability(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None:
     if isinstance(st, dict):
         b = _get(st, "same_goal", 0, "beyond")
         v = _verdict(b, 0.2, 0.5, higher_is_better=False)
-        found.append(("stability", v, f"Plans are {'stable' if v == 'good' else 'somewhat unstable' if v == 'doubtful' else 'unstable' if v == 'poor' else 'of unknown stability'}: "
+        found.append(("stability", v, "Plan stability: "
                                     f"while the same goal is in force, the next plan's first goal moved by "
                                     f"a threshold or more {fmt_pct(b)} of the time."))
 
@@ -149,7 +147,7 @@ def _sensitivity(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None
     sens = doc.get("sensitivity")
     if isinstance(sens, dict):
         if not sens.get("available"):
-            found.append(("sensitivity", "none", "Sensitivity cannot be judged: "
+            found.append(("sensitivity", "none", "Sensitivity: "
                                                f"{sens.get('note') or 'no probe data'}."))
         else:
             rows = [r for r in sens.get("per_scale") or [] if isinstance(r, dict)]
@@ -157,8 +155,7 @@ def _sensitivity(doc: dict[str, Any], found: list[tuple[str, str, str]]) -> None
             moved = next((x for x in (_get(last, "goal_beyond", "share"), last.get("goal_beyond"),
                                       last.get("beyond")) if is_num(x)), None)
             v = _verdict(moved, 0.2, 0.5, higher_is_better=False)
-            found.append(("sensitivity", v, f"Goals {'are robust' if v == 'good' else 'are sensitive' if v == 'poor' else 'are somewhat sensitive' if v == 'doubtful' else 'were probed'} to small "
-                                          f"changes of the state: at the largest noise scale "
+            found.append(("sensitivity", v, "Sensitivity to small changes of the state: at the largest noise scale "
                                           f"({fmt_num(last.get('noise_scale', last.get('scale')))}), {fmt_pct(moved)} of goals moved a threshold or more."))
 
 
