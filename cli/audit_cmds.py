@@ -168,8 +168,8 @@ def probe_cmd(
 
     if samples <= 0:
         fail(f"--samples must be positive, got {samples}", EXIT_USAGE)
-    if seed < 0:
-        fail(f"--seed must be >= 0, got {seed}", EXIT_USAGE)
+    if not 0 <= seed <= 2**32 - 1:
+        fail(f"--seed must be a whole number from 0 to {2**32 - 1:,}, got {seed}", EXIT_USAGE)
     scales = parse_noise_scales(noise)
     require_complete_episode(log)
     outcome = run_probe(checkpoint, log, out_path, samples=samples, noise_scales=scales, seed=seed,

@@ -11,6 +11,9 @@ import sys
 import typer
 from hacaudit_cli import agent_cmds, audit_cmds, check_cmds, sweep_cmds, train_cmds, view_cmds
 from hacaudit_cli.terminal import EXIT_INTERRUPTED, err
+from rich.markup import escape
+from typer._click.exceptions import ClickException, NoArgsIsHelpError
+from typer.core import TyperGroup
 
 HELP = """Goal-based explanations for deep RL agents.
 
@@ -23,7 +26,28 @@ is from before it), 5 an output could not be written (disk full, no permission; 
 was written is kept), 130 interrupted (Ctrl-C; log finished, checkpoint saved).
 """
 
-app = typer.Typer(help=HELP, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False)
+class OneLineErrors(TyperGroup):
+    """The ``hacaudit`` group: typer's own usage errors (an unknown option, a value of the
+    wrong type, a missing argument) end as one ``error:`` line and exit code 2, as
+    hacaudit's own errors do, instead of a framed usage panel."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, False, **extra)
+        except NoArgsIsHelpError:  # ``hacaudit`` or ``hacaudit config`` alone: the help
+            return super().main(args, prog_name, complete_var, True, **extra)
+        except ClickException as e:
+            ctx = getattr(e, "ctx", None)
+            see = f" (see: {ctx.command_path} --help)" if ctx is not None else ""
+            err.print(f"[red]error:[/red] {escape(e.format_message())}{see}", soft_wrap=True)
+            sys.exit(e.exit_code)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+app = typer.Typer(help=HELP, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  cls=OneLineErrors)
 
 
 def _version(asked: bool) -> None:

@@ -33,6 +33,11 @@ def files_in(folder):
     (["eval", CKPT, "--episodes", "1", "--out", "e.mcap", "--rerun", "bogus::"], 2, "bogus::"),
     (["view", LOG, "--connect", "bogus::"], 2, "bogus::"),
     (["view", LOG, "--serve", "--web-port", "99999"], 2, "--web-port"),
+    # found by tests/test_cli_fuzz.py
+    (["probe", CKPT, LOG, "--seed", "99999999999999999999", "--out", "p.mcap"], 2, "--seed"),
+    (["report", LOG, "--episodes", ""], 2, "--episodes"),
+    (["report", LOG, "--episodes", "99999999999999999999"], 2, "episode number"),
+    (["view", LOG, "--episodes", "0-99999999999999999999", "--save", "x.rrd"], 2, "episode number"),
 ], ids=lambda v: " ".join(map(str, v)) if isinstance(v, list) else None)
 def test_one_line_instead_of_a_traceback(tmp_path, monkeypatch, args, code, word):
     monkeypatch.chdir(tmp_path)

@@ -41,8 +41,10 @@ def parse_episodes(spec: str | None) -> frozenset[int] | None:
     >>> sorted(parse_episodes("0-2,9"))
     [0, 1, 2, 9]
     """
-    if spec is None or not spec.strip():
+    if spec is None:
         return None
+    if not spec.strip():
+        raise ConfigError("--episodes is empty: give episode numbers or ranges, e.g. 0-4,9")
     out: set[int] = set()
     for part in spec.split(","):
         part = part.strip()
@@ -55,6 +57,8 @@ def parse_episodes(spec: str | None) -> frozenset[int] | None:
         hi = int(m.group(2)) if m.group(2) is not None else lo
         if hi < lo:
             raise ConfigError(f"episodes {spec!r}: range {part!r} runs backwards")
+        if hi >= 2**63:  # a log numbers its episodes in 64 bits
+            raise ConfigError(f"episodes {spec!r}: {hi} is larger than any episode number")
         if hi - lo > 10_000_000:
             raise ConfigError(f"episodes {spec!r}: range {part!r} is too large")
         out.update(range(lo, hi + 1))
