@@ -48,7 +48,7 @@ def eval_line(result, cfg) -> str:
 
 
 NUMERICS_HELP = ("fast (this machine's fastest code paths: the same bits on the same CPU model) or "
-                 "portable (the same bits on any x86-64 CPU with AVX2, Intel or AMD; slower: the README's "
+                 "portable (the same bits on any x86-64 CPU with AVX2, Intel or AMD; slower: docs/robustness.md's "
                  "faults table says how much). Default: $HACAUDIT_NUMERICS, else fast.")
 
 

@@ -38,8 +38,9 @@ ADDED_CONFIG_KEYS = tuple(
 #: the verdict fields. Left out of the comparison on both sides; every other figure counts.
 #: ``evals.last_missed``: the bars of the run's config its last evaluation missed
 #: (``evals.last_solved`` now means none was missed; no golden report changes by it);
-#: ``summary``: the verdict that opens the report (hacaudit/audit/summary.py).
-ADDED_REPORT_KEYS = (("evals", "last_missed"), ("summary",))
+#: ``summary``: the verdict that opens the report (hacaudit/audit/summary.py);
+#: ``reach.missed_on_reward``: goals missed on their reward alone, every goal dim reached.
+ADDED_REPORT_KEYS = (("evals", "last_missed"), ("summary",), ("reach", "missed_on_reward"))
 
 
 def without(data: dict, paths) -> dict:

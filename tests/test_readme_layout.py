@@ -1,4 +1,4 @@
-"""The README's Layout section lists every folder and module of the tree, and nothing else."""
+"""The Layout section of docs/architecture.md lists every folder and module of the tree, and nothing else."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ COVERED = ("hacaudit", "cli", "schemas", "benchmarks", "scripts", "docs")
 
 def layout_entries() -> set[str]:
     """The paths the Layout block names, from its indentation (two spaces a level)."""
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "docs" / "architecture.md").read_text()
     block = text.split("## Layout\n", 1)[1].split("```\n", 2)[1]
     entries, parents = set(), []
     for line in block.splitlines():
@@ -42,9 +42,9 @@ def tree_entries() -> set[str]:
 def test_the_layout_lists_every_folder_and_module():
     listed = layout_entries()
     missing = tree_entries() - listed
-    assert not missing, f"README's Layout leaves out {sorted(missing)}"
+    assert not missing, f"docs/architecture.md's Layout leaves out {sorted(missing)}"
 
 
 def test_the_layout_lists_nothing_that_is_not_there():
     stale = [e for e in layout_entries() if not (ROOT / e).exists()]
-    assert not stale, f"README's Layout lists {stale}, which do not exist"
+    assert not stale, f"docs/architecture.md's Layout lists {stale}, which do not exist"

@@ -123,3 +123,15 @@ def test_the_html_page_opens_with_the_same_verdicts(tmp_path, name):
         assert f">{statuses.count(status)} {status}</span>" in top
     for judged in ("can be trusted", "cannot be trusted", "Trusted"):  # no verdict but the table's
         assert judged not in top.split("</table>", 1)[1]
+
+
+def test_misses_on_the_reward_half_are_reported_as_such():
+    doc = json.loads(invoke("report", SAMPLES["lunarlander"], "--format", "json").stdout)
+    reach = doc["reach"]
+    on_reward = reach["missed_on_reward"]["missed"]
+    assert all(d["missed"]["count"] == 0 for d in reach["dims_missed"])  # no dim was missed ...
+    missed = reach["goals"]["total"] - reach["goals"]["count"]
+    assert on_reward["count"] == missed > 0  # ... so every miss was on the reward
+    text = invoke("report", SAMPLES["lunarlander"]).stdout
+    line = next(x for x in text.splitlines() if "missed on the reward alone" in x)
+    assert f"{100 * on_reward['share']:.1f}%" in line

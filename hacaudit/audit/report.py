@@ -106,6 +106,9 @@ class ReachReport:
     goals_ci: Estimate | None = None  #: ``goals`` with its interval (episodes as clusters)
     by_proposer_ci: dict[str, Estimate] = field(default_factory=dict)  #: likewise per proposer
     by_level_ci: dict[int, Estimate] = field(default_factory=dict)  #: likewise per level
+    #: goals missed with every goal dim within its threshold: on the reward half alone
+    #: (``dim`` -1; None in reports written before it)
+    missed_on_reward: DimMiss | None = None
     definition: str = (
         "a goal is reached when every goal dim of the state at its window's end is within its "
         "threshold and the reward collected in the window is at least its minimum; per-episode "

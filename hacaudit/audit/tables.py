@@ -53,12 +53,14 @@ def interval_end(x: float | None) -> str:
     it is not: 0.016% is written ``0.02``, not ``0.0``, so that an interval of a share of
     0 of n never reads as having no width.
 
-    >>> interval_end(0.00016), interval_end(0.999987), interval_end(0.5), interval_end(0.0)
+    >>> interval_end(0.00016), interval_end(0.999987), interval_end(0.5), interval_end(1e-19)
     ('0.02', '99.999', '50.0', '0.0')
     """
     if x is None:
         return DASH
     v = 100 * x
+    if abs(v) < 1e-9 or abs(100 - v) < 1e-9:  # an end at 0 or 100% up to rounding
+        v = round(v)
     for digits in range(1, 8):
         text = f"{v:.{digits}f}"
         if (float(text) != 0.0 or v == 0.0) and (float(text) != 100.0 or v == 100.0):

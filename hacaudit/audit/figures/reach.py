@@ -42,6 +42,8 @@ class Reach:
         self.dims = np.zeros(0, dtype=np.int64)
         self.missed = np.zeros(0, dtype=np.int64)
         self.missed_sums: list[ClusterSums] = []
+        self.reward_missed = 0  # goals missed with every goal dim reached: on the reward alone
+        self.reward_missed_sums = ClusterSums()
         # per-episode sums of the pooled shares (their counts and their intervals, episodes
         # as clusters)
         self.goal_sums = ClusterSums()
@@ -52,6 +54,7 @@ class Reach:
         hits = {"agent": [0, 0], "teacher": [0, 0], "pooled": [0, 0]}
         episode: dict[tuple[str, object], list[int]] = {}  # this episode's (reached, goals)
         before = self.missed.copy()
+        on_reward = 0
         for _gi, _t, level, proposer, reached, rdims, *_ in v.outcomes:
             for key in ("pooled", "teacher" if proposer == "teacher" else "agent"):
                 hits[key][0] += bool(reached)
@@ -67,12 +70,15 @@ class Reach:
                 self.missed_sums = [ClusterSums() for _ in self.dims]
             if len(rdims) == self.missed.size:
                 self.missed += ~np.asarray(rdims, dtype=bool)
+                on_reward += bool(not reached and len(rdims) and np.all(rdims))
         for key, (hit, n) in hits.items():
             if n:
                 self.rates[key].append(hit / n)
         for sums, now, was in zip(self.missed_sums, self.missed, before):
             sums.add(hits["pooled"][1], int(now - was))
         self.no_goal_episodes += not hits["pooled"][1]
+        self.reward_missed += on_reward
+        self.reward_missed_sums.add(hits["pooled"][1], on_reward)
         self.goal_sums.add(hits["pooled"][1], hits["pooled"][0])
         for (name, key), (hit, n) in episode.items():
             sums = self.proposer_sums if name == "proposer" else self.level_sums
@@ -95,7 +101,9 @@ class Reach:
                               for d, c, m in zip(self.dims, self.missed, self.missed_sums)),
             trend=trend(rates), goals_ci=self.goal_sums.share(ctx.confidence),
             by_proposer_ci={k: v.share(ctx.confidence) for k, v in sorted(self.proposer_sums.items())},
-            by_level_ci={k: v.share(ctx.confidence) for k, v in sorted(self.level_sums.items())})
+            by_level_ci={k: v.share(ctx.confidence) for k, v in sorted(self.level_sums.items())},
+            missed_on_reward=DimMiss(-1, Share.of(self.reward_missed, total),
+                                     self.reward_missed_sums.share(ctx.confidence)))
 
     def plot(self, report, plt) -> list:
         return reach_plot(report, plt)
@@ -121,6 +129,10 @@ class Reach:
         rows += [[f"level {k}", with_ci(v, rc.by_level_ci.get(k))] for k, v in rc.by_level.items()]
         rows += [[f"missed in s[{dm.dim}]", est_share(dm.estimate) if dm.estimate else share(dm.missed)]
                  for dm in rc.dims_missed]
+        if rc.missed_on_reward is not None:  # the other half of a goal: its minimum reward
+            m = rc.missed_on_reward
+            rows.append(["missed on the reward alone (every dim reached)",
+                         est_share(m.estimate) if m.estimate else share(m.missed)])
         sec.tables.append(Table(["goals", "reached"], rows))
         t = rc.trend
         if trend_shown(rc.per_episode.n):
