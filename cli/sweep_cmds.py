@@ -16,8 +16,6 @@ import typer
 from hacaudit_cli.flags import PRESET_HELP, config_from_flags
 from hacaudit_cli.terminal import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, err, exit_codes, out, say
 
-DEFAULT_ENV = "MountainCarContinuous-v0"
-
 
 class Engine(str, enum.Enum):
     local = "local"
@@ -62,7 +60,7 @@ def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
 
 @exit_codes
 def sweep_cmd(
-    env: str = typer.Option(DEFAULT_ENV, help="Env id (built-in, or any gymnasium env with Box spaces)."),
+    env: str | None = typer.Option(None, help="Env id (built-in, or any gymnasium env with Box spaces). Default: the --config file's, else MountainCarContinuous-v0."),
     algo: str = typer.Option("hac-general-teacher,hac-general,hac", "--algo", help="Comma-separated: hac-general-teacher, hac-general-teacher+bc, hac-general, hac."),
     preset: str | None = typer.Option(None, "--preset", help=PRESET_HELP),
     seeds: int = typer.Option(5, help="Seeds 0 .. N-1 for every algorithm (with --seed-start S: S .. S+N-1)."),
@@ -98,8 +96,8 @@ def sweep_cmd(
 
     _check_sweep_options(seeds, jobs, engine, address)
     names = parse_algorithms(algo)
-    # with --config, the default --env keeps the file's env
-    cfg = config_from_flags(config, None if config is not None and env == DEFAULT_ENV else env, preset=preset,
+    # without --env, a --config file keeps its env (else the default config's)
+    cfg = config_from_flags(config, env, preset=preset,
                             steps=steps, max_wall=max_wall, eval_episodes=eval_episodes)
     runs = sweep.plan_runs(cfg, names, range(seed_start, seed_start + seeds), out_dir)
     # every run's settings, checked before anything starts

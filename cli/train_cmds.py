@@ -203,7 +203,9 @@ def config_show(
     if factory:
         cfg = run.starting_config(env or "", factory, teacher, warn=warn)
     else:
-        cfg = run.starting_config(env or "MountainCarContinuous-v0", "", teacher, warn=warn)
+        from hacaudit.config import TrainConfig
+
+        cfg = run.starting_config(env or TrainConfig().env.env_id, "", teacher, warn=warn)
     if preset is not None:
         from hacaudit.config import with_preset
 

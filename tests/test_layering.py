@@ -96,13 +96,14 @@ def test_envs_hold_data_not_the_rooms_that_read_it(module):
 
 
 def test_no_env_id_is_written_outside_the_env_modules():
-    """Config, teachers and viewer look an env up in the registry; none names one."""
+    """Config, teachers, viewer and the command layer look an env up in the registry; none
+    names one."""
     from hacaudit.envs.registry import ALIASES, BUILTIN
 
     ids = set(BUILTIN) | set(ALIASES)
     found = []
-    for path in sorted(ROOT.rglob("*.py")):
-        if within(module_name(path), ("hacaudit.envs",)):
+    for path in sorted([*ROOT.rglob("*.py"), *(ROOT.parent / "cli").rglob("*.py")]):
+        if path.is_relative_to(ROOT) and within(module_name(path), ("hacaudit.envs",)):
             continue
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Constant) and node.value in ids:

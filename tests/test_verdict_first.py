@@ -135,3 +135,14 @@ def test_misses_on_the_reward_half_are_reported_as_such():
     text = invoke("report", SAMPLES["lunarlander"]).stdout
     line = next(x for x in text.splitlines() if "missed on the reward alone" in x)
     assert f"{100 * on_reward['share']:.1f}%" in line
+
+
+def test_dims_are_named_from_the_env_spec():
+    from hacaudit.envs.registry import builtin
+
+    for name, env_id in (("mountaincar", "MountainCarContinuous-v0"), ("lunarlander", "LunarLander-v3")):
+        full = invoke("report", SAMPLES[name], "--full").stdout
+        names = builtin(env_id).dim_names
+        assert names
+        assert f"missed in {names[0]} (s[0])" in full
+        assert not re.search(r"(?<![\w(])s\[\d\]", full)  # no bare s[i] left

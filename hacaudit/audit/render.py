@@ -9,7 +9,17 @@ from __future__ import annotations
 from hacaudit.audit.figures import FIGURES, LATE_FIGURES
 from hacaudit.audit.gate import CheckResult, Comparison
 from hacaudit.audit.report import Report, SensitivityReport
-from hacaudit.audit.tables import DASH, Section, Table, est_share, interval_end, num, pct, share_ci
+from hacaudit.audit.tables import (
+    DASH,
+    Section,
+    Table,
+    dim_name,
+    est_share,
+    interval_end,
+    num,
+    pct,
+    share_ci,
+)
 
 
 def headline_section(r: Report) -> Section:
@@ -47,6 +57,21 @@ def summary_section(r: Report) -> Section:
     return sec
 
 
+def _named_dims(sections: list[Section], env_id: str) -> list[Section]:
+    """Every ``s[i]`` of the sections' text written with the dim's name where the env's spec
+    names its dims (``vx (s[1])``)."""
+    import re
+
+    def named(text: str) -> str:
+        return re.sub(r"(?<![\w(])s\[(\d+)\]", lambda mt: dim_name(env_id, int(mt.group(1))), text)
+
+    for sec in sections:
+        sec.notes = [named(n) for n in sec.notes]
+        for t in sec.tables:
+            t.rows = [[named(c) for c in row] for row in t.rows]
+    return sections
+
+
 def report_sections(r: Report) -> list[Section]:
     """The report's sections: the summary first (when the report has one), then the details."""
     m = r.meta
@@ -81,7 +106,7 @@ def report_sections(r: Report) -> list[Section]:
             f"{ev.results} EvalResult(s){confirming}; {last}: mean return {num(ev.last_mean_return, 2)}, "
             f"reach {pct(ev.last_mean_reach_rate)}, {'solved' if ev.last_solved else 'not solved'}"
             + (f" (missed: {'; '.join(ev.last_missed)})" if ev.last_missed else "")]))
-    return out
+    return _named_dims(out, m.env_id)
 
 
 def sensitivity_section(sv: SensitivityReport) -> Section:

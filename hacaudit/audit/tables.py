@@ -31,6 +31,20 @@ class Section:
     notes: list[str] = field(default_factory=list)
 
 
+def dim_name(env_id: str, dim: int) -> str:
+    """A state dim as reports write it: its name where the env's spec gives one (a built-in
+    env's ``dim_names``), with its index, else ``s[i]``.
+
+    >>> dim_name("MountainCarContinuous-v0", 1), dim_name("Unknown-v0", 3)
+    ('vx (s[1])', 's[3]')
+    """
+    from hacaudit.envs.registry import builtin
+
+    env = builtin(env_id)
+    names = env.dim_names if env is not None else ()
+    return f"{names[dim]} (s[{dim}])" if 0 <= dim < len(names) else f"s[{dim}]"
+
+
 def pct(x: float | None, digits: int = 1) -> str:
     return DASH if x is None else f"{100 * x:.{digits}f}%"
 
@@ -92,5 +106,5 @@ def est_mean(e: Estimate, digits: int = 2) -> str:
             f"(n={e.n:,}, {e.episodes:,} episodes)")
 
 
-__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "est_mean", "est_share", "interval_end", "num", "pct", "share",
+__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "dim_name", "est_mean", "est_share", "interval_end", "num", "pct", "share",
            "share_ci"]

@@ -35,6 +35,9 @@ class BuiltinEnv:
     observation to an action (``--teacher heuristic``); None: the env has none."""
     scene: Scene | None = None
     """The viewer's 2D pictures of the env (None: its goal dims as time series only)."""
+    dim_names: tuple[str, ...] = ()
+    """A short name for each dim of the observation, as reports write them (x, vx, ...);
+    empty: ``s[i]``."""
 
     @property
     def env_id(self) -> str:

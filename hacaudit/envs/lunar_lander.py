@@ -192,4 +192,5 @@ SCENE = Scene(
 )
 
 ENV = BuiltinEnv(spec=LUNAR_LANDER, aliases=("LunarLanderContinuous-v3",), defaults=DEFAULTS, presets=PRESETS,
-                 teacher=LunarLanderHeuristic, scene=SCENE)
+                 teacher=LunarLanderHeuristic, scene=SCENE,
+                 dim_names=("x", "y", "vx", "vy", "angle", "angular velocity", "left leg down", "right leg down"))

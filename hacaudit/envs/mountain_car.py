@@ -114,4 +114,5 @@ PRESETS = {
     "reliable-plans": {},
 }
 
-ENV = BuiltinEnv(spec=MOUNTAIN_CAR, defaults=DEFAULTS, presets=PRESETS, teacher=lambda env: MountainCarPump(), scene=SCENE)
+ENV = BuiltinEnv(spec=MOUNTAIN_CAR, defaults=DEFAULTS, presets=PRESETS, teacher=lambda env: MountainCarPump(), scene=SCENE,
+                 dim_names=("x", "vx"))

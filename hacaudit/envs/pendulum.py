@@ -106,4 +106,5 @@ class PendulumSwingUp:
         return np.array([np.clip(u, -self.max_torque, self.max_torque)])
 
 
-ENV = BuiltinEnv(spec=PENDULUM, defaults=DEFAULTS, teacher=PendulumSwingUp)
+ENV = BuiltinEnv(spec=PENDULUM, defaults=DEFAULTS, teacher=PendulumSwingUp,
+                 dim_names=("cos angle", "sin angle", "angular velocity"))
