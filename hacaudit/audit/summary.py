@@ -21,20 +21,16 @@ import dataclasses
 import json
 from dataclasses import dataclass
 
+from hacaudit.audit.figures import declared_verdicts
 from hacaudit.audit.policy import GATE_FIGURES, Rule, evaluate
 from hacaudit.audit.report import Report, to_json_dict
 
 TRUSTED, NOT_TRUSTED, NOT_ENOUGH, DOES_NOT_APPLY = "trusted", "not trusted", "not enough data", "does not apply"
 
-#: (figure, comparison, bar, label, the run's config field that replaces the bar when above 0).
-DEFAULT_BARS: tuple[tuple[str, str, float, str, str], ...] = (
-    ("reach", ">=", 0.9, "goal reach", "min_reach_rate"),
-    ("reach_nontrivial", ">=", 0.8, "non-trivial reach", "min_nontrivial_reach_rate"),
-    ("reliability@1", ">=", 0.7, "plan goal 1 true", ""),
-    ("reliability@2", ">=", 0.5, "plan goal 2 true", "min_reliability_k2"),
-    ("reliability@3", ">=", 0.3, "plan goal 3 true", "min_reliability_k3"),
-    ("sensitivity@0.5", "<=", 0.2, "plan moved @0.5", ""),
-)
+#: (figure, comparison, bar, label, the run's config field that replaces the bar when above 0):
+#: what the figure modules declare (their ``verdicts``), in report order.
+DEFAULT_BARS: tuple[tuple[str, str, float, str, str], ...] = tuple(
+    (b.figure, b.op, b.bar, b.label, b.config_field) for b in declared_verdicts())
 #: The level of the bound a verdict is decided on (one-sided), and of the interval shown.
 CONFIDENCE = 0.95
 

@@ -134,10 +134,27 @@ def plan_arrays(plans: list[tuple], d: int, start: int, T: int) -> tuple[np.ndar
     return times, G, R, lengths, stops, ends, int(P - order.size)
 
 
+@dataclass(frozen=True)
+class Bar:
+    """A verdict a figure declares: the gate figure it is (a name of
+    :data:`hacaudit.audit.policy.GATE_FIGURES`, with ``@ARG`` where it takes one) judged
+    ``op`` a bar, on the one-sided 95% bound (:mod:`hacaudit.audit.summary`). The bar is
+    hacaudit's default, or the run's ``eval.<config_field>`` where its config sets one."""
+
+    figure: str
+    op: str  #: ">=" (higher is better) or "<="
+    bar: float
+    label: str  #: how the summary names it (a few words)
+    config_field: str = ""
+
+
 class Figure(Protocol):
-    """One audit figure: an accumulator over episodes, its result, its rendering."""
+    """One audit figure: an accumulator over episodes, its result, its rendering, and the
+    verdicts it declares for the report's summary (``verdicts``, empty for a figure that is
+    context only)."""
 
     name: str  #: its key in the report and in the JSON
+    verdicts: tuple[Bar, ...]
 
     def add(self, view: EpisodeView) -> None: ...
 
@@ -146,4 +163,4 @@ class Figure(Protocol):
     def sections(self, result: Any) -> list: ...
 
 
-__all__ = ["Context", "EpisodeView", "Figure", "plan_arrays"]
+__all__ = ["Bar", "Context", "EpisodeView", "Figure", "plan_arrays"]

@@ -39,6 +39,7 @@ class Episodes:
     """Accumulator of :class:`~hacaudit.audit.report.EpisodesReport`."""
 
     name = "episodes"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.returns = array("d")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Bar, Context, EpisodeView
 from hacaudit.audit.intervals import ClusterSums, Estimate
 from hacaudit.audit.stats import Distribution, describe
 from hacaudit.audit.tables import Section, Table, est_share, num
@@ -62,6 +62,7 @@ class GoalLead:
     """Accumulator of :class:`GoalLeadReport` (about 24 bytes per goal, for its quartiles)."""
 
     name = "goal_lead"
+    verdicts = (Bar("reach_nontrivial", ">=", 0.8, "non-trivial reach", "min_nontrivial_reach_rate"),)
 
     def __init__(self) -> None:
         self.acc: dict[str, _Acc] = {}

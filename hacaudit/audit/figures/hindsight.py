@@ -28,6 +28,7 @@ class Hindsight:
     """Accumulator of :class:`~hacaudit.audit.report.HindsightReport`."""
 
     name = "hindsight"
+    verdicts = ()  # context: an evaluation relabels nothing
 
     def __init__(self) -> None:
         self.goals_by: dict[str, int] = {}  # proposer -> goals with an outcome

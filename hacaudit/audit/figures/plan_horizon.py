@@ -94,6 +94,7 @@ class PlanHorizon:
     """Accumulator of :class:`PlanHorizonReport` (32 bytes per plan, for the quartiles)."""
 
     name = "plan_horizon"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.steps = array("d")

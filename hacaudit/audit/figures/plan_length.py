@@ -43,6 +43,7 @@ class PlanLength:
     """Accumulator of :class:`~hacaudit.audit.report.PlanLengthReport`."""
 
     name = "plan_length"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.lengths: Counter[int] = Counter()

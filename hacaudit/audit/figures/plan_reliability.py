@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Bar, Context, EpisodeView
 from hacaudit.audit.intervals import ClusterSums, Estimate
 from hacaudit.audit.tables import Section, Table, est_share, pct
 
@@ -62,6 +62,9 @@ class PlanReliability:
     """Accumulator of :class:`ReliabilityReport` (one :class:`ClusterSums` per k and kind)."""
 
     name = "reliability"
+    verdicts = (Bar("reliability@1", ">=", 0.7, "plan goal 1 true"),
+                Bar("reliability@2", ">=", 0.5, "plan goal 2 true", "min_reliability_k2"),
+                Bar("reliability@3", ">=", 0.3, "plan goal 3 true", "min_reliability_k3"))
 
     def __init__(self) -> None:
         self.full: list[ClusterSums] = []

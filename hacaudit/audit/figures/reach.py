@@ -12,7 +12,7 @@ from array import array
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Bar, Context, EpisodeView
 from hacaudit.audit.figures.episodes import trend, trend_shown
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import DimMiss, ReachReport, RewardReport, Share
@@ -35,6 +35,7 @@ class Reach:
     """Accumulator of :class:`~hacaudit.audit.report.ReachReport`."""
 
     name = "reach"
+    verdicts = (Bar("reach", ">=", 0.9, "goal reach", "min_reach_rate"),)
 
     def __init__(self) -> None:
         self.rates = {"agent": array("d"), "teacher": array("d"), "pooled": array("d")}
@@ -163,6 +164,7 @@ class Reward:
     """Accumulator of :class:`~hacaudit.audit.report.RewardReport` (goals with a minimum)."""
 
     name = "reward"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.met = 0

@@ -41,6 +41,7 @@ class RewardTightness:
     """Accumulator of :class:`RewardTightnessReport` (16 bytes per goal)."""
 
     name = "reward_tightness"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.binding = ClusterSums()

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from hacaudit.audit.figures.base import Bar
 from hacaudit.audit.report import SensitivityAtScale, SensitivityReport, Share
 from hacaudit.audit.stats import describe
 from hacaudit.errors import LogError
@@ -40,6 +41,10 @@ class Sensitivity:
     Memory: 24 bytes per probe (the per-unit, goal-change and plan-change values, for
     their medians) plus the set of probed sample indexes.
     """
+
+    name = "sensitivity"
+    #: judged at the probed noise scale nearest 0.5 (the summary writes the scale it used)
+    verdicts = (Bar("sensitivity@0.5", "<=", 0.2, "plan moved @0.5"),)
 
     def __init__(self) -> None:
         # scale -> [per_unit, goal, plan, goal beyond, plan beyond, length changed, reward change,

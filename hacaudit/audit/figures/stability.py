@@ -98,6 +98,7 @@ class Stability:
     """Accumulator of :class:`~hacaudit.audit.report.StabilityReport`."""
 
     name = "stability"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.same, self.change = _Stab(), _Stab()

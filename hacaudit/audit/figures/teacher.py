@@ -35,6 +35,7 @@ class Teacher:
     """Accumulator of :class:`~hacaudit.audit.report.TeacherReport`."""
 
     name = "teacher"
+    verdicts = ()
 
     def __init__(self) -> None:
         self.ends, self.lengths, self.teacher = array("q"), array("q"), array("q")
