@@ -48,3 +48,15 @@ def test_the_layout_lists_every_folder_and_module():
 def test_the_layout_lists_nothing_that_is_not_there():
     stale = [e for e in layout_entries() if not (ROOT / e).exists()]
     assert not stale, f"docs/architecture.md's Layout lists {stale}, which do not exist"
+
+
+def test_the_readme_is_a_newcomer_s_page():
+    """At most 250 lines; each of the two set-up commands once; the links it gives exist."""
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    for command in ('pip install -c constraints.txt . && hacaudit train',
+                    'pip install -c constraints.txt ".[dev]" && bash scripts/install_test_deps.sh && pytest'):
+        assert text.count(command) == 1, command
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):
+        if not target.startswith("http"):
+            assert (ROOT / target).exists(), target

@@ -57,7 +57,8 @@ def test_report_says_solved_with_the_same_meaning_as_train(unsolved):
     assert evals["last_solved"] is False
     assert evals["last_missed"]
     text = invoke("report", folder / "train.mcap").stdout
-    assert "not solved" in text
+    assert "solved: no; missed" in text and "(eval.min_reach_rate)" in text  # in the summary
+    assert "not solved (missed:" in invoke("report", folder / "train.mcap", "--full").stdout
 
 
 def test_a_return_above_the_bar_with_no_reach_is_not_solved():

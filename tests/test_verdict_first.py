@@ -146,3 +146,16 @@ def test_dims_are_named_from_the_env_spec():
         assert names
         assert f"missed in {names[0]} (s[0])" in full
         assert not re.search(r"(?<![\w(])s\[\d\]", full)  # no bare s[i] left
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_the_html_page_reads_as_words_and_draws_each_chart_once(tmp_path, name):
+    page = tmp_path / "r.html"
+    assert invoke("report", SAMPLES[name], "--format", "html", "--out", page).exit_code == 0
+    html = page.read_text(encoding="utf-8")
+    labels = re.findall(r'<table class="kv">.*?</table>', html, re.S)
+    heads = [h for t in labels for h in re.findall(r"<th>([^<]*)</th>", t)]
+    assert heads and not [h for h in heads if "_" in h], [h for h in heads if "_" in h][:5]
+    assert not re.search(r"median [\d.,−-]+ \[", html)  # quartiles are not written as [a, b]
+    bodies = [b.split("</title>", 1)[-1] for b in re.findall(r"<figure [^>]*>(.*?)</figure>", html, re.S)]
+    assert len(bodies) == len(set(bodies))  # no chart twice

@@ -71,10 +71,14 @@ class _Figures:
         self.section = section
         self.items: list[str] = []
         self.ids: list[str] = []
+        self.drawn: set[str] = set()  # the charts' bodies: the same data is drawn once
 
     def add(self, name: str, svg: str, caption: str) -> None:
-        if not svg:
+        body = svg.split(">", 1)[1] if ">" in svg else svg
+        body = body.split("</title>", 1)[-1]  # the data, not the title it was given
+        if not svg or body in self.drawn:
             return
+        self.drawn.add(body)
         fid = slug("fig", self.section, name)
         if fid in self.ids:
             fid = f"{fid}-{len(self.ids)}"
@@ -122,9 +126,11 @@ def _value(v: Any) -> str:
     if isinstance(v, dict) and set(v) == {"count", "total", "share"}:
         return f"{fmt_pct(v['share'])} ({fmt_num(v['count'])} of {fmt_num(v['total'])})"
     if is_summary(v):
+        if _degenerate(v):
+            return f"every one of the {fmt_num(v['n'])} values is {fmt_num(v['min'])}" if v.get("n") else "none"
         return (f"mean {fmt_num(v.get('mean'))}, median {fmt_num(v['median'])} "
-                f"[{fmt_num(v['q1'])}, {fmt_num(v['q3'])}], range {fmt_num(v['min'])} to {fmt_num(v['max'])}, "
-                f"n = {fmt_num(v['n'])}")
+                f"(quartiles {fmt_num(v['q1'])} to {fmt_num(v['q3'])}), range {fmt_num(v['min'])} to "
+                f"{fmt_num(v['max'])}, n = {fmt_num(v['n'])}")
     if isinstance(v, list) and all(not isinstance(x, (dict, list)) for x in v):
         return ", ".join(fmt_num(x) for x in v) if v else "—"
     if _counts(v):
@@ -132,6 +138,32 @@ def _value(v: Any) -> str:
     if isinstance(v, (dict, list)):
         return f'<code>{esc(v)}</code>'
     return esc(fmt_num(v))
+
+
+def _degenerate(v: dict[str, Any]) -> bool:
+    """A distribution with no spread (or no values): a number, not a box."""
+    return not v.get("n") or v.get("min") == v.get("max")
+
+
+#: JSON key words as a reader says them.
+_WORDS = {"ci": "95% interval", "n eff": "effective n", "se": "standard error", "q1": "first quartile",
+          "q3": "third quartile", "first tenth mean": "mean of the first tenth",
+          "last tenth mean": "mean of the last tenth", "std": "standard deviation"}
+
+
+def human(name: str) -> str:
+    """A dotted JSON path as a label: ``by_proposer_ci.agent`` -> ``by proposer, 95% interval: agent``.
+
+    >>> human("trend.first_tenth_mean"), human("by_proposer_ci.agent")
+    ('trend: mean of the first tenth', 'by proposer, 95% interval: agent')
+    """
+    parts = []
+    for part in name.split("."):
+        words = part.replace("_", " ")
+        if words.endswith(" ci"):
+            words = words[:-3] + ", 95% interval"
+        parts.append(_WORDS.get(words, words))
+    return ": ".join(parts)
 
 
 def _table_of_rows(rows: list[dict[str, Any]], caption: str = "") -> str:
@@ -171,7 +203,7 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
     for name, v in _flat(data):
         if name.endswith("definition") and isinstance(v, str):
             continue
-        label = name.replace("_", " ")
+        label = human(name)
         if _is_hist(v):
             e, c = v["edges"], v["counts"]
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [f"{a:g}" for a in e[:-1]],
@@ -179,10 +211,10 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
                      f"{section_title(section)}: {label} ({len(c)} bins, {fmt_num(sum(c))} in all).")
             kv.append((label, ", ".join(f"{fmt_num(a)}: {fmt_num(n)}" for a, n in zip(e[:-1], c))))
             continue
-        if is_summary(v):
+        if is_summary(v) and not _degenerate(v):
             figs.add(name, box_plot(f"{section_title(section)}: {label}", v, label),
                      f"{section_title(section)}: distribution of {label}.")
-        if _counts(v) and len(v) > 1:
+        if _counts(v) and len(v) > 1 and any(v.values()):
             keys = _count_keys(v)
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [k.replace("_", " ") for k in keys],
                                      [v[k] for k in keys], y_label="count", x_label=label),
@@ -190,7 +222,7 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
         if _rows(v):
             first = next(iter(v[0]))
             for metric, get in _row_metrics(v)[:3]:
-                if metric == first:
+                if metric == first or not any(is_num(get(r)) and get(r) for r in v):  # nothing to draw
                     continue
                 is_share = metric != "mean"
                 metric_label = metric.removesuffix("-share")
