@@ -31,8 +31,10 @@ def screenshot(log: Path, png: Path, size: str = "1000,1500") -> None:
     """The HTML report of ``log``, screenshot into ``png`` at ``size`` (``W,H`` pixels)."""
     with tempfile.TemporaryDirectory() as tmp:
         page = Path(tmp) / "report.html"
-        subprocess.run([sys.executable, "-c", "from hacaudit_cli.main import run; run()", "report", str(log),
-                        "--format", "html", "--out", str(page)], check=True)
+        log = log.resolve()
+        shown = log.relative_to(ROOT) if log.is_relative_to(ROOT) else log  # the title says this path
+        subprocess.run([sys.executable, "-c", "from hacaudit_cli.main import run; run()", "report", str(shown),
+                        "--format", "html", "--out", str(page)], check=True, cwd=ROOT)
         png.parent.mkdir(parents=True, exist_ok=True)
         subprocess.run([chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
                         f"--screenshot={png.resolve()}", f"--window-size={size}", page.as_uri()],
