@@ -121,6 +121,9 @@ def test_the_html_page_opens_with_the_same_verdicts(tmp_path, name):
     statuses = [v["status"] for v in doc["summary"]["verdicts"]]
     for status in set(statuses):  # the count of each verdict, at the top
         assert f">{statuses.count(status)} {status}</span>" in top
+    chart = top[top.index('id="fig-summary"'):top.index("</figure>")]
+    shown = [v for v in doc["summary"]["verdicts"] if v["value"] is not None]
+    assert chart.count('class="err"') == chart.count('class="threshold"') == len(shown) > 0
     for judged in ("can be trusted", "cannot be trusted", "Trusted"):  # no verdict but the table's
         assert judged not in top.split("</table>", 1)[1]
 

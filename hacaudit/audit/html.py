@@ -226,10 +226,12 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
                     continue
                 is_share = metric != "mean"
                 metric_label = metric.removesuffix("-share")
+                ivs = [r.get(metric_label) for r in v]
+                errors = [(iv.get("low"), iv.get("high")) if is_interval(iv) else None for iv in ivs]
                 figs.add(f"{name}-{metric}", bar_chart(
                     f"{section_title(section)}: {label}, {metric_label.replace('_', ' ')}", [str(r.get(first)) for r in v],
                     [get(r) for r in v], y_label=metric_label.replace("_", " "), x_label=first.replace("_", " "),
-                    ymax=1.0 if is_share else None, share=is_share),
+                    ymax=1.0 if is_share else None, share=is_share, errors=errors),
                     f"{section_title(section)}: {metric_label.replace('_', ' ')} per {first.replace('_', ' ')} ({label}).")
             tables.append(_table_of_rows(v, label))
             continue
@@ -264,6 +266,7 @@ svg{max-width:100%;height:auto;font-family:inherit}
 svg .grid{stroke:#e7e9ee}svg .tick{font-size:10px;fill:#4a5263}svg .label{font-size:11px;fill:#394254}
 svg .bar{fill:var(--bar)}svg .box{fill:#cfe0f7;stroke:var(--bar)}svg .median{stroke:#1d2330;stroke-width:2}
 svg .whisker{stroke:#7b8494}svg .mean{fill:var(--poor)}svg .zero{stroke:#7b8494;stroke-dasharray:3 3}
+svg .err{stroke:#1d2330;stroke-width:1.5;fill:none}svg .threshold{stroke:var(--poor);stroke-width:2;stroke-dasharray:5 3}
 svg .ci{stroke:var(--bar);fill:var(--bar);stroke-width:2}svg .ci-diff{stroke:var(--poor);fill:var(--poor);stroke-width:2}
 .back{font-size:.8em;margin-left:8px;font-weight:400}
 code{font-size:.85em;word-break:break-all}
@@ -342,13 +345,21 @@ def _verdicts_html(s: Any) -> str:
         + f'</td><td>{fmt_num(v.get("n"))}</td>'
         f'<td>{"≥" if v.get("op") == ">=" else "≤"} {fmt_pct(v.get("bar"))} ({esc(v.get("bar_from"))})</td></tr>'
         for v in vs)
+    shown = [v for v in vs if is_num(v.get("value"))]
+    chart = bar_chart("Each figure against its bar", [str(v.get("label")) for v in shown],
+                      [v["value"] for v in shown], y_label="share", ymax=1.0, share=True,
+                      errors=[(v.get("low"), v.get("high")) for v in shown],
+                      thresholds=[v.get("bar") for v in shown]) if shown else ""
+    figure = (f'<figure id="fig-summary" class="figure" data-figure="fig-summary">{chart}<figcaption>Each '
+              "figure's value with its 95% interval (error bar) and the bar it is judged against (dashed)."
+              "</figcaption></figure>") if chart else ""
     solved = s.get("solved")
     said = ("solved: not known (no evaluation result in the log)" if solved is None else
             "solved: yes (the mean return, the reach rate and the run's own bars)" if solved else
             "solved: no; missed " + "; ".join(map(str, s.get("missed") or [])))
     return (f'<p class="meta">{esc(s.get("run"))}. {esc(said)}</p><p class="counts">{counts}</p>'
             '<table class="rows verdicts"><tr><th>verdict</th><th>figure</th><th>value [95% interval]</th>'
-            f'<th>n</th><th>bar</th></tr>{rows}</table><p class="definition">A figure is trusted when its '
+            f'<th>n</th><th>bar</th></tr>{rows}</table>{figure}<p class="definition">A figure is trusted when its '
             'one-sided 95% bound clears its bar (the lower bound where higher is better), as '
             '<code>hacaudit check --rule</code> decides; the bar is the run\'s own where its config sets one.</p>')
 

@@ -42,8 +42,12 @@ def _nice(top: float) -> float:
 
 
 def bar_chart(title: str, labels: list[str], values: list[float | None], *, y_label: str = "",
-              x_label: str = "", ymax: float | None = None, share: bool = False) -> str:
-    """Bars of ``values`` (None: no bar) over ``labels``, as inline SVG."""
+              x_label: str = "", ymax: float | None = None, share: bool = False,
+              errors: list[tuple[float, float] | None] | None = None,
+              thresholds: list[float | None] | None = None) -> str:
+    """Bars of ``values`` (None: no bar) over ``labels``, as inline SVG; ``errors``: each
+    bar's 95% interval (low, high), drawn as an error bar; ``thresholds``: each bar's bar
+    to clear, drawn as a dashed line across it."""
     finite = [v for v in values if is_num(v)]
     top = ymax if ymax is not None else (max(finite) if finite else 1.0) or 1.0
     if ymax is None and all(float(v).is_integer() for v in finite):  # counts: round ticks
@@ -62,6 +66,17 @@ def bar_chart(title: str, labels: list[str], values: list[float | None], *, y_la
             h = plot_h * min(max(v / top, 0.0), 1.0)
             parts.append(f'<rect x="{x + bw * 0.1:.1f}" y="{_H - _PAD_B - h:.1f}" width="{bw * 0.8:.1f}" '
                          f'height="{h:.1f}" class="bar"><title>{esc(lab)}: {esc(fmt(v))}</title></rect>')
+        err = errors[i] if errors is not None and i < len(errors) else None
+        if err is not None and is_num(err[0]) and is_num(err[1]):
+            y0, y1 = (_H - _PAD_B - plot_h * min(max(e / top, 0.0), 1.0) for e in err)
+            cx = x + bw / 2
+            parts.append(f'<path d="M{cx:.1f} {y0:.1f}V{y1:.1f}M{cx - 4:.1f} {y0:.1f}h8M{cx - 4:.1f} {y1:.1f}h8" '
+                         f'class="err"><title>95% interval {esc(fmt(err[0]))} to {esc(fmt(err[1]))}</title></path>')
+        bar = thresholds[i] if thresholds is not None and i < len(thresholds) else None
+        if is_num(bar):
+            y = _H - _PAD_B - plot_h * min(max(bar / top, 0.0), 1.0)
+            parts.append(f'<path d="M{x + 2:.1f} {y:.1f}H{x + bw - 2:.1f}" class="threshold">'
+                         f'<title>bar {esc(fmt(bar))}</title></path>')
         if i % step == 0:
             parts.append(f'<text x="{x + bw / 2:.1f}" y="{_H - _PAD_B + 14}" class="tick" '
                          f'text-anchor="middle">{esc(lab)}</text>')
