@@ -106,10 +106,10 @@ class Learner:
             if self.updates % delay == 0:
                 if cfg.algo == "sac":  # maximise min Q - alpha log pi over the policy's own samples
                     pi, logp, pre = self.actor.sample(obs, self._torch_gen)
-                    q_pi = self.critic(obs, pi).min(dim=0).values - cfg.sac_alpha * logp
+                    q_pi = self.critic.judge(obs, pi).min(dim=0).values - cfg.sac_alpha * logp
                 else:
                     pi, pre = self.actor.forward_preact(obs)
-                    q_pi = self.critic(obs, pi)[0]
+                    q_pi = self.critic.judge(obs, pi)[0]
                 cloning = self.demos is not None and len(self.demos) >= cfg.batch_size
                 q_size = q_pi.abs().mean().detach().clamp_min(1e-6) if cloning or self._plan_terms else None
                 if cloning:  # as in TD3+BC

@@ -93,9 +93,20 @@ class Critic(nn.Module):
 
     def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Q of every head: shape (n_heads, batch)."""
-        h = torch.cat([x, a], dim=-1).unsqueeze(0).expand(len(self.weights[0]), -1, -1)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        return self._heads(x, a, self.weights, self.biases)
+
+    def judge(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """Q of every head with the weights held fixed, for the actor's loss: the gradient
+        flows to ``a`` (and ``x``) only. The same values and input gradients as
+        :meth:`forward`, without the weight gradients the actor's step would throw away
+        (two of a SAC update's 18 large matrix products)."""
+        return self._heads(x, a, [w.detach() for w in self.weights], [b.detach() for b in self.biases])
+
+    @staticmethod
+    def _heads(x: torch.Tensor, a: torch.Tensor, weights, biases) -> torch.Tensor:
+        h = torch.cat([x, a], dim=-1).unsqueeze(0).expand(len(weights[0]), -1, -1)
+        last = len(weights) - 1
+        for i, (w, b) in enumerate(zip(weights, biases)):
             h = torch.baddbmm(b, h, w)
             if i < last:
                 h = torch.relu(h)
