@@ -14,7 +14,16 @@ from pathlib import Path
 
 import typer
 from hacaudit_cli.flags import PRESET_HELP, config_from_flags
-from hacaudit_cli.terminal import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, err, exit_codes, out, say
+from hacaudit_cli.terminal import (
+    EXIT_CHECK_FAILED,
+    EXIT_INTERRUPTED,
+    NUMERICS_HELP,
+    err,
+    exit_codes,
+    out,
+    say,
+    use_numerics,
+)
 
 DEFAULT_ENV = "MountainCarContinuous-v0"
 
@@ -77,6 +86,7 @@ def sweep_cmd(
     engine: Engine = typer.Option(Engine.local, help="local (a process pool on this machine) or ray (needs: pip install \"hacaudit\\[ray]\")."),
     address: str | None = typer.Option(None, help="With --engine ray: a running Ray cluster (e.g. ray://host:10001 or auto); the output folder must be on storage its nodes share."),
     fmt: Format = typer.Option(Format.text, "--format", help="text (a table) or json (one document on stdout)."),
+    numerics: str | None = typer.Option(None, "--numerics", help=NUMERICS_HELP),
 ) -> None:
     """Train every algorithm x seed, one process per run (one torch thread each).
 
@@ -91,6 +101,7 @@ def sweep_cmd(
 
     Example: hacaudit sweep --seeds 3 --engine ray --address auto --out /shared/runs
     """
+    use_numerics(numerics)  # the runs' processes inherit it
     from hacaudit import runs as run
     from hacaudit.algo.registry import parse_algorithms
     from hacaudit.config import TrainConfig, with_settings

@@ -298,3 +298,19 @@ def test_demonstration_buffers_resume_too(tmp_path):
     hrun.resume(out, warn=None)
     for name in ("train.mcap", "eval.mcap"):
         assert first_difference(event_stream(out / name), event_stream(tmp_path / "reference" / name)) is None
+
+
+def test_resuming_in_the_other_numerics_mode_says_so(reference, tmp_path):
+    """The suite runs portable (conftest.py); a resume in the fast mode goes on, and warns
+    that its steps are no longer those of an unbroken run."""
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    steps = str(int(STEPS) + 400)
+    env = {**os.environ, "HACAUDIT_NUMERICS": "fast"}
+    r = subprocess.run(cli("train", "--resume", str(run), "--steps", steps, "-q"), capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "started in the portable numerics and goes on in the fast mode" in r.stderr, r.stderr
+    same = tmp_path / "same"
+    shutil.copytree(reference, same)
+    r = subprocess.run(cli("train", "--resume", str(same), "--steps", steps, "-q"), capture_output=True, text=True)
+    assert r.returncode == 0 and "numerics" not in r.stderr, r.stderr  # the mode it started in

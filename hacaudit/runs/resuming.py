@@ -12,6 +12,7 @@ from pathlib import Path
 
 import torch
 
+from hacaudit import numerics
 from hacaudit.algo.progress import TrainProgress
 from hacaudit.algo.registry import trainer_class
 from hacaudit.config import BUDGET_FIELDS, TrainConfig
@@ -137,6 +138,8 @@ def resume(
     elif ended is not None:
         return _finish_ended_run(run_dir, ended, final_eval, watchers)
     cfg, env, eval_env, teacher = prepare(cfg, warn)
+    if warn is not None and n_events >= 0:
+        _warn_other_numerics(train_log, warn)
 
     t0 = time.perf_counter()
     agent = build_agent(cfg, env)
@@ -197,6 +200,20 @@ def _put_back(moved: Path, run_dir: Path) -> None:
     for f in moved.iterdir():
         os.replace(f, run_dir / f.name)
     moved.rmdir()
+
+
+def _warn_other_numerics(train_log: Path, warn: Callable[[str], None]) -> None:
+    """Say so where the run started in the other numerics mode than this process runs: it goes
+    on, but its continuation is not the bits an unbroken run would have given."""
+    from hacaudit.recording import LogReader
+
+    started = next(iter(LogReader(train_log).events(RunStarted)), None)
+    if started is None or "numerics" not in started.versions:
+        return
+    was = numerics.mode_of(started.versions["numerics"])
+    if was != numerics.MODE:
+        warn(f"the run started in the {was} numerics and goes on in the {numerics.MODE} mode: its steps from here "
+             f"are not those an unbroken run would take (resume with --numerics {was} for those)")
 
 
 def _run_ended(train_log: Path) -> RunEnded | None:
