@@ -73,8 +73,11 @@ def make_pieces_callback():
                 self.save()
 
         def save(self) -> None:
-            self.model.save(self.out / "model.zip")
-            self.model.save_replay_buffer(self.out / "replay_buffer.pkl")
+            # each file whole or not at all, so that a kill while saving leaves the last piece
+            self.model.save(self.out / "model.tmp.zip")
+            self.model.save_replay_buffer(self.out / "replay_buffer.tmp.pkl")
+            os.replace(self.out / "model.tmp.zip", self.out / "model.zip")
+            os.replace(self.out / "replay_buffer.tmp.pkl", self.out / "replay_buffer.pkl")
             ep = [e["r"] for e in self.model.ep_info_buffer]
             line = {"steps": self.num_timesteps, "from": self.since,
                     "seconds": round(time.perf_counter() - self.t0, 1),
@@ -128,6 +131,12 @@ def export_teacher(model_zip: Path, out: Path) -> None:
                 dst.writestr(name, src.read(name))
 
 
+def trained_steps(model_zip: Path) -> int:
+    """The env steps a saved SB3 model was trained for (its ``data``'s ``num_timesteps``)."""
+    with zipfile.ZipFile(model_zip) as z:
+        return int(json.loads(z.read("data"))["num_timesteps"])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("runs/sb3_teacher"))
@@ -162,7 +171,8 @@ def main() -> None:
                         callback=Pieces(args.out, args.save_every, args.resume), progress_bar=False)
     export_teacher(model_zip, args.out / "teacher.zip")
     result = evaluate(args.out / "teacher.zip", args.eval_episodes)
-    result.update(seed=args.seed, settings="RL Zoo sac.yml LunarLanderContinuous", size_bytes=(args.out / "teacher.zip").stat().st_size)
+    result.update(seed=args.seed, settings="RL Zoo sac.yml LunarLanderContinuous", steps=trained_steps(model_zip),
+                  size_bytes=(args.out / "teacher.zip").stat().st_size)
     (args.out / "teacher.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 
