@@ -29,7 +29,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from hacaudit.events import EpisodeSummary, EvalResult, RunStarted
+from hacaudit.events import EpisodeSummary, EvalResult, RunEnded, RunStarted
 from hacaudit.recording import LogReader
 
 
@@ -53,14 +53,16 @@ def train_one(seed: int, args, root: Path) -> dict:
     steps = 0
     solved_at = None
     cfg = None
-    for e in LogReader(out / "train.mcap").events((RunStarted, EpisodeSummary, EvalResult)):
+    for e in LogReader(out / "train.mcap").events((RunStarted, EpisodeSummary, RunEnded)):
         if isinstance(e, RunStarted):
             cfg = json.loads(e.config_json)
         elif isinstance(e, EpisodeSummary):
             steps = max(steps, e.step)
-        elif (e.episodes >= 100 and e.solved and e.mean_reach_rate >= cfg["eval"]["min_reach_rate"]
-              and solved_at is None):
-            solved_at = e.step
+        elif e.reason == "solved":
+            # the trainer's own stop: an evaluation that cleared every bar (return, reach, the
+            # plan bars) and was confirmed on other episodes; an earlier evaluation may have
+            # cleared the return and the reach only
+            solved_at = e.solved_at_step
     final = next(LogReader(out / "eval.mcap").events(EvalResult))
     return {
         "seed": seed, "wall": wall, "steps": steps, "solved_at": solved_at,

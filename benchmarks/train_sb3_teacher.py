@@ -22,6 +22,10 @@ code from the file), with its held-out return in ``OUT/teacher.json``.
     python benchmarks/train_sb3_teacher.py --out runs/sb3_teacher --seed 0
     python benchmarks/train_sb3_teacher.py --out runs/sb3_teacher --resume
     python benchmarks/train_sb3_teacher.py --out runs/sb3_teacher --evaluate-only
+
+Evaluate in the portable numerics (``HACAUDIT_NUMERICS=portable``) for returns that hold
+on any CPU with AVX2: tests/test_sb3_teacher.py replays the shipped teacher's first
+episodes against them.
 """
 
 from __future__ import annotations
@@ -103,6 +107,7 @@ def make_env(seed: int | None = None):
 
 def evaluate(model_path: Path, episodes: int) -> dict:
     """The deterministic policy's return on held-out env seeds, as hacaudit's teacher loader acts."""
+    from hacaudit import numerics
     from hacaudit.teachers.registry import make_teacher
 
     env = make_env()
@@ -119,7 +124,8 @@ def evaluate(model_path: Path, episodes: int) -> dict:
     return {"episodes": episodes, "held_out_seeds": f"{HELD_OUT_SEED}..{HELD_OUT_SEED + episodes - 1}",
             "mean_return": statistics.fmean(returns), "std_return": statistics.pstdev(returns),
             "share_at_least_200": sum(r >= 200 for r in returns) / episodes,
-            "min_return": min(returns), "median_return": statistics.median(returns)}
+            "min_return": min(returns), "median_return": statistics.median(returns),
+            "numerics": numerics.describe(), "returns": returns}
 
 
 def export_teacher(model_zip: Path, out: Path) -> None:
