@@ -21,6 +21,7 @@ the portable one holds across CPUs.
 
     python benchmarks/bench_numerics.py --repeats 3
     python benchmarks/bench_numerics.py --only kernels
+    python benchmarks/bench_numerics.py --only trainings --only-paper-code --repeats 1
 """
 
 from __future__ import annotations
@@ -45,9 +46,12 @@ EMULATED = {
     "OpenBLAS Haswell kernel": {"OPENBLAS_CORETYPE": "Haswell"},
     "OpenBLAS Sandybridge kernel": {"OPENBLAS_CORETYPE": "Sandybridge"},
 }
-#: (label, env id, env steps per run: below each env's first possible early stop)
-TRAININGS = (("LunarLander defaults (256 wide)", "LunarLander-v3", 8000),
-             ("MountainCar defaults (64 wide)", "MountainCarContinuous-v0", 6000))
+#: (label, env id, env steps per run: below each env's first possible early stop, extra arguments)
+TRAININGS = (("LunarLander defaults (256 wide)", "LunarLander-v3", 8000, ()),
+             ("MountainCar defaults (64 wide)", "MountainCarContinuous-v0", 6000, ()))
+#: with --paper-code: the paper's setting with its code's learner (SAC, 40 updates per level
+#: after each episode), where updates are nearly all of the time
+PAPER_CODE = ("LunarLander --preset paper-code (256 wide, SAC)", "LunarLander-v3", 20000, ("--preset", "paper-code"))
 KERNEL_SETTINGS = {
     "fast (the default)": env_for(FAST),
     "portable (MKL_CBWR=COMPATIBLE)": env_for(PORTABLE),
@@ -92,9 +96,9 @@ def mkl_branch(env: dict[str, str]) -> str:
     return ", ".join(sorted(words)) or "no CNR field"
 
 
-def train(out: Path, env_id: str, steps: int, env: dict[str, str]) -> float:
+def train(out: Path, env_id: str, steps: int, env: dict[str, str], extra: tuple[str, ...] = ()) -> float:
     cmd = [sys.executable, "-m", "hacaudit_cli.main", "train", "--env", env_id, "--seed", "0", "--steps", str(steps),
-           "--eval-episodes", "2", "--out", str(out), "--quiet", "--overwrite"]
+           "--eval-episodes", "2", "--out", str(out), "--quiet", "--overwrite", *extra]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, env=env)
     return time.perf_counter() - t0
@@ -110,13 +114,14 @@ def same_logs(a: Path, b: Path) -> str:
     return "identical"
 
 
-def trainings(out: Path, repeats: int) -> None:
-    for label, env_id, steps in TRAININGS:
+def trainings(out: Path, repeats: int, paper_code: bool, only_paper_code: bool = False) -> None:
+    runs = (() if only_paper_code else TRAININGS) + ((PAPER_CODE,) if paper_code else ())
+    for label, env_id, steps, extra in runs:
         print(f"{label}: seed 0, {steps:,} env steps, {repeats} pairs alternated; load {os.getloadavg()[0]:.2f}")
         times: dict[str, list[float]] = {FAST: [], PORTABLE: []}
         for i in range(repeats):
             for mode in times:
-                times[mode].append(train(out / env_id / mode, env_id, steps, env_for(mode)))
+                times[mode].append(train(out / "_".join((env_id, *extra)).replace("-", "") / mode, env_id, steps, env_for(mode), extra))
             print(f"  pair {i}: fast {times[FAST][-1]:.1f} s, portable {times[PORTABLE][-1]:.1f} s")
         fast, portable = statistics.median(times[FAST]), statistics.median(times[PORTABLE])
         print(f"  median fast {fast:.1f} s, median portable {portable:.1f} s: "
@@ -154,6 +159,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="pairs of trainings per env")
     ap.add_argument("--only", choices=("kernels", "trainings", "inference", "emulate"), action="append",
                     help="run only these parts (repeatable); default: all")
+    ap.add_argument("--paper-code", action="store_true", help="also LunarLander's --preset paper-code (20,000 env steps)")
+    ap.add_argument("--only-paper-code", action="store_true", help="of the trainings, only that one")
     ap.add_argument("--out", type=Path, default=Path("runs/bench_numerics"))
     args = ap.parse_args()
     parts = args.only or ["kernels", "trainings", "inference", "emulate"]
@@ -161,7 +168,7 @@ def main() -> None:
     if "kernels" in parts:
         kernels()
     if "trainings" in parts:
-        trainings(args.out, args.repeats)
+        trainings(args.out, args.repeats, args.paper_code or args.only_paper_code, args.only_paper_code)
     if "inference" in parts:
         inference()
     if "emulate" in parts:
