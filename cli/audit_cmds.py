@@ -102,6 +102,7 @@ def check_cmd(
     question: str = typer.Option("noninferior", "--question", help="Default question of the --rule rules: noninferior (pass only when confident it is not worse; the default) or worse (fail only when confident it is worse)."),
     junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
+    across_spaces: bool = typer.Option(False, "--across-spaces", help="Gate against a --baseline of another goal space (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
     """CI gate on any figure of the report, decided on confidence bounds.
 
@@ -119,8 +120,12 @@ def check_cmd(
 
     Example: hacaudit check run/eval.mcap --rule 'reach_nontrivial >= 0.8' --junit audit.xml
 
+    A --baseline of another goal space (env, goal dims, thresholds, H) is
+    refused unless --across-spaces.
+
     Exit codes: 0 pass, 1 check failed, 2 usage error (a bad policy or rule,
     named), 3 unreadable log or baseline, 5 --junit could not be written.
+    A baseline of another goal space is a usage error (2), its fields named.
     """
     from hacaudit.audit import audit_log, load_baseline
 
@@ -133,12 +138,26 @@ def check_cmd(
     base = load_baseline(baseline) if baseline is not None else None
     report = audit_log(log)
     say_truncated(report)
+    note = _baseline_space(report, base, across_spaces)
     if chosen is None:
-        passed = _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit)
+        passed = _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit, note)
     else:
-        passed = _policy_check(report, chosen, level, base, fmt, junit)
+        passed = _policy_check(report, chosen, level, base, fmt, junit, note)
     if not passed:
         raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+def _baseline_space(report, base, across_spaces: bool) -> str:
+    """"" when the baseline shares the log's goal space (or there is none); else a refusal, or
+    with --across-spaces the note every line carries (hacaudit.audit.gate.goal_space_note)."""
+    from dataclasses import asdict
+
+    from hacaudit.audit.gate import goal_space_note
+
+    if base is None or not isinstance((base.report or {}).get("meta"), dict):
+        return ""
+    return goal_space_note(base.report["meta"], asdict(report.meta), across_spaces=across_spaces,
+                           names=("the baseline", "the log"))
 
 
 def _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules) -> None:
@@ -182,11 +201,14 @@ def _write_junit(junit, results) -> None:
         fail(f"cannot write {junit}: {e.strerror or e}", EXIT_WRITE_FAILED)
 
 
-def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
+def _policy_check(report, chosen, level, base, fmt, junit, note: str = "") -> bool:
+    from dataclasses import replace
+
     from hacaudit.audit import to_json_dict
     from hacaudit.audit.policy import evaluate
 
     results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
+    results = [replace(r, line=r.line + note) for r in results] if note else results
     passed = all(r.passed for r in results)
     _write_junit(junit, results)
     if fmt is Format.json:
@@ -206,12 +228,15 @@ def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
     return passed
 
 
-def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit) -> bool:
+def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit, note: str = "") -> bool:
+    from dataclasses import replace
+
     from hacaudit.audit import check
     from hacaudit.audit.policy import RuleResult, parse_rule
     from hacaudit.audit.render import check_markdown
 
     result = check(report, min_reach_rate, level, base, max_drop)
+    result = replace(result, reason=result.reason + note) if note else result
     rule = parse_rule(f"reach >= {min_reach_rate!r}", "noninferior")
     _write_junit(junit, [RuleResult(rule, result.passed, result.reason,
                                     result.figures.get("mean"),
@@ -237,13 +262,17 @@ def compare_cmd(
     confidence: float = typer.Option(0.95, help="Confidence level of the two-sided intervals."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json, markdown or html."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
+    across_spaces: bool = typer.Option(False, "--across-spaces", help="Compare two logs of different goal spaces (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
     """The headline figures of two logs side by side: B - A, with Welch-t intervals.
 
     Intervals are given for per-episode figures (reach rate, return,
-    length); pooled figures show the difference only.
+    length); pooled figures show the difference only. Two logs of different
+    goal spaces (env, goal dims, thresholds, H, reward goals) are refused:
+    their figures measure different things.
 
     Exit codes: 0 ok, 2 usage error, 3 unreadable log, 5 --out cannot be written.
+    Goal spaces that differ are a usage error (2), and the line names the fields.
     """
     from dataclasses import asdict
 
@@ -257,7 +286,7 @@ def compare_cmd(
     rb = audit_log(b)
     say_truncated(ra)
     say_truncated(rb)
-    c = compare(ra, rb, confidence)
+    c = compare(ra, rb, confidence, across_spaces=across_spaces)
     data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
     from hacaudit.audit.html import compare_html
 

@@ -25,9 +25,11 @@ from typing import Protocol, Union
 
 import numpy as np
 
+from hacaudit.goal_space import COMPARED_FIELDS, GoalSpace  # noqa: F401  (re-exported: the vocabulary)
+
 #: Version of the event vocabulary and of ``schemas/hacaudit.proto``. A reader
 #: refuses logs whose major version it does not know.
-SCHEMA_VERSION = "1.5"
+SCHEMA_VERSION = "1.6"
 
 
 class Actor(enum.IntEnum):
@@ -76,6 +78,7 @@ class RunStarted:
     goal_dims: tuple[int, ...]
     thresholds: np.ndarray
     schema_version: str = SCHEMA_VERSION
+    goal_space: GoalSpace | None = None  #: schema 1.6; None in older logs
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,6 +12,7 @@ from hacaudit.events import (
     EvalResult,
     GoalOutcome,
     GoalProposed,
+    GoalSpace,
     HindsightAction,
     HindsightGoal,
     Mode,
@@ -59,11 +60,30 @@ def env_step(step: int, episode: int, t: int, rng: np.random.Generator) -> EnvSt
     )
 
 
+def goal_space(**kw) -> GoalSpace:
+    """A goal space with every field set to a distinct, non-default value."""
+    base = dict(
+        env_id="MountainCarContinuous-v0",
+        observation_low=np.array([-1.2, -0.07]),
+        observation_high=np.array([0.6, 0.07]),
+        goal_dims=(0, 1),
+        goal_dim_names=("position", "velocity"),
+        thresholds=np.array([0.05, 0.01]),
+        horizons=(20,),
+        reward_goals=True,
+        rest_dims=(1,),
+        terminal_low=np.array([0.45, -np.inf]),
+        terminal_high=np.array([np.inf, np.inf]),
+    )
+    base.update(kw)
+    return GoalSpace(**base)
+
+
 def one_of_each() -> list:
     """One event of every type, every field set to a distinct, non-default value."""
     rng = np.random.default_rng(1)
     return [
-        run_started(step=3),
+        run_started(step=3, goal_space=goal_space()),
         EnvStep(
             step=11,
             episode=2,

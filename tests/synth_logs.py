@@ -123,6 +123,20 @@ def simple_episodes(rates: list[list[bool]], returns: list[float] | None = None)
     return eps
 
 
+def settled(ep: Ep) -> Ep:
+    """``ep`` with each goal's end state moved to agree with its claimed reached dims (on the
+    goal where reached, three thresholds off where missed) and each window's rewards summing
+    to its claimed reward: an episode whose claims the audit's recomputation confirms."""
+    states = [tuple(s) for s in ep.states]
+    rewards = list(ep.rewards)
+    for g in ep.goals:
+        states[g.t1] = tuple(float(g.goal[d]) if ok else float(g.goal[d]) + 3.0 * THRESHOLDS[d]
+                             for d, ok in enumerate(g.reached_dims))
+        n = g.t1 - g.t0
+        rewards[g.t0:g.t1] = [g.collected / n] * n
+    return Ep(states, rewards, ep.goals, ep.plans, ep.terminated)
+
+
 def run_started(kind: str = "eval", H_steps: int | None = H) -> RunStarted:
     config = {"hac": {"H": H_steps}} if H_steps is not None else {}
     return RunStarted(step=0, kind=kind, config_json=json.dumps(config), seed=7, versions={},

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synth_logs import Ep, G, golden_episodes
+from synth_logs import Ep, G, golden_episodes, settled
 from synth_logs import write_log as _write_log
 
 from hacaudit.audit import Auditor
@@ -190,7 +190,9 @@ def goal_episodes(rng: np.random.Generator, episodes: int = 40, goals: int = 10)
             hit = rng.random() < (R_TRIVIAL if trivial else R_HARD)
             goal = states[t0] if trivial else (states[t0][0] + 3.0, 0.0)
             gs.append(G(t0, t0 + H, goal, -100.0, -1.0, (hit, True)))
-        out.append(Ep(states, [-0.25] * T, gs))
+            ep = settled(Ep(states, [-0.25] * T, gs))  # the states agree with the claims
+            states = ep.states
+        out.append(ep)
     return out
 
 
@@ -238,7 +240,7 @@ def test_teacher_goals_are_kept_out_of_the_headline(tmp_path):
         states = [(float(t), 0.0) for t in range(T + 1)]
         gs = [G(j * H, (j + 1) * H, (j * H + 3.0, 0.0), -100.0, -1.0, (j != 1, True),
                 proposer=Actor.TEACHER if j >= 2 else Actor.AGENT) for j in range(4)]
-        eps.append(Ep(states, [-0.25] * T, gs))
+        eps.append(settled(Ep(states, [-0.25] * T, gs)))
     r, _ = audit(write_log(tmp_path / "train.mcap", eps, order="train"))
     assert r.reach.per_episode.mean == 0.5
     assert r.reach.per_episode_teacher.mean == 1.0

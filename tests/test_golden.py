@@ -34,6 +34,16 @@ ADDED_CONFIG_KEYS = tuple(
                               "held_out_episodes", "probe_samples", "return_confidence"))
 
 
+#: What schema 1.6 added to every log since the golden logs were recorded (schema 1.5): the
+#: typed goal space of ``RunStarted`` (and the version that says so). Left out of the
+#: comparison of ``RunStarted`` on both sides and checked on its own against the run's config
+#: (test_the_added_goal_space_is_the_configs); everything else in the event counts.
+ADDED_RUN_FIELDS = {"goal_space": None, "schema_version": "1.5"}
+#: What the report added since (``meta``): the goal space the figures used, the claims the audit
+#: corrected (none in hacaudit's own logs: checked), and H now said to come from the goal space.
+ADDED_META_KEYS = ("goal_space", "corrections")
+
+
 def without_added_keys(config_json: str) -> dict:
     cfg = json.loads(config_json)
     for path in ADDED_CONFIG_KEYS:
@@ -49,7 +59,7 @@ def masked(value):
     """``value`` with the wall-clock and version fields replaced by a marker."""
     if type(value).__name__ == "RunStarted":
         value = dataclasses.replace(value, config_json=json.dumps(without_added_keys(value.config_json),
-                                                                  sort_keys=True))
+                                                                  sort_keys=True), **ADDED_RUN_FIELDS)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {type(value).__name__: {f.name: "<wall>" if f.name in WALL_FIELDS else masked(getattr(value, f.name))
                                        for f in dataclasses.fields(value)}}
@@ -72,7 +82,15 @@ def events(path: Path) -> list[str]:
 
 
 def report(path: Path) -> str:
-    return canonical(json.loads(path.read_text()))
+    data = json.loads(path.read_text())
+    meta = data.get("meta", {})
+    for key in ADDED_META_KEYS:
+        meta.pop(key, None)
+    if meta.get("H_source") == "goal space":  # the same H, now read from the goal space
+        meta["H_source"] = "config"
+    if meta.get("schema_version") == "1.6":
+        meta["schema_version"] = "1.5"
+    return canonical(data)
 
 
 def first_difference(a: list, b: list) -> str:
@@ -118,3 +136,22 @@ def test_masking_keeps_what_happened():
     changed[step] = dataclasses.replace(evs[step], reward=evs[step].reward + 1e-12)
     assert [canonical(e) for e in changed] != first
     assert canonical(dataclasses.replace(evs[0], wall_time_unix=0.0)) == first[0]
+
+
+@pytest.mark.parametrize("name", [n for n in GOLDEN_FILES if n.endswith(".mcap") and ".probe." not in n])
+def test_the_added_goal_space_is_the_configs(recorded, name):
+    """What the golden logs now hold beyond the old ones: a goal space that says what the
+    config says (env, goal dims, thresholds, H, rest dims, terminal box), and reports that
+    read H from it and correct nothing."""
+    run = LogReader(recorded / name).metadata
+    gs, cfg = run.goal_space, json.loads(run.config_json)
+    assert LogReader(GOLDEN / name).metadata.goal_space is None  # recorded before schema 1.6
+    assert gs is not None and run.schema_version == "1.6"
+    assert gs.env_id == cfg["env"]["env_id"] and list(gs.goal_dims) == cfg["env"]["goal_dims"]
+    assert gs.thresholds.tolist() == cfg["env"]["thresholds"] and gs.horizons == (cfg["hac"]["H"],)
+    assert list(gs.rest_dims) == cfg["env"]["rest_dims"]
+    assert gs.terminal_low.tolist() == cfg["env"]["terminal_low"]
+    assert gs.reward_goals is (cfg["algo"] != "hac")
+    data = json.loads((recorded / name).with_suffix(".report.json").read_text())
+    assert data["meta"]["H_source"] == "goal space" and data["meta"]["corrections"] == []
+    assert data["meta"]["goal_space"]["source"] == "log"

@@ -84,8 +84,8 @@ def pages(tmp_path_factory, probe_log):
     assert invoke("report", LOGS["mountaincar"], "--probe", probe_log, "--format", "html",
                   "--out", out["probed"][0]).exit_code == 0
     out["compare"] = (d / "compare.html", None)
-    r = invoke("compare", LOGS["mountaincar"], LOGS["lunarlander"], "--format", "html", "--out",
-               out["compare"][0])
+    r = invoke("compare", LOGS["mountaincar"], LOGS["lunarlander"], "--across-spaces", "--format", "html",
+               "--out", out["compare"][0])  # two envs: a page of every row, each saying so
     assert r.exit_code == 0, r.output
     return out
 

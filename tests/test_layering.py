@@ -123,3 +123,79 @@ def test_the_registry_and_the_config_load_no_torch():
     code = "import sys, hacaudit.config, hacaudit.algo.registry; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+# --------------------------------------------------------------------------- one owner per fact
+PACKAGES = {module_name(p) for p in ROOT.rglob("__init__.py")}
+
+
+def closure(name: str) -> set[str]:
+    """Every hacaudit module ``name`` imports, directly or through others (a package's
+    ``__init__``, which Python runs first whatever is imported from it, is not followed)."""
+    seen, todo = set(), [name]
+    while todo:
+        for i in MODULES.get(todo.pop(), ()):
+            if i in MODULES and i not in seen and i not in PACKAGES:
+                seen.add(i)
+                todo.append(i)
+    return seen
+
+
+def test_the_mcap_format_facts_have_one_home():
+    """hacaudit.recording.format holds the magic, the opcodes, the metadata names, the step clock
+    and the episode index's encoding; it imports no other recording module, and the reader
+    never imports the writer (through any module), so the two form no circle: only the
+    writer's resume path reads a log, through the reader."""
+    fmt = "hacaudit.recording.format"
+    assert not [i for i in MODULES[fmt] if within(i, ("hacaudit",))], MODULES[fmt]
+    assert "hacaudit.recording.writer" not in closure("hacaudit.recording.reader")
+    for m in ("hacaudit.recording.reader", "hacaudit.recording.writer", "hacaudit.recording.chunks",
+              "hacaudit.recording.episodes", "hacaudit.recording.prefix"):
+        assert fmt in MODULES[m], m
+    found = []
+    for path in sorted(ROOT.rglob("*.py")):
+        if module_name(path) == fmt:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, bytes) and node.value.startswith(b"\x89MCAP"):
+                found.append(f"{module_name(path)}:{node.lineno}")
+            if isinstance(node, ast.Constant) and node.value in ("hacaudit.episodes", "hacaudit.resumed"):
+                found.append(f"{module_name(path)}:{node.lineno} {node.value!r}")
+    assert not found, found
+
+
+#: Vectorised kernels that apply the reach test inline, one goal dim at a time, for speed:
+#: the in-order plan chain (plan_goals) and the audit's per-dim break finder (metrics).
+REACH_KERNELS = ("hacaudit.envs.plan_goals", "hacaudit.audit.metrics")
+
+
+def _is_abs_of_difference(node: ast.AST) -> bool:
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "abs"
+            and len(node.args) == 1 and isinstance(node.args[0], ast.BinOp) and isinstance(node.args[0].op, ast.Sub))
+
+
+def test_the_goal_arithmetic_has_one_public_home():
+    """The reach test, the threshold distance (lead) and the plan-end rule are written once, in
+    hacaudit.envs.goals, which exports them and imports nothing of hacaudit's: no other module
+    compares or divides ``np.abs(a - b)`` by thresholds (the named kernels aside)."""
+    goals = "hacaudit.envs.goals"
+    import hacaudit.envs.goals as g
+
+    assert not [i for i in MODULES[goals] if within(i, ("hacaudit",))], MODULES[goals]
+    public = {n for n, v in vars(g).items() if callable(v) and not n.startswith("_") and v.__module__ == goals}
+    assert public <= set(g.__all__) and {"goal_reached", "dims_reached", "lead", "plan_end"} <= public
+    found = []
+    for path in sorted(ROOT.rglob("*.py")):
+        name = module_name(path)
+        if name == goals or name in REACH_KERNELS:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Compare) and _is_abs_of_difference(node.left)
+                    and "thr" in ast.unparse(node.comparators[0])):
+                found.append(f"{name}:{node.lineno} reach test")
+            if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Div, ast.Mult)) and _is_abs_of_difference(node.left):
+                found.append(f"{name}:{node.lineno} threshold distance")
+    assert not found, found
+    for user in ("hacaudit.algo.evaluate", "hacaudit.algo.hac_general", "hacaudit.agent.hierarchy",
+                 "hacaudit.audit.verify", "hacaudit.viz.send"):
+        assert goals in MODULES[user], user

@@ -26,6 +26,7 @@ from hacaudit.events import (
     EnvStep,
     EpisodeSummary,
     EvalResult,
+    GoalSpace,
     Mode,
     Plan,
     PlanStop,
@@ -135,8 +136,9 @@ def test_proto_and_binpb_agree():
 def test_proto_matches_event_classes():
     fd = _descriptor_file()
     desc_msgs = {m.name: [f.name for f in m.field] for m in fd.message_type}
-    assert sorted(desc_msgs) == sorted(cls.__name__ for cls in EVENT_TYPES)
-    for cls in EVENT_TYPES:
+    # GoalSpace is a part of RunStarted (schema 1.6), not an event of its own
+    assert sorted(desc_msgs) == sorted([cls.__name__ for cls in EVENT_TYPES] + ["GoalSpace"])
+    for cls in (*EVENT_TYPES, GoalSpace):
         names = [f.name for f in dataclasses.fields(cls)]
         proto_names = [n for n in desc_msgs[cls.__name__] if not (cls is Plan and n == "goal_dims")]
         assert proto_names == names, cls.__name__

@@ -22,6 +22,7 @@ import numpy as np
 from hacaudit.agent.hierarchy import Goal, HierarchicalAgent, PlanResult
 from hacaudit.agent.learner import Learner
 from hacaudit.config import HACConfig
+from hacaudit.envs.goals import threshold_distance
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
 from hacaudit.events import PlanStop
@@ -31,6 +32,8 @@ NO_REWARD = math.nan  #: the goal reward of a state-only goal
 
 class EndGoalAgent(HierarchicalAgent):
     """Both levels of the HAC baseline; the top level is conditioned on ``spec.end_goal``."""
+
+    reward_goals = False  #: state-only goals (NaN minimum reward)
 
     def __init__(
         self,
@@ -114,7 +117,7 @@ class EndGoalAgent(HierarchicalAgent):
             g = self.goal_centre + a * self.goal_half
             goals[k, rows] = g
             if stop_when_stable:
-                done = (np.abs(g - s[rows][:, d]) / thr).max(axis=1) < 1.0
+                done = threshold_distance(g, s[rows][:, d], thr) < 1.0
                 lengths[rows[done]] = k + 1
                 stable[rows[done]] = True
                 rows, g = rows[~done], g[~done]

@@ -19,6 +19,7 @@ import numpy as np
 from hacaudit.agent.learner import Learner
 from hacaudit.agent.plan_terms import GoalGeometry
 from hacaudit.config import HACConfig
+from hacaudit.envs.goals import plan_end, scaled_distance
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
 from hacaudit.events import PlanEnd, PlanStop
@@ -51,6 +52,9 @@ def _finite_box(low: np.ndarray, high: np.ndarray, fallback_low, fallback_high):
 
 class HierarchicalAgent:
     """Both levels' learners plus the unit conversions between env and networks."""
+
+    #: its goals carry a minimum reward to collect (the log's ``GoalSpace.reward_goals``)
+    reward_goals = True
 
     def __init__(
         self,
@@ -252,20 +256,17 @@ class HierarchicalAgent:
 
     def _plan_end(self, xr, xg, a, d, to_thr, scale, shift) -> np.ndarray:
         """Per plan: the :class:`PlanEnd` its newest goal ends it with, or 0 to go on."""
-        why = np.zeros(len(xr), dtype=np.int64)
         goals = self.goal_centre + a[:, :-1] * self.goal_half
-        near = (np.abs(xg - xr[:, d]) * to_thr).max(axis=1) < 1.0
-        rest = near & self.goal.at_rest(goals)  # "stay here" where the spec says it is at rest
+        near = scaled_distance(xg, xr[:, d], to_thr) < 1.0
+        rest = self.goal.at_rest(goals)  # "stay here" where the spec says it is at rest
+        repeats = np.zeros(len(xr), dtype=bool)
         check = near & ~rest
         if check.any():  # elsewhere a fixed point only if the next query repeats the goal too
             xn = xr[check].copy()
             xn[:, d] = xg[check]
             again = self._query(xn)[:, :-1] * scale + shift
-            rest[np.flatnonzero(check)[(np.abs(again - xg[check]) * to_thr).max(axis=1) < 1.0]] = True
-        why[rest] = int(PlanEnd.FIXED_POINT)
-        terminal = self.goal.ends_episode(goals)
-        why[terminal] = int(PlanEnd.ENDS_EPISODE)
-        return why
+            repeats[np.flatnonzero(check)] = scaled_distance(again, xg[check], to_thr) < 1.0
+        return plan_end(near, rest, repeats, self.goal.ends_episode(goals))
 
     # ---- persistence ------------------------------------------------------
 

@@ -16,7 +16,7 @@ import statistics
 import numpy as np
 
 from hacaudit.config import EvalConfig, TrainConfig
-from hacaudit.envs.goals import goal_distance, goal_reached, reward_met
+from hacaudit.envs.goals import dims_reached, goal_distance, goal_reached, reward_met
 from hacaudit.envs.plan_goals import plan_goals_evaluated, plan_goals_in_order, reliability_counts
 from hacaudit.events import (
     Actor,
@@ -275,7 +275,7 @@ class _Episode:
             used += 1
             if terminated or truncated or goal_reached(state[dims], goal.state, thr, collected, goal.reward):
                 break
-        per_dim = np.abs(state[dims] - goal.state) < thr
+        per_dim = dims_reached(state[dims], goal.state, thr)
         met = bool(reward_met(collected, goal.reward))
         reached = bool(per_dim.all() and met)
         if events is not None:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hacaudit.envs.goals import reduce_reward, reward_met
+from hacaudit.envs.goals import dims_reached, reduce_reward, reward_met, within
 from hacaudit.events import EnvStep
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def bottom_transitions(
     m = w.n if upto is None else upto
     collected = w.collected
     nxt = w.states[1 : m + 1]
-    close = np.all(np.abs(nxt[:, dims] - goal_state) < thresholds, axis=1)
+    close = within(nxt[:, dims], goal_state, thresholds)
     reached = close & reward_met(collected[1 : m + 1], goal_reward)
     rewards = np.where(reached, 0.0, -1.0)
     discounts = np.where(reached, 0.0, gamma)
@@ -120,7 +120,7 @@ def window_reached(
     w: Window, dims: np.ndarray, thresholds: np.ndarray, goal_state: np.ndarray, goal_reward: float
 ) -> tuple[bool, np.ndarray, bool]:
     """Whether the window ended on its goal: ``(reached, per-dim reached, reward met)``."""
-    per_dim = np.abs(w.states[-1][dims] - goal_state) < thresholds
+    per_dim = dims_reached(w.states[-1][dims], goal_state, thresholds)
     met = bool(reward_met(float(w.collected[-1]), goal_reward))
     return bool(per_dim.all() and met), per_dim, met
 

@@ -20,8 +20,6 @@ from ``/probe`` messages by :class:`~hacaudit.audit.figures.sensitivity.Sensitiv
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
 import os
 from typing import Any
 
@@ -43,7 +41,13 @@ from hacaudit.audit.report import (
     Report,
     SensitivityReport,
 )
-from hacaudit.envs.goals import goal_distance
+from hacaudit.audit.space import audit_space, infer_H
+from hacaudit.audit.verify import (
+    CheckedEpisode,
+    Corrections,
+    EpisodeEvents,
+    verify_episode,
+)
 from hacaudit.errors import LogError
 from hacaudit.events import (
     Actor,
@@ -86,52 +90,43 @@ def _proposer_name(v: int) -> str:
         return f"actor{v}"
 
 
-class _Episode:
-    """The events of one open episode."""
-
-    __slots__ = ("first_state", "next_states", "rewards", "plans", "proposals", "outcomes",
-                 "hindsight", "penalties", "hindsight_goals")
-
-    def __init__(self) -> None:
-        self.first_state: list[float] | None = None
-        self.next_states: list[list[float]] = []
-        self.rewards: list[float] = []
-        self.plans: list[tuple] = []  # step, flat goals, n, stop, goal rewards
-        self.proposals: list[tuple] = []  # goal index, step, proposer, test, lead
-        self.outcomes: list[tuple] = []
-        self.hindsight: list[tuple[int, float]] = []  # goal index, distance
-        self.penalties = 0
-        self.hindsight_goals = 0
+#: The topics that carry an ``episode`` field, checked against the closed episodes.
+_EPISODE_TOPICS = frozenset({_ENV, _PLAN, _PROPOSED, _OUTCOME, _HS_ACTION, _HS_GOAL, _PENALTY, _SUMMARY})
 
 
 class Auditor:
     """Streaming aggregator: feed it a log's messages in file order, then :meth:`finish`.
 
-    :param run: the log's ``RunStarted`` (goal dims, thresholds, config with H).
-    :param H: steps per goal for plan reliability; default: ``hac.H`` of the run's
-        config, else the largest ``GoalOutcome.steps_used`` seen so far.
+    Each complete episode is lined up and its claims recomputed
+    (:func:`~hacaudit.audit.verify.verify_episode`) before a figure sees it.
+
+    :param run: the log's ``RunStarted`` (its goal space, else goal dims, thresholds and
+        the config with H).
+    :param H: steps per goal for plan reliability; default: the goal space's, else ``hac.H``
+        of the run's config; :func:`audit_log` infers it once over the whole log otherwise.
     :param confidence: level of the two-sided intervals the figures give.
     """
 
     def __init__(self, run: RunStarted, *, H: int | None = None, path: str = "",
-                 schema_version: str = "", kind: str = "", confidence: float = 0.95) -> None:
+                 schema_version: str = "", kind: str = "", confidence: float = 0.95,
+                 H_inferred: bool = False) -> None:
         self.run = run
         self.path = path
         self.schema_version = schema_version or run.schema_version
         self.kind = kind or run.kind
         self.confidence = confidence
-        self.dims = np.asarray(run.goal_dims, dtype=np.int64)
-        self.thr = np.asarray(run.thresholds, dtype=np.float64)
+        self.space = audit_space(run, path or "log", H)
+        if H_inferred and H is not None:
+            self.space = dataclasses.replace(self.space, H_source="inferred")
+        self.dims = np.asarray(self.space.goal_dims, dtype=np.int64)
+        self.thr = self.space.thresholds
         self.d = int(self.dims.size)
-        self.H_source = "argument" if H is not None else "unknown"
-        if H is None:
-            H = _config_H(run.config_json)
-            if H is not None:
-                self.H_source = "config"
-        self.H = H
-        self.rest_dims = _config_rest_dims(run.config_json, self.d)
-        self._max_used = 0
-        self.open: dict[int, _Episode] = {}
+        self.H_source = self.space.H_source
+        self.H = self.space.H
+        self.rest_dims = self.space.rest_dims
+        self.fix = Corrections()
+        self.open: dict[int, EpisodeEvents] = {}
+        self.closed: set[int] = set()
         self._pending: list[EpisodeView] = []  # complete episodes not yet given to the figures
         self._pending_plans = 0
         self.figures = [cls() for cls in ALL_FIGURES]
@@ -143,11 +138,18 @@ class Auditor:
         self.sensitivity = Sensitivity()
 
     # ------------------------------------------------------------------ streaming
-    def _buf(self, episode: int) -> _Episode:
-        buf = self.open.get(episode)
+    def _buf(self, topic: str, m: Any) -> EpisodeEvents:
+        ep = m.episode
+        buf = self.open.get(ep)
         if buf is None:
-            buf = self.open[episode] = _Episode()
+            if ep in self.closed:
+                self._after_summary(topic, m)
+            buf = self.open[ep] = EpisodeEvents()
         return buf
+
+    def _after_summary(self, topic: str, m: Any) -> None:
+        raise LogError(f"{self.path or 'log'}: {topic} at step {m.step} belongs to episode {m.episode}, "
+                       "whose EpisodeSummary came before it (an episode's events end with its summary)")
 
     def consume(self, messages) -> None:
         """Fold ``(topic, protobuf message)`` pairs (``LogReader.messages()``) in file order."""
@@ -159,26 +161,32 @@ class Auditor:
                 if ep != cur_id:
                     cur = open_eps.get(ep)
                     if cur is None:
-                        cur = open_eps[ep] = _Episode()
+                        cur = self._buf(topic, m)
                     cur_id = ep
                 if cur.first_state is None:
                     cur.first_state = m.state[:]
+                cur.steps.append(m.step)
+                cur.actors.append(m.actor)
                 cur.next_states.append(m.next_state[:])
                 cur.rewards.append(m.reward)
+                cur.last = m
                 continue
             if topic == _SUMMARY:
                 buf = open_eps.pop(m.episode, None)
+                if buf is None and m.episode in self.closed:
+                    self._after_summary(topic, m)
                 cur_id, cur = None, None
-                self._finish_episode(buf or _Episode(), m)
+                self.closed.add(m.episode)
+                self._finish_episode(buf or EpisodeEvents(), m)
                 continue
             if topic == _PLAN:
-                buf = self._buf(m.episode)
+                buf = self._buf(topic, m)
                 ok = m.goal_dims == self.d
                 buf.plans.append((m.step, m.goal_states[:] if ok else [], len(m.goal_rewards),
-                                  m.stop, m.goal_rewards[:], m.end))
+                                  m.stop, m.goal_rewards[:], m.end, m.state[:]))
                 continue
             if topic == _HS_GOAL:
-                self._buf(m.episode).hindsight_goals += 1
+                self._buf(topic, m).hindsight_goals += 1
                 continue
             self._other(topic, m)
 
@@ -191,36 +199,26 @@ class Auditor:
         if topic == PROBE_TOPIC:
             self.sensitivity.add(m)
             return
-        buf = self._buf(m.episode)
+        buf = self._buf(topic, m)
         if topic == _PROPOSED:
-            buf.proposals.append((m.goal_index, m.step, m.proposer, m.subgoal_test, self._lead(m)))
+            buf.proposals.append((m.goal_index, m.step, m.proposer, m.subgoal_test, m.state[:],
+                                  m.goal_state[:], m.goal_reward))
         elif topic == _OUTCOME:
             buf.outcomes.append((m.goal_index, m.step, m.level, m.proposer, m.reached,
-                                 m.reached_dims[:], m.reward_met,
-                                 m.reward_collected - m.goal_reward, m.steps_used))
+                                 m.reached_dims[:], m.reward_met, m.goal_state[:], m.goal_reward,
+                                 m.state_reached[:], m.reward_collected, m.steps_used))
         elif topic == _HS_ACTION:
             buf.hindsight.append((m.goal_index, m.distance))
         elif topic == _PENALTY:
             buf.penalties += 1
 
-    def _lead(self, m: Any) -> float:
-        """Distance of a proposed goal from the state it was proposed from (threshold units)."""
-        g, s = m.goal_state, m.state
-        if len(g) != self.d or len(s) <= (int(self.dims.max()) if self.d else 0) or not self.d:
-            return math.nan
-        return goal_distance(np.asarray(g, dtype=np.float64), np.asarray(s, dtype=np.float64)[self.dims], self.thr)
-
     # ------------------------------------------------------------------ one episode
-    def _finish_episode(self, buf: _Episode, s: Any) -> None:
-        T = int(s.length)
-        start = int(s.step) - T
-        self.steps += T
+    def _finish_episode(self, buf: EpisodeEvents, s: Any) -> None:
+        checked = verify_episode(buf, s, self.space, self.fix, self.path or "log")
+        self.steps += checked.T
         self.episodes += 1
         self.abs_reward += float(np.abs(np.asarray(buf.rewards)).sum()) if buf.rewards else 0.0
-        for o in buf.outcomes:
-            if o[8] > self._max_used:
-                self._max_used = int(o[8])
-        view = self._view(buf, start, T, s)
+        view = self._view(buf, checked)
         self._pending.append(view)
         self._pending_plans += int(view.plan_times.size)
         if len(self._pending) >= BATCH_EPISODES or self._pending_plans >= BATCH_PLANS:
@@ -245,21 +243,15 @@ class Auditor:
         self._pending.clear()
         self._pending_plans = 0
 
-    def _view(self, buf: _Episode, start: int, T: int, summary: Any) -> EpisodeView:
-        H = self.H if self.H is not None else (self._max_used or None)
-        if self.H is None and H is not None:
-            self.H_source = "inferred"
-        times, G, R, lengths, stops, ends, skipped = plan_arrays(buf.plans, self.d, start, T)
-        states = cum = None
-        if buf.first_state is not None and len(buf.next_states) == T and self.d:
-            states = np.asarray([buf.first_state] + buf.next_states, dtype=np.float64)[:, self.dims]
-            cum = np.concatenate([[0.0], np.cumsum(np.asarray(buf.rewards, dtype=np.float64))])
-        proposals = [(gi, step - start, _proposer_name(p), test, lead)
-                     for gi, step, p, test, lead in buf.proposals]
-        outcomes = [(o[0], o[1] - start, o[2], _proposer_name(o[3])) + tuple(o[4:])
-                    for o in buf.outcomes]
-        return EpisodeView(T, bool(summary.terminated), states, cum, H, self.thr, times, G, R,
-                           lengths, stops, skipped, proposals, outcomes, summary,
+    def _view(self, buf: EpisodeEvents, c: CheckedEpisode) -> EpisodeView:
+        T = c.T
+        times, G, R, lengths, stops, ends, skipped = plan_arrays(buf.plans, self.d, c.start, T)
+        if not self.space.reward_goals:
+            R = np.full_like(R, np.nan)  # state-only goals: no reward condition, whatever a plan says
+        proposals = [(gi, t, _proposer_name(p), test, lead) for gi, t, p, test, lead in c.proposals]
+        outcomes = [o[:3] + (_proposer_name(o[3]),) + o[4:] for o in c.outcomes]
+        return EpisodeView(T, bool(c.summary.terminated), c.states, c.cum_rewards, self.H, self.thr, times,
+                           G, R, lengths, stops, skipped, proposals, outcomes, c.summary,
                            tuple(int(g) for g in self.dims), buf.hindsight, buf.penalties,
                            buf.hindsight_goals, [(p[2], p[3], p[5]) for p in buf.plans], ends,
                            self.rest_dims)
@@ -269,7 +261,7 @@ class Auditor:
         """The report of every complete episode fed so far."""
         self._flush()
         steps = self.steps
-        ctx = Context(H=self.H if self.H is not None else (self._max_used or None),
+        ctx = Context(H=self.H,
                       thresholds=self.thr, confidence=self.confidence,
                       reward_scale=self.abs_reward / steps if steps and self.abs_reward else None)
         fig = {f.name: f.result(ctx) for f in self.figures}
@@ -285,15 +277,17 @@ class Auditor:
 
     def _meta(self, H: int | None, steps: int, episodes: int, truncated: bool,
               stop_reason: str | None) -> Meta:
-        incomplete = sum(1 for b in self.open.values() if b.next_states or b.outcomes or b.plans)
+        incomplete = sum(1 for b in self.open.values() if b.has_events())
         run = self.run
         return Meta(
             path=self.path, env_id=run.env_id, kind=self.kind, seed=int(run.seed),
-            schema_version=self.schema_version, goal_dims=tuple(int(g) for g in run.goal_dims),
+            schema_version=self.schema_version, goal_dims=tuple(int(g) for g in self.space.goal_dims),
             thresholds=tuple(float(t) for t in self.thr), H=H,
             H_source=self.H_source if H is not None else "unknown",
             env_steps=steps, episodes=episodes, incomplete_episodes=incomplete,
             truncated=bool(truncated), stop_reason=stop_reason,
+            goal_space=self.space.describe(),
+            corrections=tuple(dataclasses.asdict(c) for c in self.fix.result()),
         )
 
     def _evals(self) -> EvalSummary:
@@ -307,26 +301,6 @@ class Auditor:
             last_train_steps=int(le.train_steps) if le is not None else None,
             last_confirmation=bool(le.confirmation) if le is not None else None,
         )
-
-
-def _config_H(config_json: str) -> int | None:
-    try:
-        h = json.loads(config_json)["hac"]["H"]
-    except (ValueError, KeyError, TypeError):
-        return None
-    return int(h) if isinstance(h, (int, float)) and h >= 1 else None
-
-
-def _config_rest_dims(config_json: str, n_goal_dims: int) -> tuple[int, ...]:
-    """The env spec's rest dims (positions in the goal dims: the velocities) in the log's
-    config; none where the config names none or names them wrongly."""
-    try:
-        dims = json.loads(config_json)["env"]["rest_dims"]
-    except (ValueError, KeyError, TypeError):
-        return ()
-    if not isinstance(dims, list) or not all(isinstance(i, int) and 0 <= i < n_goal_dims for i in dims):
-        return ()
-    return tuple(dims)
 
 
 def audit_log(path: str | os.PathLike[str], *, H: int | None = None,
@@ -351,8 +325,13 @@ def audit_log(path: str | os.PathLike[str], *, H: int | None = None,
     from hacaudit.audit.probe import companion_path
 
     reader = LogReader(path)
+    inferred = False
+    if H is None and audit_space(reader.metadata, str(path)).H is None:
+        # no goal space and no H in the config: inferred once over the whole log, before the pass
+        H = infer_H(reader.messages((_PROPOSED, _OUTCOME), episodes=episodes))
+        inferred = H is not None
     auditor = Auditor(reader.metadata, H=H, path=str(path), schema_version=reader.schema_version,
-                      kind=reader.kind)
+                      kind=reader.kind, H_inferred=inferred)
     topics = READ_TOPICS if probe is not None or episodes is not None else READ_TOPICS + (PROBE_TOPIC,)
     auditor.consume(reader.messages(topics, episodes=episodes))
     report = auditor.finish(truncated=reader.truncated, stop_reason=reader.stop_reason)

@@ -20,6 +20,7 @@ intervals.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -29,8 +30,10 @@ from statistics import NormalDist
 
 from hacaudit.audit.intervals import Estimate
 from hacaudit.audit.report import REPORT_SCHEMA, Report, to_json_dict
+from hacaudit.audit.space import space_differences
 from hacaudit.audit.stats import Difference, Distribution, mean_lower_bound, t_quantile, welch
-from hacaudit.errors import LogError
+from hacaudit.errors import ConfigError, LogError
+from hacaudit.recording.format import MAGIC
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,32 @@ class Comparison:
     b: str
     confidence: float
     rows: tuple[CompareRow, ...]
+    #: where A's and B's goal spaces differ ("thresholds [...] vs [...]"), compared anyway
+    #: (``across_spaces``); empty: one goal space
+    spaces_differ: tuple[str, ...] = ()
+
+
+#: The option that compares the figures of two goal spaces anyway.
+ACROSS_SPACES_OPTION = "--across-spaces"
+
+
+def goal_space_note(a: dict, b: dict, *, across_spaces: bool, names: tuple[str, str] = ("A", "B")) -> str:
+    """"" when two reports' ``meta`` (JSON data) share one goal space (env, goal dims,
+    thresholds, H, reward goals); else a :class:`~hacaudit.errors.ConfigError` naming the
+    differing fields, or with ``across_spaces`` the note each line of the output then carries.
+
+    >>> m = {"env_id": "E", "goal_dims": [0], "thresholds": [0.05], "H": 20}
+    >>> goal_space_note(m, {**m, "H": 10}, across_spaces=True)
+    ' [goal spaces differ: H 20 vs 10]'
+    """
+    diff = space_differences(a, b)
+    if not diff:
+        return ""
+    if not across_spaces:
+        raise ConfigError(f"{names[0]} and {names[1]} have different goal spaces ({'; '.join(diff)}): their "
+                          f"figures measure different things; compare logs of one goal space, or pass "
+                          f"{ACROSS_SPACES_OPTION} to compare them anyway")
+    return f" [goal spaces differ: {'; '.join(diff)}]"
 
 
 def load_baseline(path: str | os.PathLike[str]) -> Baseline:
@@ -79,7 +108,7 @@ def load_baseline(path: str | os.PathLike[str]) -> Baseline:
         raise LogError(f"no such baseline: {p}")
     with open(p, "rb") as f:
         head = f.read(8)
-    if head.startswith(b"\x89MCAP"):
+    if head == MAGIC:
         from hacaudit.audit.aggregate import audit_log
 
         data = to_json_dict(audit_log(p))
@@ -222,10 +251,15 @@ def _horizon(report: Report) -> float | None:
     return report.plan_horizon.steps.median
 
 
-def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
+def compare(a: Report, b: Report, confidence: float = 0.95, *, across_spaces: bool = False) -> Comparison:
     """The headline figures of two reports, ``b - a``: Welch intervals for per-episode figures,
     normal intervals from the two estimates' standard errors for shares and means that carry
-    one (:func:`estimate_difference`), none for the rest (medians, plain counts)."""
+    one (:func:`estimate_difference`), none for the rest (medians, plain counts).
+
+    Two reports of different goal spaces are refused (:func:`goal_space_note`); with
+    ``across_spaces`` they are compared, and every row's name says the spaces differ."""
+    meta_a, meta_b = dataclasses.asdict(a.meta), dataclasses.asdict(b.meta)
+    note = goal_space_note(meta_a, meta_b, across_spaces=across_spaces)
 
     def stab1(r: Report) -> float | None:
         return r.stability.same_goal[0].mean if r.stability.same_goal else None
@@ -266,10 +300,14 @@ def compare(a: Report, b: Report, confidence: float = 0.95) -> Comparison:
              b.hindsight.subgoal_test_failures.share),
         _row("teacher share of env steps", a.teacher.teacher.share, b.teacher.teacher.share),
     ]
-    return Comparison(a.meta.path, b.meta.path, confidence, tuple(rows))
+    if note:
+        rows = [dataclasses.replace(r, name=r.name + note) for r in rows]
+    diff = tuple(space_differences(meta_a, meta_b)) if note else ()
+    return Comparison(a.meta.path, b.meta.path, confidence, tuple(rows), diff)
 
 
 __all__ = [
+    "ACROSS_SPACES_OPTION",
     "Baseline",
     "CheckResult",
     "CompareRow",
@@ -277,5 +315,6 @@ __all__ = [
     "check",
     "compare",
     "drop_lower_bound",
+    "goal_space_note",
     "load_baseline",
 ]

@@ -23,20 +23,11 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 # The in-order chain and the outcome-free inclusion rule are shared with the evaluation's
 # solved bars, which may not import the audit: they live with the goal arithmetic.
+from hacaudit.envs.goals import threshold_distance, within
 from hacaudit.envs.plan_goals import BLOCK_ELEMENTS, plan_goals_evaluated, plan_goals_in_order
 
 #: Plan-goal status codes of :func:`first_break`.
 HELD, CENSORED = 0, -1
-
-
-def threshold_distance(a: np.ndarray, b: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
-    """``max_d |a_d - b_d| / threshold_d`` over the last axis (NaN where a or b is NaN)."""
-    return (np.abs(np.asarray(a, dtype=np.float64) - b) / thresholds).max(axis=-1)
-
-
-def within(states: np.ndarray, goal: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
-    """Per state (last axis = goal dims): whether it reaches ``goal`` (all dims within)."""
-    return np.all(np.abs(np.asarray(states, dtype=np.float64) - goal) < thresholds, axis=-1)
 
 
 def reach_rate(reached: np.ndarray | list[bool]) -> float | None:

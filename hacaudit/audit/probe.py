@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hacaudit.envs.goals import goal_distance
 from hacaudit.errors import ConfigError, LogError, OutputExistsError
 from hacaudit.events import EnvStep, ProbeResult, RunStarted
 from hacaudit.run_files import PROBE_SUFFIX
@@ -157,7 +158,7 @@ def _distance(a: np.ndarray, b: np.ndarray, thr: np.ndarray) -> float:
     """Largest ``|a - b| / thr`` over every element (``a``, ``b``: (..., goal dims)); 0 if empty."""
     if a.size == 0:
         return 0.0
-    return float(np.max(np.abs(a - b) / thr))
+    return goal_distance(a, b, thr)
 
 
 def sample_states(reader, samples: int, rng: np.random.Generator) -> tuple[list[tuple], int]:
@@ -280,7 +281,7 @@ def probe(
     run = RunStarted(
         step=0, kind="probe", config_json=cfg.to_json(), seed=int(seed), versions=package_versions(),
         wall_time_unix=time.time(), env_id=cfg.env.env_id, goal_dims=tuple(cfg.env.goal_dims),
-        thresholds=thr.copy(),
+        thresholds=thr.copy(), goal_space=getattr(reader.metadata, "goal_space", None),
     )
     with McapRecorder(out, overwrite=overwrite) as rec:
         rec.emit(run)

@@ -30,6 +30,20 @@ def headline_section(r: Report) -> Section:
     return sec
 
 
+def log_notes(m) -> list[str]:
+    """What the audit inferred about the log and which of its claims it corrected: one line each."""
+    notes = []
+    gs = m.goal_space or {}
+    if gs.get("source") == "inferred":
+        notes.append("goal space: not in the log (schema < 1.6 or another writer): goal dims and "
+                     "thresholds from RunStarted, rest dims from its config")
+    if m.H_source == "inferred":
+        notes.append(f"H = {m.H} inferred once over the whole log (its longest goal window): the log "
+                     "gives no H")
+    notes += [f"warning: {c['message']}" for c in m.corrections]
+    return notes
+
+
 def report_sections(r: Report) -> list[Section]:
     m = r.meta
     out: list[Section] = []
@@ -46,6 +60,7 @@ def report_sections(r: Report) -> list[Section]:
         ["incomplete episodes (left out)", f"{m.incomplete_episodes:,}"],
         ["log", status],
     ]))
+    log.notes += log_notes(m)
     out.append(log)
 
     out.append(headline_section(r))

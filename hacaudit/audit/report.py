@@ -66,13 +66,21 @@ class Meta:
     schema_version: str
     goal_dims: tuple[int, ...]
     thresholds: tuple[float, ...]
-    H: int | None  #: steps per goal, from the run's config (else inferred)
-    H_source: str  #: "config", "inferred" (largest steps_used seen) or "unknown"
+    H: int | None  #: steps per goal, from the log's goal space (else its config, else inferred)
+    #: "goal space", "config", "argument", "inferred" (the longest goal window of the whole
+    #: log, found before the figures were computed) or "unknown"
+    H_source: str
     env_steps: int  #: env steps of the complete episodes
     episodes: int  #: complete episodes: those whose EpisodeSummary is in the log
     incomplete_episodes: int  #: episodes with events but no EpisodeSummary: left out
     truncated: bool  #: the log was cut (killed writer): only complete episodes are used
     stop_reason: str | None  #: where and why reading stopped early
+    #: the goal space the figures used (hacaudit.audit.verify.AuditSpace.describe): its
+    #: ``source`` says whether the log gave it (``"log"``) or the audit inferred it
+    goal_space: dict | None = None
+    #: claims of the log the audit recomputed and found wrong, one per kind
+    #: (hacaudit.audit.verify.Correction as a dict: kind, count, of, unit, message)
+    corrections: tuple = ()
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hacaudit.envs.goals import at_rest
+from hacaudit.envs.goals import at_rest, in_box
 from hacaudit.errors import ConfigError
 
 
@@ -142,10 +142,7 @@ class GoalSpace:
 
     def ends_episode(self, goal_states: np.ndarray) -> np.ndarray:
         """Per row of goal states: whether it lies in the env's terminal box."""
-        g = np.asarray(goal_states, dtype=np.float64)
-        if self.terminal_low is None or self.terminal_high is None:
-            return np.zeros(g.shape[:-1], dtype=bool)
-        return np.all((g >= self.terminal_low) & (g <= self.terminal_high), axis=-1)
+        return in_box(goal_states, self.terminal_low, self.terminal_high)
 
 
 def with_overrides(spec: EnvSpec, **changes: Any) -> EnvSpec:

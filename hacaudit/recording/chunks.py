@@ -24,10 +24,17 @@ from typing import IO, Any
 import zstandard
 from google.protobuf.message import DecodeError
 from mcap.exceptions import McapError
-from mcap.opcode import Opcode
 from mcap.records import Chunk
 
 from hacaudit.errors import LogError
+from hacaudit.recording.format import (
+    MAGIC,
+    OP_CHANNEL,
+    OP_FOOTER,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    RECORD_HEAD,
+)
 
 try:
     import lz4.frame as _lz4_frame
@@ -41,10 +48,10 @@ MAX_CHUNK_BYTES = 256 * 2**20
 #: What a converter returns for a message it leaves out.
 SKIP = object()
 
-_OP_MESSAGE = int(Opcode.MESSAGE)
-_OP_SCHEMA = int(Opcode.SCHEMA)
-_OP_CHANNEL = int(Opcode.CHANNEL)
-_unpack_op_len = struct.Struct("<BQ").unpack_from
+_OP_MESSAGE = OP_MESSAGE
+_OP_SCHEMA = OP_SCHEMA
+_OP_CHANNEL = OP_CHANNEL
+_unpack_op_len = RECORD_HEAD.unpack_from
 _unpack_u16 = struct.Struct("<H").unpack_from
 _unpack_u16_u16 = struct.Struct("<HH").unpack_from
 _unpack_u32 = struct.Struct("<I").unpack_from
@@ -52,7 +59,6 @@ _unpack_u32 = struct.Struct("<I").unpack_from
 _MESSAGE_DATA_OFFSET = 2 + 4 + 8 + 8
 
 
-MAGIC = b"\x89MCAP0\r\n"
 # Footer record: opcode 0x02, u64 length 20, summary_start u64, summary_offset_start u64, crc u32.
 _FOOTER_TAIL_SIZE = 1 + 8 + 20 + len(MAGIC)
 
@@ -81,7 +87,7 @@ def has_footer(path: Path) -> bool:
         f.seek(size - _FOOTER_TAIL_SIZE)
         tail = f.read(_FOOTER_TAIL_SIZE)
     opcode, length = _unpack_op_len(tail, 0)
-    return opcode == int(Opcode.FOOTER) and length == 20 and tail.endswith(MAGIC)
+    return opcode == OP_FOOTER and length == 20 and tail.endswith(MAGIC)
 
 
 class BrokenChunk(ValueError):
@@ -217,4 +223,4 @@ def chunk_items(buf: bytes, ch: Channels) -> Iterator[Any]:
         raise LogError(f"{ch._path}: a chunk's records overrun its data")
 
 
-__all__ = ["BROKEN_RECORD_ERRORS", "MAGIC", "MAX_CHUNK_BYTES", "SKIP", "BoundedFile", "BrokenChunk", "has_footer", "Channels", "chunk_data", "chunk_items"]
+__all__ = ["BROKEN_RECORD_ERRORS", "MAX_CHUNK_BYTES", "SKIP", "BoundedFile", "BrokenChunk", "has_footer", "Channels", "chunk_data", "chunk_items"]

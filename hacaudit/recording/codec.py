@@ -37,7 +37,7 @@ from google.protobuf.message import Message
 
 from hacaudit import events as ev
 from hacaudit.events import Event, Plan
-from hacaudit.recording.schema import EVENT_TYPES, MESSAGE_CLASSES
+from hacaudit.recording.schema import EVENT_TYPES, GOAL_SPACE_CLASS, MESSAGE_CLASSES
 
 _REPEATED_INTS = frozenset({
     FieldDescriptor.TYPE_INT32, FieldDescriptor.TYPE_INT64, FieldDescriptor.TYPE_UINT32,
@@ -141,11 +141,37 @@ def _decode_plan_goals(flat: Any, dims: int, n_goals: int) -> np.ndarray:
     return np.zeros((n_goals, 0))
 
 
+# --------------------------------------------------------------------------- RunStarted's goal space
+
+_GS_ARRAYS = ("observation_low", "observation_high", "thresholds", "terminal_low", "terminal_high")
+_GS_TUPLES = ("goal_dims", "goal_dim_names", "horizons", "rest_dims")
+
+
+def _encode_goal_space(gs: ev.GoalSpace | None) -> Message | None:
+    """``RunStarted.goal_space`` as its message (None: the field stays unset)."""
+    if gs is None:
+        return None
+    values: dict[str, Any] = {name: _to_list(getattr(gs, name)) for name in _GS_ARRAYS}
+    values.update({name: list(getattr(gs, name)) for name in _GS_TUPLES})
+    return GOAL_SPACE_CLASS(env_id=gs.env_id, reward_goals=bool(gs.reward_goals), **values)
+
+
+def _decode_goal_space(m: Any) -> ev.GoalSpace | None:
+    """The goal space of a ``RunStarted`` message; None where the field is unset (older logs)."""
+    if not m.HasField("goal_space"):
+        return None
+    g = m.goal_space
+    values: dict[str, Any] = {name: _to_array(getattr(g, name)) for name in _GS_ARRAYS}
+    values.update({name: tuple(getattr(g, name)) for name in _GS_TUPLES})
+    return ev.GoalSpace(env_id=g.env_id, reward_goals=bool(g.reward_goals), **values)
+
+
 #: Fields converted by a hook of their own: (class, field) -> (encoder keywords, decoder argument).
 _OWN_HOOKS: dict[tuple[type, str], tuple[str | None, str]] = {
     (Plan, "goal_states"): ("**_encode_plan_goals(e.goal_states, e.goal_rewards)",
                             "_decode_plan_goals(m.goal_states, m.goal_dims, len(m.goal_rewards))"),
     (Plan, "goal_rewards"): (None, "_to_array(m.goal_rewards)"),
+    (ev.RunStarted, "goal_space"): ("goal_space=_encode_goal_space(e.goal_space)", "_decode_goal_space(m)"),
 }
 
 
@@ -158,7 +184,9 @@ def _converters(cls: type) -> tuple[Callable[[Any], Message], Callable[[Any], An
     message_cls = MESSAGE_CLASSES[cls]
     by_name = message_cls.DESCRIPTOR.fields_by_name
     namespace: dict[str, Any] = {"M": message_cls, "C": cls, "_encode_plan_goals": _encode_plan_goals,
-                                 "_decode_plan_goals": _decode_plan_goals, "_to_array": _to_array}
+                                 "_decode_plan_goals": _decode_plan_goals, "_to_array": _to_array,
+                                 "_encode_goal_space": _encode_goal_space,
+                                 "_decode_goal_space": _decode_goal_space}
     enc, dec = [], []
     for f in dataclasses.fields(cls):
         name = f.name

@@ -1,7 +1,7 @@
 """The episode index of a complete log: which chunks hold which episodes.
 
 The recorder writes, at ``close()``, a metadata record
-(:data:`~hacaudit.recording.writer.EPISODES_METADATA`) with every finished episode's
+(:data:`~hacaudit.recording.format.EPISODES_METADATA`) with every finished episode's
 number and the span of log times of its messages. Together with the chunk index of
 the MCAP summary it says which chunks to read for a few episodes of a long log.
 Both are read with mcap's public reader (:class:`mcap.reader.SeekingReader`).
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import os
-import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,8 +22,8 @@ from mcap.records import Channel, DataEnd, Footer, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 
-from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS, MAGIC, MAX_CHUNK_BYTES, BoundedFile
-from hacaudit.recording.writer import EPISODES_METADATA
+from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS, MAX_CHUNK_BYTES, BoundedFile
+from hacaudit.recording.format import EPISODES_METADATA, MAGIC, RECORD_HEAD, decode_episode_index
 
 T = TypeVar("T")
 
@@ -55,10 +54,6 @@ class EpisodeIndex:
         return list(zip(self.chunk_start[take][order].tolist(), self.chunk_length[take][order].tolist()))
 
 
-def _ints(text: str) -> np.ndarray:
-    return np.array(text.split(",") if text else [], dtype=np.int64)
-
-
 def record_at(f: IO[bytes], offset: int) -> object:
     """The one record that starts at ``offset`` of the MCAP file ``f`` (a chunk whole)."""
     f.seek(offset, io.SEEK_SET)
@@ -67,7 +62,7 @@ def record_at(f: IO[bytes], offset: int) -> object:
 
 _FOOTER_AND_MAGIC = 9 + 20 + 8  # Footer record (opcode, length, 20-byte body), closing magic
 _DATA_END = 9 + 4  # DataEnd record: opcode, length, data section CRC
-_op_len = struct.Struct("<BQ").unpack
+_op_len = RECORD_HEAD.unpack
 
 
 def opened(path: Path, read: Callable[[IO[bytes]], T], failed: T) -> T:
@@ -135,12 +130,10 @@ def read_index(f: IO[bytes], summary: Summary) -> EpisodeIndex | None:
     record = record_at(f, found.offset)
     if not isinstance(record, Metadata):
         return None
-    data = record.metadata
-    if data.get("version") != "1":
+    decoded = decode_episode_index(record.metadata)
+    if decoded is None:
         return None
-    eps, lo, hi = _ints(data.get("episodes", "")), _ints(data.get("first_ns", "")), _ints(data.get("last_ns", ""))
-    if not (len(eps) == len(lo) == len(hi)):
-        return None
+    eps, lo, hi = decoded
     c = np.array(sorted((ci.chunk_start_offset, ci.chunk_length, ci.message_start_time, ci.message_end_time)
                         for ci in summary.chunk_indexes), dtype=np.int64).reshape(-1, 4)
     return EpisodeIndex(

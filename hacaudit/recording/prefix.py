@@ -38,12 +38,23 @@ from mcap.records import Channel, Chunk, ChunkIndex, MetadataIndex, Schema
 from hacaudit.errors import LogError
 from hacaudit.events import EpisodeSummary
 from hacaudit.recording.chunks import BrokenChunk, chunk_data
+from hacaudit.recording.format import (
+    MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_SCHEMA,
+    RECORD_HEAD,
+)
 from hacaudit.recording.schema import MESSAGE_CLASSES, TOPICS
 
-_MAGIC = b"\x89MCAP0\r\n"
-_OP_HEADER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x03, 0x04, 0x05
-_OP_CHUNK, _OP_MESSAGE_INDEX, _OP_METADATA = 0x06, 0x07, 0x0C
-_op_len = struct.Struct("<BQ")
+_MAGIC = MAGIC
+_OP_HEADER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = OP_HEADER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE
+_OP_CHUNK, _OP_MESSAGE_INDEX, _OP_METADATA = OP_CHUNK, OP_MESSAGE_INDEX, OP_METADATA
+_op_len = RECORD_HEAD
 _u16 = struct.Struct("<H").unpack_from
 _u32 = struct.Struct("<I").unpack_from
 _u64 = struct.Struct("<Q").unpack_from

@@ -36,7 +36,6 @@ from hacaudit.errors import ConfigError, LogError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, Event, RunStarted
 from hacaudit.recording.chunks import BROKEN_RECORD_ERRORS as _BROKEN
 from hacaudit.recording.chunks import (
-    MAGIC,
     MAX_CHUNK_BYTES,
     SKIP,
     BoundedFile,
@@ -47,6 +46,7 @@ from hacaudit.recording.chunks import (
 )
 from hacaudit.recording.codec import DECODERS
 from hacaudit.recording.episodes import EpisodeIndex, index_of, intact, record_at, summary_of
+from hacaudit.recording.format import MAGIC, METADATA_NAME
 from hacaudit.recording.schema import (
     EVENT_BY_MESSAGE_NAME,
     MESSAGE_CLASSES,
@@ -54,7 +54,6 @@ from hacaudit.recording.schema import (
     SCHEMA_ENCODING,
     TOPICS,
 )
-from hacaudit.recording.writer import METADATA_NAME
 
 #: Schema major versions this reader decodes.
 KNOWN_MAJOR_VERSIONS = frozenset({int(SCHEMA_VERSION.split(".")[0])})
@@ -165,7 +164,7 @@ class LogReader:
         ``episodes``: only the messages of these episodes (those whose ``episode`` field
         is one of them), and ``RunStarted``; messages of no episode (training metrics,
         evaluation results, the end of the run) are left out. A complete log written
-        with an episode index (:data:`~hacaudit.recording.writer.EPISODES_METADATA`)
+        with an episode index (:data:`~hacaudit.recording.format.EPISODES_METADATA`)
         is then read through its chunk index: only the chunks of those episodes are
         read, so 5 episodes of a long log cost about what they cost in a short one.
         Other logs (older, or truncated) are read whole, with the same result.

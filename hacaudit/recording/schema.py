@@ -105,12 +105,17 @@ MESSAGE_CLASSES: dict[type, type[Message]] = {
 }
 
 
+#: The protobuf class of ``hacaudit.v1.GoalSpace``, a part of ``RunStarted`` (schema 1.6).
+GOAL_SPACE_CLASS: type[Message] = message_factory.GetMessageClass(
+    _POOL.FindMessageTypeByName(f"{PACKAGE}.GoalSpace"))
+
 #: Message name (= MCAP schema name) -> event class.
 EVENT_BY_MESSAGE_NAME: dict[str, type] = {name: cls for cls, name in MESSAGE_NAMES.items()}
 
 __all__ = [
     "EVENT_BY_MESSAGE_NAME",
     "EVENT_TYPES",
+    "GOAL_SPACE_CLASS",
     "MESSAGE_CLASSES",
     "MESSAGE_ENCODING",
     "MESSAGE_NAMES",

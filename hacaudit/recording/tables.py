@@ -90,8 +90,23 @@ def _column(field: Any) -> tuple[Callable[[Any], Any], Callable[[list], pa.Array
         return (lambda m: index.get(getattr(m, name)),
                 lambda values: pa.DictionaryArray.from_arrays(pa.array(values, type=pa.int32()),
                                                               dictionary))
-    if field.message_type is not None:
-        raise TypeError(f"field {field.full_name}: nested messages are not supported")
+    if field.message_type is not None:  # a part of a message (RunStarted.goal_space): a struct column
+        if _is_repeated(field):
+            raise TypeError(f"field {field.full_name}: repeated messages are not supported")
+        subs = [(f.name, *_column(f)) for f in field.message_type.fields]
+
+        def take(m: Any) -> dict | None:
+            if not m.HasField(name):
+                return None
+            part = getattr(m, name)
+            return {n: get(part) for n, get, _ in subs}
+
+        def build(values: list) -> pa.Array:
+            arrays = [make([None if v is None else v[n] for v in values]) for n, _, make in subs]
+            return pa.StructArray.from_arrays(arrays, names=[n for n, _, _ in subs],
+                                              mask=pa.array([v is None for v in values]))
+
+        return take, build
     t = _scalar_type(field)
     if _is_repeated(field):
         return (lambda m: list(getattr(m, name)),

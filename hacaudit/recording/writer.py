@@ -45,6 +45,12 @@ from hacaudit import __version__
 from hacaudit.errors import LogError, OutputExistsError, RecordingError
 from hacaudit.events import SCHEMA_VERSION, EpisodeSummary, EvalResult, Event, RunStarted
 from hacaudit.recording.codec import ENCODERS
+from hacaudit.recording.format import (
+    EPISODES_METADATA,
+    METADATA_NAME,
+    STEP_NS,
+    encode_episode_index,
+)
 from hacaudit.recording.schema import (
     MESSAGE_CLASSES,
     MESSAGE_ENCODING,
@@ -53,18 +59,6 @@ from hacaudit.recording.schema import (
     TOPICS,
     schema_data,
 )
-
-#: Nanoseconds of MCAP log time per env step: one env step is 1 ms on the step clock.
-STEP_NS = 1_000_000
-
-#: Name of the MCAP metadata record hacaudit writes (and the reader requires).
-METADATA_NAME = "hacaudit"
-
-#: Name of the metadata record holding the episode index, written at ``close()``:
-#: ``{"version": "1", "episodes": "0,1,...", "first_ns": "...", "last_ns": "..."}``,
-#: comma-separated integers: each episode's number and the first and last log time
-#: of the messages written since the previous episode's summary, its summary included.
-EPISODES_METADATA = "hacaudit.episodes"
 
 #: MCAP header library string.
 LIBRARY = f"hacaudit {__version__}"
@@ -110,11 +104,7 @@ class _EpisodeIndex:
         self.lo, self.hi = self._NONE, -1
 
     def record(self) -> dict[str, str]:
-        def join(v: list[int]) -> str:
-            return ",".join(map(str, v))
-
-        return {"version": "1", "episodes": join(self.episodes), "first_ns": join(self.first),
-                "last_ns": join(self.last)}
+        return encode_episode_index(self.episodes, self.first, self.last)
 
 
 class McapRecorder:

@@ -54,7 +54,7 @@ def evaluate_checkpoint(
         sinks.insert(0, open_recorder(Path(out), overwrite=overwrite))
     sink = FanOut(*sinks)
     try:
-        sink.emit(run_started(cfg, "eval"))
+        sink.emit(run_started(cfg, "eval", env))
         result = evaluate(agent, env, cfg, episodes=episodes, train_steps=int(state["progress"]["env_steps"]),
                           sink=sink, plans=plans)
         sink.emit(result)

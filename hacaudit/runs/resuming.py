@@ -164,6 +164,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
     the new log fail to start).
     """
     from hacaudit.recording import LogReader, open_recorder
+    from hacaudit.recording.format import RESUMED_METADATA
 
     train_log = run_dir / TRAIN_LOG
     kept_log, new_start, moved = train_log, None, None
@@ -178,7 +179,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
     try:  # copied chunk by chunk (hacaudit.recording.prefix), or decoded for a new RunStarted
         recorder = open_recorder(fresh, overwrite=True, keep_from=(kept_log, n_events), new_start=new_start)
         budget = {} if raised is None else {"max_env_steps": raised.max_env_steps, "max_wall_s": raised.max_wall_s}
-        recorder.add_metadata("hacaudit.resumed", {
+        recorder.add_metadata(RESUMED_METADATA, {
             "at_step": progress.env_steps, "at_episode": progress.episodes,
             "events_kept": n_events, "wall_time_unix": time.time(), **budget})
         recorder.sync()

@@ -16,7 +16,7 @@ from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.algo.registry import trainer_class
 from hacaudit.config import TrainConfig, config_for_env
 from hacaudit.errors import ConfigError
-from hacaudit.events import RunStarted
+from hacaudit.events import GoalSpace, RunStarted
 from hacaudit.teachers import make_teacher
 
 
@@ -164,10 +164,38 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def run_started(cfg: TrainConfig, kind: str) -> RunStarted:
-    """The first event of a training (``kind`` "train") or evaluation ("eval") log."""
+def goal_space(cfg: TrainConfig, env=None) -> GoalSpace:
+    """The typed goal space a log of ``cfg`` records (``RunStarted.goal_space``); the
+    observation box from ``env`` (unbounded where no env is given)."""
+    from hacaudit.envs.registry import builtin
+
+    spec = cfg.env
+    n_obs = max(spec.goal_dims, default=-1) + 1
+    if env is not None:
+        low = np.asarray(env.observation_space.low, dtype=np.float64).ravel()
+        high = np.asarray(env.observation_space.high, dtype=np.float64).ravel()
+    else:
+        low, high = np.full(n_obs, -np.inf), np.full(n_obs, np.inf)
+    known = builtin(spec.env_id)
+    names = known.scene.dim_names if known is not None and known.scene is not None else ()
+    if len(names) != len(spec.goal_dims):
+        names = tuple(f"obs{d}" for d in spec.goal_dims)
+    return GoalSpace(
+        env_id=spec.env_id, observation_low=low, observation_high=high,
+        goal_dims=tuple(int(d) for d in spec.goal_dims), goal_dim_names=tuple(names),
+        thresholds=np.asarray(spec.thresholds, dtype=np.float64), horizons=(int(cfg.hac.H),),
+        reward_goals=bool(trainer_class(cfg).agent_class.reward_goals),
+        rest_dims=tuple(int(i) for i in spec.rest_dims),
+        terminal_low=np.asarray(spec.terminal_low, dtype=np.float64),
+        terminal_high=np.asarray(spec.terminal_high, dtype=np.float64),
+    )
+
+
+def run_started(cfg: TrainConfig, kind: str, env=None) -> RunStarted:
+    """The first event of a training (``kind`` "train") or evaluation ("eval") log, with its
+    goal space (the observation box from ``env``)."""
     return RunStarted(
         step=0, kind=kind, config_json=cfg.to_json(), seed=cfg.seed, versions=package_versions(),
         wall_time_unix=time.time(), env_id=cfg.env.env_id, goal_dims=tuple(cfg.env.goal_dims),
-        thresholds=np.asarray(cfg.env.thresholds, dtype=np.float64),
+        thresholds=np.asarray(cfg.env.thresholds, dtype=np.float64), goal_space=goal_space(cfg, env),
     )

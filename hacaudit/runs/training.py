@@ -133,7 +133,7 @@ def train(
     recorder = open_recorder(train_log, overwrite=overwrite) if record else None
     trainer = trainer_class(cfg)(cfg, agent, env, eval_env, teacher, FanOut(recorder, *watchers),
                                  clock=time.perf_counter)
-    trainer.sink.emit(run_started(cfg, "train"))
+    trainer.sink.emit(run_started(cfg, "train", env))
     return train_to_end(cfg, trainer, recorder, out_dir, t0, final_eval=final_eval, watchers=watchers)
 
 

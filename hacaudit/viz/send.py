@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from hacaudit.envs.goals import threshold_distance
 from hacaudit.envs.scene import Box, Plane, Scene
 from hacaudit.events import Actor, RunStarted
 from hacaudit.viz import layout as L
@@ -271,7 +272,7 @@ class Sender:
             collected = cs - (cs[starts] - c.reward[starts])[window]
             self._send(L.COLLECTED, c.step, c.episode, sc(scalars=collected))
             self._send(L.DESIRED, c.step, c.episode, sc(scalars=c.goal_reward))
-            dist = np.max(np.abs(ng - c.goal_state) / self.thr, axis=1)
+            dist = threshold_distance(ng, c.goal_state, self.thr)
             self._send(L.DISTANCE, c.step, c.episode, sc(scalars=dist))
             ends = np.array([0, c.n_steps - 1])
             self._send(L.REACH_LINE, c.step[ends], c.episode[ends], sc(scalars=np.ones(2)))
@@ -308,7 +309,7 @@ class Sender:
             color.append(np.asarray(col, dtype=np.uint32))
 
         if len(c.out_step):
-            off = np.max(np.abs(c.out_state - c.out_goal) / self.thr, axis=1)
+            off = threshold_distance(c.out_state, c.out_goal, self.thr)
             msgs = []
             for e, i, who, ok, met, col, want, n, d in zip(
                     c.out_episode.tolist(), c.out_idx.tolist(), c.out_proposer.tolist(),

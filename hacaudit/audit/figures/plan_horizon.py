@@ -30,7 +30,7 @@ from hacaudit.audit.figures.base import Context, EpisodeView
 from hacaudit.audit.intervals import ClusterSums, Estimate
 from hacaudit.audit.stats import Distribution, describe
 from hacaudit.audit.tables import Section, Table, est_mean, est_share, num, pct
-from hacaudit.envs.goals import at_rest
+from hacaudit.envs.goals import at_rest, dims_reached
 from hacaudit.events import PlanEnd
 
 DEFINITION = (
@@ -126,7 +126,7 @@ class PlanHorizon:
         elsewhere = np.flatnonzero(outcome == metrics.END_ELSEWHERE)
         if elsewhere.size:
             last_goal = goals[elsewhere, lengths[elsewhere] - 1]
-            off = (np.abs(v.states[v.T] - last_goal) >= v.thresholds).sum(axis=0)
+            off = (~dims_reached(v.states[v.T], last_goal, v.thresholds)).sum(axis=0)
             for dim, c in zip(v.goal_dims, off.tolist()):
                 self.off_in[dim] = self.off_in.get(dim, 0) + int(c)
         came_true = outcome == metrics.END_CAME_TRUE
