@@ -199,3 +199,11 @@ def test_the_goal_arithmetic_has_one_public_home():
     for user in ("hacaudit.algo.evaluate", "hacaudit.algo.hac_general", "hacaudit.agent.hierarchy",
                  "hacaudit.audit.verify", "hacaudit.viz.send"):
         assert goals in MODULES[user], user
+
+
+@pytest.mark.parametrize("module", ["hacaudit.recording.api", "hacaudit.recording.episode_record"])
+def test_the_recording_api_needs_no_agent_of_ours(module):
+    """An outside agent is recorded without torch, hacaudit's agent, trainer or runs."""
+    bad = sorted(i for i in closure(module) | MODULES[module]
+                 if within(i, ("torch", "hacaudit.agent", "hacaudit.algo.hac", "hacaudit.runs", "hacaudit.persist")))
+    assert not bad, f"{module} imports {bad}"

@@ -1,0 +1,182 @@
+"""One episode as the public :class:`~hacaudit.recording.api.Recorder` writes it: its events,
+stamped and computed from its states and rewards, and the evaluation figures of many.
+
+The rules are docs/log_format.md's: ``GoalProposed``, ``Plan`` and ``EnvStep`` carry the
+step before the env step, ``GoalOutcome`` and ``EpisodeSummary`` the step after; a goal's
+outcome is decided from the state its window ended in and the reward collected in it
+(:mod:`hacaudit.envs.goals`), never taken from the caller.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hacaudit import __version__
+from hacaudit import events as ev
+from hacaudit.envs.goals import dims_reached, goal_reached, lead, reward_met
+from hacaudit.envs.plan_goals import plan_goals_evaluated, plan_goals_in_order, reliability_counts
+from hacaudit.events import Actor, GoalSpace, Mode, Plan
+
+
+@dataclass
+class OpenGoal:
+    """The goal in force: its index in the episode, goal state, minimum reward, who set it and
+    the episode time it was set at."""
+
+    index: int
+    state: np.ndarray
+    reward: float
+    proposer: Actor
+    t0: int
+    nontrivial: bool  #: not satisfied at proposal (lead >= 1)
+
+
+class EpisodeRecord:
+    """The running state of one episode: ``start`` is the log step of its first env step."""
+
+    def __init__(self, space: GoalSpace, episode: int, start: int, state: np.ndarray, mode: Mode = Mode.EVAL):
+        self.space, self.episode, self.start, self.mode = space, episode, start, mode
+        self.dims = np.asarray(space.goal_dims, dtype=np.int64)
+        self.states: list[np.ndarray] = [state]
+        self.rewards: list[float] = []
+        self.actors: list[int] = []
+        self.plans: list[tuple[int, np.ndarray, np.ndarray]] = []  # episode time, goal states, rewards
+        self.goal: OpenGoal | None = None
+        self.collected = 0.0
+        self.used = 0
+        self.goals = self.reached = self.nontrivial = self.nontrivial_reached = 0
+        self.terminated = self.truncated = False
+
+    @property
+    def T(self) -> int:
+        return len(self.rewards)
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.states[-1]
+
+    @property
+    def done(self) -> bool:
+        return self.terminated or self.truncated
+
+    def open_goal(self, goal_state: np.ndarray, goal_reward: float, proposer: Actor) -> ev.GoalProposed:
+        s = self.state
+        self.goal = OpenGoal(self.goals, goal_state, goal_reward, proposer, self.T,
+                             bool(lead(goal_state, s[self.dims], self.space.thresholds) >= 1.0))
+        self.collected, self.used = 0.0, 0
+        return ev.GoalProposed(step=self.start + self.T, episode=self.episode, goal_index=self.goal.index, level=1,
+                            state=s.copy(), goal_state=goal_state.copy(), goal_reward=goal_reward,
+                            proposer=proposer, subgoal_test=False)
+
+    def add_plan(self, plan: Plan) -> Plan:
+        self.plans.append((self.T, plan.goal_states, plan.goal_rewards))
+        return plan
+
+    def env_step(self, action: np.ndarray, reward: float, next_state: np.ndarray, terminated: bool,
+                 truncated: bool, actor: Actor) -> ev.EnvStep:
+        g = self.goal
+        e = ev.EnvStep(step=self.start + self.T, episode=self.episode, t=self.T, state=self.state, action=action,
+                    reward=reward, next_state=next_state, terminated=terminated, truncated=truncated, actor=actor,
+                    goal_index=g.index, goal_state=g.state, goal_reward=g.reward)
+        self.states.append(next_state)
+        self.rewards.append(reward)
+        self.actors.append(int(actor))
+        self.collected += reward
+        self.used += 1
+        self.terminated, self.truncated = terminated, truncated
+        return e
+
+    def goal_over(self, H: int) -> bool:
+        """Whether the goal in force has ended: reached, ``H`` steps used, or the episode's end."""
+        g = self.goal
+        return (self.done or (H > 0 and self.used >= H)
+                or goal_reached(self.state[self.dims], g.state, self.space.thresholds, self.collected, g.reward))
+
+    def close_goal(self) -> ev.GoalOutcome | None:
+        """The outcome of the goal in force, from the state its window ended in; None without one."""
+        g = self.goal
+        if g is None:
+            return None
+        at = self.state[self.dims]
+        per_dim = dims_reached(at, g.state, self.space.thresholds)
+        met = bool(reward_met(self.collected, g.reward))
+        reached = bool(per_dim.all() and met)
+        self.goals += 1
+        self.reached += reached
+        self.nontrivial += g.nontrivial
+        self.nontrivial_reached += g.nontrivial and reached
+        self.goal = None
+        return ev.GoalOutcome(step=self.start + self.T, episode=self.episode, goal_index=g.index, level=1,
+                           proposer=g.proposer, goal_state=g.state, goal_reward=g.reward, reached=reached,
+                           reached_dims=per_dim, reward_met=met, state_reached=at.copy(),
+                           reward_collected=self.collected, steps_used=self.T - g.t0)
+
+    def summary(self) -> ev.EpisodeSummary:
+        counts = np.bincount(np.asarray(self.actors, dtype=np.int64), minlength=3)
+        return ev.EpisodeSummary(step=self.start + self.T, episode=self.episode, mode=self.mode,
+                              episode_return=float(sum(self.rewards)), length=self.T, goals=self.goals,
+                              goals_reached=self.reached, agent_steps=int(counts[0]), teacher_steps=int(counts[1]),
+                              random_steps=int(counts[2:].sum()), terminated=self.terminated,
+                              truncated=not self.terminated)
+
+    def finish(self, H: int) -> EpisodeRecord:
+        """Counts its plan goals by position (the report's reliability rule); keeps only figures."""
+        self.plan_counts = None
+        if self.plans and H > 0:
+            n = max(len(p[1]) for p in self.plans)
+            d = len(self.dims)
+            P = len(self.plans)
+            G, R = np.full((P, n, d), np.nan), np.full((P, n), np.nan)
+            lengths = np.array([len(p[1]) for p in self.plans], dtype=np.int64)
+            for i, (_, gs, rs) in enumerate(self.plans):
+                G[i, :lengths[i]], R[i, :lengths[i]] = gs, rs
+            times = np.array([p[0] for p in self.plans], dtype=np.int64)
+            states = np.asarray(self.states)[:, self.dims]
+            cum = np.concatenate([[0.0], np.cumsum(self.rewards)])
+            tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, H, self.space.thresholds)
+            self.plan_counts = (tau, plan_goals_evaluated(times, lengths, n, H, self.T, self.terminated))
+        self.episode_return = float(sum(self.rewards))
+        self.states, self.plans = [], []
+        return self
+
+
+def evaluation_result(episodes: list[EpisodeRecord], step: int, positions: int, first_seed: int = 0) -> ev.EvalResult | None:
+    """The ``EvalResult`` of finished episodes (None: none); plan goals 1 .. ``positions`` counted."""
+    if not episodes:
+        return None
+    rets = np.array([e.episode_return for e in episodes])
+    evaluated = np.zeros(positions, dtype=np.int64)
+    realised = np.zeros(positions, dtype=np.int64)
+    for e in episodes:
+        if positions and e.plan_counts is not None:
+            counted, came_true = reliability_counts(e.plan_counts[0], e.plan_counts[1], positions)
+            evaluated += counted
+            realised += came_true
+    return ev.EvalResult(step=step, episodes=len(episodes), mean_return=float(rets.mean()), std_return=float(rets.std()),
+                      mean_reach_rate=float(np.mean([e.reached / max(e.goals, 1) for e in episodes])),
+                      solved=False, returns=rets, goals=sum(e.goals for e in episodes),
+                      nontrivial_goals=sum(e.nontrivial for e in episodes),
+                      nontrivial_reached=sum(e.nontrivial_reached for e in episodes),
+                      plan_goals_evaluated=tuple(int(v) for v in evaluated),
+                      plan_goals_realised=tuple(int(v) for v in realised), first_seed=int(first_seed))
+
+
+def run_started(space: GoalSpace, kind: str, seed: int, config: dict | None) -> ev.RunStarted:
+    """The first event of a log of ``space``: the config as given (JSON), the goal space typed."""
+    try:
+        config_json = json.dumps(config or {}, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        from hacaudit.errors import ConfigError
+
+        raise ConfigError(f"config must be JSON-ready data (numbers, strings, lists, dicts): {e}") from None
+    return ev.RunStarted(step=0, kind=kind, config_json=config_json, seed=int(seed),
+                      versions={"hacaudit": __version__, "numpy": np.__version__}, wall_time_unix=time.time(),
+                      env_id=space.env_id, goal_dims=tuple(space.goal_dims),
+                      thresholds=np.asarray(space.thresholds, dtype=np.float64), goal_space=space)
+
+
+__all__ = ["EpisodeRecord", "OpenGoal", "evaluation_result", "run_started"]
