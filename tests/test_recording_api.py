@@ -9,9 +9,9 @@ import os
 import re
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
+from stand_ins import Drift1D, two_level
 
 from hacaudit.audit import audit_log
 from hacaudit.errors import ConfigError
@@ -124,45 +124,12 @@ def test_the_docs_example_gives_the_independent_count(tmp_path):
 # ----------------------------------------------------------------- stand-in agents
 
 
-class Drift1D(gym.Env):
-    """A point on a line that moves by the action (clipped to +-1) plus a push of 0.3; a
-    reward of -|x - 5| / 10 per step; the episode ends at x >= 5, or after 60 steps."""
-
-    observation_space = gym.spaces.Box(-50.0, 50.0, (2,), dtype=np.float64)
-    action_space = gym.spaces.Box(-1.0, 1.0, (1,), dtype=np.float64)
-
-    def reset(self, seed=None, options=None):
-        super().reset(seed=seed)
-        self.x, self.n = float(self.np_random.uniform(-2, 0)), 0
-        return np.array([self.x, 0.0]), {}
-
-    def step(self, action):
-        v = float(np.clip(action[0], -1, 1)) + 0.3
-        self.x += v
-        self.n += 1
-        obs = np.array([self.x, v])
-        return obs, -abs(self.x - 5.0) / 10.0, self.x >= 5.0, self.n >= 60, {}
-
-
-def _two_level(reward_half: bool):
-    """A top level that asks for 1.2 or 1.5 ahead (and, with the reward half, at least -1.0 of
-    reward), and a bottom level that goes for it at 0.6 a step: 1.2 ahead is reached in two
-    steps, 1.5 ahead never (0.3 off either way); far from x = 5 the reward half is missed."""
-    def propose(state):
-        g = np.array([state[0] + (1.2 if int(math.floor(2 * state[0])) % 2 == 0 else 1.5)])
-        return (g, -1.0) if reward_half else g
-
-    def act(state, goal):
-        return np.array([0.3 if goal.state[0] - state[0] > 0 else -1.0])
-    return propose, act
-
-
 @pytest.mark.parametrize("reward_half", [False, True])
 def test_stand_in_agents_give_the_independent_count(tmp_path, reward_half):
     env = Drift1D()
     space = goal_space(env, goal_dims=(0,), thresholds=(0.25,), H=4, env_id="Drift1D", reward_goals=reward_half,
                        names=("x",), terminal_low=(5.0,), terminal_high=(50.0,))
-    propose, act = _two_level(reward_half)
+    propose, act = two_level(reward_half)
     path = tmp_path / "a.mcap"
     result = record_evaluation(env, propose, act, episodes=6, space=space, path=path)
     mine, theirs = report_figures(path), independent_figures(path)
