@@ -43,21 +43,26 @@ def eval_cmd(
 
 @exit_codes
 def explain(
-    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train (with --picker: a log of the agent, for its goal space)."),
     state: str = typer.Option(..., help="The full observation, comma-separated, e.g. -0.5,0.0"),
     goals: int = typer.Option(10, help="Most goals in the plan."),
     no_stop: bool = typer.Option(False, "--no-stop", help="Do not stop when the plan stabilises."),
     as_json: bool = typer.Option(False, "--json", help="Print the plan as one JSON document."),
+    picker: str | None = typer.Option(None, "--picker", help="module:factory: the plan of any agent's goal picker (the factory returns propose(state)), in the goal space of the log given instead of a checkpoint."),
 ) -> None:
     """Print the plan the agent would follow from a state, without running the env.
 
     Example: hacaudit explain runs/x/checkpoint.pt --state -0.5,0.0 --goals 8
+    Any agent: hacaudit explain mine.mcap --picker my_agent:make_picker --state -0.5,0.0
     """
     import json
 
-    from hacaudit.runs.explanation import explain_state, parse_state
+    from hacaudit.runs.explanation import explain_state, explain_with_picker, parse_state
 
-    plan, cfg = explain_state(checkpoint, parse_state(state), goals, stop_when_stable=not no_stop)
+    if picker is not None:
+        plan, cfg = explain_with_picker(picker, checkpoint, parse_state(state), goals, stop_when_stable=not no_stop)
+    else:
+        plan, cfg = explain_state(checkpoint, parse_state(state), goals, stop_when_stable=not no_stop)
     dims = list(cfg.env.goal_dims)
     if as_json:
         print(json.dumps({

@@ -147,6 +147,17 @@ def check_cmd(
         raise typer.Exit(EXIT_CHECK_FAILED)
 
 
+def _checkpoint_or_picker(checkpoint: Path, log: Path | None, picker: str | None) -> tuple[Path | None, Path]:
+    """(checkpoint, log): ``probe CHECKPOINT LOG``, or ``probe LOG --picker SPEC``."""
+    if picker is not None:
+        if log is not None:
+            fail(f"with --picker, give the log only (not {checkpoint} and {log})", EXIT_USAGE)
+        return None, checkpoint
+    if log is None:
+        fail("give a checkpoint and a log (or a log and --picker module:factory)", EXIT_USAGE)
+    return checkpoint, log
+
+
 def _baseline_space(report, base, across_spaces: bool) -> str:
     """"" when the baseline shares the log's goal space (or there is none); else a refusal, or
     with --across-spaces the note every line carries (hacaudit.audit.gate.goal_space_note)."""
@@ -296,8 +307,9 @@ def compare_cmd(
 
 @exit_codes
 def probe_cmd(
-    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
-    log: Path = typer.Argument(..., help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train (with --picker: the log)."),
+    log: Path | None = typer.Argument(None, help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    picker: str | None = typer.Option(None, "--picker", help="module:factory: probe any agent's goal picker (the factory returns propose(state), giving a goal state or (goal state, minimum reward)) in the log's goal space; give the log only."),
     out_path: Path | None = typer.Option(None, "--out", help="Probe log to write (default: RUN.probe.mcap beside the log, where report finds it)."),
     samples: int = typer.Option(200, "--samples", help="Logged states to probe, drawn uniformly from the log's env steps."),
     noise: str = typer.Option("0.25,0.5,1.0", "--noise", help="Noise scales, comma-separated: perturbation std in units of the reach thresholds."),
@@ -314,6 +326,7 @@ def probe_cmd(
     hacaudit report RUN.mcap then summarises.
 
     Example: hacaudit probe runs/x/checkpoint.pt runs/x/eval.mcap
+    Any agent: hacaudit probe mine.mcap --picker my_agent:make_picker
 
     Exit codes: 0 ok, 2 usage error (bad option, output exists, a log and a
     checkpoint of different envs), 3 unreadable log or checkpoint.
@@ -323,12 +336,13 @@ def probe_cmd(
     from hacaudit.audit.probe import probe as run_probe
     from hacaudit.audit.render import Section, sensitivity_section, to_rich
 
+    checkpoint, log = _checkpoint_or_picker(checkpoint, log, picker)
     if samples <= 0:
         fail(f"--samples must be positive, got {samples}", EXIT_USAGE)
     if seed < 0:
         fail(f"--seed must be >= 0, got {seed}", EXIT_USAGE)
     outcome = run_probe(checkpoint, log, out_path, samples=samples,
-                        noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite)
+                        noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite, picker=picker)
     if outcome.log_truncated:
         err.print(f"warning: {log} is truncated: sampled from its complete chunks",
                   soft_wrap=True, markup=False)

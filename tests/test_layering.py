@@ -201,7 +201,7 @@ def test_the_goal_arithmetic_has_one_public_home():
         assert goals in MODULES[user], user
 
 
-@pytest.mark.parametrize("module", ["hacaudit.recording.api", "hacaudit.recording.episode_record"])
+@pytest.mark.parametrize("module", ["hacaudit.recording.api", "hacaudit.episode_record"])
 def test_the_recording_api_needs_no_agent_of_ours(module):
     """An outside agent is recorded without torch, hacaudit's agent, trainer or runs."""
     bad = sorted(i for i in closure(module) | MODULES[module]

@@ -16,19 +16,9 @@ import statistics
 import numpy as np
 
 from hacaudit.config import EvalConfig, TrainConfig
-from hacaudit.envs.goals import dims_reached, goal_distance, goal_reached, reward_met
 from hacaudit.envs.plan_goals import plan_goals_evaluated, plan_goals_in_order, reliability_counts
-from hacaudit.events import (
-    Actor,
-    EnvStep,
-    EpisodeSummary,
-    EvalResult,
-    EventSink,
-    GoalOutcome,
-    GoalProposed,
-    Mode,
-    Plan,
-)
+from hacaudit.episode_record import EpisodeRecord
+from hacaudit.events import Actor, EvalResult, EventSink, GoalSpace, Mode, Plan
 
 
 def evaluate(
@@ -189,102 +179,71 @@ class _Episode:
         self.t_global = 0
         self.goals = self.nontrivial = self.nontrivial_reached = 0  # of the last episode
         self.plan_evaluated = self.plan_realised = np.zeros(positions, dtype=np.int64)
-        self.states: list[np.ndarray] = []  # s_0 .. s_T of the last episode (when planning)
-        self.rewards: list[float] = []
+        goal = agent.goal  # the goal dims and thresholds every event is decided with
+        self.space = GoalSpace(cfg.env.env_id, np.zeros(0), np.zeros(0), tuple(int(d) for d in goal.dims), (),
+                               np.asarray(goal.thresholds, dtype=np.float64), (int(cfg.hac.H),),
+                               bool(getattr(agent, "reward_goals", True)))
+        self.rec: EpisodeRecord | None = None  # the last episode
 
     def run(self, ep: int) -> tuple[float, float]:
-        """Play episode ``ep``; its return and its goal reach rate."""
+        """Play episode ``ep``; its return and its goal reach rate. Its events are built by
+        :class:`~hacaudit.episode_record.EpisodeRecord`, the writer the public recorder uses."""
         agent, events = self.agent, self.events
         obs, _ = self.env.reset(seed=self.first_seed + ep)
         state = np.asarray(obs, dtype=np.float64)
-        self.ep_ret, self.t, reached_n = 0.0, 0, 0
-        self.goals = self.nontrivial = self.nontrivial_reached = 0
-        self.terminated = self.truncated = False
-        self.states, self.rewards = [state], []
-        dims, thr = agent.goal.dims, agent.goal.thresholds
-        while not (self.terminated or self.truncated):
+        rec = self.rec = EpisodeRecord(self.space, ep, self.t_global, state, Mode.EVAL, events=events is not None)
+        while not rec.done:
             goal = agent.propose(state)
-            # the report's goal lead: not satisfied at proposal
-            nontrivial = len(dims) > 0 and goal_distance(goal.state, state[dims], thr) >= 1.0
-            if events is not None:
-                events.emit(GoalProposed(step=self.t_global, episode=ep, goal_index=self.goals, level=1, state=state,
-                                         goal_state=goal.state, goal_reward=goal.reward,
-                                         proposer=Actor.AGENT, subgoal_test=False))
-            state, reached = self._window(ep, state, goal, self.goals)
-            self.goals += 1
-            reached_n += int(reached)
-            self.nontrivial += int(nontrivial)
-            self.nontrivial_reached += int(nontrivial and reached)
-        t = self.t
+            self._emit(rec.open_goal(goal.state, goal.reward, Actor.AGENT))
+            state = self._window(ep, state, goal)
+        self.goals, self.nontrivial, self.nontrivial_reached = rec.goals, rec.nontrivial, rec.nontrivial_reached
+        self.terminated, self.truncated = rec.terminated, rec.truncated
         made = self._plans()
         if events is not None:
-            events.emit(EpisodeSummary(step=self.t_global, episode=ep, mode=Mode.EVAL, episode_return=self.ep_ret,
-                                       length=t, goals=self.goals, goals_reached=reached_n, agent_steps=t,
-                                       teacher_steps=0, random_steps=0, terminated=bool(self.terminated),
-                                       truncated=bool(self.truncated)))
+            events.emit(rec.summary())
             events.release(made)
-        return self.ep_ret, reached_n / max(self.goals, 1)
+        return float(sum(rec.rewards)), rec.reached / max(rec.goals, 1)
+
+    def _emit(self, event) -> None:
+        if event is not None:
+            self.events.emit(event)
 
     def _plans(self) -> list:
         """The plan from each step's state (none without ``positions``), and their counts."""
         if not self.positions:
             return []
         cfg, goal = self.cfg, self.agent.goal
-        T = len(self.rewards)
-        made = self.agent.plan_batch(np.array(self.states[:T]), cfg.plan.max_goals,
+        T = len(self.rec.rewards)
+        made = self.agent.plan_batch(np.array(self.rec.states[:T]), cfg.plan.max_goals,
                                      cfg.plan.stop_when_stable) if T else []
         lengths = np.array([len(p.goal_states) for p in made], dtype=np.int64)
         n, d = int(lengths.max()) if T else 0, len(goal.dims)
         G, R = np.full((T, n, d), np.nan), np.full((T, n), np.nan)
         for i, p in enumerate(made):
             G[i, :lengths[i]], R[i, :lengths[i]] = p.goal_states, p.goal_rewards
-        states = np.array(self.states)[:, goal.dims]
-        cum = np.concatenate([[0.0], np.cumsum(self.rewards)])
+        states = np.array(self.rec.states)[:, goal.dims]
+        cum = np.concatenate([[0.0], np.cumsum(self.rec.rewards)])
         times = np.arange(T)
         tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, cfg.hac.H, goal.thresholds)
         evaluated = plan_goals_evaluated(times, lengths, n, cfg.hac.H, T, bool(self.terminated))
         self.plan_evaluated, self.plan_realised = reliability_counts(tau, evaluated, self.positions)
         return made
 
-    def _window(self, ep: int, state: np.ndarray, goal, goal_index: int) -> tuple[np.ndarray, bool]:
-        """At most H steps of the bottom level towards ``goal``; the state reached and whether it was."""
-        agent, events = self.agent, self.events
-        dims, thr = agent.goal.dims, agent.goal.thresholds
-        collected, used = 0.0, 0
+    def _window(self, ep: int, state: np.ndarray, goal) -> np.ndarray:
+        """At most H steps of the bottom level towards ``goal``; the state reached."""
+        agent, events, rec = self.agent, self.events, self.rec
         for _ in range(self.cfg.hac.H):
             if events is not None:
                 events.plan_here(self.t_global, ep, state)
-            action = agent.env_action(agent.act(state, goal, goal.reward - collected))
+            action = agent.env_action(agent.act(state, goal, goal.reward - rec.collected))
             obs, r, terminated, truncated, _ = self.env.step(action.astype(np.float32))
-            self.terminated, self.truncated = terminated, truncated
-            nxt = np.asarray(obs, dtype=np.float64)
-            r = float(r)
-            if events is not None:
-                events.emit(EnvStep(step=self.t_global, episode=ep, t=self.t, state=state, action=action, reward=r,
-                                    next_state=nxt, terminated=bool(terminated), truncated=bool(truncated),
-                                    actor=Actor.AGENT, goal_index=goal_index, goal_state=goal.state,
-                                    goal_reward=goal.reward))
-            state = nxt
-            if self.positions:
-                self.states.append(state)
-                self.rewards.append(r)
-            collected += r
-            self.ep_ret += r
-            self.t += 1
+            state = np.asarray(obs, dtype=np.float64)
+            self._emit(rec.env_step(action, float(r), state, bool(terminated), bool(truncated), Actor.AGENT))
             self.t_global += 1
-            used += 1
-            if terminated or truncated or goal_reached(state[dims], goal.state, thr, collected, goal.reward):
+            if rec.goal_over(self.cfg.hac.H):
                 break
-        per_dim = dims_reached(state[dims], goal.state, thr)
-        met = bool(reward_met(collected, goal.reward))
-        reached = bool(per_dim.all() and met)
-        if events is not None:
-            events.emit(GoalOutcome(step=self.t_global, episode=ep, goal_index=goal_index, level=1,
-                                    proposer=Actor.AGENT, goal_state=goal.state, goal_reward=goal.reward,
-                                    reached=reached, reached_dims=per_dim, reward_met=met,
-                                    state_reached=state[dims].copy(), reward_collected=collected,
-                                    steps_used=used))
-        return state, reached
+        self._emit(rec.close_goal())
+        return state
 
 
 class _EpisodeBuffer:

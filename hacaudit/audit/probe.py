@@ -224,7 +224,7 @@ def _probe_state(agent, cfg, state: np.ndarray, scales: tuple[float, ...], noise
 
 
 def probe(
-    checkpoint: str | os.PathLike[str],
+    checkpoint: str | os.PathLike[str] | None,
     log_path: str | os.PathLike[str],
     out_path: str | os.PathLike[str] | None = None,
     *,
@@ -232,8 +232,12 @@ def probe(
     noise_scales: Sequence[float] = DEFAULT_NOISE_SCALES,
     seed: int = 0,
     overwrite: bool = False,
+    picker: str | None = None,
 ) -> ProbeOutcome:
     """Probe the goal picker of ``checkpoint`` at states of ``log_path``; write ``out_path``.
+
+    With ``picker`` (``module:factory``, :mod:`hacaudit.audit.picker`), the goal picker of any
+    agent is probed instead, in the goal space of the log (``checkpoint`` is not read).
 
     ``out_path`` defaults to :func:`companion_path` of ``log_path``. See the module
     docstring for the method. No env is made and no env step is taken.
@@ -248,7 +252,7 @@ def probe(
     from hacaudit.recording import LogReader, McapRecorder
     from hacaudit.runs.setup import package_versions
 
-    checkpoint, log_path = Path(checkpoint), Path(log_path)
+    checkpoint, log_path = (Path(checkpoint) if checkpoint is not None else None), Path(log_path)
     out = Path(out_path) if out_path is not None else companion_path(log_path)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples <= 0:
         raise ConfigError(f"samples must be a positive integer, got {samples!r}")
@@ -258,10 +262,16 @@ def probe(
     if out.resolve() == log_path.resolve():
         raise ConfigError(f"the probe log must not be the probed log itself ({out})")
 
-    cfg, agent = load_agent(checkpoint)
     reader = LogReader(log_path)
-    n_obs = int(agent.obs_low.size)
-    check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
+    if picker is not None:
+        from hacaudit.audit.picker import picker_for_log
+
+        agent, cfg = picker_for_log(picker, log_path)
+        n_obs = int(agent.obs_low.size)
+    else:
+        cfg, agent = load_agent(checkpoint)
+        n_obs = int(agent.obs_low.size)
+        check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
     if out.exists() and not overwrite:  # checked again, atomically, by the recorder
         raise OutputExistsError(f"{out} exists")
 
@@ -272,7 +282,7 @@ def probe(
     for _, step, _, state in chosen:
         if state.size != n_obs:
             raise ConfigError(f"{log_path}: the state at step {step} has {state.size} values; "
-                              f"checkpoint {checkpoint} expects {n_obs}")
+                              f"{f'picker {picker}' if picker else f'checkpoint {checkpoint}'} expects {n_obs}")
     thr = np.asarray(agent.goal.thresholds, dtype=np.float64)
     results: list[ProbeResult] = []
     for index, (_, source_step, episode, state) in enumerate(chosen):

@@ -34,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from hacaudit.envs.goals import dims_reached, in_box, lead, reward_met
+from hacaudit.envs.goals import at_rest, dims_reached, in_box, lead, plan_end, reward_met
+from hacaudit.episode_record import EpisodeRecord, evaluation_result, run_started
 from hacaudit.errors import ConfigError
 from hacaudit.events import Actor, EventSink, GoalSpace, Mode, Plan, PlanEnd, PlanStop
-from hacaudit.recording.episode_record import EpisodeRecord, evaluation_result, run_started
 
 #: Version of this API. A minor version adds; a major version changes what a call means.
 API_VERSION = "1.0"
@@ -194,38 +194,10 @@ class Recorder:
 
     # ------------------------------------------------------------------ plans
     def plan(self, state: np.ndarray, step: int, episode: int) -> Plan:
-        """The plan from ``state``: the picker asked again from each goal, until a fixed point, the
-        terminal box or ``plan_goals`` goals (:func:`hacaudit.envs.goals.plan_end`)."""
-        sp, thr = self.space, self.space.thresholds
-        rest_dims = np.asarray(sp.rest_dims, dtype=np.int64)
-        x = np.array(state, dtype=np.float64)
-        goals, rewards = [], []
-        g, r = self._goal(*_split(self.picker(x.copy())))
-        end = PlanEnd.MAX_GOALS
-        while True:
-            near = lead(g, x[self.dims], thr) < 1.0
-            rest = rest_dims.size > 0 and bool(np.all(np.abs(g[rest_dims]) < thr[rest_dims]))
-            goals.append(g)
-            rewards.append(r)
-            if in_box(g[None], sp.terminal_low, sp.terminal_high)[0]:
-                end = PlanEnd.ENDS_EPISODE
-                break
-            if near and rest:
-                end = PlanEnd.FIXED_POINT
-                break
-            if len(goals) == self.plan_goals and not near:
-                break
-            x[self.dims] = g
-            g_next, r_next = self._goal(*_split(self.picker(x.copy())))
-            if near and lead(g_next, g, thr) < 1.0:  # the next query repeats it: a fixed point
-                end = PlanEnd.FIXED_POINT
-                break
-            if len(goals) == self.plan_goals:
-                break
-            g, r = g_next, r_next
+        """The plan from ``state`` (:func:`ask_plan`), as a ``Plan`` event."""
+        goals, rewards, end = ask_plan(self.picker, state, self.space, self.plan_goals)
         return Plan(step=step, episode=episode, mode=self.mode, state=np.array(state, dtype=np.float64),
-                    goal_states=np.asarray(goals).reshape(len(goals), len(self.dims)),
-                    goal_rewards=np.asarray(rewards, dtype=np.float64),
+                    goal_states=goals, goal_rewards=rewards,
                     stop=PlanStop.STABILISED if end == PlanEnd.FIXED_POINT else PlanStop.MAX_GOALS, end=end)
 
     # ------------------------------------------------------------------ internals
@@ -239,21 +211,58 @@ class Recorder:
             self.sink.emit(event)
 
     def _goal(self, goal_state, goal_reward: float = math.nan) -> tuple[np.ndarray, float]:
-        g = np.asarray(goal_state, dtype=np.float64).ravel()
-        if g.size != len(self.dims):
-            raise ConfigError(f"a goal has {g.size} values; the goal space has {len(self.dims)} goal dims "
-                              f"{tuple(self.space.goal_dims)}")
-        if not np.all(np.isfinite(g)):
-            raise ConfigError(f"a goal state must be finite, not {g.tolist()}")
-        r = float(goal_reward) if goal_reward is not None else math.nan
-        if not self.space.reward_goals:
-            r = math.nan  # state-only goals: no reward condition, whatever was passed
-        elif math.isnan(r):
-            raise ConfigError("the goal space says goals carry a minimum reward (reward_goals): pass goal_reward")
-        return g, r
+        return as_goal(goal_state, goal_reward, self.space)
 
 
-def _split(goal: GoalLike) -> tuple[Any, float]:
+def as_goal(goal_state, goal_reward: float, space: GoalSpace) -> tuple[np.ndarray, float]:
+    """A goal, checked against ``space``: its state as float64 (one value per goal dim, finite)
+    and its minimum reward (NaN for state-only goals; required for reward goals)."""
+    g = np.asarray(goal_state, dtype=np.float64).ravel()
+    if g.size != len(space.goal_dims):
+        raise ConfigError(f"a goal has {g.size} values; the goal space has {len(space.goal_dims)} goal dims "
+                          f"{tuple(space.goal_dims)}")
+    if not np.all(np.isfinite(g)):
+        raise ConfigError(f"a goal state must be finite, not {g.tolist()}")
+    r = float(goal_reward) if goal_reward is not None else math.nan
+    if not space.reward_goals:
+        return g, math.nan  # state-only goals: no reward condition, whatever was passed
+    if math.isnan(r):
+        raise ConfigError("the goal space says goals carry a minimum reward (reward_goals): pass goal_reward")
+    return g, r
+
+
+def ask_plan(picker: Callable, state, space: GoalSpace, max_goals: int) -> tuple[np.ndarray, np.ndarray, PlanEnd]:
+    """The plan a goal picker (``state -> goal``) would follow from ``state``: goal 1 a fresh
+    query from it, goal k + 1 a query from it with its goal dims replaced by goal k, until
+    Appendix E's rule ends it (:func:`hacaudit.envs.goals.plan_end`: a goal within the thresholds
+    of the state it was asked from that is at rest or repeated by the next query; a goal in the
+    terminal box) or ``max_goals`` goals. Returns ``(goal states (n, d), minimum rewards (n,), end)``."""
+    dims, thr = np.asarray(space.goal_dims, dtype=np.int64), space.thresholds
+    rest_dims = np.asarray(space.rest_dims, dtype=np.int64)
+    x = np.array(state, dtype=np.float64)
+    goals, rewards = [], []
+    g, r = as_goal(*split_goal(picker(x.copy())), space)
+    end = PlanEnd.MAX_GOALS
+    while True:
+        near = bool(lead(g, x[dims], thr) < 1.0)
+        rest = bool(at_rest(g[None], rest_dims, thr)[0])
+        goals.append(g)
+        rewards.append(r)
+        if len(goals) < max_goals or near:  # the rule needs the next query: from this goal
+            x[dims] = g
+            g_next, r_next = as_goal(*split_goal(picker(x.copy())), space) if not (near and rest) else (g, r)
+        why = int(plan_end(np.array([near]), np.array([rest]), np.array([near and lead(g_next, g, thr) < 1.0]),
+                           in_box(g[None], space.terminal_low, space.terminal_high))[0])
+        if why:
+            end = PlanEnd(why)
+            break
+        if len(goals) == max_goals:
+            break
+        g, r = g_next, r_next
+    return np.asarray(goals).reshape(len(goals), len(dims)), np.asarray(rewards, dtype=np.float64), end
+
+
+def split_goal(goal: GoalLike) -> tuple[Any, float]:
     """A picker's answer as (goal state, minimum reward)."""
     if isinstance(goal, tuple) and len(goal) == 2 and np.ndim(goal[1]) == 0:
         return goal[0], float(goal[1])
@@ -287,7 +296,7 @@ def record_evaluation(env: Any, propose: Callable, act: Callable, episodes: int,
             rec.start_episode(state)
             done = False
             while not done:
-                g, r = _split(propose(np.asarray(state, dtype=np.float64)))
+                g, r = split_goal(propose(np.asarray(state, dtype=np.float64)))
                 rec.propose(g, r)
                 goal = rec.current.goal
                 over = False
@@ -304,5 +313,5 @@ def record_evaluation(env: Any, propose: Callable, act: Callable, episodes: int,
     return result
 
 
-__all__ = ["API_VERSION", "ActiveGoal", "GoalSpace", "Recorder", "dims_reached", "goal_space", "record_evaluation",
-           "reward_met"]
+__all__ = ["API_VERSION", "ActiveGoal", "GoalSpace", "Recorder", "as_goal", "ask_plan", "split_goal", "dims_reached", "goal_space",
+           "record_evaluation", "reward_met"]

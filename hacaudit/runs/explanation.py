@@ -58,3 +58,22 @@ def explain_state(
     plan = agent.plan(state, max_goals, stop_when_stable)
     stop = _END_TEXT.get(plan.end, "stopped: goal limit")
     return Explanation(state.tolist(), plan.goal_states.tolist(), plan.goal_rewards.tolist(), stop), cfg
+
+
+def explain_with_picker(spec: str, log_path: Path, state: np.ndarray, max_goals: int,
+                        stop_when_stable: bool = True):
+    """``hacaudit explain LOG --picker module:factory``: the plan of an outside agent's goal picker
+    from ``state``, in the log's goal space (:mod:`hacaudit.audit.picker`); the same
+    :class:`Explanation` as a checkpoint's, and a config-like object (``env.env_id``, ``env.goal_dims``)."""
+    from hacaudit.audit.picker import picker_for_log
+
+    if max_goals <= 0:
+        raise ConfigError(f"the number of goals must be positive, not {max_goals}")
+    agent, cfg = picker_for_log(spec, log_path)
+    n = agent.obs_low.size
+    if n and len(state) != n:
+        raise ConfigError(f"the state has {len(state)} values; the log's observations have {n}")
+    plan = agent.plan(np.asarray(state, dtype=np.float64), max_goals, stop_when_stable)
+    stop = _END_TEXT.get(plan.end, "stopped: goal limit")
+    return Explanation(np.asarray(state, dtype=np.float64).tolist(), plan.goal_states.tolist(),
+                       plan.goal_rewards.tolist(), stop), cfg

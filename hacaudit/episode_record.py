@@ -1,5 +1,10 @@
-"""One episode as the public :class:`~hacaudit.recording.api.Recorder` writes it: its events,
-stamped and computed from its states and rewards, and the evaluation figures of many.
+"""One episode's events, stamped and computed from its states and rewards: the one writer of
+the per-episode part of the log format, used by the public
+:class:`~hacaudit.recording.api.Recorder` and by hacaudit's own evaluation
+(:mod:`hacaudit.algo.evaluate`); and the evaluation figures of many episodes.
+
+It builds events and does no I/O (the algorithm's rooms may use it): whoever holds it hands
+the events to a sink.
 
 The rules are docs/log_format.md's: ``GoalProposed``, ``Plan`` and ``EnvStep`` carry the
 step before the env step, ``GoalOutcome`` and ``EpisodeSummary`` the step after; a goal's
@@ -38,9 +43,12 @@ class OpenGoal:
 class EpisodeRecord:
     """The running state of one episode: ``start`` is the log step of its first env step."""
 
-    def __init__(self, space: GoalSpace, episode: int, start: int, state: np.ndarray, mode: Mode = Mode.EVAL):
+    def __init__(self, space: GoalSpace, episode: int, start: int, state: np.ndarray, mode: Mode = Mode.EVAL,
+                 *, events: bool = True):
         self.space, self.episode, self.start, self.mode = space, episode, start, mode
+        self.events = events  #: build the events (False: keep the counts only, for a screen without a log)
         self.dims = np.asarray(space.goal_dims, dtype=np.int64)
+        self.thr = np.asarray(space.thresholds, dtype=np.float64)
         self.states: list[np.ndarray] = [state]
         self.rewards: list[float] = []
         self.actors: list[int] = []
@@ -63,11 +71,13 @@ class EpisodeRecord:
     def done(self) -> bool:
         return self.terminated or self.truncated
 
-    def open_goal(self, goal_state: np.ndarray, goal_reward: float, proposer: Actor) -> ev.GoalProposed:
+    def open_goal(self, goal_state: np.ndarray, goal_reward: float, proposer: Actor) -> ev.GoalProposed | None:
         s = self.state
         self.goal = OpenGoal(self.goals, goal_state, goal_reward, proposer, self.T,
-                             bool(lead(goal_state, s[self.dims], self.space.thresholds) >= 1.0))
+                             bool(self.dims.size and lead(goal_state, s[self.dims], self.thr) >= 1.0))
         self.collected, self.used = 0.0, 0
+        if not self.events:
+            return None
         return ev.GoalProposed(step=self.start + self.T, episode=self.episode, goal_index=self.goal.index, level=1,
                             state=s.copy(), goal_state=goal_state.copy(), goal_reward=goal_reward,
                             proposer=proposer, subgoal_test=False)
@@ -77,11 +87,11 @@ class EpisodeRecord:
         return plan
 
     def env_step(self, action: np.ndarray, reward: float, next_state: np.ndarray, terminated: bool,
-                 truncated: bool, actor: Actor) -> ev.EnvStep:
+                 truncated: bool, actor: Actor) -> ev.EnvStep | None:
         g = self.goal
         e = ev.EnvStep(step=self.start + self.T, episode=self.episode, t=self.T, state=self.state, action=action,
-                    reward=reward, next_state=next_state, terminated=terminated, truncated=truncated, actor=actor,
-                    goal_index=g.index, goal_state=g.state, goal_reward=g.reward)
+                       reward=reward, next_state=next_state, terminated=terminated, truncated=truncated, actor=actor,
+                       goal_index=g.index, goal_state=g.state, goal_reward=g.reward) if self.events else None
         self.states.append(next_state)
         self.rewards.append(reward)
         self.actors.append(int(actor))
@@ -94,7 +104,7 @@ class EpisodeRecord:
         """Whether the goal in force has ended: reached, ``H`` steps used, or the episode's end."""
         g = self.goal
         return (self.done or (H > 0 and self.used >= H)
-                or goal_reached(self.state[self.dims], g.state, self.space.thresholds, self.collected, g.reward))
+                or goal_reached(self.state[self.dims], g.state, self.thr, self.collected, g.reward))
 
     def close_goal(self) -> ev.GoalOutcome | None:
         """The outcome of the goal in force, from the state its window ended in; None without one."""
@@ -102,7 +112,7 @@ class EpisodeRecord:
         if g is None:
             return None
         at = self.state[self.dims]
-        per_dim = dims_reached(at, g.state, self.space.thresholds)
+        per_dim = dims_reached(at, g.state, self.thr)
         met = bool(reward_met(self.collected, g.reward))
         reached = bool(per_dim.all() and met)
         self.goals += 1
@@ -110,6 +120,9 @@ class EpisodeRecord:
         self.nontrivial += g.nontrivial
         self.nontrivial_reached += g.nontrivial and reached
         self.goal = None
+        self.last_reached = reached
+        if not self.events:
+            return None
         return ev.GoalOutcome(step=self.start + self.T, episode=self.episode, goal_index=g.index, level=1,
                            proposer=g.proposer, goal_state=g.state, goal_reward=g.reward, reached=reached,
                            reached_dims=per_dim, reward_met=met, state_reached=at.copy(),
@@ -120,8 +133,8 @@ class EpisodeRecord:
         return ev.EpisodeSummary(step=self.start + self.T, episode=self.episode, mode=self.mode,
                               episode_return=float(sum(self.rewards)), length=self.T, goals=self.goals,
                               goals_reached=self.reached, agent_steps=int(counts[0]), teacher_steps=int(counts[1]),
-                              random_steps=int(counts[2:].sum()), terminated=self.terminated,
-                              truncated=not self.terminated)
+                              random_steps=int(counts[2:].sum()), terminated=bool(self.terminated),
+                              truncated=bool(self.truncated or not self.terminated))
 
     def finish(self, H: int) -> EpisodeRecord:
         """Counts its plan goals by position (the report's reliability rule); keeps only figures."""
@@ -137,7 +150,7 @@ class EpisodeRecord:
             times = np.array([p[0] for p in self.plans], dtype=np.int64)
             states = np.asarray(self.states)[:, self.dims]
             cum = np.concatenate([[0.0], np.cumsum(self.rewards)])
-            tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, H, self.space.thresholds)
+            tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, H, self.thr)
             self.plan_counts = (tau, plan_goals_evaluated(times, lengths, n, H, self.T, self.terminated))
         self.episode_return = float(sum(self.rewards))
         self.states, self.plans = [], []
