@@ -196,7 +196,7 @@ def test_the_goal_arithmetic_has_one_public_home():
             if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Div, ast.Mult)) and _is_abs_of_difference(node.left):
                 found.append(f"{name}:{node.lineno} threshold distance")
     assert not found, found
-    for user in ("hacaudit.algo.evaluate", "hacaudit.algo.hac_general", "hacaudit.agent.hierarchy",
+    for user in ("hacaudit.episode_record", "hacaudit.algo.hac_general", "hacaudit.agent.hierarchy",
                  "hacaudit.audit.verify", "hacaudit.viz.send"):
         assert goals in MODULES[user], user
 
