@@ -91,7 +91,7 @@ def blueprint_for(scene: Scene, span: tuple[int, int] | None = None) -> Any:
 def open_log(path: str | os.PathLike[str]) -> tuple[LogReader, Scene, str | None]:
     """The log's reader, its scene, and a warning when it has no 2D picture."""
     reader = LogReader(path)
-    scene, why = scene_for(reader.metadata.env_id, tuple(reader.metadata.goal_dims))
+    scene, why = scene_for(reader.metadata.env_id, tuple(reader.metadata.goal_dims), reader.metadata.goal_space)
     return reader, scene, why
 
 

@@ -59,7 +59,7 @@ class RerunSink:
             self._flush()
 
     def _start(self, meta: RunStarted) -> None:
-        scene, why = scene_for(meta.env_id, tuple(meta.goal_dims))
+        scene, why = scene_for(meta.env_id, tuple(meta.goal_dims), meta.goal_space)
         if why:
             self._warn(why)
         bp = blueprint_for(scene)
