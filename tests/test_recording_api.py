@@ -221,3 +221,18 @@ def test_a_goal_space_that_cannot_be_is_refused(kw, says):
     with pytest.raises(ConfigError) as e:
         goal_space(Drift1D(), **args)
     assert says in str(e.value)
+
+
+def test_the_outside_agent_example_uses_the_public_api_only(tmp_path):
+    """examples/outside_hac_pytorch.py imports nothing of hacaudit but the recording API, and
+    without a clone of the outside repository it says so in one line."""
+    import ast
+    import subprocess
+    import sys
+
+    path = ROOT / "examples" / "outside_hac_pytorch.py"
+    imported = {n.module for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.ImportFrom)}
+    assert {m for m in imported if m and m.startswith("hacaudit")} == {"hacaudit.recording.api"}
+    res = subprocess.run([sys.executable, str(path), str(tmp_path)], capture_output=True, text=True)
+    assert res.returncode == 1 and res.stderr.strip().startswith("error:") and "\n" not in res.stderr.strip()
+    assert "not a clone of Hierarchical-Actor-Critic-HAC-PyTorch" in res.stderr
