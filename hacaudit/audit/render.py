@@ -30,6 +30,16 @@ def headline_section(r: Report) -> Section:
     return sec
 
 
+def _goal_space_text(gs: dict | None) -> str:
+    if not gs:
+        return DASH
+    if gs.get("source") != "log":
+        return "not in the log: RunStarted's goal dims and thresholds, its config's H"
+    names = ", ".join(gs.get("goal_dim_names") or ()) or "unnamed dims"
+    kind = "goals carry a minimum reward" if gs.get("reward_goals") else "state-only goals"
+    return f"from the log: {names}; {kind}"
+
+
 def log_notes(m) -> list[str]:
     """What the audit inferred about the log and which of its claims it corrected: one line each."""
     notes = []
@@ -56,6 +66,7 @@ def report_sections(r: Report) -> list[Section]:
         ["schema", m.schema_version],
         ["goal dims (thresholds)", ", ".join(f"s[{d}] ({t:g})" for d, t in zip(m.goal_dims, m.thresholds))],
         ["H (steps per goal)", f"{m.H} ({m.H_source})" if m.H is not None else DASH],
+        ["goal space", _goal_space_text(m.goal_space)],
         ["complete episodes", f"{m.episodes:,} ({m.env_steps:,} env steps)"],
         ["incomplete episodes (left out)", f"{m.incomplete_episodes:,}"],
         ["log", status],
