@@ -236,3 +236,24 @@ def test_the_outside_agent_example_uses_the_public_api_only(tmp_path):
     res = subprocess.run([sys.executable, str(path), str(tmp_path)], capture_output=True, text=True)
     assert res.returncode == 1 and res.stderr.strip().startswith("error:") and "\n" not in res.stderr.strip()
     assert "not a clone of Hierarchical-Actor-Critic-HAC-PyTorch" in res.stderr
+
+
+def test_close_is_once_and_says_solved(tmp_path):
+    space = goal_space(Drift1D(), goal_dims=(0,), thresholds=(0.5,), H=3, env_id="Drift1D")
+    sink = ListSink()
+    rec = Recorder(None, space, sink=sink, solved_return=-2.5)
+    rec.start_episode([0.0, 0.0])
+    rec.propose([1.0])
+    rec.step([0.0], -1.0, [1.0, 0.0], True, False)
+    rec.end_episode()
+    first = rec.close()
+    assert rec.close() is first and first.solved is True and first.episodes == 1
+    from hacaudit.events import EvalResult
+
+    assert len(sink.of(EvalResult)) == 1
+    never = Recorder(None, space, sink=ListSink())
+    never.start_episode([0.0, 0.0])
+    never.propose([1.0])
+    never.step([0.0], -1.0, [1.0, 0.0], True, False)
+    never.end_episode()
+    assert never.close().solved is False

@@ -26,6 +26,7 @@ user's calls and does the rest of the bookkeeping, by the rules of docs/log_form
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable
@@ -106,11 +107,13 @@ class Recorder:
     :param picker: ``state -> goal`` (goal state, or goal state and minimum reward): with it, a
         plan of up to ``plan_goals`` goals is recorded from the state before each env step.
     :param config: any JSON-ready dict saved in the log (``RunStarted.config_json``).
+    :param solved_return: the env's solved return: ``EvalResult.solved`` says whether the mean
+        return reached it (None: never solved).
     """
 
     def __init__(self, path: str | os.PathLike[str] | None, space: GoalSpace, *, picker: Callable | None = None,
                  plan_goals: int = 3, kind: str = "eval", seed: int = 0, config: dict | None = None,
-                 overwrite: bool = False, sink: EventSink | None = None) -> None:
+                 overwrite: bool = False, sink: EventSink | None = None, solved_return: float | None = None) -> None:
         if not isinstance(space, GoalSpace):
             raise ConfigError(f"space must be a GoalSpace (hacaudit.recording.api.goal_space), not {type(space).__name__}")
         if plan_goals < 1:
@@ -123,6 +126,7 @@ class Recorder:
             sink = McapRecorder(path, overwrite=overwrite)
         self.sink, self.space, self.picker, self.plan_goals = sink, space, picker, int(plan_goals)
         self.mode, self.seed = (Mode.EVAL if kind == "eval" else Mode.TRAIN), int(seed)
+        self.solved_return, self.closed, self.result = solved_return, False, None
         self.dims = np.asarray(space.goal_dims, dtype=np.int64)
         self.H = int(space.H or 0)
         self.step_clock = 0
@@ -178,12 +182,16 @@ class Recorder:
     def close(self):
         """Ends the log with an ``EvalResult`` of the finished episodes (an episode still open is
         left out: it has no summary); returns it."""
-        if self.current is not None:
-            self.current = None  # not ended: its events stay, without a summary
+        if self.closed:
+            return self.result
+        self.current = None  # an episode not ended keeps its events, without a summary
         result = evaluation_result(self.finished, self.step_clock, self.plan_goals if self.picker else 0, self.seed)
         if result is not None:
+            if self.solved_return is not None:
+                result = dataclasses.replace(result, solved=bool(result.mean_return >= self.solved_return))
             self.sink.emit(result)
         self.sink.close()
+        self.closed, self.result = True, result
         return result
 
     def __enter__(self) -> Recorder:
@@ -279,7 +287,7 @@ def _state(state, space: GoalSpace) -> np.ndarray:
 
 def record_evaluation(env: Any, propose: Callable, act: Callable, episodes: int, space: GoalSpace,
                       path: str | os.PathLike[str], *, seed: int = 0, plans: bool = True, plan_goals: int = 3,
-                      overwrite: bool = False, config: dict | None = None):
+                      overwrite: bool = False, config: dict | None = None, solved_return: float | None = None):
     """Run ``episodes`` evaluation episodes of ``env`` and record them at ``path``; the ``EvalResult``.
 
     Episode ``i`` resets the env with seed ``seed + i``. ``propose(state)`` gives a goal (goal
@@ -289,7 +297,7 @@ def record_evaluation(env: Any, propose: Callable, act: Callable, episodes: int,
     if episodes < 1:
         raise ConfigError(f"episodes must be at least 1, not {episodes}")
     rec = Recorder(path, space, picker=propose if plans else None, plan_goals=plan_goals, seed=seed,
-                   config=config, overwrite=overwrite)
+                   config=config, overwrite=overwrite, solved_return=solved_return)
     try:
         for i in range(episodes):
             state, _ = env.reset(seed=seed + i)
