@@ -251,6 +251,7 @@ def _proposals(buf, ep, full, states, start, T, space, fix, where) -> tuple[list
 def _outcomes(buf, ep, states, cum, start, T, started, space, fix, tol, where) -> list[tuple]:
     thr, d = space.thresholds, len(space.goal_dims)
     rows, seen = [], set()
+    no_proposal = goal_differs = 0
     for o in buf.outcomes:
         gi, step = o[0], o[1]
         if gi in seen:
@@ -260,11 +261,10 @@ def _outcomes(buf, ep, states, cum, start, T, started, space, fix, tol, where) -
         t1 = step - start
         if gi in started:
             t0, goal_state, goal_reward = started[gi]
-            fix.add("no_proposal", 0)
-            fix.add("goal_state", not _same_vector(list(o[7]), list(goal_state)))
+            goal_differs += not _same_vector(list(o[7]), list(goal_state))
         else:
             t0, goal_state, goal_reward = t1 - int(o[11]), o[7], o[8]
-            fix.add("no_proposal", 1)
+            no_proposal += 1
         if not 0 <= t0 <= t1 <= T:
             raise LogError(f"{where}: episode {ep}: GoalOutcome of goal {gi} at step {step} does not close "
                            f"a window of its episode (its goal was set at step {t0 + start}; the episode "
@@ -273,6 +273,8 @@ def _outcomes(buf, ep, states, cum, start, T, started, space, fix, tol, where) -
             raise LogError(f"{where}: episode {ep}: GoalOutcome of goal {gi} at step {step} has "
                            f"{len(goal_state)} goal dims, the goal space {d}")
         rows.append((o, t0, t1, goal_state, goal_reward))
+    fix.add("no_proposal", no_proposal, len(rows))
+    fix.add("goal_state", goal_differs, len(rows) - no_proposal)
     if not rows:
         return []
     t0 = np.fromiter((r[1] for r in rows), dtype=np.int64, count=len(rows))
@@ -303,21 +305,35 @@ def _outcomes(buf, ep, states, cum, start, T, started, space, fix, tol, where) -
         rd = np.zeros((len(rows), d), dtype=bool) if T == 0 else np.ones((len(rows), d), dtype=bool)
     reached = rd.all(axis=1) & met
     used = t1 - t0
-    out = []
-    bad = dict.fromkeys(("reached", "reached_dims", "reward_met", "steps_used", "state_reached"), 0)
-    for j, (o, *_rest) in enumerate(rows):
-        rdj = rd[j].tolist()
-        bad["reached"] += bool(o[4]) != bool(reached[j])
-        bad["reached_dims"] += [bool(x) for x in o[5]] != rdj
-        bad["reward_met"] += bool(o[6]) != bool(met[j])
-        bad["steps_used"] += int(o[11]) != int(used[j])
-        bad["state_reached"] += d > 0 and states is not None and not _same_vector(list(o[9]),
-                                                                                   reached_at[j].tolist())
-        margin = float(collected[j] - R[j]) if space.reward_goals else math.nan
-        out.append((o[0], int(t1[j]), o[2], o[3], bool(reached[j]), rdj, bool(met[j]), margin, int(used[j])))
-    for kind, n in bad.items():
-        fix.add(kind, n, len(rows))
-    return out
+    n = len(rows)
+    claims = [r[0] for r in rows]
+    fix.add("reached", int((np.fromiter((bool(o[4]) for o in claims), bool, n) != reached).sum()), n)
+    fix.add("reward_met", int((np.fromiter((bool(o[6]) for o in claims), bool, n) != met).sum()), n)
+    fix.add("steps_used", int((np.fromiter((int(o[11]) for o in claims), np.int64, n) != used).sum()), n)
+    fix.add("reached_dims", _rows_differ([o[5] for o in claims], rd, exact=True), n)
+    if d and states is not None:
+        fix.add("state_reached", _rows_differ([o[9] for o in claims], reached_at), n)
+    margin = (collected - R).tolist() if space.reward_goals else [math.nan] * n
+    rd_rows, t1s, useds, reacheds, mets = rd.tolist(), t1.tolist(), used.tolist(), reached.tolist(), met.tolist()
+    return [(o[0], t1s[j], o[2], o[3], reacheds[j], rd_rows[j], mets[j], margin[j], useds[j])
+            for j, o in enumerate(claims)]
+
+
+def _rows_differ(claimed: list, truth: np.ndarray, exact: bool = False) -> int:
+    """How many claimed rows differ from the audit's (``exact``: booleans; else floats within
+    rounding); a row of another length differs."""
+    d = truth.shape[1]
+    if all(len(c) == d for c in claimed):
+        a = np.asarray(claimed, dtype=truth.dtype).reshape(truth.shape)
+        if exact:
+            return int((a != truth).any(axis=1).sum())
+        same = a == truth
+        if same.all():  # the usual case: the log's own values, bit for bit
+            return 0
+        same |= np.isclose(a, truth, rtol=1e-9, atol=1e-12, equal_nan=True)
+        return int((~same.all(axis=1)).sum())
+    return sum(len(c) != d or (list(map(bool, c)) != row if exact else not _same_vector(list(c), row))
+               for c, row in zip(claimed, truth.tolist()))
 
 
 __all__ = [
