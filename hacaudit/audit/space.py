@@ -166,9 +166,16 @@ def space_of(meta: dict) -> dict[str, Any]:
 
 def space_differences(a: dict, b: dict) -> list[str]:
     """The fields of :data:`SPACE_FIELDS` in which the goal spaces of two reports' ``meta``
-    differ, each as ``"name A vs B"`` (a field one of them does not give is not compared)."""
+    differ, each as ``"name A vs B"`` (a field one of them does not give, or gives as unknown,
+    is not compared).
+
+    >>> a = {"env_id": "E", "goal_dims": [0, 1], "thresholds": [0.05, 0.05], "H": 20}
+    >>> space_differences(a, {**a, "thresholds": [0.01, 0.02], "H": None})
+    ['thresholds [0.05, 0.05] vs [0.01, 0.02]']
+    """
     sa, sb = space_of(a), space_of(b)
-    return [f"{k} {sa[k]} vs {sb[k]}" for k in SPACE_FIELDS if k in sa and k in sb and sa[k] != sb[k]]
+    return [f"{k} {sa[k]} vs {sb[k]}" for k in SPACE_FIELDS
+            if sa.get(k) is not None and sb.get(k) is not None and sa[k] != sb[k]]
 
 
 __all__ = ["SPACE_FIELDS", "AuditSpace", "audit_space", "infer_H", "space_differences", "space_of"]
