@@ -115,6 +115,15 @@ def renumber_steps(offset_from: int, by: int):
     return edit
 
 
+def _restart_clock(episode: int):
+    """Episode ``episode`` and the ones after it stamped from step 0 again."""
+    def edit(evs):
+        first = next(e.step for e in evs if isinstance(e, EnvStep) and e.episode == episode)
+        return [dataclasses.replace(e, step=e.step - first) if getattr(e, "episode", -1) >= episode else e
+                for e in evs]
+    return edit
+
+
 def _last_step(evs, episode: int) -> int:
     return sum(1 for e in evs if isinstance(e, EnvStep) and e.episode == episode) - 1
 
@@ -173,6 +182,7 @@ REFUSED = {
     "a step counted twice": (twice(EnvStep, 4), "(the same step twice)"),
     "steps out of order": (swap(EnvStep, 4, 5), "(out of order)"),
     "a step missing": (renumber_steps(6, 1), "(1 step missing)"),
+    "an episode on steps already counted": (_restart_clock(1), "comes before the end of episode 0"),
     "a goal proposed twice": (twice(GoalProposed, 1), "goal 1 is proposed twice"),
     "a goal counted twice": (twice(GoalOutcome, 1), "goal 1 has a second GoalOutcome"),
     "an outcome past its episode": (first(GoalOutcome, 0, step=lambda e: e.step + 500), "does not close a window"),

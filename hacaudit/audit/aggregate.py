@@ -125,6 +125,7 @@ class Auditor:
         self.H = self.space.H
         self.rest_dims = self.space.rest_dims
         self.fix = Corrections()
+        self._end = (-1, 0)  # the last episode with steps, and the step after its last
         self.open: dict[int, EpisodeEvents] = {}
         self.closed: set[int] = set()
         self._pending: list[EpisodeView] = []  # complete episodes not yet given to the figures
@@ -215,6 +216,12 @@ class Auditor:
     # ------------------------------------------------------------------ one episode
     def _finish_episode(self, buf: EpisodeEvents, s: Any) -> None:
         checked = verify_episode(buf, s, self.space, self.fix, self.path or "log")
+        if checked.T and checked.start < self._end[1]:
+            raise LogError(f"{self.path or 'log'}: episode {int(s.episode)}'s first EnvStep, at step {checked.start}, "
+                           f"comes before the end of episode {self._end[0]} at step {self._end[1]} "
+                           "(a step counted twice: the step clock runs on across episodes)")
+        if checked.T:
+            self._end = (int(s.episode), checked.start + checked.T)
         self.steps += checked.T
         self.episodes += 1
         self.abs_reward += float(np.abs(np.asarray(buf.rewards)).sum()) if buf.rewards else 0.0
