@@ -102,6 +102,7 @@ def check_cmd(
     question: str = typer.Option("noninferior", "--question", help="Default question of the --rule rules: noninferior (pass only when confident it is not worse; the default) or worse (fail only when confident it is worse)."),
     junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json or markdown."),
+    across_spaces: bool = typer.Option(False, "--across-spaces", help="Gate against a --baseline of another goal space (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
     """CI gate on any figure of the report, decided on confidence bounds.
 
@@ -119,8 +120,12 @@ def check_cmd(
 
     Example: hacaudit check run/eval.mcap --rule 'reach_nontrivial >= 0.8' --junit audit.xml
 
+    A --baseline of another goal space (env, goal dims, thresholds, H) is
+    refused unless --across-spaces.
+
     Exit codes: 0 pass, 1 check failed, 2 usage error (a bad policy or rule,
     named), 3 unreadable log or baseline, 5 --junit could not be written.
+    A baseline of another goal space is a usage error (2), its fields named.
     """
     from hacaudit.audit import audit_log, load_baseline
 
@@ -133,12 +138,37 @@ def check_cmd(
     base = load_baseline(baseline) if baseline is not None else None
     report = audit_log(log)
     say_truncated(report)
+    note = _baseline_space(report, base, across_spaces)
     if chosen is None:
-        passed = _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit)
+        passed = _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit, note)
     else:
-        passed = _policy_check(report, chosen, level, base, fmt, junit)
+        passed = _policy_check(report, chosen, level, base, fmt, junit, note)
     if not passed:
         raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+def _checkpoint_or_picker(checkpoint: Path, log: Path | None, picker: str | None) -> tuple[Path | None, Path]:
+    """(checkpoint, log): ``probe CHECKPOINT LOG``, or ``probe LOG --picker SPEC``."""
+    if picker is not None:
+        if log is not None:
+            fail(f"with --picker, give the log only (not {checkpoint} and {log})", EXIT_USAGE)
+        return None, checkpoint
+    if log is None:
+        fail("give a checkpoint and a log (or a log and --picker module:factory)", EXIT_USAGE)
+    return checkpoint, log
+
+
+def _baseline_space(report, base, across_spaces: bool) -> str:
+    """"" when the baseline shares the log's goal space (or there is none); else a refusal, or
+    with --across-spaces the note every line carries (hacaudit.audit.gate.goal_space_note)."""
+    from dataclasses import asdict
+
+    from hacaudit.audit.gate import goal_space_note
+
+    if base is None or not isinstance((base.report or {}).get("meta"), dict):
+        return ""
+    return goal_space_note(base.report["meta"], asdict(report.meta), across_spaces=across_spaces,
+                           names=("the baseline", "the log"))
 
 
 def _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules) -> None:
@@ -182,11 +212,14 @@ def _write_junit(junit, results) -> None:
         fail(f"cannot write {junit}: {e.strerror or e}", EXIT_WRITE_FAILED)
 
 
-def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
+def _policy_check(report, chosen, level, base, fmt, junit, note: str = "") -> bool:
+    from dataclasses import replace
+
     from hacaudit.audit import to_json_dict
     from hacaudit.audit.policy import evaluate
 
     results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
+    results = [replace(r, line=r.line + note) for r in results] if note else results
     passed = all(r.passed for r in results)
     _write_junit(junit, results)
     if fmt is Format.json:
@@ -206,12 +239,15 @@ def _policy_check(report, chosen, level, base, fmt, junit) -> bool:
     return passed
 
 
-def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit) -> bool:
+def _legacy_check(report, min_reach_rate, level, base, max_drop, fmt, junit, note: str = "") -> bool:
+    from dataclasses import replace
+
     from hacaudit.audit import check
     from hacaudit.audit.policy import RuleResult, parse_rule
     from hacaudit.audit.render import check_markdown
 
     result = check(report, min_reach_rate, level, base, max_drop)
+    result = replace(result, reason=result.reason + note) if note else result
     rule = parse_rule(f"reach >= {min_reach_rate!r}", "noninferior")
     _write_junit(junit, [RuleResult(rule, result.passed, result.reason,
                                     result.figures.get("mean"),
@@ -237,13 +273,17 @@ def compare_cmd(
     confidence: float = typer.Option(0.95, help="Confidence level of the two-sided intervals."),
     fmt: Format = typer.Option(Format.text, "--format", help="text, json, markdown or html."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
+    across_spaces: bool = typer.Option(False, "--across-spaces", help="Compare two logs of different goal spaces (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
     """The headline figures of two logs side by side: B - A, with Welch-t intervals.
 
     Intervals are given for per-episode figures (reach rate, return,
-    length); pooled figures show the difference only.
+    length); pooled figures show the difference only. Two logs of different
+    goal spaces (env, goal dims, thresholds, H, reward goals) are refused:
+    their figures measure different things.
 
     Exit codes: 0 ok, 2 usage error, 3 unreadable log, 5 --out cannot be written.
+    Goal spaces that differ are a usage error (2), and the line names the fields.
     """
     from dataclasses import asdict
 
@@ -257,7 +297,7 @@ def compare_cmd(
     rb = audit_log(b)
     say_truncated(ra)
     say_truncated(rb)
-    c = compare(ra, rb, confidence)
+    c = compare(ra, rb, confidence, across_spaces=across_spaces)
     data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
     from hacaudit.audit.html import compare_html
 
@@ -267,8 +307,9 @@ def compare_cmd(
 
 @exit_codes
 def probe_cmd(
-    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
-    log: Path = typer.Argument(..., help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train (with --picker: the log)."),
+    log: Path | None = typer.Argument(None, help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    picker: str | None = typer.Option(None, "--picker", help="module:factory: probe any agent's goal picker (the factory returns propose(state), giving a goal state or (goal state, minimum reward)) in the log's goal space; give the log only."),
     out_path: Path | None = typer.Option(None, "--out", help="Probe log to write (default: RUN.probe.mcap beside the log, where report finds it)."),
     samples: int = typer.Option(200, "--samples", help="Logged states to probe, drawn uniformly from the log's env steps."),
     noise: str = typer.Option("0.25,0.5,1.0", "--noise", help="Noise scales, comma-separated: perturbation std in units of the reach thresholds."),
@@ -285,6 +326,7 @@ def probe_cmd(
     hacaudit report RUN.mcap then summarises.
 
     Example: hacaudit probe runs/x/checkpoint.pt runs/x/eval.mcap
+    Any agent: hacaudit probe mine.mcap --picker my_agent:make_picker
 
     Exit codes: 0 ok, 2 usage error (bad option, output exists, a log and a
     checkpoint of different envs), 3 unreadable log or checkpoint.
@@ -294,12 +336,13 @@ def probe_cmd(
     from hacaudit.audit.probe import probe as run_probe
     from hacaudit.audit.render import Section, sensitivity_section, to_rich
 
+    checkpoint, log = _checkpoint_or_picker(checkpoint, log, picker)
     if samples <= 0:
         fail(f"--samples must be positive, got {samples}", EXIT_USAGE)
     if seed < 0:
         fail(f"--seed must be >= 0, got {seed}", EXIT_USAGE)
     outcome = run_probe(checkpoint, log, out_path, samples=samples,
-                        noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite)
+                        noise_scales=parse_noise_scales(noise), seed=seed, overwrite=overwrite, picker=picker)
     if outcome.log_truncated:
         err.print(f"warning: {log} is truncated: sampled from its complete chunks",
                   soft_wrap=True, markup=False)

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hacaudit.envs.goals import goal_distance
 from hacaudit.errors import ConfigError, LogError, OutputExistsError
 from hacaudit.events import EnvStep, ProbeResult, RunStarted
 from hacaudit.run_files import PROBE_SUFFIX
@@ -157,7 +158,7 @@ def _distance(a: np.ndarray, b: np.ndarray, thr: np.ndarray) -> float:
     """Largest ``|a - b| / thr`` over every element (``a``, ``b``: (..., goal dims)); 0 if empty."""
     if a.size == 0:
         return 0.0
-    return float(np.max(np.abs(a - b) / thr))
+    return goal_distance(a, b, thr)
 
 
 def sample_states(reader, samples: int, rng: np.random.Generator) -> tuple[list[tuple], int]:
@@ -223,7 +224,7 @@ def _probe_state(agent, cfg, state: np.ndarray, scales: tuple[float, ...], noise
 
 
 def probe(
-    checkpoint: str | os.PathLike[str],
+    checkpoint: str | os.PathLike[str] | None,
     log_path: str | os.PathLike[str],
     out_path: str | os.PathLike[str] | None = None,
     *,
@@ -231,8 +232,12 @@ def probe(
     noise_scales: Sequence[float] = DEFAULT_NOISE_SCALES,
     seed: int = 0,
     overwrite: bool = False,
+    picker: str | None = None,
 ) -> ProbeOutcome:
     """Probe the goal picker of ``checkpoint`` at states of ``log_path``; write ``out_path``.
+
+    With ``picker`` (``module:factory``, :mod:`hacaudit.audit.picker`), the goal picker of any
+    agent is probed instead, in the goal space of the log (``checkpoint`` is not read).
 
     ``out_path`` defaults to :func:`companion_path` of ``log_path``. See the module
     docstring for the method. No env is made and no env step is taken.
@@ -247,7 +252,7 @@ def probe(
     from hacaudit.recording import LogReader, McapRecorder
     from hacaudit.runs.setup import package_versions
 
-    checkpoint, log_path = Path(checkpoint), Path(log_path)
+    checkpoint, log_path = (Path(checkpoint) if checkpoint is not None else None), Path(log_path)
     out = Path(out_path) if out_path is not None else companion_path(log_path)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples <= 0:
         raise ConfigError(f"samples must be a positive integer, got {samples!r}")
@@ -257,10 +262,16 @@ def probe(
     if out.resolve() == log_path.resolve():
         raise ConfigError(f"the probe log must not be the probed log itself ({out})")
 
-    cfg, agent = load_agent(checkpoint)
     reader = LogReader(log_path)
-    n_obs = int(agent.obs_low.size)
-    check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
+    if picker is not None:
+        from hacaudit.audit.picker import picker_for_log
+
+        agent, cfg = picker_for_log(picker, log_path)
+        n_obs = int(agent.obs_low.size)
+    else:
+        cfg, agent = load_agent(checkpoint)
+        n_obs = int(agent.obs_low.size)
+        check_pairing(reader.metadata, cfg, n_obs, log_path, checkpoint)
     if out.exists() and not overwrite:  # checked again, atomically, by the recorder
         raise OutputExistsError(f"{out} exists")
 
@@ -271,7 +282,7 @@ def probe(
     for _, step, _, state in chosen:
         if state.size != n_obs:
             raise ConfigError(f"{log_path}: the state at step {step} has {state.size} values; "
-                              f"checkpoint {checkpoint} expects {n_obs}")
+                              f"{f'picker {picker}' if picker else f'checkpoint {checkpoint}'} expects {n_obs}")
     thr = np.asarray(agent.goal.thresholds, dtype=np.float64)
     results: list[ProbeResult] = []
     for index, (_, source_step, episode, state) in enumerate(chosen):
@@ -280,7 +291,7 @@ def probe(
     run = RunStarted(
         step=0, kind="probe", config_json=cfg.to_json(), seed=int(seed), versions=package_versions(),
         wall_time_unix=time.time(), env_id=cfg.env.env_id, goal_dims=tuple(cfg.env.goal_dims),
-        thresholds=thr.copy(),
+        thresholds=thr.copy(), goal_space=getattr(reader.metadata, "goal_space", None),
     )
     with McapRecorder(out, overwrite=overwrite) as rec:
         rec.emit(run)
