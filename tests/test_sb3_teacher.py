@@ -481,3 +481,27 @@ def test_arrays_pickled_by_numpy_1_resolve_to_numpys_own_functions():
     core = np._core.multiarray if hasattr(np, "_core") else np.core.multiarray
     for module in ("numpy.core.multiarray", "numpy._core.multiarray"):
         assert _numpy_function(module, "_reconstruct") is core._reconstruct
+
+
+EXAMPLE = Path(__file__).parents[1] / "examples" / "teachers" / "lunarlander_sac.zip"
+
+
+def test_the_shipped_lunarlander_teacher_lands_its_recorded_held_out_episodes():
+    """examples/teachers/lunarlander_sac.zip (benchmarks/train_sb3_teacher.py), loaded as
+    ``--teacher sb3:PATH`` loads it, gives the returns its JSON records on the first
+    held-out episodes, exactly (they were measured in the portable numerics, the suite's)."""
+    info = json.loads(EXAMPLE.with_suffix(".json").read_text())
+    assert EXAMPLE.stat().st_size == info["size_bytes"] < 5_000_000
+    assert len(info["returns"]) == info["episodes"] == 100
+    assert info["mean_return"] == pytest.approx(sum(info["returns"]) / 100)
+    env = gym.make("LunarLander-v3", continuous=True)
+    act = make_teacher(f"sb3:{EXAMPLE}", "LunarLander-v3", env)
+    first = int(info["held_out_seeds"].split("..")[0])
+    for i in range(3):
+        obs, _ = env.reset(seed=first + i)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(act(obs))
+            total += float(r)
+            done = term or trunc
+        assert total == info["returns"][i], i
