@@ -22,6 +22,10 @@ code from the file), with its held-out return in ``OUT/teacher.json``.
     python benchmarks/train_sb3_teacher.py --out runs/sb3_teacher --seed 0
     python benchmarks/train_sb3_teacher.py --out runs/sb3_teacher --resume
     python benchmarks/train_sb3_teacher.py --out runs/sb3_teacher --evaluate-only
+
+Evaluate in the portable numerics (``HACAUDIT_NUMERICS=portable``) for returns that hold
+on any CPU with AVX2: tests/test_sb3_teacher.py replays the shipped teacher's first
+episodes against them.
 """
 
 from __future__ import annotations
@@ -73,8 +77,11 @@ def make_pieces_callback():
                 self.save()
 
         def save(self) -> None:
-            self.model.save(self.out / "model.zip")
-            self.model.save_replay_buffer(self.out / "replay_buffer.pkl")
+            # each file whole or not at all, so that a kill while saving leaves the last piece
+            self.model.save(self.out / "model.tmp.zip")
+            self.model.save_replay_buffer(self.out / "replay_buffer.tmp.pkl")
+            os.replace(self.out / "model.tmp.zip", self.out / "model.zip")
+            os.replace(self.out / "replay_buffer.tmp.pkl", self.out / "replay_buffer.pkl")
             ep = [e["r"] for e in self.model.ep_info_buffer]
             line = {"steps": self.num_timesteps, "from": self.since,
                     "seconds": round(time.perf_counter() - self.t0, 1),
@@ -100,6 +107,7 @@ def make_env(seed: int | None = None):
 
 def evaluate(model_path: Path, episodes: int) -> dict:
     """The deterministic policy's return on held-out env seeds, as hacaudit's teacher loader acts."""
+    from hacaudit import numerics
     from hacaudit.teachers.registry import make_teacher
 
     env = make_env()
@@ -116,7 +124,8 @@ def evaluate(model_path: Path, episodes: int) -> dict:
     return {"episodes": episodes, "held_out_seeds": f"{HELD_OUT_SEED}..{HELD_OUT_SEED + episodes - 1}",
             "mean_return": statistics.fmean(returns), "std_return": statistics.pstdev(returns),
             "share_at_least_200": sum(r >= 200 for r in returns) / episodes,
-            "min_return": min(returns), "median_return": statistics.median(returns)}
+            "min_return": min(returns), "median_return": statistics.median(returns),
+            "numerics": numerics.describe(), "returns": returns}
 
 
 def export_teacher(model_zip: Path, out: Path) -> None:
@@ -126,6 +135,12 @@ def export_teacher(model_zip: Path, out: Path) -> None:
                      "system_info.txt"):
             if name in src.namelist():
                 dst.writestr(name, src.read(name))
+
+
+def trained_steps(model_zip: Path) -> int:
+    """The env steps a saved SB3 model was trained for (its ``data``'s ``num_timesteps``)."""
+    with zipfile.ZipFile(model_zip) as z:
+        return int(json.loads(z.read("data"))["num_timesteps"])
 
 
 def main() -> None:
@@ -162,7 +177,8 @@ def main() -> None:
                         callback=Pieces(args.out, args.save_every, args.resume), progress_bar=False)
     export_teacher(model_zip, args.out / "teacher.zip")
     result = evaluate(args.out / "teacher.zip", args.eval_episodes)
-    result.update(seed=args.seed, settings="RL Zoo sac.yml LunarLanderContinuous", size_bytes=(args.out / "teacher.zip").stat().st_size)
+    result.update(seed=args.seed, settings="RL Zoo sac.yml LunarLanderContinuous", steps=trained_steps(model_zip),
+                  size_bytes=(args.out / "teacher.zip").stat().st_size)
     (args.out / "teacher.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 

@@ -99,6 +99,17 @@ def report_cmd(
 
 
 @exit_codes
+def _checkpoint_or_picker(checkpoint: Path, log: Path | None, picker: str | None) -> tuple[Path | None, Path]:
+    """(checkpoint, log): ``probe CHECKPOINT LOG``, or ``probe LOG --picker SPEC``."""
+    if picker is not None:
+        if log is not None:
+            fail(f"with --picker, give the log only (not {checkpoint} and {log})", EXIT_USAGE)
+        return None, checkpoint
+    if log is None:
+        fail("give a checkpoint and a log (or a log and --picker module:factory)", EXIT_USAGE)
+    return checkpoint, log
+
+
 def compare_cmd(
     a: Path = typer.Argument(..., help="Log A (e.g. the baseline)."),
     b: Path = typer.Argument(..., help="Log B (e.g. the candidate)."),
@@ -106,14 +117,18 @@ def compare_cmd(
     fmt: Format = typer.Option(Format.text, "--format", help="text, json, markdown or html."),
     out_path: Path | None = typer.Option(None, "--out", help="Write the json, markdown or html output to this file instead of stdout."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out file."),
+    across_spaces: bool = typer.Option(False, "--across-spaces", help="Compare two logs of different goal spaces (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
     """The headline figures of two logs side by side: B - A, with Welch-t intervals.
 
     Intervals are given for per-episode figures (reach rate, return,
-    length); pooled figures show the difference only.
+    length); pooled figures show the difference only. Two logs of different
+    goal spaces (env, goal dims, thresholds, H, reward goals) are refused:
+    their figures measure different things.
 
     Exit codes: 0 ok, 2 usage error (or --out exists and no --overwrite),
-    3 unreadable log, 5 --out cannot be written.
+    3 unreadable log, 5 --out cannot be written. Goal spaces that differ are
+    a usage error (2), and the line names the fields.
     """
     from dataclasses import asdict
 
@@ -129,7 +144,7 @@ def compare_cmd(
     require_episodes(rb)
     say_truncated(ra)
     say_truncated(rb)
-    c = compare(ra, rb, confidence)
+    c = compare(ra, rb, confidence, across_spaces=across_spaces)
     data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
     from hacaudit.audit.html import compare_html
 
@@ -139,8 +154,9 @@ def compare_cmd(
 
 @exit_codes
 def probe_cmd(
-    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train."),
-    log: Path = typer.Argument(..., help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    checkpoint: Path = typer.Argument(..., help="A checkpoint.pt written by hacaudit train (with --picker: the log)."),
+    log: Path | None = typer.Argument(None, help="The log whose logged states are probed (eval.mcap or train.mcap)."),
+    picker: str | None = typer.Option(None, "--picker", help="module:factory: probe any agent's goal picker (the factory returns propose(state), giving a goal state or (goal state, minimum reward)) in the log's goal space; give the log only."),
     out_path: Path | None = typer.Option(None, "--out", help="Probe log to write (default: RUN.probe.mcap beside the log, where report finds it)."),
     samples: int = typer.Option(200, "--samples", help="Logged states to probe, drawn uniformly from the log's env steps."),
     noise: str = typer.Option("0.25,0.5,1.0", "--noise", help="Noise scales, comma-separated: perturbation std in units of the reach thresholds."),
@@ -157,6 +173,7 @@ def probe_cmd(
     hacaudit report RUN.mcap then summarises.
 
     Example: hacaudit probe runs/x/checkpoint.pt runs/x/eval.mcap
+    Any agent: hacaudit probe mine.mcap --picker my_agent:make_picker
 
     Exit codes: 0 ok, 2 usage error (bad option, output exists, a log and a
     checkpoint of different envs), 3 unreadable log or checkpoint.
@@ -166,6 +183,7 @@ def probe_cmd(
     from hacaudit.audit.probe import probe as run_probe
     from hacaudit.audit.render import Section, sensitivity_section, to_rich
 
+    checkpoint, log = _checkpoint_or_picker(checkpoint, log, picker)
     if samples <= 0:
         fail(f"--samples must be positive, got {samples}", EXIT_USAGE)
     if not 0 <= seed <= 2**32 - 1:
@@ -173,7 +191,7 @@ def probe_cmd(
     scales = parse_noise_scales(noise)
     require_complete_episode(log)
     outcome = run_probe(checkpoint, log, out_path, samples=samples, noise_scales=scales, seed=seed,
-                        overwrite=overwrite)
+                        overwrite=overwrite, picker=picker)
     if outcome.log_truncated:
         err.print(f"warning: {log} is truncated: sampled from its complete chunks",
                   soft_wrap=True, markup=False)

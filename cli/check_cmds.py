@@ -31,6 +31,7 @@ def check_cmd(
     allow_truncated: bool = typer.Option(False, "--allow-truncated", help="Gate a truncated log on its complete episodes (without it, a truncated log fails the check)."),
     junit: Path | None = typer.Option(None, "--junit", help="Also write a JUnit XML report (one test case per rule) to this file (replaced if it exists; missing folders are made)."),
     fmt: CheckFormat = typer.Option(CheckFormat.text, "--format", help="text, json or markdown."),
+    across_spaces: bool = typer.Option(False, "--across-spaces", help="Gate against a --baseline of another goal space (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
     """CI gate on any figure of the report, decided on confidence bounds.
 
@@ -50,9 +51,13 @@ def check_cmd(
 
     Example: hacaudit check run/eval.mcap --rule 'reach_nontrivial >= 0.8' --junit audit.xml
 
+    A --baseline of another goal space (env, goal dims, thresholds, H) is
+    refused unless --across-spaces.
+
     Exit codes: 0 pass, 1 check failed, 2 usage error (a bad policy or rule,
     named), 3 unreadable log or baseline (or no complete episode), 5 --junit
-    could not be written (after the verdict line).
+    could not be written (after the verdict line). A baseline of another
+    goal space is a usage error (2), its fields named.
     """
     from hacaudit.audit import audit_log, load_baseline
     from hacaudit.audit.policy import QUESTIONS
@@ -68,18 +73,32 @@ def check_cmd(
         base = load_baseline(baseline) if baseline is not None else None
         report = audit_log(log)
         require_episodes(report)
+        note = _baseline_space(report, base, across_spaces)
     except HacauditError as e:  # the verdict line still comes (on stdout), then the error
         _not_checked(str(e), fmt, junit)
         raise
     say_truncated(report)
     cut = None if allow_truncated or not report.meta.truncated else _truncation_line(report)
     if chosen is None:
-        passed, results = _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, cut)
+        passed, results = _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, cut, note)
     else:
-        passed, results = _policy_check(report, chosen, level, base, fmt, cut)
+        passed, results = _policy_check(report, chosen, level, base, fmt, cut, note)
     _write_junit(junit, results)
     if not passed:
         raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+def _baseline_space(report, base, across_spaces: bool) -> str:
+    """"" when the baseline shares the log's goal space (or there is none); else a refusal, or
+    with --across-spaces the note every line carries (hacaudit.audit.gate.goal_space_note)."""
+    from dataclasses import asdict
+
+    from hacaudit.audit.gate import goal_space_note
+
+    if base is None or not isinstance((base.report or {}).get("meta"), dict):
+        return ""
+    return goal_space_note(base.report["meta"], asdict(report.meta), across_spaces=across_spaces,
+                           names=("the baseline", "the log"))
 
 
 def _not_checked(why: str, fmt: Format, junit: Path | None) -> None:
@@ -159,12 +178,16 @@ def _write_junit(junit, results, quiet: bool = False) -> None:
             fail(f"cannot write --junit {junit}: {e.strerror or e}", EXIT_WRITE_FAILED)
 
 
-def _policy_check(report, chosen, level, base, fmt, cut):
+def _policy_check(report, chosen, level, base, fmt, cut, note: str = ""):
     """Print the rules' verdict (the overall line first in text); (passed, the results)."""
     from hacaudit.audit import to_json_dict
     from hacaudit.audit.policy import evaluate
 
     results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
+    if note:
+        from dataclasses import replace
+
+        results = [replace(r, line=r.line + note) for r in results]
     if cut is not None:
         results = [_truncation_result(cut), *results]
     passed = all(r.passed for r in results)
@@ -188,7 +211,7 @@ def _policy_check(report, chosen, level, base, fmt, cut):
     return passed, results
 
 
-def _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, cut):
+def _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, cut, note: str = ""):
     """Print the reach-rate gate's verdict line, then its figures; (passed, its result as a rule)."""
     from dataclasses import replace
 
@@ -197,6 +220,8 @@ def _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, 
     from hacaudit.audit.render import check_markdown
 
     result = check(report, min_reach_rate, level, base, max_drop, question)
+    if note:
+        result = replace(result, reason=result.reason + note)
     if cut is not None:
         result = replace(result, passed=False, reason=f"{cut}; {result.reason}")
     rule = parse_rule(f"reach >= {min_reach_rate!r}", "noninferior")

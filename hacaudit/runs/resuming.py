@@ -12,6 +12,7 @@ from pathlib import Path
 
 import torch
 
+from hacaudit import numerics
 from hacaudit.algo.progress import TrainProgress
 from hacaudit.algo.registry import trainer_class
 from hacaudit.config import BUDGET_FIELDS, TrainConfig
@@ -137,6 +138,8 @@ def resume(
     elif ended is not None:
         return _finish_ended_run(run_dir, ended, final_eval, watchers)
     cfg, env, eval_env, teacher = prepare(cfg, warn)
+    if warn is not None and n_events >= 0:
+        _warn_other_numerics(train_log, warn)
 
     t0 = time.perf_counter()
     agent = build_agent(cfg, env)
@@ -164,6 +167,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
     the new log fail to start).
     """
     from hacaudit.recording import LogReader, open_recorder
+    from hacaudit.recording.format import RESUMED_METADATA
 
     train_log = run_dir / TRAIN_LOG
     kept_log, new_start, moved = train_log, None, None
@@ -178,7 +182,7 @@ def _continue_log(run_dir: Path, n_events: int, progress: TrainProgress, raised:
     try:  # copied chunk by chunk (hacaudit.recording.prefix), or decoded for a new RunStarted
         recorder = open_recorder(fresh, overwrite=True, keep_from=(kept_log, n_events), new_start=new_start)
         budget = {} if raised is None else {"max_env_steps": raised.max_env_steps, "max_wall_s": raised.max_wall_s}
-        recorder.add_metadata("hacaudit.resumed", {
+        recorder.add_metadata(RESUMED_METADATA, {
             "at_step": progress.env_steps, "at_episode": progress.episodes,
             "events_kept": n_events, "wall_time_unix": time.time(), **budget})
         recorder.sync()
@@ -197,6 +201,20 @@ def _put_back(moved: Path, run_dir: Path) -> None:
     for f in moved.iterdir():
         os.replace(f, run_dir / f.name)
     moved.rmdir()
+
+
+def _warn_other_numerics(train_log: Path, warn: Callable[[str], None]) -> None:
+    """Say so where the run started in the other numerics mode than this process runs: it goes
+    on, but its continuation is not the bits an unbroken run would have given."""
+    from hacaudit.recording import LogReader
+
+    started = next(iter(LogReader(train_log).events(RunStarted)), None)
+    if started is None or "numerics" not in started.versions:
+        return
+    was = numerics.mode_of(started.versions["numerics"])
+    if was != numerics.MODE:
+        warn(f"the run started in the {was} numerics and goes on in the {numerics.MODE} mode: its steps from here "
+             f"are not those an unbroken run would take (resume with --numerics {was} for those)")
 
 
 def _run_ended(train_log: Path) -> RunEnded | None:
