@@ -110,6 +110,7 @@ def _checkpoint_or_picker(checkpoint: Path, log: Path | None, picker: str | None
     return checkpoint, log
 
 
+@exit_codes
 def compare_cmd(
     a: Path = typer.Argument(..., help="Log A (e.g. the baseline)."),
     b: Path = typer.Argument(..., help="Log B (e.g. the candidate)."),

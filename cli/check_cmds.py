@@ -205,7 +205,7 @@ def _policy_check(report, chosen, level, base, fmt, cut, note: str = ""):
     else:
         failed = sum(not r.passed for r in results)
         verdict = (f"PASS: {len(results)} of {len(results)} rules" if passed
-                   else f"FAIL: {failed} of {len(results)} rules failed")
+                   else f"FAIL: {failed} of {len(results)} rules failed") + note
         for line in (verdict, *(r.line for r in results)):
             out.print(line, soft_wrap=True, markup=False)
     return passed, results

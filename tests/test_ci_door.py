@@ -31,7 +31,7 @@ def test_outputs_make_their_missing_folders(tmp_path):
     cases = [
         (["report", MC, "--format", "html", "--out", tmp_path / "a" / "b" / "report.html"], 0),
         (["report", MC, "--format", "json", "--out", tmp_path / "c" / "report.json"], 0),
-        (["compare", MC, LL, "--format", "markdown", "--out", tmp_path / "d" / "e" / "cmp.md"], 0),
+        (["compare", MC, MC, "--format", "markdown", "--out", tmp_path / "d" / "e" / "cmp.md"], 0),
         (["check", MC, "--min-reach-rate", "0.9", "--junit", tmp_path / "f" / "g" / "check.xml"], 0),
         (["view", MC, "--episodes", "0", "--save", tmp_path / "h" / "i" / "x.rrd"], 0),
     ]
@@ -78,7 +78,8 @@ def test_check_json_says_why_it_did_not_check(tmp_path):
 
 # --------------------------------------------------------------------------- the question
 def test_max_drop_asks_the_strict_question_by_default(mc_json):
-    args = ["check", LL, "--min-reach-rate", "0", "--baseline", mc_json, "--max-drop", "0.05"]
+    # the pair: LunarLander against a MountainCar baseline, two goal spaces (so --across-spaces)
+    args = ["check", LL, "--min-reach-rate", "0", "--baseline", mc_json, "--max-drop", "0.05", "--across-spaces"]
     strict = invoke(*args)
     assert strict.exit_code == 1, strict.output
     assert strict.stdout.startswith("FAIL") and "upper bound on the drop 0.214 > --max-drop 0.05" in strict.stdout
@@ -86,9 +87,9 @@ def test_max_drop_asks_the_strict_question_by_default(mc_json):
     assert lenient.exit_code == 0, lenient.output
     assert "lower bound on the drop 0.045 <= --max-drop 0.05" in lenient.stdout
     # the rule form gives the same answers
-    assert invoke("check", LL, "--baseline", mc_json, "--rule", "reach drop <= 0.05").exit_code == 1
+    assert invoke("check", LL, "--baseline", mc_json, "--rule", "reach drop <= 0.05", "--across-spaces").exit_code == 1
     assert invoke("check", LL, "--baseline", mc_json, "--rule", "reach drop <= 0.05",
-                  "--question", "worse").exit_code == 0
+                  "--question", "worse", "--across-spaces").exit_code == 0
     # an identical run with no spread passes against itself under either question
     for q in ("noninferior", "worse"):
         r = invoke("check", MC, "--min-reach-rate", "0.9", "--baseline", mc_json, "--max-drop", "0", "--question", q)

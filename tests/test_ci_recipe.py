@@ -20,7 +20,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from samples import LUNARLANDER, MOUNTAINCAR
+from cli_helpers import invoke
+from samples import MOUNTAINCAR
 
 yaml = pytest.importorskip("yaml")  # PyYAML: installed with the dev extra (ray needs it too)
 
@@ -116,9 +117,14 @@ def test_the_page_runs_on_main_then_on_a_pull_request(tmp_path):
 
 
 def test_a_worse_agent_fails_the_gate_and_still_gets_its_report(tmp_path):
+    """The pull request's agent: MountainCar trained for 300 env steps (reach 0%), in the
+    baseline's goal space."""
     artifacts: dict[str, Path] = {}
     run_job(fresh(tmp_path, "main", MOUNTAINCAR), "push", "refs/heads/main", artifacts)
-    pr = fresh(tmp_path, "pr", LUNARLANDER)
+    worse = tmp_path / "worse"
+    r = invoke("train", "--steps", "300", "--eval-episodes", "2", "--out", worse, "-q")
+    assert r.exit_code == 0, r.output
+    pr = fresh(tmp_path, "pr", worse)
     codes = run_job(pr, "pull_request", "refs/pull/2/merge", dict(artifacts))
     assert codes["Gate on the goal-reach rate"] == 1, codes
     summary = (pr / "summary.md").read_text(encoding="utf-8")
