@@ -20,13 +20,13 @@ from hacaudit.recording import LogReader
 from hacaudit.recording.api import API_VERSION, Recorder, goal_space, record_evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "log_format.md"
+DOC = ROOT / "README.md"
 
 
 def example_code() -> str:
     text = DOC.read_text(encoding="utf-8")
     m = re.search(r"<!-- recording example[^>]*-->\n```python\n(.*?)```", text, re.S)
-    assert m, "docs/log_format.md has no recording example block"
+    assert m, "README.md has no recording example block"
     return m.group(1)
 
 
