@@ -37,7 +37,7 @@ def config_from_flags(config: Path | None, env: str | None, algo: str | None = N
     ``--set`` is applied by the caller, last.
     """
     from hacaudit.config import TrainConfig, config_for_env, with_preset
-    from hacaudit.config_files import load_config_file
+    from hacaudit.config.files import load_config_file
     from hacaudit.envs.registry import spec_from_arg
 
     changes: dict = {}

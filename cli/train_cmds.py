@@ -193,7 +193,7 @@ def config_show(
     Example: hacaudit config show LunarLander-v3 --preset paper   (the paper's setting)
     """
     from hacaudit import runs as run
-    from hacaudit.config_files import to_toml
+    from hacaudit.config.files import to_toml
 
     factory = entry_point
     if not factory and env and ":" in env:

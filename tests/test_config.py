@@ -1,10 +1,11 @@
 import dataclasses
 import math
+from pathlib import Path
 
 import pytest
 
 from hacaudit.config import HACConfig, LearnerConfig, TrainConfig
-from hacaudit.config_data import from_dict, to_dict
+from hacaudit.config.data import from_dict, to_dict
 from hacaudit.envs.registry import builtin_spec
 from hacaudit.envs.spec import with_overrides
 from hacaudit.errors import ConfigError
@@ -73,3 +74,43 @@ def test_bad_settings_name_the_problem(bad, match):
 
     with pytest.raises(ConfigError, match=match):
         with_settings(TrainConfig(), [bad])
+
+
+# ---- files saved while the config was five modules (hacaudit/config_*.py) ----------------
+ROOT = Path(__file__).resolve().parents[1]
+SAVED_LOGS = sorted([*(ROOT / "sample_logs").rglob("*.mcap"), *(ROOT / "tests" / "golden").rglob("*.mcap")])
+SAVED_CHECKPOINTS = sorted((ROOT / "sample_logs").rglob("checkpoint.pt"))
+
+
+@pytest.mark.parametrize("path", SAVED_LOGS, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_a_log_written_before_the_config_package_loads(path):
+    """The sample and golden logs were written when the config lived in hacaudit/config.py and
+    hacaudit/config_eval.py: a log holds its config as JSON of its fields, naming no module."""
+    from hacaudit.config import EvalConfig
+    from hacaudit.recording import LogReader
+
+    text = LogReader(path).metadata.config_json
+    assert text and "hacaudit.config" not in text
+    cfg = TrainConfig.from_json(text)
+    assert isinstance(cfg.eval, EvalConfig) and TrainConfig.from_json(cfg.to_json()) == cfg
+
+
+@pytest.mark.parametrize("path", SAVED_CHECKPOINTS, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_a_checkpoint_written_before_the_config_package_loads(path):
+    """A checkpoint's pickle names only torch's and collections' classes (its config is JSON),
+    so the move of the config's modules leaves every checkpoint loadable."""
+    import pickletools
+    import zipfile
+
+    from hacaudit.persist.checkpoint import load_checkpoint
+
+    with zipfile.ZipFile(path) as z:
+        pickles = [z.read(n) for n in z.namelist() if n.endswith("data.pkl")]
+    assert pickles
+    named = {arg.split()[0] for data in pickles for op, arg, _ in pickletools.genops(data)
+             if op.name in ("GLOBAL", "INST")}
+    assert "torch._utils" in named and named <= {"torch", "torch._utils", "collections"}, named
+    from hacaudit.recording import LogReader
+
+    cfg, _ = load_checkpoint(path)
+    assert cfg.to_json() == TrainConfig.from_json(LogReader(path.parent / "eval.mcap").metadata.config_json).to_json()

@@ -9,7 +9,7 @@ from cli_helpers import invoke, one_line_error
 from typer.testing import CliRunner
 
 from hacaudit.config import TrainConfig, config_for_env
-from hacaudit.config_files import config_from_data, load_config_file, to_toml
+from hacaudit.config.files import config_from_data, load_config_file, to_toml
 from hacaudit.envs.lunar_lander import LUNAR_LANDER
 from hacaudit.envs.pendulum import PENDULUM
 from hacaudit.envs.registry import BUILTIN

@@ -124,7 +124,7 @@ def test_tensorboard_scalars_are_written(trained):
 
 
 def test_the_starting_file_of_a_factory_env_round_trips(tmp_path):
-    from hacaudit.config_files import load_config_file
+    from hacaudit.config.files import load_config_file
 
     r = invoke("config", "show", "PointMass-v0", "--entry-point", "fake_envs:make_env",
                "--teacher", "fake_envs:expert")
@@ -147,7 +147,7 @@ def test_the_starting_file_of_a_factory_env_round_trips(tmp_path):
 ])
 def test_teacher_objects_and_bad_teachers(tmp_path, teacher, words):
     from hacaudit import runs
-    from hacaudit.config_files import config_from_data
+    from hacaudit.config.files import config_from_data
     from hacaudit.errors import ConfigError
 
     cfg = config_from_data({"teacher": teacher, "env": {"env_id": "PM", "entry_point": "fake_envs:make_env"}})

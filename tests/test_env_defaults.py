@@ -15,8 +15,8 @@ from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.agent.learner import Learner
 from hacaudit.algo.transitions import Window, bottom_transitions
 from hacaudit.config import HACConfig, LearnerConfig, TrainConfig, config_for_env
-from hacaudit.config_data import to_dict
-from hacaudit.config_files import config_from_data
+from hacaudit.config.data import to_dict
+from hacaudit.config.files import config_from_data
 from hacaudit.envs import lunar_lander, mountain_car, pendulum
 from hacaudit.envs.lunar_lander import LUNAR_LANDER
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR

@@ -85,7 +85,7 @@ def test_the_audit_reads_logs_without_torch(module):
 
 
 # --------------------------------------------------------------------------- envs
-ENVS_MAY_NOT = ("hacaudit.config", "hacaudit.config_data", "hacaudit.config_files", "hacaudit.viz")
+ENVS_MAY_NOT = ("hacaudit.config", "hacaudit.viz")
 
 
 @pytest.mark.parametrize("module", [m for m in MODULES if within(m, ("hacaudit.envs",))])

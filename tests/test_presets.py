@@ -51,7 +51,7 @@ def test_config_show_prints_the_preset_as_a_file_train_takes(tmp_path):
     assert data["hac"]["H"] == 40 and data["hac"]["top"]["bc_weight"] == 0.0
     path = tmp_path / "paper.toml"
     path.write_text(r.stdout)
-    from hacaudit.config_files import load_config_file
+    from hacaudit.config.files import load_config_file
     assert load_config_file(path) == with_preset(config_for_env(LUNAR_LANDER), "paper")
 
 

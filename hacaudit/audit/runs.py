@@ -223,7 +223,7 @@ def same_config(requested_json: str, logged_json: str) -> bool:
     the same as one with the switch at its default, and a sweep resumes past it.
     """
     from hacaudit.config import TrainConfig
-    from hacaudit.config_data import merge_tables
+    from hacaudit.config.data import merge_tables
 
     req, got = json.loads(requested_json), json.loads(logged_json)
     if not isinstance(got, dict) or not isinstance(req, dict):

@@ -14,8 +14,8 @@ import typing
 from pathlib import Path
 from typing import Any
 
-from hacaudit.config import TrainConfig, with_env_defaults
-from hacaudit.config_data import from_dict, merge_tables, to_dict
+from hacaudit.config.data import from_dict, merge_tables, to_dict
+from hacaudit.config.train import TrainConfig, with_env_defaults
 from hacaudit.envs.registry import builtin, canonical_id
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hacaudit.config_data import positive
+from hacaudit.config.data import positive
 from hacaudit.errors import ConfigError
 
 

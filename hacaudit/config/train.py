@@ -1,7 +1,7 @@
 """Frozen, typed run configuration. Saved whole into every log and checkpoint.
 
 Every rule the paper leaves open is a field here (the evaluation's in
-:mod:`hacaudit.config_eval`), with a docstring saying what it does and a default
+:mod:`hacaudit.config.eval`), with a docstring saying what it does and a default
 chosen by measurement (see ``benchmarks/``).
 """
 
@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass, field
 
 from hacaudit.algo.registry import trainers
-from hacaudit.config_data import from_dict, merge_tables, positive, to_dict
-from hacaudit.config_eval import EvalConfig
-from hacaudit.config_saved import as_saved
+from hacaudit.config.data import from_dict, merge_tables, positive, to_dict
+from hacaudit.config.eval import EvalConfig
+from hacaudit.config.saved import as_saved
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
 from hacaudit.envs.registry import builtin
 from hacaudit.envs.spec import EnvSpec
@@ -275,7 +275,7 @@ class TrainConfig:
     @classmethod
     def from_json(cls, text: str) -> TrainConfig:
         """A config saved in a log or checkpoint, read as the run that saved it ran (keys that
-        older versions did not write: :func:`hacaudit.config_saved.as_saved`)."""
+        older versions did not write: :func:`hacaudit.config.saved.as_saved`)."""
         return from_dict(cls, as_saved(json.loads(text)))
 
 
