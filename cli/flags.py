@@ -1,12 +1,43 @@
 """The flags of ``train`` and ``sweep`` mapped onto a run's config, in one place.
 
-The library is imported when a config is built, not when this module is imported.
+The library is imported when a config is built, not when this module is imported; the
+built-in envs' ids that help texts name are read from ``hacaudit/envs/ids.py`` alone.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 from pathlib import Path
+from types import ModuleType
+
+
+def _read_env_ids() -> ModuleType:
+    """:mod:`hacaudit.envs.ids` (it imports nothing), run from its file without importing
+    ``hacaudit``: the library reads the numerics mode when it is first imported (so
+    ``--numerics`` must be parsed before) and loads numpy, which ``--help`` must not wait for."""
+    library = importlib.util.find_spec("hacaudit")
+    folder = Path(next(iter(library.submodule_search_locations)))
+    spec = importlib.util.spec_from_file_location("hacaudit_cli._env_ids", folder / "envs" / "ids.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+ENV_IDS = _read_env_ids()
+"""The built-in envs' ids, as :mod:`hacaudit.envs.ids` declares them."""
+#: What a command's docstring (its help and examples) writes as ``{name}``.
+HELP_IDS = {"mountain_car": ENV_IDS.MOUNTAIN_CAR, "lunar_lander": ENV_IDS.LUNAR_LANDER,
+            "pendulum": ENV_IDS.PENDULUM, "default_env": ENV_IDS.DEFAULT,
+            "builtin_envs": ", ".join(ENV_IDS.BUILTIN)}
+
+
+def with_env_ids(command):
+    """``command`` with the ``{mountain_car}``, ``{default_env}``, ... of its docstring filled
+    in from :data:`HELP_IDS`. Put it above ``@exit_codes``: typer reads the outer docstring."""
+    command.__doc__ = command.__doc__.format(**HELP_IDS)
+    return command
+
 
 PRESET_HELP = ("Named settings of the env on top of its defaults: paper (MountainCar, LunarLander) is the "
                "paper's own setting, e.g. LunarLander at H = 40 without cloning the teacher, and no "

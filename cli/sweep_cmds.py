@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 import typer
-from hacaudit_cli.flags import PRESET_HELP, config_from_flags
+from hacaudit_cli.flags import ENV_IDS, PRESET_HELP, config_from_flags, with_env_ids
 from hacaudit_cli.terminal import (
     EXIT_CHECK_FAILED,
     EXIT_INTERRUPTED,
@@ -67,9 +67,10 @@ def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
     return rows
 
 
+@with_env_ids
 @exit_codes
 def sweep_cmd(
-    env: str | None = typer.Option(None, help="Env id (built-in, or any gymnasium env with Box spaces). Default: the --config file's, else MountainCarContinuous-v0."),
+    env: str | None = typer.Option(None, help=f"Env id (built-in, or any gymnasium env with Box spaces). Default: the --config file's, else {ENV_IDS.DEFAULT}."),
     algo: str = typer.Option("hac-general-teacher,hac-general,hac", "--algo", help="Comma-separated: hac-general-teacher, hac-general-teacher+bc, hac-general, hac."),
     preset: str | None = typer.Option(None, "--preset", help=PRESET_HELP),
     seeds: int = typer.Option(5, help="Seeds 0 .. N-1 for every algorithm (with --seed-start S: S .. S+N-1)."),
@@ -95,7 +96,7 @@ def sweep_cmd(
     Ctrl-C (or SIGTERM) stops every running run as on `train` (log finished, resume state saved) and
     starts no other; exit code 130, and the same command goes on.
 
-    Example: hacaudit sweep --env MountainCarContinuous-v0 --algo hac-general-teacher,hac-general,hac --seeds 5 --out runs/mc
+    Example: hacaudit sweep --env {mountain_car} --algo hac-general-teacher,hac-general,hac --seeds 5 --out runs/mc
 
     Example: hacaudit sweep --seeds 3 --engine ray --address auto --out /shared/runs
     """

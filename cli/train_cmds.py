@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import typer
-from hacaudit_cli.flags import PRESET_HELP, config_from_flags
+from hacaudit_cli.flags import ENV_IDS, PRESET_HELP, config_from_flags, with_env_ids
 from hacaudit_cli.terminal import (
     EXIT_FAULT,
     EXIT_INTERRUPTED,
@@ -25,10 +25,12 @@ from hacaudit_cli.terminal import (
 from rich.markup import escape
 
 
+@with_env_ids
 @exit_codes
 def train(
     config: Path | None = typer.Option(None, "--config", "-c", help="A TOML config file (hacaudit config show ENV prints one); the options below override it."),
-    env: str | None = typer.Option(None, help="Env id: a built-in one, any registered gymnasium env with Box spaces (its goal space is then derived; module:Name-v0 imports module first), or module:factory, a function of yours that makes the env. Default: MountainCarContinuous-v0."),
+    env: str | None = typer.Option(None, help="Env id: a built-in one, any registered gymnasium env with Box spaces (its goal space is then derived; module:Name-v0 imports module first), or module:factory, a function of yours that makes the env. "
+                              f"Default: {ENV_IDS.DEFAULT}."),
     teacher: str | None = typer.Option(None, help="heuristic, none, module:callable, or sb3:PATH.zip[?vecnormalize=STATS.pkl] (a Stable-Baselines3 model, loaded without running code from it). Default: heuristic."),
     algo: str | None = typer.Option(None, "--algo", help="hac-general-teacher (the paper's: no cloning of the teacher), hac-general-teacher+bc (also clones the teacher: the LunarLander and Pendulum defaults), hac-general (no teacher) or hac (the original HAC baseline: state-only goals, the env's end goal, no teacher). Default: the config's own."),
     preset: str | None = typer.Option(None, "--preset", help=PRESET_HELP),
@@ -48,11 +50,11 @@ def train(
 ) -> None:
     """Train HAC-General with Teacher (or --algo); write train.mcap, checkpoint.pt and eval.mcap.
 
-    Example: hacaudit train --env MountainCarContinuous-v0 --teacher heuristic --seed 0
+    Example: hacaudit train --env {mountain_car} --teacher heuristic --seed 0
 
     Example: hacaudit train --algo hac --steps 100000
 
-    Example: hacaudit train --env LunarLander-v3 --preset paper   (H = 40, no cloning)
+    Example: hacaudit train --env {lunar_lander} --preset paper   (H = 40, no cloning)
 
     Example: hacaudit train --config run.toml --seed 3
 
@@ -173,9 +175,10 @@ def _say_how_it_ended(outcome, folder: Path, tensorboard: Path | None, cfg) -> N
         say(out, f"next: hacaudit eval {outcome.checkpoint} --episodes 100 --out {folder}/eval.mcap")
 
 
+@with_env_ids
 @exit_codes
 def config_show(
-    env: str | None = typer.Argument(None, help="A built-in env id, or any registered gymnasium env with Box spaces (default: MountainCarContinuous-v0)."),
+    env: str | None = typer.Argument(None, help=f"A built-in env id, or any registered gymnasium env with Box spaces (default: {ENV_IDS.DEFAULT})."),
     entry_point: str | None = typer.Option(None, "--entry-point", help="An env made by module:factory instead (ENV is then its name)."),
     teacher: str | None = typer.Option(None, help="Teacher to put in the file (default: heuristic for built-in envs, else none)."),
     preset: str | None = typer.Option(None, "--preset", help=PRESET_HELP),
@@ -183,14 +186,14 @@ def config_show(
 ) -> None:
     """Print the full configuration of a run of ENV as a TOML file to start from.
 
-    For a built-in env (MountainCarContinuous-v0, LunarLander-v3, Pendulum-v1)
+    For a built-in env ({builtin_envs})
     this is its built-in configuration. For any other env the goal space is
     derived, as training would derive it, from the observation space and a short
     seeded rollout (said on stderr).
 
-    Example: hacaudit config show Pendulum-v1 > pendulum.toml && hacaudit train --config pendulum.toml
+    Example: hacaudit config show {pendulum} > pendulum.toml && hacaudit train --config pendulum.toml
 
-    Example: hacaudit config show LunarLander-v3 --preset paper   (the paper's setting)
+    Example: hacaudit config show {lunar_lander} --preset paper   (the paper's setting)
     """
     from hacaudit import runs as run
     from hacaudit.config.files import to_toml

@@ -95,20 +95,87 @@ def test_envs_hold_data_not_the_rooms_that_read_it(module):
     assert not bad, f"{module} imports {bad}"
 
 
+CLI = ROOT.parent / "cli"
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    """The ``id`` of every docstring's node in ``tree`` (module, class and function ones)."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                found.add(id(first.value))
+    return found
+
+
+def env_ids_written(source: str, ids: set[str], docstrings: bool) -> list[tuple[int, str]]:
+    """(line, id) of each built-in env id that a string of ``source`` holds, anywhere in it
+    (f-strings' parts included); docstrings only where ``docstrings``."""
+    tree = ast.parse(source)
+    skip = set() if docstrings else _docstrings(tree)
+    return [(node.lineno, i) for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in skip
+            for i in sorted(ids) if i in node.value]
+
+
 def test_no_env_id_is_written_outside_the_env_modules():
     """Config, teachers, viewer and the command layer look an env up in the registry; none
-    names one."""
+    names one: no string outside ``hacaudit/envs/`` holds a built-in env's id. In ``cli/``
+    this counts docstrings too (they are the commands' help and examples, which take the
+    ids from hacaudit.envs.ids); the library's docstrings may name one."""
     from hacaudit.envs.registry import ALIASES, BUILTIN
 
     ids = set(BUILTIN) | set(ALIASES)
     found = []
-    for path in sorted([*ROOT.rglob("*.py"), *(ROOT.parent / "cli").rglob("*.py")]):
+    for path in sorted([*ROOT.rglob("*.py"), *CLI.rglob("*.py")]):
         if path.is_relative_to(ROOT) and within(module_name(path), ("hacaudit.envs",)):
             continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Constant) and node.value in ids:
-                found.append(f"{module_name(path)}:{node.lineno} {node.value!r}")
+        for line, i in env_ids_written(path.read_text(encoding="utf-8"), ids, docstrings=path.is_relative_to(CLI)):
+            found.append(f"{module_name(path)}:{line} {i!r}")
     assert not found, found
+
+
+def test_the_env_id_rule_sees_ids_in_help_texts_and_f_strings():
+    """The rule's reader finds an id inside a longer string, an f-string and a docstring (and
+    leaves a library's docstring alone)."""
+    source = ('def f(env="Pendulum-v1 or other"):\n'
+              '    """Example: hacaudit train --env LunarLander-v3"""\n'
+              '    return f"default: MountainCarContinuous-v0 {env}"\n')
+    ids = {"Pendulum-v1", "LunarLander-v3", "MountainCarContinuous-v0"}
+    assert env_ids_written(source, ids, docstrings=True) == [
+        (1, "Pendulum-v1"), (2, "LunarLander-v3"), (3, "MountainCarContinuous-v0")]
+    assert [i for _, i in env_ids_written(source, ids, docstrings=False)] == ["Pendulum-v1", "MountainCarContinuous-v0"]
+
+
+def test_the_ids_module_imports_nothing_and_is_the_registry_s():
+    """hacaudit.envs.ids, which the command layer reads without the library, holds the ids the
+    env modules declare (in the registry's order), and the config's default env."""
+    from hacaudit.config import TrainConfig
+    from hacaudit.envs import ids
+    from hacaudit.envs.registry import ALIASES, BUILTIN
+
+    assert not MODULES["hacaudit.envs.ids"]
+    assert ids.BUILTIN == tuple(BUILTIN) and ids.DEFAULT == TrainConfig().env.env_id
+    assert ALIASES == dict.fromkeys(ids.LUNAR_LANDER_ALIASES, ids.LUNAR_LANDER)
+    for name in ("mountain_car", "lunar_lander", "pendulum"):
+        assert "hacaudit.envs.ids" in MODULES[f"hacaudit.envs.{name}"], name
+
+
+def test_the_help_texts_name_the_built_in_envs():
+    """What the command layer's help texts and examples say, once filled in: the ids
+    hacaudit.envs.ids holds (and no placeholder left)."""
+    from cli_helpers import invoke
+
+    from hacaudit.envs import ids
+
+    train = invoke("train", "--help").output
+    assert f"--env {ids.MOUNTAIN_CAR} --teacher" in train and f"--env {ids.LUNAR_LANDER} --preset" in train
+    shown = " ".join(invoke("config", "show", "--help").output.split())
+    assert f"For a built-in env ({', '.join(ids.BUILTIN)})" in shown and f"show {ids.PENDULUM} >" in shown
+    assert f"--env {ids.MOUNTAIN_CAR} --algo" in invoke("sweep", "--help").output
+    for args in (("train",), ("config", "show"), ("sweep",)):
+        assert "{" not in invoke(*args, "--help").output, args
 
 
 @pytest.mark.parametrize("module", [m for m in MODULES if within(m, BELOW_RUNS)])

@@ -15,8 +15,8 @@ from hacaudit.algo.registry import trainers
 from hacaudit.config.data import from_dict, merge_tables, positive, to_dict
 from hacaudit.config.eval import EvalConfig
 from hacaudit.config.saved import as_saved
-from hacaudit.envs.mountain_car import MOUNTAIN_CAR
-from hacaudit.envs.registry import builtin
+from hacaudit.envs import ids
+from hacaudit.envs.registry import builtin, builtin_spec
 from hacaudit.envs.spec import EnvSpec
 from hacaudit.errors import ConfigError
 
@@ -214,8 +214,8 @@ MAX_SEED = 2**32 - 1
 class TrainConfig:
     """Everything a training run needs."""
 
-    env: EnvSpec = MOUNTAIN_CAR
-    """The env and its goal space."""
+    env: EnvSpec = builtin_spec(ids.DEFAULT)
+    """The env and its goal space (by default, the built-in env that ``envs.ids.DEFAULT`` names)."""
     hac: HACConfig = field(default_factory=HACConfig)
     """Algorithm settings."""
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -288,6 +288,7 @@ def config_for_env(spec: EnvSpec) -> TrainConfig:
     (:attr:`hacaudit.envs.builtin.BuiltinEnv.defaults`).
 
     >>> from hacaudit.envs.lunar_lander import LUNAR_LANDER
+    >>> from hacaudit.envs.mountain_car import MOUNTAIN_CAR
     >>> config_for_env(LUNAR_LANDER).hac.H, config_for_env(MOUNTAIN_CAR).hac.top.smooth_weight
     (40, 100.0)
     >>> config_for_env(MOUNTAIN_CAR).hac.H == TrainConfig().hac.H

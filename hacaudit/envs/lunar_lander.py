@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hacaudit.envs import ids
 from hacaudit.envs.builtin import BuiltinEnv
 from hacaudit.envs.scene import Body, Lines, Plane, Scene
 from hacaudit.envs.spec import EnvSpec
@@ -14,7 +15,7 @@ from hacaudit.envs.spec import EnvSpec
 # and the velocities: a goal's y then has to be given to 1/50 of its range, which the top
 # level does not learn (measured: y and vy were the dims its goals missed most).
 LUNAR_LANDER = EnvSpec(
-    env_id="LunarLander-v3",
+    env_id=ids.LUNAR_LANDER,
     env_kwargs={"continuous": True},
     goal_dims=(0, 1, 2, 3, 4, 5, 6, 7),
     goal_low=(-1.0, -0.2, -2.0, -2.0, -1.5, -2.0, 0.0, 0.0),
@@ -191,6 +192,6 @@ SCENE = Scene(
     bodies=(LANDER,),
 )
 
-ENV = BuiltinEnv(spec=LUNAR_LANDER, aliases=("LunarLanderContinuous-v3",), defaults=DEFAULTS, presets=PRESETS,
+ENV = BuiltinEnv(spec=LUNAR_LANDER, aliases=ids.LUNAR_LANDER_ALIASES, defaults=DEFAULTS, presets=PRESETS,
                  teacher=LunarLanderHeuristic, scene=SCENE,
                  dim_names=("x", "y", "vx", "vy", "angle", "angular velocity", "left leg down", "right leg down"))

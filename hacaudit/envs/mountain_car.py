@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hacaudit.envs import ids
 from hacaudit.envs.builtin import BuiltinEnv
 from hacaudit.envs.scene import Box, Lines, Plane, Scene
 from hacaudit.envs.spec import EnvSpec
@@ -14,7 +15,7 @@ from hacaudit.envs.spec import EnvSpec
 # The flag is at x = 0.45 and the episode ends there, so a goal further right could
 # never be reached; 0.5 (one threshold past the flag) is reached by arriving at it.
 MOUNTAIN_CAR = EnvSpec(
-    env_id="MountainCarContinuous-v0",
+    env_id=ids.MOUNTAIN_CAR,
     goal_dims=(0, 1),
     goal_low=(-1.2, -0.07),
     goal_high=(0.5, 0.07),

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from hacaudit.envs import ids
 from hacaudit.envs.builtin import BuiltinEnv
 from hacaudit.envs.spec import EnvSpec
 
@@ -27,7 +28,7 @@ from hacaudit.envs.spec import EnvSpec
 # -1200; -200 takes a swing-up within a few seconds that then balances,
 # in the mean over the evaluation episodes.
 PENDULUM = EnvSpec(
-    env_id="Pendulum-v1",
+    env_id=ids.PENDULUM,
     goal_dims=(0, 1, 2),
     goal_low=(-1.5, -1.5, -8.0),
     goal_high=(1.5, 1.5, 8.0),
