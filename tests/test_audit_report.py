@@ -63,6 +63,50 @@ def test_reach_by_proposer_level_and_dim(golden):
     assert (r.trend.tenth, r.trend.first_tenth_mean, r.trend.last_tenth_mean) == (1, 1 / 3, 0.0)
 
 
+def test_the_figures_receive_each_goal_as_named_records(tmp_path):
+    """What every figure's ``add`` is given for episode 0: its four goals, proposed and ended,
+    as records whose named fields hold the values worked out from the episode (a teacher
+    goal, a subgoal test, misses in dim 2, margins of reward collected over the minimum)."""
+    from synth_logs import write_log as write
+
+    from hacaudit.audit.aggregate import READ_TOPICS, Auditor
+    from hacaudit.audit.figures.base import Outcome, Proposal
+    from hacaudit.recording import LogReader
+
+    class Views:
+        name, verdicts = "views", ()
+
+        def __init__(self):
+            self.seen = []
+
+        def add(self, view):
+            self.seen.append(view)
+
+        def result(self, ctx):
+            return None
+
+    reader = LogReader(write(tmp_path / "eval.mcap", golden_episodes()))
+    auditor, views = Auditor(reader.metadata, path="eval.mcap"), Views()
+    auditor.figures.append(views)
+    auditor.consume(reader.messages(READ_TOPICS))
+    auditor.finish()
+    ep0 = views.seen[0]
+    assert ep0.proposals == [Proposal(0, 0, "agent", False, 2.0), Proposal(1, 2, "agent", True, 2.0),
+                             Proposal(2, 4, "agent", False, 2.0), Proposal(3, 6, "teacher", False, 2.5)]
+    assert ep0.outcomes == [
+        Outcome(goal_index=0, time=2, level=1, proposer="agent", reached=True, reached_dims=[True, True],
+                reward_met=True, margin=0.5, steps_used=2),
+        Outcome(goal_index=1, time=4, level=1, proposer="agent", reached=False, reached_dims=[True, False],
+                reward_met=False, margin=-1.0, steps_used=2),
+        Outcome(goal_index=2, time=6, level=1, proposer="agent", reached=False, reached_dims=[True, False],
+                reward_met=True, margin=1.0, steps_used=2),
+        Outcome(goal_index=3, time=8, level=1, proposer="teacher", reached=True, reached_dims=[True, True],
+                reward_met=True, margin=0.0, steps_used=2)]
+    assert [o.reached for v in views.seen for o in v.outcomes] == [True, False, False, True, True, True, False]
+    with pytest.raises(TypeError):  # a record, not a tuple: no figure can index it by number
+        ep0.outcomes[0][4]
+
+
 def test_reward_satisfaction(golden):
     # margins 0.5, -1, 1, 0 | 0.8, 0.8 | -3
     assert golden.reward.met == Share(5, 7, 5 / 7)

@@ -27,7 +27,7 @@ import numpy as np
 
 from hacaudit.audit import metrics
 from hacaudit.audit.figures import ALL_FIGURES, Context, EpisodeView
-from hacaudit.audit.figures.base import plan_arrays
+from hacaudit.audit.figures.base import Outcome, Proposal, plan_arrays
 from hacaudit.audit.figures.sensitivity import (
     PROBE_TOPIC,
     SENSITIVITY_DEFINITION,
@@ -256,8 +256,9 @@ class Auditor:
         times, G, R, lengths, stops, ends, skipped = plan_arrays(buf.plans, self.d, c.start, T)
         if not self.space.reward_goals:
             R = np.full_like(R, np.nan)  # state-only goals: no reward condition, whatever a plan says
-        proposals = [(gi, t, _proposer_name(p), test, lead) for gi, t, p, test, lead in c.proposals]
-        outcomes = [o[:3] + (_proposer_name(o[3]),) + o[4:] for o in c.outcomes]
+        proposals = [Proposal(gi, t, _proposer_name(p), test, lead) for gi, t, p, test, lead in c.proposals]
+        outcomes = [Outcome(gi, t, level, _proposer_name(p), reached, dims, met, margin, used)
+                    for gi, t, level, p, reached, dims, met, margin, used in c.outcomes]
         return EpisodeView(T, bool(c.summary.terminated), c.states, c.cum_rewards, self.H, self.thr, times,
                            G, R, lengths, stops, skipped, proposals, outcomes, c.summary,
                            tuple(int(g) for g in self.dims), buf.hindsight, buf.penalties,

@@ -35,6 +35,33 @@ class Context:
     reward_scale: float | None = None  #: mean |reward| per env step over the log
 
 
+@dataclass(frozen=True, slots=True)
+class Proposal:
+    """One goal as it was proposed (its ``GoalProposed``), in episode time."""
+
+    goal_index: int
+    time: int  #: episode time of the proposal
+    proposer: str  #: "agent", "teacher", or "actorN" for a code hacaudit does not know
+    subgoal_test: bool  #: proposed under a subgoal test
+    lead: float  #: the goal's distance from the state it was proposed from, in threshold units (NaN: unknown)
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """How one goal ended (its ``GoalOutcome``, recomputed from the episode's states and
+    rewards by :func:`~hacaudit.audit.verify.verify_episode`), in episode time."""
+
+    goal_index: int
+    time: int  #: episode time at which the goal's window closed
+    level: int
+    proposer: str  #: as in :class:`Proposal`
+    reached: bool  #: every goal dim within its threshold and the reward minimum met
+    reached_dims: list[bool]  #: per goal dim: within its threshold when the window closed
+    reward_met: bool
+    margin: float  #: reward collected minus the goal's minimum (NaN: a state-only goal)
+    steps_used: int
+
+
 @dataclass
 class EpisodeView:
     """One complete episode of the log, in episode time (log step minus its first step).
@@ -43,11 +70,9 @@ class EpisodeView:
     be lined up), ``cum_rewards`` ``(T + 1,)``. Plans are in time order: ``plan_times``
     ``(P,)``, ``goal_states`` ``(P, n, d)`` and ``goal_rewards`` ``(P, n)`` NaN-padded,
     ``plan_lengths`` ``(P,)``, ``plan_stops`` ``(P,)``, ``plan_ends`` ``(P,)`` (the
-    :class:`~hacaudit.events.PlanEnd` of each; 0 in logs before schema 1.2). ``proposals`` are
-    ``(goal index, time, proposer, subgoal test, lead)`` where *lead* is the goal's
-    distance from the state it was proposed from, in threshold units; ``outcomes``
-    ``(goal index, time, level, proposer, reached, reached dims, reward met, margin,
-    steps used)``; ``hindsight`` the episode's hindsight actions.
+    :class:`~hacaudit.events.PlanEnd` of each; 0 in logs before schema 1.2). ``proposals``
+    and ``outcomes`` are the episode's goals as named records (:class:`Proposal`,
+    :class:`Outcome`), in log order; ``hindsight`` the episode's hindsight actions.
     """
 
     T: int
@@ -62,8 +87,8 @@ class EpisodeView:
     plan_lengths: np.ndarray
     plan_stops: np.ndarray
     plans_skipped: int
-    proposals: list[tuple] = field(default_factory=list)
-    outcomes: list[tuple] = field(default_factory=list)
+    proposals: list[Proposal] = field(default_factory=list)
+    outcomes: list[Outcome] = field(default_factory=list)
     summary: Any = None  #: the episode's ``EpisodeSummary`` (protobuf message or event)
     goal_dims: tuple[int, ...] = ()  #: the state dims of the goals
     hindsight: list[tuple[int, float]] = field(default_factory=list)  #: (goal index, distance)
@@ -163,4 +188,4 @@ class Figure(Protocol):
     def sections(self, result: Any) -> list: ...
 
 
-__all__ = ["Bar", "Context", "EpisodeView", "Figure", "plan_arrays"]
+__all__ = ["Bar", "Context", "EpisodeView", "Figure", "Outcome", "Proposal", "plan_arrays"]

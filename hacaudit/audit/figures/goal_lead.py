@@ -68,13 +68,13 @@ class GoalLead:
         self.acc: dict[str, _Acc] = {}
 
     def add(self, v: EpisodeView) -> None:
-        lead_of = {p[0]: p[4] for p in v.proposals}
+        lead_of = {p.goal_index: p.lead for p in v.proposals}
         per: dict[str, list] = {}
-        for gi, _t, _level, proposer, reached, _rd, _met, _margin, used in v.outcomes:
-            lead = lead_of.get(gi)
+        for o in v.outcomes:
+            lead = lead_of.get(o.goal_index)
             if lead is None or lead != lead:  # no proposal (or no goal dims) logged: unknown
                 continue
-            per.setdefault(proposer, []).append((lead, bool(reached), used))
+            per.setdefault(o.proposer, []).append((lead, bool(o.reached), o.steps_used))
         for name, goals in per.items():
             a = self.acc.setdefault(name, _Acc())
             lead = np.array([g[0] for g in goals])

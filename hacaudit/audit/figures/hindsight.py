@@ -38,15 +38,15 @@ class Hindsight:
         self.replaced_sums, self.test_sums = ClusterSums(), ClusterSums()
 
     def add(self, v: EpisodeView) -> None:
-        tested = sum(1 for p in v.proposals if p[3])
+        tested = sum(1 for p in v.proposals if p.subgoal_test)
         self.tested += tested
         self.test_failures += v.penalties
         self.test_sums.add(tested, v.penalties)
         self.replaced_sums.add(len(v.outcomes), len(v.hindsight))
         self.relabellings += v.hindsight_goals
         for o in v.outcomes:
-            self.goals_by[o[3]] = self.goals_by.get(o[3], 0) + 1
-        proposer_of = {p[0]: p[2] for p in v.proposals}
+            self.goals_by[o.proposer] = self.goals_by.get(o.proposer, 0) + 1
+        proposer_of = {p.goal_index: p.proposer for p in v.proposals}
         for gi, dist in v.hindsight:
             name = proposer_of.get(gi, "agent")
             self.replaced_by[name] = self.replaced_by.get(name, 0) + 1

@@ -56,11 +56,12 @@ class Reach:
         episode: dict[tuple[str, object], list[int]] = {}  # this episode's (reached, goals)
         before = self.missed.copy()
         on_reward = 0
-        for _gi, _t, level, proposer, reached, rdims, *_ in v.outcomes:
+        for o in v.outcomes:
+            proposer, reached, rdims = o.proposer, o.reached, o.reached_dims
             for key in ("pooled", "teacher" if proposer == "teacher" else "agent"):
                 hits[key][0] += bool(reached)
                 hits[key][1] += 1
-            for key in (("proposer", proposer), ("level", int(level))):
+            for key in (("proposer", proposer), ("level", int(o.level))):
                 c = episode.setdefault(key, [0, 0])
                 c[0] += bool(reached)
                 c[1] += 1
@@ -174,9 +175,9 @@ class Reward:
     def add(self, v: EpisodeView) -> None:
         met = n = 0
         for o in v.outcomes:
-            margin = o[7]
+            margin = o.margin
             if margin == margin:  # NaN: a state-only goal (the HAC baseline), no reward condition
-                met += bool(o[6])
+                met += bool(o.reward_met)
                 n += 1
                 self.margins.append(margin)
         self.met += met

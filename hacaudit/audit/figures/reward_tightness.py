@@ -50,13 +50,14 @@ class RewardTightness:
 
     def add(self, v: EpisodeView) -> None:
         n = short = 0
-        for _gi, _t, _level, _p, _reached, rdims, met, margin, used in v.outcomes:
+        for o in v.outcomes:
+            margin, rdims = o.margin, o.reached_dims
             if margin != margin or not len(rdims) or not all(rdims):
                 continue
             n += 1
-            short += not met
+            short += not o.reward_met
             self.margins.append(margin)
-            self.used.append(max(int(used), 1))
+            self.used.append(max(int(o.steps_used), 1))
         self.binding.add(n, short)
 
     def result(self, ctx: Context) -> RewardTightnessReport:

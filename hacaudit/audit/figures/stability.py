@@ -108,8 +108,8 @@ class Stability:
         if not v.has_plans:
             return
         times, G = v.plan_times, v.goal_states
-        starts = np.fromiter((p[1] for p in v.proposals), dtype=np.int64, count=len(v.proposals))
-        gidx = np.fromiter((p[0] for p in v.proposals), dtype=np.int64, count=len(v.proposals))
+        starts = np.fromiter((p.time for p in v.proposals), dtype=np.int64, count=len(v.proposals))
+        gidx = np.fromiter((p.goal_index for p in v.proposals), dtype=np.int64, count=len(v.proposals))
         force = metrics.goal_in_force(times, starts, gidx, v.T)
         same, same_rows, change, change_rows = metrics.consecutive_plan_distances(G, force, v.thresholds)
         self.same.add(same)
@@ -124,7 +124,7 @@ class Stability:
             self.steady.add(same[~j, 0])
             self.jump.add(same[j, 0])
         if change.size and change.shape[1]:
-            reached_of = {o[0]: bool(o[4]) for o in v.outcomes}
+            reached_of = {o.goal_index: bool(o.reached) for o in v.outcomes}
             j = jumped(change_rows)
             ended = force[change_rows]
             self.missed.add(change[np.array([reached_of.get(int(g)) is False for g in ended], bool), 0])
