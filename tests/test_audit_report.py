@@ -103,8 +103,49 @@ def test_the_figures_receive_each_goal_as_named_records(tmp_path):
         Outcome(goal_index=3, time=8, level=1, proposer="teacher", reached=True, reached_dims=[True, True],
                 reward_met=True, margin=0.0, steps_used=2)]
     assert [o.reached for v in views.seen for o in v.outcomes] == [True, False, False, True, True, True, False]
-    with pytest.raises(TypeError):  # a record, not a tuple: no figure can index it by number
-        ep0.outcomes[0][4]
+
+
+def positional_record_reads(source: str) -> list[int]:
+    """Lines of ``source`` that read a goal record (an element of ``X.outcomes`` or
+    ``X.proposals``, ``self`` aside) by position: unpacked in a loop, or subscripted by a
+    number."""
+    import ast
+
+    tree = ast.parse(source)
+    loops = [(n.target, n.iter) for n in ast.walk(tree) if isinstance(n, (ast.For, ast.comprehension))]
+    bad, names = [], set()
+    for target, it in loops:
+        if (isinstance(it, ast.Attribute) and it.attr in ("outcomes", "proposals")
+                and not (isinstance(it.value, ast.Name) and it.value.id == "self")):
+            if isinstance(target, ast.Name):
+                names.add(target.id)
+            else:
+                bad.append(it.lineno)
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Subscript) and isinstance(n.slice, ast.Constant) and isinstance(n.slice.value, int):
+            inner = n.value
+            if (isinstance(inner, ast.Name) and inner.id in names) or (
+                    isinstance(inner, ast.Subscript) and isinstance(inner.value, ast.Attribute)
+                    and inner.value.attr in ("outcomes", "proposals")):
+                bad.append(n.lineno)
+    return sorted(bad)
+
+
+def test_every_figure_reads_the_goal_records_by_name():
+    from pathlib import Path
+
+    import hacaudit.audit.figures as figures
+
+    old = ("lead_of = {p[0]: p[4] for p in v.proposals}\n"
+           "for gi, _t, _level, proposer, reached, _rd, _met, _margin, used in v.outcomes:\n"
+           "    pass\n"
+           "first = v.outcomes[0][4]\n"
+           "for o in self.outcomes:\n"
+           "    o[1]\n")
+    assert positional_record_reads(old) == [1, 1, 2, 4]  # the reader sees the old forms
+    found = {p.name: positional_record_reads(p.read_text(encoding="utf-8"))
+             for p in sorted(Path(figures.__file__).parent.glob("*.py"))}
+    assert not {k: v for k, v in found.items() if v}, found
 
 
 def test_reward_satisfaction(golden):

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 from itertools import chain
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -35,9 +35,13 @@ class Context:
     reward_scale: float | None = None  #: mean |reward| per env step over the log
 
 
-@dataclass(frozen=True, slots=True)
-class Proposal:
-    """One goal as it was proposed (its ``GoalProposed``), in episode time."""
+class Proposal(NamedTuple):
+    """One goal as it was proposed (its ``GoalProposed``), in episode time.
+
+    A NamedTuple, for the streaming pass's speed (a frozen dataclass costs about four
+    times as much to build, once per goal); figures read it by field name only
+    (tests/test_audit_report.py holds them to it).
+    """
 
     goal_index: int
     time: int  #: episode time of the proposal
@@ -46,10 +50,10 @@ class Proposal:
     lead: float  #: the goal's distance from the state it was proposed from, in threshold units (NaN: unknown)
 
 
-@dataclass(frozen=True, slots=True)
-class Outcome:
+class Outcome(NamedTuple):
     """How one goal ended (its ``GoalOutcome``, recomputed from the episode's states and
-    rewards by :func:`~hacaudit.audit.verify.verify_episode`), in episode time."""
+    rewards by :func:`~hacaudit.audit.verify.verify_episode`), in episode time; a
+    NamedTuple read by field name, as :class:`Proposal`."""
 
     goal_index: int
     time: int  #: episode time at which the goal's window closed
