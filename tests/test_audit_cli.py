@@ -136,28 +136,45 @@ def test_bad_input_is_one_line_and_exit_3(tmp_path, logs, make, cmd):
 # ----------------------------------------------------------------- check
 
 
-def lower_bound(rates, confidence=0.95):
-    x = np.array(rates)
-    return x.mean() - t_quantile(confidence, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
+def lower_bound(rates, goals=10, confidence=0.95):
+    """The bound ``check`` decides on: the mean of the per-episode rates as a share, Wilson's
+    bound on the goals (10 an episode here), floored by the binomial (the rates' own spread is
+    smaller than a binomial one: the binomial counts)."""
+    from statistics import NormalDist
+
+    p, n = float(np.mean(rates)), goals * len(rates)
+    z = NormalDist().inv_cdf(confidence)
+    centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (centre - half) / (1 + z * z / n)
 
 
 def test_check_passes_on_the_lower_bound(logs):
-    lb = lower_bound([0.9] * 5 + [1.0] * 5)  # 0.9194
+    lb = lower_bound([0.9] * 5 + [1.0] * 5)  # 0.9008
     r = invoke("check", logs["good"], "--min-reach-rate", "0.9")
     assert r.exit_code == 0, r.output
     first = r.stdout.splitlines()[0]
     assert first.startswith("PASS") and f"{lb:.3f}" in first
+    # the same bound as the rule on the same figure
+    assert f"{lb:.4g}" in invoke("check", logs["good"], "--rule", "reach >= 0.9").stdout
 
 
 def test_check_fails_on_the_bound_even_when_the_mean_is_above(logs):
-    # mean 0.95 > 0.93, but the 95 % lower bound 0.919 < 0.93
-    r = invoke("check", logs["good"], "--min-reach-rate", "0.93")
+    # mean 0.95 > 0.92, but the 95 % lower bound 0.901 < 0.92
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.92")
     assert r.exit_code == 1
-    assert r.stdout.startswith("FAIL") and "0.950" in r.stdout and "0.919" in r.stdout
+    assert r.stdout.startswith("FAIL") and "0.950" in r.stdout and "0.901" in r.stdout
     # a lower confidence gives a higher bound: 80 %
-    lb80 = lower_bound([0.9] * 5 + [1.0] * 5, 0.8)
-    assert lb80 > 0.93
-    assert invoke("check", logs["good"], "--min-reach-rate", "0.93", "--confidence", "0.8").exit_code == 0
+    lb80 = lower_bound([0.9] * 5 + [1.0] * 5, confidence=0.8)
+    assert lb80 > 0.92
+    assert invoke("check", logs["good"], "--min-reach-rate", "0.92", "--confidence", "0.8").exit_code == 0
+
+
+def test_a_perfect_run_s_bound_is_below_one(logs):
+    """Every goal of every episode reached: the t-interval of rates that never vary would have
+    no width; the bound is Wilson's on the 100 goals, below 1."""
+    r = invoke("check", logs["perfect"], "--min-reach-rate", "0.99")
+    assert r.exit_code == 1 and f"lower bound {lower_bound([1.0] * 10):.3f}" in r.stdout, r.stdout
+    assert lower_bound([1.0] * 10) < 0.98
 
 
 def test_check_needs_two_episodes(logs):
@@ -196,7 +213,7 @@ def test_check_against_a_json_baseline(logs):
 
 
 def test_check_json_and_markdown(logs):
-    r = invoke("check", logs["good"], "--min-reach-rate", "0.93", "--format", "json")
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.92", "--format", "json")
     assert r.exit_code == 1
     data = json.loads(r.stdout)
     assert data["passed"] is False and data["figures"]["episodes"] == 10
@@ -223,7 +240,13 @@ def test_bad_baseline_is_exit_3(logs, tmp_path):
 # ----------------------------------------------------------------- compare
 
 
-def test_compare_gives_differences_and_welch_intervals(logs):
+def test_compare_gives_differences_and_intervals(logs):
+    """The reach row is the gate's reach (a share with its binomial floor): b - a with the normal
+    interval of the two standard errors; the return row is Welch's, of no width without spread."""
+    from statistics import NormalDist
+
+    from hacaudit.audit.intervals import wilson
+
     r = invoke("compare", logs["good"], logs["worse"], "--format", "json")
     assert r.exit_code == 0, r.output
     data = json.loads(r.stdout)
@@ -231,12 +254,17 @@ def test_compare_gives_differences_and_welch_intervals(logs):
     reach = rows["reach rate (mean per episode)"]
     assert reach["a"] == pytest.approx(0.95) and reach["b"] == pytest.approx(0.7)
     assert reach["diff"] == pytest.approx(-0.25)
-    va = np.var([0.9] * 5 + [1.0] * 5, ddof=1) / 10
-    vb = np.var([0.6] * 5 + [0.8] * 5, ddof=1) / 10  # = 4 va
-    df = (va + vb) ** 2 / (va**2 / 9 + vb**2 / 9)  # Welch-Satterthwaite: 9 * 25 / 17
-    assert df == pytest.approx(225 / 17)
-    half = t_quantile(0.975, df) * math.sqrt(va + vb)
-    assert reach["low"] == pytest.approx(-0.25 - half) and reach["high"] == pytest.approx(-0.25 + half)
+    # both logs' rates (0.9 and 1.0; 0.6 and 0.8) spread less than a binomial on their 100 goals
+    # would: the binomial floor counts, and each standard error is the larger of the binomial
+    # one and the Wilson interval's half width over z
+    z = NormalDist().inv_cdf(0.975)
+
+    def se(p, n=100):
+        low, high = wilson(p, n)
+        return max(math.sqrt(p * (1 - p) / n), (high - low) / 2 / z)
+
+    half = z * math.hypot(se(0.95), se(0.7))
+    assert reach["low"] == pytest.approx(-0.25 - half, rel=1e-3) and reach["high"] == pytest.approx(-0.25 + half, rel=1e-3)
     ret = rows["return (mean per episode)"]
     assert ret["b"] == pytest.approx(-5.0) and ret["low"] == pytest.approx(ret["diff"])  # no spread
     assert rows["plan goal 1 realised (in order, in time)"]["diff"] is None  # no plans in these logs

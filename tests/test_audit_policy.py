@@ -16,7 +16,6 @@ from samples import MOUNTAINCAR
 from synth_logs import golden_episodes, simple_episodes, write_log
 
 from hacaudit.audit.policy import PolicyError, evaluate, parse_rule
-from hacaudit.audit.stats import t_quantile
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +35,12 @@ def test_one_line_per_rule_and_the_exit_code(logs):
     verdict, *lines = r.stdout.strip().splitlines()
     assert verdict == "FAIL: 1 of 3 rules failed"  # the verdict first, one line
     assert [x.split()[0] for x in lines] == ["PASS", "FAIL", "PASS"]
-    lb = 0.95 - t_quantile(0.95, 9) * 0.0527046 / math.sqrt(10)  # the same bound as --min-reach-rate
+    # the same bound as --min-reach-rate: Wilson's on the 100 goals (the rates spread less than a
+    # binomial would, so the binomial floor counts), one-sided 95%
+    z, n = 1.6448536, 100
+    lb = (0.95 + z * z / (2 * n) - z * math.sqrt(0.95 * 0.05 / n + z * z / (4 * n * n))) / (1 + z * z / n)
     assert f"{lb:.4g}" in lines[0] and "0.93" in lines[1]
+    assert f"lower bound {lb:.3f}" in invoke("check", logs["good"], "--min-reach-rate", "0.9").stdout
     ok = invoke("check", logs["good"], "--rule", "reach >= 0.9", "--rule", "trivial <= 0.5")
     assert ok.exit_code == 0, ok.output
 

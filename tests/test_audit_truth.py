@@ -420,3 +420,73 @@ def test_compare_gives_intervals_for_the_estimated_figures():
         _, low, high = estimate_difference(ests[0], ests[1], 0.95)
         covered += low <= -0.2 <= high
     assert covered >= 16, covered
+
+
+# ----------------------------------------------------------------- the headline share's interval
+
+
+def _reach_logs(p: float, logs: int, seed: int, episodes: int = 8, spread: float = 0.0):
+    """``logs`` synthetic logs of ``episodes`` episodes each, every episode 3 to 8 one-step goals
+    reached independently with the episode's own chance (``p``; with ``spread``, drawn per
+    episode from a Beta of mean ``p``): the true mean per-episode reach rate is ``p`` by
+    construction. Yields each log's report."""
+    from synth_logs import simple_episodes
+
+    rng = np.random.default_rng(seed)
+    for i in range(logs):
+        chances = rng.beta(p * spread, (1 - p) * spread, episodes) if spread else np.full(episodes, p)
+        rates = [list(rng.random(int(rng.integers(3, 9))) < c) for c in chances]
+        yield audit(write_log(_tmp() / f"share{seed}-{i}.mcap", simple_episodes(rates)))[0]
+
+
+@pytest.mark.parametrize("p, spread", [(0.9, 0.0), (0.7, 4.0)])
+def test_the_headline_share_covers_the_truth_at_the_nominal_rate(p, spread):
+    """The headline (the mean per-episode reach rate) as a share with a bounded interval: over
+    120 logs of 8 episodes whose true share is ``p`` by construction (independent goals, or a
+    chance that varies by episode), the two-sided 95% interval covers ``p`` at about the nominal
+    rate (at least 108 of 120: 90%; 95% nominal makes fewer than 1 in 100 such runs fail), is
+    never of zero width, and its estimate is unbiased."""
+    reports = list(_reach_logs(p, 120, seed=31 if spread else 30, spread=spread))
+    ests = [r.reach.per_episode_ci for r in reports]
+    assert all(e.enough and e.kind == "share" and e.n == 8 for e in ests)
+    assert all(e.high - e.low > 0 for e in ests)
+    covered = sum(_cover(e, p) for e in ests)
+    assert 108 <= covered <= 120, covered
+    assert _unbiased([e.value for e in ests], p)
+    # and the gate and the summary read this very interval
+    r = reports[0]
+    from hacaudit.audit.report import to_json_dict
+
+    doc = to_json_dict(r)
+    reach = next(v for v in doc["summary"]["verdicts"] if v["figure"] == "reach")
+    assert (reach["low"], reach["high"]) == (ests[0].low, ests[0].high)
+
+
+def test_a_share_of_every_goal_has_an_interval_of_positive_width():
+    """Every goal of every episode reached (a true share of 1): the t-interval of per-episode
+    rates that never vary would be "100.0% [100.0, 100.0]"; the binomial floor gives a lower
+    bound below 1 that still covers 1, and the verdict and the gate use it."""
+    for r in _reach_logs(1.0, 5, seed=32, episodes=5):
+        e = r.reach.per_episode_ci
+        assert e.value == 1.0 and e.high == 1.0 and 0.8 < e.low < 1.0, e
+        assert r.reach.per_episode.std == 0.0  # the spread a t-interval would have used
+        v = next(v for v in r.summary.verdicts if v.figure == "reach")
+        assert v.low == e.low and v.bound < 1.0
+
+
+def test_the_share_of_episodes_estimator_on_many_draws():
+    """:func:`~hacaudit.audit.intervals.share_of_episodes` alone, 2,000 draws per case: its 95%
+    interval covers the true share between 92% and 99.5% of the time, independent goals or a
+    share that varies by episode, few episodes or many, and is never of zero width."""
+    from hacaudit.audit.intervals import share_of_episodes
+
+    rng = np.random.default_rng(33)
+    for p, episodes, spread in ((0.97, 5, 0.0), (0.9, 20, 0.0), (0.8, 10, 5.0), (0.5, 5, 3.0), (0.95, 100, 0.0)):
+        covered = zero = 0
+        for _ in range(2000):
+            n = rng.integers(3, 9, episodes)
+            chance = rng.beta(p * spread, (1 - p) * spread, episodes) if spread else np.full(episodes, p)
+            e = share_of_episodes(rng.binomial(n, chance) / n, n)
+            covered += e.low <= p <= e.high
+            zero += e.high <= e.low
+        assert 0.92 <= covered / 2000 <= 0.995 and zero == 0, (p, episodes, spread, covered)

@@ -12,7 +12,7 @@ from pathlib import Path
 from cli_helpers import invoke
 from samples import MOUNTAINCAR
 
-from hacaudit.audit.figures import REPORT_FIGURES, Bar, declared_verdicts
+from hacaudit.audit.figures import REPORT_FIGURES, Bar, Compared, Gated, declared_verdicts
 from hacaudit.audit.policy import GATE_FIGURES
 from hacaudit.audit.report import Report
 
@@ -50,3 +50,89 @@ def test_the_summary_is_the_declarations():
     rows = [(v["figure"].split("@")[0], v["label"]) for v in doc["summary"]["verdicts"]]
     declared = [(b.figure.split("@")[0], b.label) for b in declared_verdicts()]
     assert rows == declared
+
+
+# ----------------------------------------------------------------- the gate and compare
+
+
+def test_the_contract_holds_for_every_registered_figure():
+    from hacaudit.audit.figures import contract_problems
+
+    assert contract_problems() == []
+
+
+def test_the_gate_s_figures_are_the_declared_gates():
+    from hacaudit.audit.figures import declared_gates
+
+    assert GATE_FIGURES == declared_gates()
+    # the names that check --rule, .ci/gate.toml and docs/ci.md use are all still there
+    assert list(GATE_FIGURES) == ["reach", "reach_nontrivial", "trivial", "reliability", "reliability_state",
+                                  "horizon", "sensitivity", "return"]
+    owner = {g.name: cls.name for cls in REPORT_FIGURES for g in cls.gates}
+    assert owner["reach"] == "reach" and owner["return"] == "episodes" and owner["horizon"] == "plan_horizon"
+
+
+def test_compare_s_rows_are_the_declared_rows():
+    from hacaudit.audit import audit_log, compare
+    from hacaudit.audit.figures import declared_rows
+
+    r = audit_log(MOUNTAINCAR / "eval.mcap")
+    rows = compare(r, r).rows
+    assert [row.name for row in rows] == [row.name for row in declared_rows()]
+    assert all(row.diff in (None, 0.0) for row in rows)
+
+
+def _figure(name="made_up", gates=(), verdicts=(), compared=(), **more):
+    attrs = {"name": name, "gates": gates, "verdicts": verdicts, "compared": compared,
+             "sentence": staticmethod(lambda doc: None), **more}
+    return type(name.title(), (), attrs)
+
+
+def _gate(name="made_up"):
+    return Gated(name, lambda doc, arg: None, True, False, "a made-up figure")
+
+
+def test_the_contract_check_can_fail():
+    """Each way to break the contract is named: a figure that declares a gate nobody compares,
+    a row that names a gate its figure lacks, a verdict on no gate, a figure with neither, a
+    name twice, a verdict in the wrong direction."""
+    from hacaudit.audit.figures import contract_problems
+
+    row = Compared("made-up row", lambda doc: None, "estimate", "made_up")
+    cases = {
+        "is not compared": [_figure(gates=(_gate(),))],  # gateable, not comparable
+        "which its figure does not declare": [_figure(compared=(row,))],  # comparable, not gateable
+        "is on no gate": [_figure(compared=(Compared("r", lambda d: None, "plain"),),
+                                  verdicts=(Bar("made_up", ">=", 0.5, "made up"),))],
+        "neither a gate nor a row": [_figure()],
+        "declared twice": [_figure(gates=(_gate(),), compared=(row,)), _figure("other", gates=(_gate(),),
+                                                                              compared=(row,))],
+        "does not match its gate": [_figure(gates=(_gate(),), compared=(row,),
+                                            verdicts=(Bar("made_up", "<=", 0.5, "made up"),))],
+        "has kind": [_figure(compared=(Compared("r", lambda d: None, "median"),))],
+        "no sentence": [type("Bare", (), {"name": "bare", "gates": (), "verdicts": (), "compared": ()})],
+    }
+    for words, figures in cases.items():
+        problems = contract_problems(REPORT_FIGURES + tuple(figures))
+        assert problems and all(words in p for p in problems), (words, problems)
+
+
+def test_every_figure_has_one_sentence_for_all_renderings(tmp_path):
+    """The one-line summaries are the figures' own: the text and Markdown reports lead each
+    figure's section with it and the HTML page lists it, the same words."""
+    import html as html_mod
+
+    from hacaudit.audit.figures import declared_sentences
+
+    doc = json.loads(invoke("report", MOUNTAINCAR / "eval.mcap", "--format", "json").stdout)
+    said = declared_sentences(doc)
+    assert {name for name, _ in said} >= {"reach", "reliability", "plan_horizon", "stability", "episodes"}
+    text = " ".join(invoke("report", MOUNTAINCAR / "eval.mcap", "--full").stdout.split())
+    md = invoke("report", MOUNTAINCAR / "eval.mcap", "--format", "markdown").stdout
+    page = tmp_path / "r.html"
+    assert invoke("report", MOUNTAINCAR / "eval.mcap", "--format", "html", "--out", page).exit_code == 0
+    top = page.read_text(encoding="utf-8").split('<section id="summary">', 1)[1].split("</section>", 1)[0]
+    for _name, sentence in said:
+        assert " ".join(sentence.split()) in text, sentence
+        assert sentence in md, sentence
+        assert html_mod.escape(sentence, quote=True) in top, sentence

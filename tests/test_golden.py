@@ -49,8 +49,11 @@ ADDED_META_KEYS = ("goal_space", "corrections")
 #: ``evals.last_missed``: the bars of the run's config its last evaluation missed
 #: (``evals.last_solved`` now means none was missed; no golden report changes by it);
 #: ``summary``: the verdict that opens the report (hacaudit/audit/summary.py);
-#: ``reach.missed_on_reward``: goals missed on their reward alone, every goal dim reached.
-ADDED_REPORT_KEYS = (("evals", "last_missed"), ("summary",), ("reach", "missed_on_reward"))
+#: ``reach.missed_on_reward``: goals missed on their reward alone, every goal dim reached;
+#: ``reach.per_episode_ci``: the headline's mean per-episode rate as a share with a bounded
+#: interval (the binomial floor: no interval of zero width), what the gate and the verdict use.
+ADDED_REPORT_KEYS = (("evals", "last_missed"), ("summary",), ("reach", "missed_on_reward"),
+                     ("reach", "per_episode_ci"))
 
 
 def without(data: dict, paths) -> dict:

@@ -44,7 +44,8 @@ def test_the_text_report_opens_with_its_verdict(name):
         assert re.search(r"[≥≤] \d+%", x), x  # the bar
         if not x.strip().startswith(DOES_NOT_APPLY):
             assert INTERVAL.search(x), x
-    assert any(x.strip().startswith("solved: ") for x in block)
+    assert any(x.strip().startswith("solved (the run's own bars, point estimates): ") for x in block)
+    assert any(x.strip().startswith("verdicts (the one-sided 95% bound against the bar): ") for x in block)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
@@ -162,3 +163,44 @@ def test_the_html_page_reads_as_words_and_draws_each_chart_once(tmp_path, name):
     assert not re.search(r"median [\d.,−-]+ \[", html)  # quartiles are not written as [a, b]
     bodies = [b.split("</title>", 1)[-1] for b in re.findall(r"<figure [^>]*>(.*?)</figure>", html, re.S)]
     assert len(bodies) == len(set(bodies))  # no chart twice
+
+
+def _point_mass_log(path, names=()):
+    """A custom env (tests/fake_envs.py's PointMass, unknown to hacaudit) recorded through the
+    recording API, its goal dims named by the user (or not)."""
+    import numpy as np
+    from fake_envs import PointMass
+
+    from hacaudit.recording.api import goal_space, record_evaluation
+
+    env = PointMass(max_steps=30)
+    space = goal_space(env, goal_dims=(0, 1), thresholds=(0.05, 0.05), H=3, env_id="PointMass-custom", names=names)
+
+    def propose(state):
+        return np.asarray(state) + 0.3 * np.sign(np.array([1.0, 1.0]) - np.asarray(state))
+
+    def act(state, goal):
+        return np.clip((goal.state - np.asarray(state)) / 0.1, -1.0, 1.0)
+
+    record_evaluation(env, propose, act, episodes=4, space=space, path=path)
+    return path
+
+
+def test_dims_are_named_as_the_log_s_goal_space_names_them(tmp_path):
+    """A custom env names its dims in its log (the recording API's ``goal_space(names=...)``):
+    the text, Markdown and HTML reports use those names; without names (the API's ``obs{i}``
+    placeholders) and with no built-in spec, they fall back to ``s[i]``."""
+    named = _point_mass_log(tmp_path / "named.mcap", names=("east", "north"))
+    doc = json.loads(invoke("report", named, "--format", "json").stdout)
+    assert doc["meta"]["goal_space"]["goal_dim_names"] == ["east", "north"]
+    text = invoke("report", named, "--full").stdout
+    md = invoke("report", named, "--format", "markdown").stdout
+    page = tmp_path / "named.html"
+    assert invoke("report", named, "--format", "html", "--out", page).exit_code == 0
+    html = page.read_text(encoding="utf-8")
+    for rendering in (text, md, html):
+        assert "east (s[0])" in rendering and "north (s[1])" in rendering
+        assert not re.search(r"(?<![\w(])s\[\d\]", rendering)  # no bare s[i] left
+    assert "missed in east (s[0])" in text and "missed in north (s[1])" in md
+    plain = invoke("report", _point_mass_log(tmp_path / "plain.mcap"), "--full").stdout
+    assert "missed in s[0]" in plain and "obs0 (s[0])" not in plain

@@ -3,11 +3,13 @@
 **The gate decides on confidence bounds over episodes, not on raw means**, so that a
 handful of lucky or unlucky episodes does not flip it:
 
-* ``--min-reach-rate X``: the per-episode reach rates are treated as a sample; the
-  one-sided Student-t lower bound of their mean at ``--confidence`` c,
-  ``mean - t(c, n - 1) * s / sqrt(n)`` (clipped to [0, 1]), must be at least X. It
-  needs at least 2 episodes with a goal. The burden is on the run: a run passes only
-  when its reach rate is, with confidence c, at least X.
+* ``--min-reach-rate X``: the mean of the per-episode reach rates is a share, and its
+  one-sided lower bound at ``--confidence`` c must be at least X: the Wilson bound on an
+  effective n whose variance is the larger of the rates' own (t-scaled) and the
+  binomial one (:func:`hacaudit.audit.intervals.share_of_episodes`), so that rates of
+  100% in every episode still give a bound below 1. It is ``check --rule 'reach >= X'``
+  exactly, and needs at least 2 episodes with a goal. The burden is on the run: a run
+  passes only when its reach rate is, with confidence c, at least X.
 * ``--baseline REPORT --max-drop D``: the drop ``mean(baseline) - mean(run)`` passes
   the gate only when its one-sided Welch-t upper bound at c is at most D, i.e. when the
   run is, with confidence c, not more than D worse than the baseline (the question
@@ -31,7 +33,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from statistics import NormalDist
 
-from hacaudit.audit.intervals import Estimate
+from hacaudit.audit.figures.base import Compared
+from hacaudit.audit.intervals import Estimate, standard_error
+from hacaudit.audit.intervals import bound as one_sided_bound
 from hacaudit.audit.report import REPORT_SCHEMA, Report, to_json_dict
 from hacaudit.audit.space import space_differences
 from hacaudit.audit.stats import Difference, Distribution, mean_lower_bound, t_quantile, welch
@@ -176,7 +180,11 @@ def check(
     ``max_drop``, ``worse`` fails only when its lower bound is above it."""
     d = report.reach.per_episode
     pct = f"{confidence:.0%}" if round(confidence * 100) == confidence * 100 else f"{confidence:g}"
-    lb = mean_lower_bound(d.mean, d.std, d.n, confidence) if d.n >= 2 else None
+    est = report.reach.per_episode_ci
+    if est is None:  # a report built before it: the t on the per-episode rates
+        lb = mean_lower_bound(d.mean, d.std, d.n, confidence) if d.n >= 2 else None
+    else:
+        lb = one_sided_bound(est, confidence, "lower")
     lb = None if lb is None else min(1.0, max(0.0, lb))
     figs: dict[str, float | int | bool | None] = {
         "episodes": d.n, "mean": d.mean, "std": d.std, "lower_bound": lb,
@@ -214,49 +222,41 @@ def check(
     return CheckResult(True, reason, figs)
 
 
-def _row(name: str, a: float | None, b: float | None) -> CompareRow:
-    diff = None if a is None or b is None else b - a
-    return CompareRow(name, a, b, diff, None, None)
-
-
-def _welch_row(name: str, a: Distribution, b: Distribution, confidence: float) -> CompareRow:
-    w: Difference = welch(a, b, confidence)
-    return CompareRow(name, a.mean, b.mean, w.diff, w.low, w.high)
-
-
 def estimate_difference(a: Estimate | None, b: Estimate | None,
                         confidence: float) -> tuple[float | None, float | None, float | None]:
     """``b - a`` of two independent estimates (two logs), with a normal interval from their
-    own standard errors: a share's from its effective n, a mean's cluster-robust one.
-    ``(None, None, None)`` unless both have enough data."""
+    own standard errors (:func:`~hacaudit.audit.intervals.standard_error`: a share's from its
+    effective n, never zero, a mean's cluster-robust one). ``(None, None, None)`` unless both
+    have enough data."""
     if a is None or b is None or not (a.enough and b.enough):
         return None, None, None
     z = NormalDist().inv_cdf(0.5 + confidence / 2)
-    half = z * math.hypot(_standard_error(a), _standard_error(b))
+    half = z * math.hypot(standard_error(a), standard_error(b))
     diff = b.value - a.value
     return diff, diff - half, diff + half
 
 
-def _standard_error(e: Estimate) -> float:
-    if e.kind == "share":
-        return math.sqrt(e.value * (1.0 - e.value) / e.n_eff) if e.n_eff > 0 else 0.0
-    return e.se or 0.0
+def _plain(x) -> float | None:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else None
 
 
-def _estimate_row(name: str, a: Estimate | None, b: Estimate | None, confidence: float) -> CompareRow:
-    diff, low, high = estimate_difference(a, b, confidence)
-    return CompareRow(name, a.value if a else None, b.value if b else None, diff, low, high)
+def _distribution(d) -> Distribution:
+    d = d if isinstance(d, dict) else {}
+    return Distribution(int(d.get("n") or 0), *(d.get(k) for k in ("mean", "std", "min", "q1", "median", "q3", "max")))
 
 
-def _value(e: Estimate | None) -> float | None:
-    return e.value if e is not None else None
-
-
-def _rel(report: Report, k: int) -> Estimate | None:
-    for r in report.reliability.per_k:
-        if r.k == k:
-            return r.realised
-    return None
+def compared_row(row: Compared, a: dict, b: dict, confidence: float) -> CompareRow:
+    """One declared row (:class:`~hacaudit.audit.figures.base.Compared`) of two reports' JSON."""
+    if row.how == "welch":
+        da, db = _distribution(row.get(a)), _distribution(row.get(b))
+        w: Difference = welch(da, db, confidence)
+        return CompareRow(row.name, da.mean, db.mean, w.diff, w.low, w.high)
+    if row.how == "estimate":
+        ea, eb = row.get(a), row.get(b)
+        diff, low, high = estimate_difference(ea, eb, confidence)
+        return CompareRow(row.name, ea.value if ea else None, eb.value if eb else None, diff, low, high)
+    va, vb = _plain(row.get(a)), _plain(row.get(b))
+    return CompareRow(row.name, va, vb, None if va is None or vb is None else vb - va, None, None)
 
 
 def _nontrivial(report: Report) -> Estimate | None:
@@ -264,59 +264,24 @@ def _nontrivial(report: Report) -> Estimate | None:
     return agent.reach_nontrivial if agent is not None else None
 
 
-def _horizon(report: Report) -> float | None:
-    return report.plan_horizon.steps.median
+def _value(e: Estimate | None) -> float | None:
+    return e.value if e is not None else None
 
 
 def compare(a: Report, b: Report, confidence: float = 0.95, *, across_spaces: bool = False) -> Comparison:
-    """The headline figures of two reports, ``b - a``: Welch intervals for per-episode figures,
+    """The figures of two reports, ``b - a``, one row per row the figure modules declare
+    (:func:`hacaudit.audit.figures.declared_rows`): Welch intervals for per-episode samples,
     normal intervals from the two estimates' standard errors for shares and means that carry
     one (:func:`estimate_difference`), none for the rest (medians, plain counts).
 
     Two reports of different goal spaces are refused (:func:`goal_space_note`); with
     ``across_spaces`` they are compared, and every row's name says the spaces differ."""
+    from hacaudit.audit.figures import declared_rows
+
     meta_a, meta_b = dataclasses.asdict(a.meta), dataclasses.asdict(b.meta)
     note = goal_space_note(meta_a, meta_b, across_spaces=across_spaces)
-
-    def stab1(r: Report) -> float | None:
-        return r.stability.same_goal[0].mean if r.stability.same_goal else None
-
-    def moved1(r: Report) -> Estimate | None:
-        return r.stability.same_goal[0].beyond_ci if r.stability.same_goal else None
-
-    def stabilised(r: Report) -> float | None:
-        p = r.plan_length
-        return p.stabilised / p.plans if p.plans else None
-
-    rows = [
-        _welch_row("reach rate (mean per episode)", a.reach.per_episode, b.reach.per_episode,
-                   confidence),
-        _row("reach rate (median per episode)", a.reach.per_episode.median,
-             b.reach.per_episode.median),
-        _row("goals reached (pooled)", a.reach.goals.share, b.reach.goals.share),
-        _estimate_row("non-trivial agent goals reached (pooled)", _nontrivial(a), _nontrivial(b),
-                      confidence),
-        _row("reward minimum met", a.reward.met.share, b.reward.met.share),
-        _row("reward margin (median)", a.reward.margin.median, b.reward.margin.median),
-        _welch_row("return (mean per episode)", a.episodes.returns, b.episodes.returns, confidence),
-        _welch_row("episode length (mean)", a.episodes.lengths, b.episodes.lengths, confidence),
-    ]
-    rows += [_estimate_row(f"plan goal {k} realised (in order, in time)", _rel(a, k), _rel(b, k),
-                           confidence) for k in (1, 2, 3)]
-    rows.append(_row("plan horizon (median env steps)", _horizon(a), _horizon(b)))
-    rows.append(_estimate_row("plan horizon (mean env steps)", a.plan_horizon.mean_steps,
-                              b.plan_horizon.mean_steps, confidence))
-    rows += [
-        _row("plan stability, goal 1 (threshold units)", stab1(a), stab1(b)),
-        _estimate_row("plan stability, goal 1 moved a threshold or more", moved1(a), moved1(b),
-                      confidence),
-        _row("plan length (mean goals)", a.plan_length.mean, b.plan_length.mean),
-        _row("plans stabilised", stabilised(a), stabilised(b)),
-        _row("goals replaced by hindsight", a.hindsight.replaced.share, b.hindsight.replaced.share),
-        _row("subgoal tests failed", a.hindsight.subgoal_test_failures.share,
-             b.hindsight.subgoal_test_failures.share),
-        _row("teacher share of env steps", a.teacher.teacher.share, b.teacher.teacher.share),
-    ]
+    doc_a, doc_b = to_json_dict(a), to_json_dict(b)
+    rows = [compared_row(row, doc_a, doc_b, confidence) for row in declared_rows()]
     if note:
         rows = [dataclasses.replace(r, name=r.name + note) for r in rows]
     diff = tuple(space_differences(meta_a, meta_b)) if note else ()

@@ -42,9 +42,10 @@ from hacaudit.audit.html_format import (
     section_title,
     slug,
 )
-from hacaudit.audit.html_summary import summary
 from hacaudit.audit.html_svg import bar_chart, box_plot, interval_plot
-from hacaudit.audit.tables import interval_end
+from hacaudit.audit.intervals import wilson
+from hacaudit.audit.summary import SOLVED_BY
+from hacaudit.audit.tables import interval_end, named_dims
 
 _ABOUT = {
     "reach": "The share of each episode's goals that were reached (Appendix C): each goal "
@@ -140,6 +141,17 @@ def _value(v: Any) -> str:
     return esc(fmt_num(v))
 
 
+def _mean_error(r: dict[str, Any]) -> tuple[float, float] | None:
+    """A row's mean with its 95% Student-t interval, from its ``std`` and ``n``."""
+    mean, std, n = r.get("mean"), r.get("std"), r.get("n")
+    if not (is_num(mean) and is_num(std) and is_num(n)) or n < 2:
+        return None
+    from hacaudit.audit.stats import t_quantile
+
+    half = t_quantile(0.975, n - 1) * std / n ** 0.5
+    return mean - half, mean + half
+
+
 def _degenerate(v: dict[str, Any]) -> bool:
     """A distribution with no spread (or no values): a number, not a box."""
     return not v.get("n") or v.get("min") == v.get("max")
@@ -166,6 +178,15 @@ def human(name: str) -> str:
     return ": ".join(parts)
 
 
+def _dim(v: Any) -> str:
+    """A state dim as the page writes it before naming it (``s[1]``; -1: the reward half)."""
+    return "the reward" if v == -1 else f"s[{v}]"
+
+
+def _cell(column: str, v: Any) -> str:
+    return esc(_dim(v)) if column == "dim" and isinstance(v, int) else _value(v)
+
+
 def _table_of_rows(rows: list[dict[str, Any]], caption: str = "") -> str:
     cols: list[str] = []
     for r in rows:
@@ -173,7 +194,7 @@ def _table_of_rows(rows: list[dict[str, Any]], caption: str = "") -> str:
             if k not in cols:
                 cols.append(k)
     head = "".join(f"<th>{esc(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{_value(r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
+    body = "".join("<tr>" + "".join(f"<td>{_cell(c, r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
     cap = f"<caption>{esc(caption)}</caption>" if caption else ""
     return f'<table class="rows">{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
@@ -184,6 +205,8 @@ def _row_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, Callable[[dict],
     keys = list(rows[0])
     for k in keys:
         vals = [r.get(k) for r in rows]
+        if f"{k}_ci" in keys:  # the same share with its interval: drawn there, with its error bars
+            continue
         if k in ("share", "beyond") and any(is_num(x) for x in vals) and all(is_num(x) or x is None for x in vals):
             out.append((k, lambda r, k=k: r.get(k)))
         elif all(isinstance(x, dict) and set(x) == {"count", "total", "share"} for x in vals):
@@ -195,8 +218,57 @@ def _row_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, Callable[[dict],
     return out
 
 
-def _generic(section: str, data: Any, figs: _Figures) -> str:
-    """Tables for anything, plus the figures whose shape is recognised."""
+def _count_errors(counts: list[Any]) -> list[tuple[float, float] | None]:
+    """Each count's 95% interval, as a share of the total (Wilson) times the total: how far a
+    bin of a histogram, or a name's count, could be from what more episodes would give."""
+    total = sum(c for c in counts if is_num(c))
+    if not total:
+        return [None] * len(counts)
+    out: list[tuple[float, float] | None] = []
+    for c in counts:
+        low, high = wilson(c / total, total) if is_num(c) else (None, None)
+        out.append((low * total, high * total) if low is not None else None)
+    return out
+
+
+def _row_error(r: dict[str, Any], metric: str, rows_n: str | None) -> tuple[float, float] | None:
+    """The 95% interval of a row's share: its own interval, else Wilson's on its count/total
+    (or on the row's ``n``)."""
+    v = r.get(metric)
+    if is_interval(v):
+        return (v.get("low"), v.get("high")) if v.get("enough", True) else None
+    if isinstance(v, dict) and set(v) == {"count", "total", "share"} and v.get("total"):
+        return wilson(v["count"] / v["total"], v["total"])
+    n = r.get(rows_n) if rows_n else None
+    if is_num(v) and is_num(n) and n > 0:
+        return wilson(float(v), float(n))
+    return None
+
+
+def verdict_bars(doc: dict[str, Any]) -> dict[tuple[str, str, str], float]:
+    """The bars the report's verdicts judge a row of a chart against: (section, metric, the row's
+    first field) -> bar, e.g. ``("reliability", "realised", "2")`` for ``reliability@2``."""
+    out: dict[tuple[str, str, str], float] = {}
+    verdicts = (doc.get("summary") or {}).get("verdicts") if isinstance(doc.get("summary"), dict) else None
+    for v in verdicts or []:
+        base, _, arg = str(v.get("figure", "")).partition("@")
+        if not arg or not is_num(v.get("bar")):
+            continue
+        if base == "reliability":
+            out[("reliability", "realised", arg)] = v["bar"]
+        elif base == "sensitivity":
+            out[("sensitivity", "plan_beyond", f"{float(arg):g}")] = v["bar"]
+    return out
+
+
+def _row_key(x: Any) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _generic(section: str, data: Any, figs: _Figures, bars: dict[tuple[str, str, str], float] | None = None) -> str:
+    """Tables for anything, plus the figures whose shape is recognised; ``bars`` (of
+    :func:`verdict_bars`) draws the bar a verdict judges a charted share against."""
+    bars = bars or {}
     if not isinstance(data, dict):
         return f'<table class="kv"><tr><th>{esc(section)}</th><td>{_value(data)}</td></tr></table>'
     kv, tables = [], []
@@ -207,8 +279,9 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
         if _is_hist(v):
             e, c = v["edges"], v["counts"]
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [f"{a:g}" for a in e[:-1]],
-                                     c, y_label="count", x_label=f"{label} (bin start)"),
-                     f"{section_title(section)}: {label} ({len(c)} bins, {fmt_num(sum(c))} in all).")
+                                     c, y_label="count", x_label=f"{label} (bin start)", errors=_count_errors(c)),
+                     f"{section_title(section)}: {label} ({len(c)} bins, {fmt_num(sum(c))} in all; error bars: "
+                     "each count's 95% interval).")
             kv.append((label, ", ".join(f"{fmt_num(a)}: {fmt_num(n)}" for a, n in zip(e[:-1], c))))
             continue
         if is_summary(v) and not _degenerate(v):
@@ -217,8 +290,9 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
         if _counts(v) and len(v) > 1 and any(v.values()):
             keys = _count_keys(v)
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [k.replace("_", " ") for k in keys],
-                                     [v[k] for k in keys], y_label="count", x_label=label),
-                     f"{section_title(section)}: {label}, count of each.")
+                                     [v[k] for k in keys], y_label="count", x_label=label,
+                                     errors=_count_errors([v[k] for k in keys])),
+                     f"{section_title(section)}: {label}, count of each (error bars: its 95% interval).")
         if _rows(v):
             first = next(iter(v[0]))
             for metric, get in _row_metrics(v)[:3]:
@@ -226,13 +300,17 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
                     continue
                 is_share = metric != "mean"
                 metric_label = metric.removesuffix("-share")
-                ivs = [r.get(metric_label) for r in v]
-                errors = [(iv.get("low"), iv.get("high")) if is_interval(iv) else None for iv in ivs]
+                rows_n = next((k for k in ("n", "total", "probes") if all(is_num(r.get(k)) for r in v)), None)
+                errors = [_row_error(r, metric_label, rows_n) if is_share else _mean_error(r) for r in v]
+                marks = [bars.get((section, metric_label, _row_key(r.get(first)))) for r in v]
+                barred = " and the bar its verdict is judged against (dashed)" if any(m is not None for m in marks) else ""
                 figs.add(f"{name}-{metric}", bar_chart(
-                    f"{section_title(section)}: {label}, {metric_label.replace('_', ' ')}", [str(r.get(first)) for r in v],
+                    f"{section_title(section)}: {label}, {metric_label.replace('_', ' ')}",
+                    [_dim(r.get(first)) if first == "dim" else str(r.get(first)) for r in v],
                     [get(r) for r in v], y_label=metric_label.replace("_", " "), x_label=first.replace("_", " "),
-                    ymax=1.0 if is_share else None, share=is_share, errors=errors),
-                    f"{section_title(section)}: {metric_label.replace('_', ' ')} per {first.replace('_', ' ')} ({label}).")
+                    ymax=1.0 if is_share else None, share=is_share, errors=errors, thresholds=marks),
+                    f"{section_title(section)}: {metric_label.replace('_', ' ')} per {first.replace('_', ' ')} ({label}); "
+                    f"error bars: the 95% interval{barred}.")
             tables.append(_table_of_rows(v, label))
             continue
         kv.append((label, _value(v) if not (isinstance(v, str)) else esc(v)))
@@ -308,22 +386,26 @@ def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
         meta.get("truncated") and "TRUNCATED: complete episodes only",
         doc.get("schema")) if x)
     sections = []
+    bars = verdict_bars(doc)
     for key, data in doc.items():
         if key in ("schema", "summary"):  # the summary opens the page
             continue
         figs = _Figures(key)
-        tables = _generic(key, data, figs)
+        tables = _generic(key, data, figs, bars)
         definition = data.get("definition") if isinstance(data, dict) else None
         about = definition or _ABOUT.get(key, "")
         intro = f'<p class="definition">{esc(about)}</p>' if about else ""
         sections.append((slug(key), section_title(key), intro + "".join(figs.items) + tables))
     # Each area in a sentence, as context: the verdicts are the table above it, decided as
     # the text report and check --rule decide them (hacaudit/audit/summary.py).
+    from hacaudit.audit.figures import declared_sentences
+
     lis = "".join(f'<li><span class="badge info">context</span>{esc(text)} '
-                  f'<a href="#{slug(sec)}">{esc(section_title(sec))}</a></li>' for sec, _v, text in summary(doc))
+                  f'<a href="#{slug(sec)}">{esc(section_title(sec))}</a></li>' for sec, text in declared_sentences(doc))
     summary_html = (f'<section id="summary"><h2>Summary: can the explanations be trusted?</h2>'
                     f'{_verdicts_html(doc.get("summary"))}<ul class="summary">{lis}</ul></section>')
-    return _page(title, subtitle, summary_html, sections)
+    page = _page(title, subtitle, summary_html, sections)
+    return named_dims(page, str(meta.get("env_id") or ""), meta.get("goal_space"))
 
 
 _BADGE = {"trusted": "good", "not trusted": "poor", "not enough data": "doubtful", "does not apply": "none"}
@@ -354,14 +436,16 @@ def _verdicts_html(s: Any) -> str:
               "figure's value with its 95% interval (error bar) and the bar it is judged against (dashed)."
               "</figcaption></figure>") if chart else ""
     solved = s.get("solved")
-    said = ("solved: not known (no evaluation result in the log)" if solved is None else
-            "solved: yes (the mean return, the reach rate and the run's own bars)" if solved else
-            "solved: no; missed " + "; ".join(map(str, s.get("missed") or [])))
-    return (f'<p class="meta">{esc(s.get("run"))}. {esc(said)}</p><p class="counts">{counts}</p>'
+    head = f"solved ({SOLVED_BY}):"
+    said = (f"{head} not known (no evaluation result in the log)" if solved is None else
+            f"{head} yes" if solved else f"{head} no; missed " + "; ".join(map(str, s.get("missed") or [])))
+    return (f'<p class="meta">{esc(s.get("run"))}.</p><p class="solved">{esc(said)}</p><p class="counts">{counts}</p>'
             '<table class="rows verdicts"><tr><th>verdict</th><th>figure</th><th>value [95% interval]</th>'
-            f'<th>n</th><th>bar</th></tr>{rows}</table>{figure}<p class="definition">A figure is trusted when its '
-            'one-sided 95% bound clears its bar (the lower bound where higher is better), as '
-            '<code>hacaudit check --rule</code> decides; the bar is the run\'s own where its config sets one.</p>')
+            f'<th>n</th><th>bar</th></tr>{rows}</table>{figure}<p class="definition">Verdicts are judged on the '
+            'one-sided 95% bound against the bar (the lower bound where higher is better), as '
+            '<code>hacaudit check --rule</code> decides; the bar is the run\'s own where its config sets one. '
+            '"solved" is the trainer\'s rule instead: the run\'s own bars on point estimates, so a solved run '
+            'can still have figures that are not trusted.</p>')
 
 
 def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:

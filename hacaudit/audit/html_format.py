@@ -7,6 +7,11 @@ import html
 import math
 from typing import Any
 
+from hacaudit.audit.tables import fmt_num, fmt_pct, interval_words
+
+__all__ = ["esc", "fmt_num", "fmt_pct", "interval_text", "is_interval", "is_num", "is_summary", "point_of",
+           "section_title", "slug"]
+
 _TITLES = {
     "meta": "About the log", "reach": "Goal-reach rate", "reward": "Desired-reward satisfaction",
     "reliability": "Plan reliability", "stability": "Plan stability", "plan_length": "Plan length",
@@ -16,26 +21,6 @@ _TITLES = {
 
 def esc(v: Any) -> str:
     return html.escape(str(v), quote=True)
-
-
-def fmt_num(v: Any) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, int):
-        return f"{v:,}"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "—"
-        if v != 0 and (abs(v) >= 1e5 or abs(v) < 1e-3):
-            return f"{v:.3g}"
-        return f"{v:,.3f}".rstrip("0").rstrip(".") if abs(v) < 1000 else f"{v:,.1f}"
-    return str(v)
-
-
-def fmt_pct(v: Any) -> str:
-    return "—" if not isinstance(v, (int, float)) or isinstance(v, bool) else f"{100 * v:.1f}%"
 
 
 def section_title(key: str) -> str:
@@ -67,12 +52,8 @@ def point_of(v: Any) -> Any:
 
 
 def interval_text(v: dict[str, Any]) -> str:
-    fmt = fmt_pct if v.get("kind") == "share" else fmt_num
-    n = f"n = {fmt_num(v['n'])}" + (f", {fmt_num(v['episodes'])} episodes" if is_num(v.get("episodes")) else "")
-    if not v.get("enough", True) or not is_num(v.get("value")):
-        return esc(f"not enough data ({n})")
-    conf = f"{v['confidence']:.0%} " if is_num(v.get("confidence")) else ""
-    return esc(f"{fmt(v['value'])} [{fmt(v['low'])}, {fmt(v['high'])}] ({conf}interval; {n})")
+    """:func:`~hacaudit.audit.tables.interval_words`, escaped for the page."""
+    return esc(interval_words(v))
 
 
 def is_summary(v: Any) -> bool:

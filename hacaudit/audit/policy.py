@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from statistics import NormalDist
@@ -52,7 +51,8 @@ from typing import Any
 
 import tomllib
 
-from hacaudit.audit.intervals import Estimate, bound
+from hacaudit.audit.figures.base import Gated
+from hacaudit.audit.intervals import Estimate, bound, standard_error
 from hacaudit.audit.stats import t_quantile
 from hacaudit.errors import ConfigError
 
@@ -86,88 +86,18 @@ class RuleResult:
 # --------------------------------------------------------------------------- figures
 
 
-def _dist(d: dict) -> Estimate:
-    """A per-episode mean (Distribution JSON) as an estimate: episodes are the items."""
-    n, mean, std = int(d.get("n") or 0), d.get("mean"), d.get("std")
-    if n < 2 or mean is None or std is None:
-        return Estimate(None, n, n, None, None, 0.95, False, kind="mean")
-    return Estimate(mean, n, n, None, None, 0.95, True, kind="mean", se=std / math.sqrt(n))
+def _gate_figures() -> dict[str, Gated]:
+    from hacaudit.audit.figures import declared_gates
+
+    return declared_gates()
 
 
-def _est(d: dict | None) -> Estimate:
-    if not d:
-        return Estimate(None, 0, 0, None, None, 0.95, False)
-    return Estimate(d.get("value"), int(d.get("n", 0)), int(d.get("episodes", 0)), d.get("low"),
-                    d.get("high"), d.get("confidence", 0.95), bool(d.get("enough")),
-                    d.get("total", 0.0), d.get("kind", "share"), d.get("n_eff", 0.0), d.get("se"))
+#: The figures a rule can name (``NAME`` or ``NAME@ARG``): the estimates the figure modules
+#: declare (their ``gates``, :class:`~hacaudit.audit.figures.base.Gated`), in report order.
+GATE_FIGURES = _gate_figures()
 
 
-def _agent(r: dict, key: str) -> Estimate:
-    return _est(r.get("goal_lead", {}).get("by_proposer", {}).get("agent", {}).get(key))
-
-
-def _per_k(r: dict, arg: str | None, key: str) -> Estimate:
-    k = _int_arg(arg)
-    per_k = r.get("reliability", {}).get("per_k", [])
-    return _est(per_k[k - 1][key]) if k <= len(per_k) else _est(None)
-
-
-def _sensitivity(r: dict, arg: str | None) -> Estimate:
-    scale = _float_arg(arg)
-    for s in r.get("sensitivity", {}).get("per_scale", []):
-        if math.isclose(s["noise_scale"], scale):
-            share = s["plan_beyond"]
-            n, p = share["total"], share["share"]
-            enough = n >= 20 and p is not None
-            return Estimate(p if enough else None, n, n, None, None, 0.95, enough,
-                            share["count"], "share", float(n))
-    return _est(None)
-
-
-def _int_arg(arg: str | None) -> int:
-    if arg is None or not arg.isdigit() or int(arg) < 1:
-        raise PolicyError(f"needs a goal number k >= 1 after '@', got {arg!r}")
-    return int(arg)
-
-
-def _float_arg(arg: str | None) -> float:
-    try:
-        return float(arg)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise PolicyError(f"needs a noise scale after '@', got {arg!r}") from None
-
-
-@dataclass(frozen=True)
-class GateFigure:
-    get: Callable[[dict, str | None], Estimate]
-    higher_is_better: bool
-    takes_arg: bool
-    what: str
-
-
-#: The figures a rule can name (``NAME`` or ``NAME@ARG``).
-GATE_FIGURES: dict[str, GateFigure] = {
-    "reach": GateFigure(lambda r, a: _dist(r["reach"]["per_episode"]), True, False,
-                        "mean per-episode reach rate of the agent's goals"),
-    "reach_nontrivial": GateFigure(lambda r, a: _agent(r, "reach_nontrivial"), True, False,
-                                   "reach rate of the agent's goals not satisfied at proposal"),
-    "trivial": GateFigure(lambda r, a: _agent(r, "trivial"), False, False,
-                          "share of the agent's goals satisfied at proposal"),
-    "reliability": GateFigure(lambda r, a: _per_k(r, a, "realised"), True, True,
-                              "plan reliability at goal k (reward met), reliability@K"),
-    "reliability_state": GateFigure(lambda r, a: _per_k(r, a, "state_only"), True, True,
-                                    "plan reliability at goal k, state only, reliability_state@K"),
-    "horizon": GateFigure(lambda r, a: _est(r.get("plan_horizon", {}).get("mean_steps")), True,
-                          False, "mean plan horizon, env steps"),
-    "sensitivity": GateFigure(_sensitivity, False, True,
-                              "share of probes whose plan moved beyond the thresholds, "
-                              "sensitivity@SCALE"),
-    "return": GateFigure(lambda r, a: _dist(r["episodes"]["returns"]), True, False,
-                         "mean episode return"),
-}
-
-
-def _figure(name: str) -> tuple[GateFigure, str | None]:
+def _figure(name: str) -> tuple[Gated, str | None]:
     base, _, arg = name.partition("@")
     fig = GATE_FIGURES.get(base)
     if fig is None:
@@ -287,19 +217,13 @@ def _decide(rule: Rule, report: dict, c: float, baseline: dict | None) -> RuleRe
     return RuleResult(rule, ok, line, est.value, used, est.n)
 
 
-def _se(e: Estimate) -> float:
-    if e.kind == "share":
-        return math.sqrt(e.value * (1 - e.value) / e.n_eff) if e.n_eff else 0.0
-    return e.se or 0.0
-
-
-def _decide_drop(rule: Rule, fig: GateFigure, est: Estimate, base: Estimate, c: float,
+def _decide_drop(rule: Rule, fig, est: Estimate, base: Estimate, c: float,
                  head: str, lvl: str) -> RuleResult:
     if not base.enough:
         return RuleResult(rule, False, f"FAIL {head}: the baseline has not enough data "
                                        f"(n={base.n})", None, None, est.n)
     drop = (base.value - est.value) if fig.higher_is_better else (est.value - base.value)
-    se_a, se_b = _se(est), _se(base)
+    se_a, se_b = standard_error(est), standard_error(base)
     se = math.hypot(se_a, se_b)
     if est.kind == "mean" and se > 0:
         va, vb = se_a**2, se_b**2

@@ -6,16 +6,17 @@ strings), so the terminal and the CI job summary always say the same thing.
 
 from __future__ import annotations
 
-from hacaudit.audit.figures import FIGURES, LATE_FIGURES
+from hacaudit.audit.figures import FIGURES, LATE_FIGURES, declared_sentences
+from hacaudit.audit.figures.sensitivity import Sensitivity
 from hacaudit.audit.gate import CheckResult, Comparison
-from hacaudit.audit.report import Report, SensitivityReport
+from hacaudit.audit.report import Report, SensitivityReport, to_json_dict
 from hacaudit.audit.tables import (
     DASH,
     Section,
     Table,
-    dim_name,
     est_share,
     interval_end,
+    named_dims,
     num,
     pct,
     share_ci,
@@ -26,7 +27,9 @@ def headline_section(r: Report) -> Section:
     """The reach rate both ways: all the agent's goals, and those not satisfied at proposal."""
     sec = Section("Headline")
     d = r.reach.per_episode
-    rows = [["agent's goals reached, mean per episode", f"{pct(d.mean)} ({d.n:,} episodes)"]]
+    ci = r.reach.per_episode_ci
+    interval = f" [{interval_end(ci.low)}, {interval_end(ci.high)}]" if ci is not None and ci.enough else ""
+    rows = [["agent's goals reached, mean per episode", f"{pct(d.mean)}{interval} ({d.n:,} episodes)"]]
     agent = r.goal_lead.by_proposer.get("agent")
     if agent is not None:
         rows += [["agent's goals reached (pooled)", est_share(agent.reach_all)],
@@ -43,10 +46,10 @@ def headline_section(r: Report) -> Section:
 def summary_section(r: Report) -> Section:
     """The verdict that opens the report (:mod:`hacaudit.audit.summary`): what the run is in
     the title, one row per figure against its bar, then whether it is solved."""
-    from hacaudit.audit.summary import counts_line, solved_line
+    from hacaudit.audit.summary import counts_line, legend_line, solved_line
 
     s = r.summary
-    sec = Section(f"Summary: {s.run}", notes=[solved_line(s), counts_line(s)])
+    sec = Section(f"Summary: {s.run}", notes=[solved_line(s), counts_line(s), legend_line()])
     rows = []
     for v in s.verdicts:
         value = (f"{pct(v.value)} [{interval_end(v.low)}, {interval_end(v.high)}]"
@@ -57,15 +60,14 @@ def summary_section(r: Report) -> Section:
     return sec
 
 
-def _named_dims(sections: list[Section], env_id: str) -> list[Section]:
-    """Every ``s[i]`` of the sections' text written with the dim's name where the env's spec
-    names its dims (``vx (s[1])``)."""
-    import re
-
+def _named_dims(sections: list[Section], env_id: str, goal_space: dict | None = None) -> list[Section]:
+    """Every ``s[i]`` of the sections' text written with the dim's name: the log's goal space's,
+    else the env spec's (``vx (s[1])``; :func:`~hacaudit.audit.tables.dim_label`)."""
     def named(text: str) -> str:
-        return re.sub(r"(?<![\w(])s\[(\d+)\]", lambda mt: dim_name(env_id, int(mt.group(1))), text)
+        return named_dims(text, env_id, goal_space)
 
     for sec in sections:
+        sec.lead = named(sec.lead)
         sec.notes = [named(n) for n in sec.notes]
         for t in sec.tables:
             t.rows = [[named(c) for c in row] for row in t.rows]
@@ -118,12 +120,18 @@ def report_sections(r: Report) -> list[Section]:
     out.append(log)
 
     out.append(headline_section(r))
-    for cls in FIGURES:
-        out += cls().sections(getattr(r, cls.name))
+    said = dict(declared_sentences(to_json_dict(r)))
 
-    out.append(sensitivity_section(r.sensitivity))
+    def led(cls, secs: list[Section]) -> list[Section]:  # the figure's sentence opens its first section
+        if secs and said.get(cls.name):
+            secs[0].lead = said[cls.name]
+        return secs
+
+    for cls in FIGURES:
+        out += led(cls, cls().sections(getattr(r, cls.name)))
+    out += led(Sensitivity, [sensitivity_section(r.sensitivity)])
     for cls in LATE_FIGURES:
-        out += cls().sections(getattr(r, cls.name))
+        out += led(cls, cls().sections(getattr(r, cls.name)))
     if r.evals.results:
         ev = r.evals
         confirming = f", {ev.confirmations} of them confirming" if ev.confirmations else ""
@@ -132,7 +140,7 @@ def report_sections(r: Report) -> list[Section]:
             f"{ev.results} EvalResult(s){confirming}; {last}: mean return {num(ev.last_mean_return, 2)}, "
             f"reach {pct(ev.last_mean_reach_rate)}, {'solved' if ev.last_solved else 'not solved'}"
             + (f" (missed: {'; '.join(ev.last_missed)})" if ev.last_missed else "")]))
-    return _named_dims(out, m.env_id)
+    return _named_dims(out, m.env_id, m.goal_space)
 
 
 def sensitivity_section(sv: SensitivityReport) -> Section:
@@ -180,6 +188,8 @@ def to_markdown(sections: list[Section], title: str = "") -> str:
         lines += [f"## {title}", ""]
     for s in sections:
         lines += [f"### {s.title}", ""]
+        if s.lead:
+            lines += [s.lead, ""]
         for t in s.tables:
             if t.caption:
                 lines += [f"*{t.caption}*", ""]
@@ -205,6 +215,8 @@ def to_rich(sections: list[Section]) -> list:
     out: list = []
     for s in sections:
         out.append(Text(s.title, style="bold cyan"))
+        if s.lead:
+            out.append(Text(f"  {s.lead}"))
         for t in s.tables:
             if t.plain:  # fixed columns, one line per row: never wrapped inside a cell
                 widths = [max(len(c) for c in col) for col in zip(*t.rows)] if t.rows else []

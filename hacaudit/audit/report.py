@@ -117,6 +117,10 @@ class ReachReport:
     #: goals missed with every goal dim within its threshold: on the reward half alone
     #: (``dim`` -1; None in reports written before it)
     missed_on_reward: DimMiss | None = None
+    #: ``per_episode``'s mean as a share with a bounded 95% interval of positive width (the
+    #: binomial floor of :func:`~hacaudit.audit.intervals.share_of_episodes`): what the gate's
+    #: ``reach`` and the summary use (None in reports written before it)
+    per_episode_ci: Estimate | None = None
     definition: str = (
         "a goal is reached when every goal dim of the state at its window's end is within its "
         "threshold and the reward collected in the window is at least its minimum; per-episode "

@@ -148,18 +148,29 @@ def summarise(doc: dict, config_json: str, algorithm: str | None) -> RunSummary:
                       tuple(ev.get("last_missed") or ()), verdicts(doc, config_json))
 
 
+#: What "solved" is judged on, said wherever it is printed: the trainer's rule, on point
+#: estimates, against the run's own bars (never the verdicts' bounds).
+SOLVED_BY = "the run's own bars, point estimates"
+
+
 def solved_line(s: RunSummary) -> str:
+    """``solved (the run's own bars, point estimates): yes``, or ``no; missed ...``."""
+    head = f"solved ({SOLVED_BY}):"
     if s.solved is None:
-        return "solved: not known (the log has no evaluation result)"
+        return f"{head} not known (the log has no evaluation result)"
     if s.solved:
-        return "solved: yes: the mean return, the reach rate and the run's own bars are cleared (point estimates)"
-    return "solved: no; missed " + "; ".join(s.missed) if s.missed else "solved: no"
+        return f"{head} yes"
+    return f"{head} no; missed " + "; ".join(s.missed) if s.missed else f"{head} no"
 
 
 def counts_line(s: RunSummary) -> str:
+    """``verdicts (one-sided 95% bound against the bar): 5 trusted, 1 does not apply``."""
     parts = [f"{s.count(st)} {st}" for st in (TRUSTED, NOT_TRUSTED, NOT_ENOUGH, DOES_NOT_APPLY) if s.count(st)]
-    return (f"{', '.join(parts)} of {len(s.verdicts)}; judged on the one-sided {CONFIDENCE:.0%} bound, "
-            f"[a, b] the two-sided {CONFIDENCE:.0%} interval, * the run's own bar (else hacaudit's)")
+    return f"verdicts (the one-sided {CONFIDENCE:.0%} bound against the bar): {', '.join(parts) or 'none'}"
+
+
+def legend_line() -> str:
+    return f"[a, b]: the two-sided {CONFIDENCE:.0%} interval; *: the run's own bar, else hacaudit's"
 
 
 def with_summary(report: Report, config_json: str) -> Report:
@@ -199,4 +210,4 @@ def missed_bars_of(result, run) -> list[str] | None:
 
 
 __all__ = ["CONFIDENCE", "DEFAULT_BARS", "DOES_NOT_APPLY", "NOT_ENOUGH", "NOT_TRUSTED", "TRUSTED",
-           "RunSummary", "Verdict", "counts_line", "missed_bars_of", "solved_line", "summarise", "verdicts", "with_summary"]
+           "SOLVED_BY", "RunSummary", "Verdict", "counts_line", "legend_line", "missed_bars_of", "solved_line", "summarise", "verdicts", "with_summary"]

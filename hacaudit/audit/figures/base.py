@@ -10,11 +10,21 @@ own sums (a few bytes per episode at most).
 A figure is a module with one accumulator class following :class:`Figure`:
 ``add(view)`` per episode, ``result(ctx)`` at the end (a frozen dataclass: the
 figure's part of the report and of its JSON), and ``sections(result)`` (its text and
-Markdown rendering, as :class:`~hacaudit.audit.tables.Section` objects).
+Markdown rendering, as :class:`~hacaudit.audit.tables.Section` objects). Beside them the
+class declares its contract, which every consumer reads and nothing else writes again:
+
+* ``gates``: the estimates a gate may use (:class:`Gated`: ``check --rule`` names, read
+  from the report's JSON), what :data:`hacaudit.audit.policy.GATE_FIGURES` is made of;
+* ``verdicts``: the summary's verdicts (:class:`Bar`), each on one of its own gates;
+* ``compared``: the rows it gives ``hacaudit compare`` (:class:`Compared`), one per gate
+  at least;
+* ``sentence(doc)``: its one-line summary in words, from the report's JSON (``None``
+  where the report has nothing to say of it), the same in the text, Markdown and HTML.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from itertools import chain
@@ -23,6 +33,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hacaudit.audit import metrics
+from hacaudit.audit.intervals import Estimate
 
 
 @dataclass(frozen=True)
@@ -148,13 +159,59 @@ class Bar:
     config_field: str = ""
 
 
+@dataclass(frozen=True)
+class Gated:
+    """An estimate a gate may use: ``check --rule 'NAME >= X'`` (``NAME@ARG`` where it takes
+    an argument), read from the report's JSON by ``get(doc, arg)``."""
+
+    name: str
+    get: Callable[[dict, str | None], Estimate]
+    higher_is_better: bool
+    takes_arg: bool
+    what: str  #: what it is, in a few words (``check --help`` and docs/ci.md)
+
+
+#: How a :class:`Compared` row's two values are set against each other: ``welch`` (per-episode
+#: samples, a Distribution's JSON: Welch's t), ``estimate`` (an :class:`Estimate`: the normal
+#: interval of the two standard errors), ``plain`` (a number: the difference alone).
+COMPARE_KINDS = ("welch", "estimate", "plain")
+
+
+@dataclass(frozen=True)
+class Compared:
+    """A row of ``hacaudit compare``: ``get(doc)`` on each report's JSON, set against each
+    other as ``how`` says (:data:`COMPARE_KINDS`). ``gate`` names the gate estimate the row
+    is (``NAME`` or ``NAME@ARG``; empty for a row that no gate uses)."""
+
+    name: str
+    get: Callable[[dict], Any]
+    how: str
+    gate: str = ""
+
+
+def json_at(doc: Any, *path: Any) -> Any:
+    """``doc[path[0]][path[1]]...``: ``None`` where a key or an index is missing."""
+    for key in path:
+        if isinstance(doc, dict):
+            doc = doc.get(key)
+        elif isinstance(doc, list) and isinstance(key, int) and -len(doc) <= key < len(doc):
+            doc = doc[key]
+        else:
+            return None
+    return doc
+
+
 class Figure(Protocol):
-    """One audit figure: an accumulator over episodes, its result, its rendering, and the
-    verdicts it declares for the report's summary (``verdicts``, empty for a figure that is
-    context only)."""
+    """One audit figure: an accumulator over episodes, its result, its rendering, and its
+    contract (see the module docstring): ``gates``, ``verdicts``, ``compared``, ``sentence``."""
 
     name: str  #: its key in the report and in the JSON
+    gates: tuple[Gated, ...]
     verdicts: tuple[Bar, ...]
+    compared: tuple[Compared, ...]
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None: ...
 
     def add(self, view: EpisodeView) -> None: ...
 
@@ -163,4 +220,5 @@ class Figure(Protocol):
     def sections(self, result: Any) -> list: ...
 
 
-__all__ = ["Bar", "Context", "EpisodeView", "Figure", "plan_arrays"]
+__all__ = ["COMPARE_KINDS", "Bar", "Compared", "Context", "EpisodeView", "Figure", "Gated", "json_at",
+           "plan_arrays"]

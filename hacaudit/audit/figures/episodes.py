@@ -12,10 +12,11 @@ from array import array
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, Gated, json_at
+from hacaudit.audit.intervals import mean_of_json
 from hacaudit.audit.report import EpisodesReport, Trend
 from hacaudit.audit.stats import describe, slope
-from hacaudit.audit.tables import Section, Table, num
+from hacaudit.audit.tables import Section, Table, fmt_num, num
 
 #: Fewest episodes for a trend to be shown (a tenth of fewer is one or two episodes: noise).
 MIN_TREND_EPISODES = 20
@@ -39,7 +40,21 @@ class Episodes:
     """Accumulator of :class:`~hacaudit.audit.report.EpisodesReport`."""
 
     name = "episodes"
+    gates = (Gated("return", lambda doc, _arg: mean_of_json(json_at(doc, "episodes", "returns")), True, False,
+                   "mean episode return"),)
     verdicts = ()
+    compared = (
+        Compared("return (mean per episode)", lambda doc: json_at(doc, "episodes", "returns"), "welch", "return"),
+        Compared("episode length (mean)", lambda doc: json_at(doc, "episodes", "lengths"), "welch"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        if not isinstance(doc.get("episodes"), dict):
+            return None
+        return (f"Mean return {fmt_num(json_at(doc, 'episodes', 'returns', 'mean'))} over "
+                f"{fmt_num(json_at(doc, 'episodes', 'returns', 'n'))} episodes (slope "
+                f"{fmt_num(json_at(doc, 'episodes', 'return_trend', 'slope_per_episode'))} per episode).")
 
     def __init__(self) -> None:
         self.returns = array("d")

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Bar, Context, EpisodeView
-from hacaudit.audit.intervals import ClusterSums, Estimate
+from hacaudit.audit.figures.base import Bar, Compared, Context, EpisodeView, Gated, json_at
+from hacaudit.audit.intervals import ClusterSums, Estimate, from_json
 from hacaudit.audit.stats import Distribution, describe
-from hacaudit.audit.tables import Section, Table, est_share, num
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, interval_words, num
 
 DEFINITION = (
     "lead = max over goal dims of |goal - state proposed from| / threshold; trivial = lead < 1 "
@@ -62,7 +62,26 @@ class GoalLead:
     """Accumulator of :class:`GoalLeadReport` (about 24 bytes per goal, for its quartiles)."""
 
     name = "goal_lead"
+    gates = (Gated("reach_nontrivial", lambda doc, _arg: agent_estimate(doc, "reach_nontrivial"), True, False,
+                   "reach rate of the agent's goals not satisfied at proposal"),
+             Gated("trivial", lambda doc, _arg: agent_estimate(doc, "trivial"), False, False,
+                   "share of the agent's goals satisfied at proposal"))
     verdicts = (Bar("reach_nontrivial", ">=", 0.8, "non-trivial reach", "min_nontrivial_reach_rate"),)
+    compared = (
+        Compared("non-trivial agent goals reached (pooled)", lambda doc: agent_estimate(doc, "reach_nontrivial"),
+                 "estimate", "reach_nontrivial"),
+        Compared("agent goals satisfied at proposal", lambda doc: agent_estimate(doc, "trivial"), "estimate",
+                 "trivial"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        nontrivial = json_at(doc, "goal_lead", "by_proposer", "agent", "reach_nontrivial")
+        if not isinstance(nontrivial, dict):
+            return None
+        trivial = json_at(doc, "goal_lead", "by_proposer", "agent", "trivial", "value")
+        return (f"Of the agent's goals not already satisfied when proposed, {interval_words(nontrivial)} were "
+                f"reached; {fmt_pct(trivial)} of its goals were satisfied at proposal.")
 
     def __init__(self) -> None:
         self.acc: dict[str, _Acc] = {}
@@ -123,6 +142,11 @@ class GoalLead:
 
 def _med(d: Distribution) -> str:
     return f"{num(d.median, 1)} (quartiles {num(d.q1, 1)} to {num(d.q3, 1)}, n={d.n:,})"
+
+
+def agent_estimate(doc: dict, key: str) -> Estimate:
+    """An estimate of the agent's goals (``reach_nontrivial``, ``trivial``) from a report's JSON."""
+    return from_json(json_at(doc, "goal_lead", "by_proposer", "agent", key))
 
 
 __all__ = ["DEFINITION", "GoalLead", "GoalLeadByProposer", "GoalLeadReport"]

@@ -13,11 +13,11 @@ from array import array
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import HindsightReport, Share
 from hacaudit.audit.stats import describe
-from hacaudit.audit.tables import Section, Table, est_share, num, share
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, num, share
 
 #: said under a log that relabelled and tested nothing, where a 0% says nothing
 NOT_TRAINED = ("nothing in this log was relabelled or tested, as in an evaluation, which does not "
@@ -28,7 +28,20 @@ class Hindsight:
     """Accumulator of :class:`~hacaudit.audit.report.HindsightReport`."""
 
     name = "hindsight"
+    gates = ()
     verdicts = ()  # context: an evaluation relabels nothing
+    compared = (
+        Compared("goals replaced by hindsight", lambda doc: json_at(doc, "hindsight", "replaced", "share"), "plain"),
+        Compared("subgoal tests failed", lambda doc: json_at(doc, "hindsight", "subgoal_test_failures", "share"),
+                 "plain"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        if not isinstance(doc.get("hindsight"), dict):
+            return None
+        replaced = json_at(doc, "hindsight", "replaced", "share")
+        return f"{fmt_pct(replaced)} of goals were replaced by what was reached (hindsight actions)."
 
     def __init__(self) -> None:
         self.goals_by: dict[str, int] = {}  # proposer -> goals with an outcome

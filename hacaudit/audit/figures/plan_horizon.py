@@ -26,10 +26,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hacaudit.audit import metrics
-from hacaudit.audit.figures.base import Context, EpisodeView
-from hacaudit.audit.intervals import ClusterSums, Estimate
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, Gated, json_at
+from hacaudit.audit.intervals import ClusterSums, Estimate, from_json
 from hacaudit.audit.stats import Distribution, describe
-from hacaudit.audit.tables import Section, Table, est_mean, est_share, num, pct
+from hacaudit.audit.tables import Section, Table, est_mean, est_share, fmt_num, fmt_pct, num, pct
 from hacaudit.envs.goals import at_rest, dims_reached
 from hacaudit.events import PlanEnd
 
@@ -94,7 +94,19 @@ class PlanHorizon:
     """Accumulator of :class:`PlanHorizonReport` (32 bytes per plan, for the quartiles)."""
 
     name = "plan_horizon"
+    gates = (Gated("horizon", lambda doc, _arg: from_json(json_at(doc, "plan_horizon", "mean_steps")), True,
+                   False, "mean plan horizon, env steps"),)
     verdicts = ()
+    compared = (
+        Compared("plan horizon (median env steps)", lambda doc: json_at(doc, "plan_horizon", "steps", "median"),
+                 "plain"),
+        Compared("plan horizon (mean env steps)", lambda doc: from_json(json_at(doc, "plan_horizon", "mean_steps")),
+                 "estimate", "horizon"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        return horizon_sentence(doc)
 
     def __init__(self) -> None:
         self.steps = array("d")
@@ -201,6 +213,39 @@ class PlanHorizon:
                 f"{d} {pct(c / elsewhere)}" for d, c in r.elsewhere_off_in.items()))
         sec.notes.append(f"definition: {r.definition}")
         return [sec]
+
+
+def _quartiles(v) -> bool:
+    return isinstance(v, dict) and all(k in v for k in ("n", "q1", "median", "q3"))
+
+
+def horizon_sentence(doc: dict) -> str | None:
+    hz = doc.get("plan_horizon")
+    if not isinstance(hz, dict) or not _quartiles(hz.get("steps")):
+        return None
+    left, goal = hz.get("steps_left"), hz.get("to_last_goal")
+    room = f"; the median plan had {fmt_num(left['median'])} steps left in its episode" if _quartiles(left) else ""
+    alone = f"; to their last goal alone, {fmt_num(goal['median'])}" if _quartiles(goal) else ""
+    steps = hz["steps"]
+    return (f"Plans explain a median of {fmt_num(steps['median'])} env steps ahead before their first goal "
+            "that fails, or to the episode's end where it ended, or stayed, at their stable last goal "
+            f"(quartiles {fmt_num(steps['q1'])} to {fmt_num(steps['q3'])}, {fmt_num(hz.get('plans'))} plans"
+            f"{alone}{room}).{_moving_fixed_points(hz)}")
+
+
+def _moving_fixed_points(hz: dict) -> str:
+    """A sentence on the plans that ended at a fixed point in motion, where there are any."""
+    by_end = hz.get("end_outcomes_by_end")
+    if not isinstance(by_end, dict) or not isinstance(by_end.get("fixed_point_moving"), dict):
+        return ""
+    moving = by_end["fixed_point_moving"]
+    n = sum(v for v in moving.values() if isinstance(v, int))
+    stable = sum(v for c in by_end.values() if isinstance(c, dict) for v in c.values() if isinstance(v, int))
+    if not n or not stable:
+        return ""
+    return (f" {fmt_num(n)} of the {fmt_num(stable)} plans that ended at a stable goal ({fmt_pct(n / stable)}) "
+            f"ended at a fixed point in motion, a goal that the world cannot hold; "
+            f"{fmt_num(moving.get('came_true', 0))} of those came true.")
 
 
 __all__ = ["DEFINITION", "PlanHorizon", "PlanHorizonReport"]

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from collections import Counter
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.report import PlanLengthReport
-from hacaudit.audit.tables import DASH, Section, Table, num, pct
+from hacaudit.audit.tables import DASH, Section, Table, fmt_num, fmt_pct, num, pct
 from hacaudit.events import PlanEnd, PlanStop
 
 _STABILISED = int(PlanStop.STABILISED)
@@ -43,7 +43,22 @@ class PlanLength:
     """Accumulator of :class:`~hacaudit.audit.report.PlanLengthReport`."""
 
     name = "plan_length"
+    gates = ()
     verdicts = ()
+    compared = (
+        Compared("plan length (mean goals)", lambda doc: json_at(doc, "plan_length", "mean"), "plain"),
+        Compared("plans stabilised", lambda doc: _of_plans(doc, "stabilised"), "plain"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        pl = doc.get("plan_length")
+        if not isinstance(pl, dict) or not isinstance(pl.get("plans"), int):
+            return None
+        limited = _of_plans(doc, "max_goals")
+        return (f"Plans hold {fmt_num(pl.get('mean'))} goals on average; "
+                f"{fmt_pct(None if limited is None else 1.0 - limited)} of them stopped before the goal limit "
+                "(at a fixed point, or a goal that ends the episode).")
 
     def __init__(self) -> None:
         self.lengths: Counter[int] = Counter()
@@ -88,3 +103,9 @@ class PlanLength:
             sec.tables.append(Table(["goals", "plans", ""], [
                 [str(k), f"{v:,}", bar(v, top)] for k, v in pl.lengths.items()]))
         return [sec]
+
+
+def _of_plans(doc: dict, key: str) -> float | None:
+    """``plan_length[key]`` over its plans, from a report's JSON (None without plans)."""
+    plans, n = json_at(doc, "plan_length", "plans"), json_at(doc, "plan_length", key)
+    return n / plans if isinstance(n, int) and isinstance(plans, int) and plans else None

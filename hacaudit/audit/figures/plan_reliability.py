@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Bar, Context, EpisodeView
-from hacaudit.audit.intervals import ClusterSums, Estimate
-from hacaudit.audit.tables import Section, Table, est_share, pct
+from hacaudit.audit.figures.base import Bar, Compared, Context, EpisodeView, Gated, json_at
+from hacaudit.audit.intervals import ClusterSums, Estimate, from_json
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, interval_words, pct
 
 DEFINITION = (
     "goal k of a plan made at step t is realised when, after goal k-1 came true (goal 0: the "
@@ -62,9 +62,22 @@ class PlanReliability:
     """Accumulator of :class:`ReliabilityReport` (one :class:`ClusterSums` per k and kind)."""
 
     name = "reliability"
+    gates = (Gated("reliability", lambda doc, arg: goal_k(doc, arg, "realised"), True, True,
+                   "plan reliability at goal k (reward met), reliability@K"),
+             Gated("reliability_state", lambda doc, arg: goal_k(doc, arg, "state_only"), True, True,
+                   "plan reliability at goal k, state only, reliability_state@K"))
+    compared = tuple(
+        Compared(f"plan goal {k} realised (in order, in time)", lambda doc, k=k: goal_k(doc, str(k), "realised"),
+                 "estimate", f"reliability@{k}") for k in (1, 2, 3)
+    ) + (Compared("plan goal 1 realised, state only", lambda doc: goal_k(doc, "1", "state_only"), "estimate",
+                  "reliability_state@1"),)
     verdicts = (Bar("reliability@1", ">=", 0.7, "plan goal 1 true"),
                 Bar("reliability@2", ">=", 0.5, "plan goal 2 true", "min_reliability_k2"),
                 Bar("reliability@3", ">=", 0.3, "plan goal 3 true", "min_reliability_k3"))
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        return reliability_sentence(doc)
 
     def __init__(self) -> None:
         self.full: list[ClusterSums] = []
@@ -154,6 +167,50 @@ class PlanReliability:
 def _level(r: ReliabilityReport) -> str:
     c = r.per_k[0].realised.confidence if r.per_k else 0.95
     return f"{100 * c:g}%"
+
+
+#: A plan goal "holds" in the one-line summary when its interval's lower end is at least this.
+RELIABLE_SHARE = 0.8
+
+
+def goal_k(doc: dict, arg: str | None, key: str) -> Estimate:
+    """Goal ``arg`` of the plans (``realised`` or ``state_only``) from a report's JSON."""
+    from hacaudit.audit.policy import PolicyError
+
+    if arg is None or not arg.isdigit() or int(arg) < 1:
+        raise PolicyError(f"needs a goal number k >= 1 after '@', got {arg!r}")
+    per_k = json_at(doc, "reliability", "per_k") or []
+    k = int(arg)
+    return from_json(json_at(per_k[k - 1], key)) if k <= len(per_k) else from_json(None)
+
+
+def reliability_sentence(doc: dict) -> str | None:
+    """How many of a plan's goals come true, in words: the goals whose interval's lower end is
+    at least :data:`RELIABLE_SHARE`, then the first that is not (few plans cannot make a plan
+    look reliable: "not enough data" ends the run)."""
+    rel = doc.get("reliability")
+    if not isinstance(rel, dict):
+        return None
+    rows = [(r.get("k"), r.get("realised")) for r in rel.get("per_k") or [] if isinstance(r, dict)]
+    if not rows:
+        return "Plan reliability cannot be judged: the log has no plans."
+    held = 0
+    for k, iv in rows:
+        if isinstance(iv, dict) and iv.get("enough", True) and isinstance(iv.get("low"), (int, float)) \
+                and iv["low"] >= RELIABLE_SHARE:
+            held = k
+        else:
+            break
+    after = next((iv for k, iv in rows if k == held + 1), None)
+    first = rows[0][1] if isinstance(rows[0][1], dict) else {}
+    if not held:
+        value = first.get("value") if first.get("enough", True) else None
+        return (f"Plans: goal 1 was realised in order and in time in {fmt_pct(value)} of plans "
+                f"({interval_words(first)}).")
+    upto = "goal 1 of a plan was" if held == 1 else f"goals 1 to {held} of a plan were each"
+    nxt = f"; goal {held + 1}: {interval_words(after)}" if isinstance(after, dict) else ""
+    return (f"Plans: {upto} realised, in order and in time, at least {RELIABLE_SHARE:.0%} of the time with "
+            f"95% confidence. Goal 1: {interval_words(first)}{nxt}.")
 
 
 __all__ = ["DEFINITION", "PlanReliability", "ReliabilityAtK", "ReliabilityReport"]

@@ -12,12 +12,18 @@ from array import array
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Bar, Context, EpisodeView
+from hacaudit.audit.figures.base import Bar, Compared, Context, EpisodeView, Gated, json_at
 from hacaudit.audit.figures.episodes import trend, trend_shown
-from hacaudit.audit.intervals import ClusterSums
+from hacaudit.audit.intervals import (
+    ClusterSums,
+    Estimate,
+    from_json,
+    mean_of_json,
+    share_of_episodes,
+)
 from hacaudit.audit.report import DimMiss, ReachReport, RewardReport, Share
 from hacaudit.audit.stats import describe, histogram
-from hacaudit.audit.tables import Section, Table, est_share, num, pct, share
+from hacaudit.audit.tables import Section, Table, est_share, fmt_num, fmt_pct, num, pct, share
 
 _HEADS = ["", "n", "mean", "median", "q1", "q3", "min", "max"]
 
@@ -35,10 +41,23 @@ class Reach:
     """Accumulator of :class:`~hacaudit.audit.report.ReachReport`."""
 
     name = "reach"
+    gates = (Gated("reach", lambda doc, _arg: reach_estimate(doc), True, False,
+                   "mean per-episode reach rate of the agent's goals"),)
     verdicts = (Bar("reach", ">=", 0.9, "goal reach", "min_reach_rate"),)
+    compared = (
+        Compared("reach rate (mean per episode)", lambda doc: reach_estimate(doc), "estimate", "reach"),
+        Compared("reach rate (median per episode)", lambda doc: json_at(doc, "reach", "per_episode", "median"),
+                 "plain"),
+        Compared("goals reached (pooled)", lambda doc: json_at(doc, "reach", "goals", "share"), "plain"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        return reach_sentence(doc)
 
     def __init__(self) -> None:
         self.rates = {"agent": array("d"), "teacher": array("d"), "pooled": array("d")}
+        self.agent_goals = array("d")  # the agent's goals per episode with one (the rates' n)
         self.no_goal_episodes = 0
         self.dims = np.zeros(0, dtype=np.int64)
         self.missed = np.zeros(0, dtype=np.int64)
@@ -75,6 +94,8 @@ class Reach:
         for key, (hit, n) in hits.items():
             if n:
                 self.rates[key].append(hit / n)
+        if hits["agent"][1]:
+            self.agent_goals.append(hits["agent"][1])
         for sums, now, was in zip(self.missed_sums, self.missed, before):
             sums.add(hits["pooled"][1], int(now - was))
         self.no_goal_episodes += not hits["pooled"][1]
@@ -88,11 +109,17 @@ class Reach:
     def agent_rates(self) -> np.ndarray:
         return _a(self.rates["agent"])
 
+    def per_episode_ci(self, ctx: Context) -> Estimate:
+        """The headline, the mean per-episode reach rate, as a share with its bounded interval
+        (:func:`~hacaudit.audit.intervals.share_of_episodes`)."""
+        return share_of_episodes(self.agent_rates(), _a(self.agent_goals), ctx.confidence)
+
     def result(self, ctx: Context) -> ReachReport:
         rates = self.agent_rates()
         total, hit = int(self.goal_sums.n), int(self.goal_sums.y)
         return ReachReport(
-            per_episode=describe(rates), per_episode_teacher=describe(_a(self.rates["teacher"])),
+            per_episode=describe(rates), per_episode_ci=self.per_episode_ci(ctx),
+            per_episode_teacher=describe(_a(self.rates["teacher"])),
             per_episode_pooled=describe(_a(self.rates["pooled"])),
             histogram=histogram(rates, 10, 0.0, 1.0), episodes_without_goals=self.no_goal_episodes,
             goals=Share.of(hit, total),
@@ -164,7 +191,20 @@ class Reward:
     """Accumulator of :class:`~hacaudit.audit.report.RewardReport` (goals with a minimum)."""
 
     name = "reward"
+    gates = ()
     verdicts = ()
+    compared = (
+        Compared("reward minimum met", lambda doc: json_at(doc, "reward", "met", "share"), "plain"),
+        Compared("reward margin (median)", lambda doc: json_at(doc, "reward", "margin", "median"), "plain"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        reward = doc.get("reward")
+        if not isinstance(reward, dict):
+            return None
+        return (f"Desired rewards: {fmt_pct(json_at(reward, 'met', 'share'))} of goals collected at least "
+                f"their minimum (median margin {fmt_num(json_at(reward, 'margin', 'median'))}).")
 
     def __init__(self) -> None:
         self.met = 0
@@ -196,6 +236,21 @@ class Reward:
         if rw.met.total == 0:
             sec.notes.append("no goal sets a minimum reward (state-only goals, e.g. the HAC baseline)")
         return [sec]
+
+
+def reach_estimate(doc: dict) -> Estimate:
+    """The gate's reach (from a report's JSON): its per-episode mean as a share with a bounded
+    interval; a report written before that field gives the t on its per-episode rates."""
+    ci = json_at(doc, "reach", "per_episode_ci")
+    return from_json(ci) if ci else mean_of_json(json_at(doc, "reach", "per_episode"))
+
+
+def reach_sentence(doc: dict) -> str | None:
+    reach = doc.get("reach")
+    if not isinstance(reach, dict):
+        return None
+    return (f"Goals: a mean of {fmt_pct(json_at(reach, 'per_episode', 'mean'))} of each episode's goals were "
+            f"reached, over {fmt_num(json_at(reach, 'per_episode', 'n'))} episodes.")
 
 
 __all__ = ["Reach", "Reward"]

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
-from hacaudit.audit.intervals import ClusterSums, Estimate
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
+from hacaudit.audit.intervals import ClusterSums, Estimate, from_json
 from hacaudit.audit.stats import Distribution, describe
-from hacaudit.audit.tables import Section, Table, est_share, num
+from hacaudit.audit.tables import Section, Table, est_share, interval_words, num
 
 DEFINITION = (
     "goals with a minimum reward whose state was reached: binding = reward fell short; "
@@ -41,7 +41,18 @@ class RewardTightness:
     """Accumulator of :class:`RewardTightnessReport` (16 bytes per goal)."""
 
     name = "reward_tightness"
+    gates = ()
     verdicts = ()
+    compared = (Compared("reward minimum binding (state reached, reward short)",
+                         lambda doc: from_json(json_at(doc, "reward_tightness", "binding")), "estimate"),)
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        binding = json_at(doc, "reward_tightness", "binding")
+        if not isinstance(binding, dict) or not binding.get("n"):
+            return None
+        return (f"Reward demands: of the goals whose state was reached, {interval_words(binding)} fell short "
+                "of their minimum reward.")
 
     def __init__(self) -> None:
         self.binding = ClusterSums()

@@ -7,15 +7,18 @@ Summarised from ``/probe`` messages (:class:`~hacaudit.events.ProbeResult`, writ
 
 from __future__ import annotations
 
+import math
 import os
 from array import array
 from typing import Any
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Bar
+from hacaudit.audit.figures.base import Bar, Compared, Gated, json_at
+from hacaudit.audit.intervals import Estimate, from_json
 from hacaudit.audit.report import SensitivityAtScale, SensitivityReport, Share
 from hacaudit.audit.stats import describe
+from hacaudit.audit.tables import fmt_num, fmt_pct
 from hacaudit.errors import LogError
 from hacaudit.events import ProbeResult, RunStarted
 from hacaudit.recording import TOPICS, LogReader
@@ -43,8 +46,16 @@ class Sensitivity:
     """
 
     name = "sensitivity"
+    gates = (Gated("sensitivity", lambda doc, arg: plans_moved(doc, arg), False, True,
+                   "share of probes whose plan moved beyond the thresholds, sensitivity@SCALE"),)
+    compared = (Compared("plans moved beyond the thresholds by the probe @0.5",
+                         lambda doc: plans_moved(doc, "0.5"), "estimate", "sensitivity@0.5"),)
     #: judged at the probed noise scale nearest 0.5 (the summary writes the scale it used)
     verdicts = (Bar("sensitivity@0.5", "<=", 0.2, "plan moved @0.5"),)
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        return sensitivity_sentence(doc)
 
     def __init__(self) -> None:
         # scale -> [per_unit, goal, plan, goal beyond, plan beyond, length changed, reward change,
@@ -123,5 +134,36 @@ def read_probe_log(path: str | os.PathLike[str], run: RunStarted | None = None) 
     return acc.report(str(path), truncated=reader.truncated)
 
 
+def plans_moved(doc: dict, arg: str | None) -> Estimate:
+    """The share of probes at noise scale ``arg`` whose plan moved beyond the thresholds, from a
+    report's JSON (a Wilson interval on the probes: 20 at least)."""
+    from hacaudit.audit.policy import PolicyError
+
+    try:
+        scale = float(arg)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise PolicyError(f"needs a noise scale after '@', got {arg!r}") from None
+    for s in json_at(doc, "sensitivity", "per_scale") or []:
+        if math.isclose(s["noise_scale"], scale):
+            share = s["plan_beyond"]
+            n, p = share["total"], share["share"]
+            enough = n >= 20 and p is not None
+            return Estimate(p if enough else None, n, n, None, None, 0.95, enough, share["count"], "share", float(n))
+    return from_json(None)
+
+
+def sensitivity_sentence(doc: dict) -> str | None:
+    sens = doc.get("sensitivity")
+    if not isinstance(sens, dict):
+        return None
+    if not sens.get("available"):
+        return f"Sensitivity: {sens.get('note') or 'no probe data'}."
+    rows = [r for r in sens.get("per_scale") or [] if isinstance(r, dict)]
+    last = rows[-1] if rows else {}
+    moved = next((x for x in (json_at(last, "goal_beyond", "share"), last.get("goal_beyond"), last.get("beyond"))
+                  if isinstance(x, (int, float)) and not isinstance(x, bool)), None)
+    return ("Sensitivity to small changes of the state: at the largest noise scale "
+            f"({fmt_num(last.get('noise_scale', last.get('scale')))}), {fmt_pct(moved)} of goals moved a "
+            "threshold or more.")
 
 __all__ = ["PROBE_TOPIC", "SENSITIVITY_DEFINITION", "Sensitivity", "read_probe_log"]

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from hacaudit.audit import metrics
-from hacaudit.audit.figures.base import Context, EpisodeView
-from hacaudit.audit.intervals import ClusterSums
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
+from hacaudit.audit.intervals import ClusterSums, from_json
 from hacaudit.audit.report import Revisions, StabilityAtJ, StabilityReport
-from hacaudit.audit.tables import Section, Table, est_share, num, pct
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, num, pct
 
 DEFINITION = (
     "consecutive plans of an episode: goal j vs goal j while the same goal is in force, "
@@ -98,7 +98,22 @@ class Stability:
     """Accumulator of :class:`~hacaudit.audit.report.StabilityReport`."""
 
     name = "stability"
+    gates = ()
     verdicts = ()
+    compared = (
+        Compared("plan stability, goal 1 (threshold units)", lambda doc: json_at(doc, "stability", "same_goal", 0, "mean"),
+                 "plain"),
+        Compared("plan stability, goal 1 moved a threshold or more",
+                 lambda doc: from_json(json_at(doc, "stability", "same_goal", 0, "beyond_ci")), "estimate"),
+    )
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        if not isinstance(doc.get("stability"), dict):
+            return None
+        moved = json_at(doc, "stability", "same_goal", 0, "beyond")
+        return ("Plan stability: while the same goal is in force, the next plan's first goal moved by a "
+                f"threshold or more {fmt_pct(moved)} of the time.")
 
     def __init__(self) -> None:
         self.same, self.change = _Stab(), _Stab()

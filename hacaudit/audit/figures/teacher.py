@@ -10,10 +10,10 @@ from array import array
 
 import numpy as np
 
-from hacaudit.audit.figures.base import Context, EpisodeView
+from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import Share, TeacherDecile, TeacherReport
-from hacaudit.audit.tables import Section, Table, est_share, pct
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, pct
 
 
 def deciles(ends: np.ndarray, lengths: np.ndarray, teacher: np.ndarray) -> tuple[TeacherDecile, ...]:
@@ -35,7 +35,19 @@ class Teacher:
     """Accumulator of :class:`~hacaudit.audit.report.TeacherReport`."""
 
     name = "teacher"
+    gates = ()
     verdicts = ()
+    compared = (Compared("teacher share of env steps", lambda doc: json_at(doc, "teacher", "teacher", "share"),
+                         "plain"),)
+
+    @staticmethod
+    def sentence(doc: dict) -> str | None:
+        if not isinstance(doc.get("teacher"), dict):
+            return None
+        s = json_at(doc, "teacher", "teacher", "share")
+        whose = ("the agent's own goals are what is audited." if s == 0 else
+                 "part of what is audited is the teacher's.")
+        return f"The teacher took {fmt_pct(s)} of the env steps: {whose}"
 
     def __init__(self) -> None:
         self.ends, self.lengths, self.teacher = array("q"), array("q"), array("q")
