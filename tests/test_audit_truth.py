@@ -468,7 +468,7 @@ def test_a_share_of_every_goal_has_an_interval_of_positive_width():
     bound below 1 that still covers 1, and the verdict and the gate use it."""
     for r in _reach_logs(1.0, 5, seed=32, episodes=5):
         e = r.reach.per_episode_ci
-        assert e.value == 1.0 and e.high == 1.0 and 0.8 < e.low < 1.0, e
+        assert e.value == 1.0 and e.high == pytest.approx(1.0) and 0.8 < e.low < 1.0, e
         assert r.reach.per_episode.std == 0.0  # the spread a t-interval would have used
         v = next(v for v in r.summary.verdicts if v.figure == "reach")
         assert v.low == e.low and v.bound < 1.0

@@ -45,7 +45,7 @@ def test_the_text_report_opens_with_its_verdict(name):
         if not x.strip().startswith(DOES_NOT_APPLY):
             assert INTERVAL.search(x), x
     assert any(x.strip().startswith("solved (the run's own bars, point estimates): ") for x in block)
-    assert any(x.strip().startswith("verdicts (the one-sided 95% bound against the bar): ") for x in block)
+    assert any(x.strip().startswith("verdicts (one-sided 95% bound vs bar): ") for x in block)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
@@ -204,3 +204,44 @@ def test_dims_are_named_as_the_log_s_goal_space_names_them(tmp_path):
     assert "missed in east (s[0])" in text and "missed in north (s[1])" in md
     plain = invoke("report", _point_mass_log(tmp_path / "plain.mcap"), "--full").stdout
     assert "missed in s[0]" in plain and "obs0 (s[0])" not in plain
+
+
+def test_solved_and_not_trusted_say_what_each_is_judged_on(tmp_path):
+    """The LunarLander sample is solved by the trainer's rule (its own bars, on point estimates)
+    and has figures that are not trusted (judged on the one-sided 95% bound): each line says
+    which, in the text, the Markdown and the HTML summary alike."""
+    doc = json.loads(invoke("report", SAMPLES["lunarlander"], "--format", "json").stdout)
+    assert doc["summary"]["solved"] is True
+    assert any(v["status"] == NOT_TRUSTED for v in doc["summary"]["verdicts"])
+    block = summary_block(invoke("report", SAMPLES["lunarlander"]).stdout)
+    md = invoke("report", SAMPLES["lunarlander"], "--format", "markdown").stdout.split("<details>")[0]
+    page = tmp_path / "r.html"
+    assert invoke("report", SAMPLES["lunarlander"], "--format", "html", "--out", page).exit_code == 0
+    top = page.read_text(encoding="utf-8").split('<section id="summary">', 1)[1].split("</section>", 1)[0]
+    solved = "solved (the run&#x27;s own bars, point estimates): yes"
+    for text in ("\n".join(block), md, top):
+        text = text.replace("'", "&#x27;")
+        assert solved in text and "solved: yes" not in text
+    assert any(x.strip().startswith("verdicts (one-sided 95% bound vs bar): 3 trusted, 2 not trusted") for x in block)
+    assert "one-sided 95% bound against the bar" in top and "point estimates" in top
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_every_bar_chart_has_error_bars_and_the_bars_it_is_judged_on(tmp_path, name):
+    """Every bar of every chart of the page (the summary's and each section's: shares, counts,
+    histograms) carries its 95% interval as an error bar; the chart of plan reliability draws the
+    bar each verdict of goal k is judged against."""
+    page = tmp_path / "r.html"
+    assert invoke("report", SAMPLES[name], "--format", "html", "--out", page).exit_code == 0
+    html = page.read_text(encoding="utf-8")
+    charts = {fid: body for fid, body in re.findall(r'<figure id="([^"]+)"[^>]*>(.*?)</figure>', html, re.S)
+              if 'class="bar"' in body}
+    assert len(charts) >= 10 and "fig-reach-histogram" in charts
+    for fid, body in charts.items():
+        assert body.count('class="err"') == body.count('class="bar"') > 0, fid
+    doc = json.loads(invoke("report", SAMPLES[name], "--format", "json").stdout)
+    judged = [v for v in doc["summary"]["verdicts"] if v["figure"].startswith("reliability@")]
+    realised = charts["fig-reliability-per-k-realised-share"]
+    assert realised.count('class="threshold"') == len(judged) == 3
+    for v in judged:
+        assert f"<title>bar {100 * v['bar']:.0f}%</title>" in realised

@@ -166,7 +166,7 @@ def solved_line(s: RunSummary) -> str:
 def counts_line(s: RunSummary) -> str:
     """``verdicts (one-sided 95% bound against the bar): 5 trusted, 1 does not apply``."""
     parts = [f"{s.count(st)} {st}" for st in (TRUSTED, NOT_TRUSTED, NOT_ENOUGH, DOES_NOT_APPLY) if s.count(st)]
-    return f"verdicts (the one-sided {CONFIDENCE:.0%} bound against the bar): {', '.join(parts) or 'none'}"
+    return f"verdicts (one-sided {CONFIDENCE:.0%} bound vs bar): {', '.join(parts) or 'none'}"
 
 
 def legend_line() -> str:

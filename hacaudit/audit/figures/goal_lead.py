@@ -19,7 +19,7 @@ import numpy as np
 from hacaudit.audit.figures.base import Bar, Compared, Context, EpisodeView, Gated, json_at
 from hacaudit.audit.intervals import ClusterSums, Estimate, from_json
 from hacaudit.audit.stats import Distribution, describe
-from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, interval_words, num
+from hacaudit.audit.tables import Section, Table, est_share, interval_words, num
 
 DEFINITION = (
     "lead = max over goal dims of |goal - state proposed from| / threshold; trivial = lead < 1 "
@@ -79,9 +79,9 @@ class GoalLead:
         nontrivial = json_at(doc, "goal_lead", "by_proposer", "agent", "reach_nontrivial")
         if not isinstance(nontrivial, dict):
             return None
-        trivial = json_at(doc, "goal_lead", "by_proposer", "agent", "trivial", "value")
+        trivial = json_at(doc, "goal_lead", "by_proposer", "agent", "trivial")
         return (f"Of the agent's goals not already satisfied when proposed, {interval_words(nontrivial)} were "
-                f"reached; {fmt_pct(trivial)} of its goals were satisfied at proposal.")
+                f"reached; {interval_words(trivial or {})} of its goals were satisfied at proposal.")
 
     def __init__(self) -> None:
         self.acc: dict[str, _Acc] = {}

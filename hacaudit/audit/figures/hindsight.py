@@ -17,7 +17,7 @@ from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import HindsightReport, Share
 from hacaudit.audit.stats import describe
-from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, num, share
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, interval_words, num, share
 
 #: said under a log that relabelled and tested nothing, where a 0% says nothing
 NOT_TRAINED = ("nothing in this log was relabelled or tested, as in an evaluation, which does not "
@@ -40,8 +40,9 @@ class Hindsight:
     def sentence(doc: dict) -> str | None:
         if not isinstance(doc.get("hindsight"), dict):
             return None
-        replaced = json_at(doc, "hindsight", "replaced", "share")
-        return f"{fmt_pct(replaced)} of goals were replaced by what was reached (hindsight actions)."
+        est = json_at(doc, "hindsight", "replaced_estimate")
+        replaced = interval_words(est) if isinstance(est, dict) else fmt_pct(json_at(doc, "hindsight", "replaced", "share"))
+        return f"Hindsight: {replaced} of goals were replaced by what was reached (hindsight actions)."
 
     def __init__(self) -> None:
         self.goals_by: dict[str, int] = {}  # proposer -> goals with an outcome

@@ -221,8 +221,8 @@ def _quartiles(v) -> bool:
 
 def horizon_sentence(doc: dict) -> str | None:
     hz = doc.get("plan_horizon")
-    if not isinstance(hz, dict) or not _quartiles(hz.get("steps")):
-        return None
+    if not isinstance(hz, dict) or not _quartiles(hz.get("steps")) or not hz["steps"].get("n"):
+        return None  # no plans: plan reliability says so
     left, goal = hz.get("steps_left"), hz.get("to_last_goal")
     room = f"; the median plan had {fmt_num(left['median'])} steps left in its episode" if _quartiles(left) else ""
     alone = f"; to their last goal alone, {fmt_num(goal['median'])}" if _quartiles(goal) else ""

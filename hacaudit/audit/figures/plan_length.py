@@ -53,8 +53,8 @@ class PlanLength:
     @staticmethod
     def sentence(doc: dict) -> str | None:
         pl = doc.get("plan_length")
-        if not isinstance(pl, dict) or not isinstance(pl.get("plans"), int):
-            return None
+        if not isinstance(pl, dict) or not isinstance(pl.get("plans"), int) or not pl["plans"]:
+            return None  # no plans: plan reliability says so
         limited = _of_plans(doc, "max_goals")
         return (f"Plans hold {fmt_num(pl.get('mean'))} goals on average; "
                 f"{fmt_pct(None if limited is None else 1.0 - limited)} of them stopped before the goal limit "

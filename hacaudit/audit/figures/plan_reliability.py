@@ -24,7 +24,7 @@ import numpy as np
 
 from hacaudit.audit.figures.base import Bar, Compared, Context, EpisodeView, Gated, json_at
 from hacaudit.audit.intervals import ClusterSums, Estimate, from_json
-from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, interval_words, pct
+from hacaudit.audit.tables import Section, Table, est_share, interval_words, pct
 
 DEFINITION = (
     "goal k of a plan made at step t is realised when, after goal k-1 came true (goal 0: the "
@@ -204,9 +204,7 @@ def reliability_sentence(doc: dict) -> str | None:
     after = next((iv for k, iv in rows if k == held + 1), None)
     first = rows[0][1] if isinstance(rows[0][1], dict) else {}
     if not held:
-        value = first.get("value") if first.get("enough", True) else None
-        return (f"Plans: goal 1 was realised in order and in time in {fmt_pct(value)} of plans "
-                f"({interval_words(first)}).")
+        return f"Plans: goal 1 was realised in order and in time in {interval_words(first)} of plans."
     upto = "goal 1 of a plan was" if held == 1 else f"goals 1 to {held} of a plan were each"
     nxt = f"; goal {held + 1}: {interval_words(after)}" if isinstance(after, dict) else ""
     return (f"Plans: {upto} realised, in order and in time, at least {RELIABLE_SHARE:.0%} of the time with "

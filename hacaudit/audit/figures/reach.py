@@ -23,7 +23,18 @@ from hacaudit.audit.intervals import (
 )
 from hacaudit.audit.report import DimMiss, ReachReport, RewardReport, Share
 from hacaudit.audit.stats import describe, histogram
-from hacaudit.audit.tables import Section, Table, est_share, fmt_num, fmt_pct, num, pct, share
+from hacaudit.audit.tables import (
+    Section,
+    Table,
+    est_share,
+    fmt_num,
+    fmt_pct,
+    interval_end,
+    interval_words,
+    num,
+    pct,
+    share,
+)
 
 _HEADS = ["", "n", "mean", "median", "q1", "q3", "min", "max"]
 
@@ -203,8 +214,12 @@ class Reward:
         reward = doc.get("reward")
         if not isinstance(reward, dict):
             return None
-        return (f"Desired rewards: {fmt_pct(json_at(reward, 'met', 'share'))} of goals collected at least "
-                f"their minimum (median margin {fmt_num(json_at(reward, 'margin', 'median'))}).")
+        if not json_at(reward, "met", "total"):
+            return "Desired rewards: no goal sets a minimum reward (state-only goals)."
+        met = reward.get("met_ci")
+        said = interval_words(met) if isinstance(met, dict) else fmt_pct(json_at(reward, "met", "share"))
+        return (f"Desired rewards: {said} of goals collected at least their minimum (median margin "
+                f"{fmt_num(json_at(reward, 'margin', 'median'))}).")
 
     def __init__(self) -> None:
         self.met = 0
@@ -249,8 +264,11 @@ def reach_sentence(doc: dict) -> str | None:
     reach = doc.get("reach")
     if not isinstance(reach, dict):
         return None
-    return (f"Goals: a mean of {fmt_pct(json_at(reach, 'per_episode', 'mean'))} of each episode's goals were "
-            f"reached, over {fmt_num(json_at(reach, 'per_episode', 'n'))} episodes.")
+    ci = reach.get("per_episode_ci")
+    interval = f" [{interval_end(ci['low'])}, {interval_end(ci['high'])}]" if isinstance(ci, dict) and ci.get(
+        "enough") else ""
+    return (f"Goals: a mean of {fmt_pct(json_at(reach, 'per_episode', 'mean'))}{interval} of each episode's goals "
+            f"were reached, over {fmt_num(json_at(reach, 'per_episode', 'n'))} episodes.")
 
 
 __all__ = ["Reach", "Reward"]

@@ -12,7 +12,7 @@ from hacaudit.audit import metrics
 from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.intervals import ClusterSums, from_json
 from hacaudit.audit.report import Revisions, StabilityAtJ, StabilityReport
-from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, num, pct
+from hacaudit.audit.tables import Section, Table, est_share, interval_words, num, pct
 
 DEFINITION = (
     "consecutive plans of an episode: goal j vs goal j while the same goal is in force, "
@@ -111,9 +111,11 @@ class Stability:
     def sentence(doc: dict) -> str | None:
         if not isinstance(doc.get("stability"), dict):
             return None
-        moved = json_at(doc, "stability", "same_goal", 0, "beyond")
+        moved = json_at(doc, "stability", "same_goal", 0, "beyond_ci")
+        if not isinstance(moved, dict) or not moved.get("n"):
+            return None  # no two plans in a row under one goal (no plans): plan reliability says so
         return ("Plan stability: while the same goal is in force, the next plan's first goal moved by a "
-                f"threshold or more {fmt_pct(moved)} of the time.")
+                f"threshold or more in {interval_words(moved)} of the pairs of plans.")
 
     def __init__(self) -> None:
         self.same, self.change = _Stab(), _Stab()

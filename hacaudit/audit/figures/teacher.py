@@ -13,7 +13,7 @@ import numpy as np
 from hacaudit.audit.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.intervals import ClusterSums
 from hacaudit.audit.report import Share, TeacherDecile, TeacherReport
-from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, pct
+from hacaudit.audit.tables import Section, Table, est_share, fmt_pct, interval_words, pct
 
 
 def deciles(ends: np.ndarray, lengths: np.ndarray, teacher: np.ndarray) -> tuple[TeacherDecile, ...]:
@@ -47,7 +47,9 @@ class Teacher:
         s = json_at(doc, "teacher", "teacher", "share")
         whose = ("the agent's own goals are what is audited." if s == 0 else
                  "part of what is audited is the teacher's.")
-        return f"The teacher took {fmt_pct(s)} of the env steps: {whose}"
+        est = json_at(doc, "teacher", "estimate")
+        took = interval_words(est) if isinstance(est, dict) and s != 0 else fmt_pct(s)
+        return f"The teacher took {took} of the env steps: {whose}"
 
     def __init__(self) -> None:
         self.ends, self.lengths, self.teacher = array("q"), array("q"), array("q")
