@@ -99,7 +99,9 @@ def test_a_share_of_none_has_an_interval_above_zero():
 @pytest.mark.parametrize("name", SAMPLES)
 def test_brackets_are_95_intervals_only(name):
     full = invoke("report", SAMPLES[name], "--full").stdout
+    md = invoke("report", SAMPLES[name], "--format", "markdown").stdout  # no column wraps a cell there
     assert "[q1, q3]" not in full and "median [" not in full
+    assert "[q1" not in md and "median [" not in md
     for m in INTERVAL.finditer(full):
         assert float(m.group(2)) <= float(m.group(3))
 

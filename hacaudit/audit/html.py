@@ -15,11 +15,11 @@ report's classes, and is generic:
   as tables), so sections and figures added to the report later appear without
   editing this module.
 
-Sections it knows (reach, reward, reliability, stability, plan length,
-sensitivity, hindsight, teacher, episodes) also get a sentence in the summary at the
-top: whether the explanations can be trusted on that count, and why, with the
-figure it rests on and a link to the section. The rules of thumb behind those
-sentences are printed with them.
+The summary at the top is the report's own (its ``summary``: each figure's verdict with its
+95% interval and bar, and whether the run is solved), then each figure's one-line summary
+(its ``sentence``, :mod:`hacaudit.audit.figures`, the words the text and Markdown reports
+print), each linked to its section. Every bar chart draws each bar's 95% interval, and the
+bar a verdict judges it against where there is one.
 
 The file has no script, loads nothing (figures are inline SVG, fonts are the
 reader's own) and has a print style sheet.
@@ -31,9 +31,11 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from hacaudit.audit.html_format import (
+    ABOUT,
     esc,
     fmt_num,
     fmt_pct,
+    human,
     interval_text,
     is_interval,
     is_num,
@@ -42,27 +44,17 @@ from hacaudit.audit.html_format import (
     section_title,
     slug,
 )
-from hacaudit.audit.html_svg import bar_chart, box_plot, interval_plot
-from hacaudit.audit.intervals import wilson
+from hacaudit.audit.html_svg import (
+    bar_chart,
+    box_plot,
+    count_errors,
+    interval_plot,
+    mean_error,
+    row_error,
+    verdict_bars,
+)
 from hacaudit.audit.summary import SOLVED_BY
 from hacaudit.audit.tables import interval_end, named_dims
-
-_ABOUT = {
-    "reach": "The share of each episode's goals that were reached (Appendix C): each goal "
-             "is a state to reach within the thresholds, and a minimum reward, within H steps.",
-    "reward": "The share of goals whose collected reward met the goal's desired minimum, and "
-              "the margin (collected minus desired).",
-    "plan_length": "How many goals a plan holds under Appendix E's stabilisation heuristic "
-                   "(the plan stops when its goals stop moving, or at the maximum).",
-    "sensitivity": "How far goals and plans move when the state is perturbed by noise of a "
-                   "given scale (in thresholds), from the probes of hacaudit probe (Appendix D.2).",
-    "hindsight": "How often a missed goal was replaced by the state actually reached "
-                 "(hindsight action), and how far off it was.",
-    "teacher": "The teacher's share of the env steps, over the whole log and per tenth.",
-    "episodes": "Returns and lengths of the episodes, and their trend over the log.",
-    "evals": "The evaluations the log records.",
-    "meta": "Which log this report was computed from.",
-}
 
 
 class _Figures:
@@ -141,41 +133,9 @@ def _value(v: Any) -> str:
     return esc(fmt_num(v))
 
 
-def _mean_error(r: dict[str, Any]) -> tuple[float, float] | None:
-    """A row's mean with its 95% Student-t interval, from its ``std`` and ``n``."""
-    mean, std, n = r.get("mean"), r.get("std"), r.get("n")
-    if not (is_num(mean) and is_num(std) and is_num(n)) or n < 2:
-        return None
-    from hacaudit.audit.stats import t_quantile
-
-    half = t_quantile(0.975, n - 1) * std / n ** 0.5
-    return mean - half, mean + half
-
-
 def _degenerate(v: dict[str, Any]) -> bool:
     """A distribution with no spread (or no values): a number, not a box."""
     return not v.get("n") or v.get("min") == v.get("max")
-
-
-#: JSON key words as a reader says them.
-_WORDS = {"ci": "95% interval", "n eff": "effective n", "se": "standard error", "q1": "first quartile",
-          "q3": "third quartile", "first tenth mean": "mean of the first tenth",
-          "last tenth mean": "mean of the last tenth", "std": "standard deviation"}
-
-
-def human(name: str) -> str:
-    """A dotted JSON path as a label: ``by_proposer_ci.agent`` -> ``by proposer, 95% interval: agent``.
-
-    >>> human("trend.first_tenth_mean"), human("by_proposer_ci.agent")
-    ('trend: mean of the first tenth', 'by proposer, 95% interval: agent')
-    """
-    parts = []
-    for part in name.split("."):
-        words = part.replace("_", " ")
-        if words.endswith(" ci"):
-            words = words[:-3] + ", 95% interval"
-        parts.append(_WORDS.get(words, words))
-    return ": ".join(parts)
 
 
 def _dim(v: Any) -> str:
@@ -218,49 +178,6 @@ def _row_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, Callable[[dict],
     return out
 
 
-def _count_errors(counts: list[Any]) -> list[tuple[float, float] | None]:
-    """Each count's 95% interval, as a share of the total (Wilson) times the total: how far a
-    bin of a histogram, or a name's count, could be from what more episodes would give."""
-    total = sum(c for c in counts if is_num(c))
-    if not total:
-        return [None] * len(counts)
-    out: list[tuple[float, float] | None] = []
-    for c in counts:
-        low, high = wilson(c / total, total) if is_num(c) else (None, None)
-        out.append((low * total, high * total) if low is not None else None)
-    return out
-
-
-def _row_error(r: dict[str, Any], metric: str, rows_n: str | None) -> tuple[float, float] | None:
-    """The 95% interval of a row's share: its own interval, else Wilson's on its count/total
-    (or on the row's ``n``)."""
-    v = r.get(metric)
-    if is_interval(v):
-        return (v.get("low"), v.get("high")) if v.get("enough", True) else None
-    if isinstance(v, dict) and set(v) == {"count", "total", "share"} and v.get("total"):
-        return wilson(v["count"] / v["total"], v["total"])
-    n = r.get(rows_n) if rows_n else None
-    if is_num(v) and is_num(n) and n > 0:
-        return wilson(float(v), float(n))
-    return None
-
-
-def verdict_bars(doc: dict[str, Any]) -> dict[tuple[str, str, str], float]:
-    """The bars the report's verdicts judge a row of a chart against: (section, metric, the row's
-    first field) -> bar, e.g. ``("reliability", "realised", "2")`` for ``reliability@2``."""
-    out: dict[tuple[str, str, str], float] = {}
-    verdicts = (doc.get("summary") or {}).get("verdicts") if isinstance(doc.get("summary"), dict) else None
-    for v in verdicts or []:
-        base, _, arg = str(v.get("figure", "")).partition("@")
-        if not arg or not is_num(v.get("bar")):
-            continue
-        if base == "reliability":
-            out[("reliability", "realised", arg)] = v["bar"]
-        elif base == "sensitivity":
-            out[("sensitivity", "plan_beyond", f"{float(arg):g}")] = v["bar"]
-    return out
-
-
 def _row_key(x: Any) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
@@ -279,7 +196,7 @@ def _generic(section: str, data: Any, figs: _Figures, bars: dict[tuple[str, str,
         if _is_hist(v):
             e, c = v["edges"], v["counts"]
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [f"{a:g}" for a in e[:-1]],
-                                     c, y_label="count", x_label=f"{label} (bin start)", errors=_count_errors(c)),
+                                     c, y_label="count", x_label=f"{label} (bin start)", errors=count_errors(c)),
                      f"{section_title(section)}: {label} ({len(c)} bins, {fmt_num(sum(c))} in all; error bars: "
                      "each count's 95% interval).")
             kv.append((label, ", ".join(f"{fmt_num(a)}: {fmt_num(n)}" for a, n in zip(e[:-1], c))))
@@ -291,7 +208,7 @@ def _generic(section: str, data: Any, figs: _Figures, bars: dict[tuple[str, str,
             keys = _count_keys(v)
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [k.replace("_", " ") for k in keys],
                                      [v[k] for k in keys], y_label="count", x_label=label,
-                                     errors=_count_errors([v[k] for k in keys])),
+                                     errors=count_errors([v[k] for k in keys])),
                      f"{section_title(section)}: {label}, count of each (error bars: its 95% interval).")
         if _rows(v):
             first = next(iter(v[0]))
@@ -301,7 +218,7 @@ def _generic(section: str, data: Any, figs: _Figures, bars: dict[tuple[str, str,
                 is_share = metric != "mean"
                 metric_label = metric.removesuffix("-share")
                 rows_n = next((k for k in ("n", "total", "probes") if all(is_num(r.get(k)) for r in v)), None)
-                errors = [_row_error(r, metric_label, rows_n) if is_share else _mean_error(r) for r in v]
+                errors = [row_error(r, metric_label, rows_n) if is_share else mean_error(r) for r in v]
                 marks = [bars.get((section, metric_label, _row_key(r.get(first)))) for r in v]
                 barred = " and the bar its verdict is judged against (dashed)" if any(m is not None for m in marks) else ""
                 figs.add(f"{name}-{metric}", bar_chart(
@@ -373,7 +290,7 @@ def _page(title: str, subtitle: str, summary_html: str, sections: list[tuple[str
             f'<nav class="toc" aria-label="Sections"><a href="#summary">Summary</a>{toc}</nav>'
             f"{summary_html}{body}"
             "<footer>Written by hacaudit from the log alone. Every figure here is recomputed from the "
-            "MCAP file; the summary's rules of thumb are stated with it.</footer></body></html>\n")
+            "MCAP file.</footer></body></html>\n")
 
 
 def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
@@ -393,7 +310,7 @@ def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
         figs = _Figures(key)
         tables = _generic(key, data, figs, bars)
         definition = data.get("definition") if isinstance(data, dict) else None
-        about = definition or _ABOUT.get(key, "")
+        about = definition or ABOUT.get(key, "")
         intro = f'<p class="definition">{esc(about)}</p>' if about else ""
         sections.append((slug(key), section_title(key), intro + "".join(figs.items) + tables))
     # Each area in a sentence, as context: the verdicts are the table above it, decided as
@@ -455,7 +372,7 @@ def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:
     subtitle = f"A = {esc(doc.get('a', ''))} · B = {esc(doc.get('b', ''))} · {esc(doc.get('schema', ''))}"
     figs = _Figures("differences")
     figs.add("intervals", interval_plot("B − A with intervals", rows),
-             f"B − A per figure with its Welch {fmt_pct(conf) if is_num(conf) else ''} interval, where it has one.")
+             f"B − A per figure with its {fmt_pct(conf) if is_num(conf) else ''} interval, where it has one.")
     differ = [r for r in rows if is_num(r.get("low")) and is_num(r.get("high")) and (r["low"] > 0 or r["high"] < 0)]
     tested = [r for r in rows if is_num(r.get("low")) and is_num(r.get("high"))]
     verdict = "good" if not differ else "doubtful"
@@ -467,7 +384,8 @@ def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:
                     f'<a href="#differences">Differences</a></li></ul></section>')
     sections = [("differences", "Differences (B − A)",
                  '<p class="definition">Each figure of A and of B, B − A, and its interval at the given '
-                 'confidence (Welch t over episodes) where the figure is a mean over episodes.</p>'
+                 'confidence where the figure has one: Welch\'s t for per-episode samples, the normal interval '
+                 'of the two standard errors for shares and means (episodes as clusters).</p>'
                  + "".join(figs.items) + (_table_of_rows(rows) if rows else ""))]
     rest = {k: v for k, v in doc.items() if k not in ("rows", "schema")}
     if rest:

@@ -9,8 +9,8 @@ from typing import Any
 
 from hacaudit.audit.tables import fmt_num, fmt_pct, interval_words
 
-__all__ = ["esc", "fmt_num", "fmt_pct", "interval_text", "is_interval", "is_num", "is_summary", "point_of",
-           "section_title", "slug"]
+__all__ = ["ABOUT", "esc", "fmt_num", "fmt_pct", "interval_text", "is_interval", "is_num", "is_summary", "point_of",
+           "section_title", "slug", "human"]
 
 _TITLES = {
     "meta": "About the log", "reach": "Goal-reach rate", "reward": "Desired-reward satisfaction",
@@ -18,6 +18,25 @@ _TITLES = {
     "sensitivity": "Sensitivity", "hindsight": "Hindsight and teacher corrections",
     "teacher": "Teacher", "episodes": "Returns and episode lengths", "evals": "Evaluations",
 }
+
+#: What a section of the page is, where the report gives no definition of its own.
+ABOUT = {
+    "reach": "The share of each episode's goals that were reached (Appendix C): each goal "
+             "is a state to reach within the thresholds, and a minimum reward, within H steps.",
+    "reward": "The share of goals whose collected reward met the goal's desired minimum, and "
+              "the margin (collected minus desired).",
+    "plan_length": "How many goals a plan holds under Appendix E's stabilisation heuristic "
+                   "(the plan stops when its goals stop moving, or at the maximum).",
+    "sensitivity": "How far goals and plans move when the state is perturbed by noise of a "
+                   "given scale (in thresholds), from the probes of hacaudit probe (Appendix D.2).",
+    "hindsight": "How often a missed goal was replaced by the state actually reached "
+                 "(hindsight action), and how far off it was.",
+    "teacher": "The teacher's share of the env steps, over the whole log and per tenth.",
+    "episodes": "Returns and lengths of the episodes, and their trend over the log.",
+    "evals": "The evaluations the log records.",
+    "meta": "Which log this report was computed from.",
+}
+
 
 def esc(v: Any) -> str:
     return html.escape(str(v), quote=True)
@@ -58,3 +77,24 @@ def interval_text(v: dict[str, Any]) -> str:
 
 def is_summary(v: Any) -> bool:
     return isinstance(v, dict) and all(k in v for k in ("n", "min", "q1", "median", "q3", "max"))
+
+
+#: JSON key words as a reader says them.
+_WORDS = {"ci": "95% interval", "n eff": "effective n", "se": "standard error", "q1": "first quartile",
+          "q3": "third quartile", "first tenth mean": "mean of the first tenth",
+          "last tenth mean": "mean of the last tenth", "std": "standard deviation"}
+
+
+def human(name: str) -> str:
+    """A dotted JSON path as a label: ``by_proposer_ci.agent`` -> ``by proposer, 95% interval: agent``.
+
+    >>> human("trend.first_tenth_mean"), human("by_proposer_ci.agent")
+    ('trend: mean of the first tenth', 'by proposer, 95% interval: agent')
+    """
+    parts = []
+    for part in name.split("."):
+        words = part.replace("_", " ")
+        if words.endswith(" ci"):
+            words = words[:-3] + ", 95% interval"
+        parts.append(_WORDS.get(words, words))
+    return ": ".join(parts)

@@ -1,4 +1,5 @@
-"""The HTML report's figures as inline SVG: bar charts, box plots, interval plots."""
+"""The HTML report's figures as inline SVG: bar charts, box plots, interval plots; and the error
+bars and bars a chart of the report document draws (each bar's 95% interval, a verdict's bar)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from hacaudit.audit.html_format import esc, fmt_num, is_num
+from hacaudit.audit.html_format import esc, fmt_num, is_interval, is_num
+from hacaudit.audit.intervals import wilson
 
 _W, _H, _PAD_L, _PAD_B, _PAD_T = 560, 220, 52, 40, 14
 
@@ -145,6 +147,63 @@ def interval_plot(title: str, rows: list[dict[str, Any]]) -> str:
     body.append(f'<text x="{left + half}" y="{h - 2}" class="label" text-anchor="middle">B − A, each row '
                 f'scaled to its interval; 0 in the middle; red: the interval excludes 0</text>')
     return _svg(title, "".join(body), w, h)
+
+
+# --------------------------------------------------------------------------- error bars and bars
+
+
+def count_errors(counts: list[Any]) -> list[tuple[float, float] | None]:
+    """Each count's 95% interval, as a share of the total (Wilson) times the total: how far a
+    bin of a histogram, or a name's count, could be from what more episodes would give."""
+    total = sum(c for c in counts if is_num(c))
+    if not total:
+        return [None] * len(counts)
+    out: list[tuple[float, float] | None] = []
+    for c in counts:
+        low, high = wilson(c / total, total) if is_num(c) else (None, None)
+        out.append((low * total, high * total) if low is not None else None)
+    return out
+
+
+def row_error(r: dict[str, Any], metric: str, rows_n: str | None) -> tuple[float, float] | None:
+    """The 95% interval of a row's share: its own interval, else Wilson's on its count/total
+    (or on the row's ``n``)."""
+    v = r.get(metric)
+    if is_interval(v):
+        return (v.get("low"), v.get("high")) if v.get("enough", True) else None
+    if isinstance(v, dict) and set(v) == {"count", "total", "share"} and v.get("total"):
+        return wilson(v["count"] / v["total"], v["total"])
+    n = r.get(rows_n) if rows_n else None
+    if is_num(v) and is_num(n) and n > 0:
+        return wilson(float(v), float(n))
+    return None
+
+
+def verdict_bars(doc: dict[str, Any]) -> dict[tuple[str, str, str], float]:
+    """The bars the report's verdicts judge a row of a chart against: (section, metric, the row's
+    first field) -> bar, e.g. ``("reliability", "realised", "2")`` for ``reliability@2``."""
+    out: dict[tuple[str, str, str], float] = {}
+    verdicts = (doc.get("summary") or {}).get("verdicts") if isinstance(doc.get("summary"), dict) else None
+    for v in verdicts or []:
+        base, _, arg = str(v.get("figure", "")).partition("@")
+        if not arg or not is_num(v.get("bar")):
+            continue
+        if base == "reliability":
+            out[("reliability", "realised", arg)] = v["bar"]
+        elif base == "sensitivity":
+            out[("sensitivity", "plan_beyond", f"{float(arg):g}")] = v["bar"]
+    return out
+
+
+def mean_error(r: dict[str, Any]) -> tuple[float, float] | None:
+    """A row's mean with its 95% Student-t interval, from its ``std`` and ``n``."""
+    mean, std, n = r.get("mean"), r.get("std"), r.get("n")
+    if not (is_num(mean) and is_num(std) and is_num(n)) or n < 2:
+        return None
+    from hacaudit.audit.stats import t_quantile
+
+    half = t_quantile(0.975, n - 1) * std / n ** 0.5
+    return mean - half, mean + half
 
 
 # --------------------------------------------------------------------------- generic rendering

@@ -83,10 +83,10 @@ class RewardTightness:
         m, q = r.margin, r.relative_margin
         sec.tables.append(Table(["", "value"], [
             ["reward fell short (of goals whose state was reached)", est_share(r.binding)],
-            ["margin, median [q1, q3]", f"{num(m.median)} [{num(m.q1)}, {num(m.q3)}]"],
+            ["margin, median (quartiles)", f"{num(m.median)} (quartiles {num(m.q1)} to {num(m.q3)})"],
             ["margin, mean", num(m.mean)],
-            ["relative margin (typical steps' reward), median [q1, q3]",
-             f"{num(q.median, 2)} [{num(q.q1, 2)}, {num(q.q3, 2)}]"],
+            ["relative margin (typical steps' reward), median (quartiles)",
+             f"{num(q.median, 2)} (quartiles {num(q.q1, 2)} to {num(q.q3, 2)})"],
             ["mean |reward| per env step", num(r.reward_per_step, 4)],
         ], caption=f"{r.goals:,} goals with a reward condition whose state was reached"))
         sec.notes.append(f"definition: {r.definition}")
