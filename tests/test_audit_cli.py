@@ -13,8 +13,6 @@ from mcap.writer import Writer
 from synth_logs import golden_episodes, simple_episodes, write_log, write_truncated_log
 from typer.testing import CliRunner
 
-from hacaudit.audit.stats import t_quantile
-
 runner = CliRunner()
 
 
@@ -193,13 +191,26 @@ def test_check_usage_errors(logs):
 def test_check_against_a_json_baseline(logs):
     base = logs["dir"] / "perfect.json"
     base.write_text(invoke("report", logs["perfect"], "--format", "json").stdout)
-    # drop 0.05; baseline has no spread, so the bound is 0.05 - t(0.95, 9) * s / sqrt(10) = 0.0194
-    se = np.std([0.9] * 5 + [1.0] * 5, ddof=1) / math.sqrt(10)
-    dlb = 0.05 - t_quantile(0.95, 9) * se
-    dub = 0.05 + t_quantile(0.95, 9) * se
+    # drop 0.05, decided as the rule 'reach drop <= D' decides it: normal, from the two reach
+    # shares' standard errors (each the larger of the binomial one and Wilson's half width over
+    # z: the perfect baseline's is not 0), one-sided 95%
+    from statistics import NormalDist
+
+    from hacaudit.audit.intervals import wilson
+
+    z = NormalDist().inv_cdf(0.975)
+
+    def se(p, n=100):
+        low, high = wilson(p, n)
+        return max(math.sqrt(p * (1 - p) / n), (high - low) / 2 / z)
+
+    half = NormalDist().inv_cdf(0.95) * math.hypot(se(0.95), se(1.0))
+    dlb, dub = 0.05 - half, 0.05 + half  # 0.009, 0.091
     worse = ("--question", "worse")
-    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.01", *worse)
+    r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.005", *worse)
     assert r.exit_code == 1 and "drop +0.050" in r.stdout and f"lower bound on the drop {dlb:.3f}" in r.stdout
+    rule = invoke("check", logs["good"], "--baseline", base, "--rule", "reach drop <= 0.005", *worse)
+    assert rule.exit_code == 1 and f"lower bound of the drop {dlb:.4g}" in rule.stdout  # the same bound
     r = invoke("check", logs["good"], "--min-reach-rate", "0.5", "--baseline", base, "--max-drop", "0.03", *worse)
     assert r.exit_code == 0 and r.stdout.startswith("PASS")
     # the default question is the strict one: the upper bound must be under --max-drop

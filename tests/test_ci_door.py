@@ -82,18 +82,23 @@ def test_max_drop_asks_the_strict_question_by_default(mc_json):
     args = ["check", LL, "--min-reach-rate", "0", "--baseline", mc_json, "--max-drop", "0.05", "--across-spaces"]
     strict = invoke(*args)
     assert strict.exit_code == 1, strict.output
-    assert strict.stdout.startswith("FAIL") and "upper bound on the drop 0.214 > --max-drop 0.05" in strict.stdout
+    assert strict.stdout.startswith("FAIL") and "upper bound on the drop 0.222 > --max-drop 0.05" in strict.stdout
     lenient = invoke(*args, "--question", "worse")
     assert lenient.exit_code == 0, lenient.output
-    assert "lower bound on the drop 0.045 <= --max-drop 0.05" in lenient.stdout
-    # the rule form gives the same answers
-    assert invoke("check", LL, "--baseline", mc_json, "--rule", "reach drop <= 0.05", "--across-spaces").exit_code == 1
+    assert "lower bound on the drop 0.037 <= --max-drop 0.05" in lenient.stdout
+    # the rule form gives the same answers, on the same bounds
+    rule = invoke("check", LL, "--baseline", mc_json, "--rule", "reach drop <= 0.05", "--across-spaces")
+    assert rule.exit_code == 1 and "upper bound of the drop 0.222 > 0.05" in rule.stdout
     assert invoke("check", LL, "--baseline", mc_json, "--rule", "reach drop <= 0.05",
                   "--question", "worse", "--across-spaces").exit_code == 0
-    # an identical run with no spread passes against itself under either question
-    for q in ("noninferior", "worse"):
-        r = invoke("check", MC, "--min-reach-rate", "0.9", "--baseline", mc_json, "--max-drop", "0", "--question", q)
-        assert r.exit_code == 0, r.output
+    # an identical run with no spread (every goal reached) against itself: under "worse" it never
+    # fails; under "noninferior" a drop of 0 exactly cannot be shown (the shares' intervals have
+    # width: 500 goals are not all goals), a small one can
+    same = ["check", MC, "--min-reach-rate", "0.9", "--baseline", mc_json]
+    assert invoke(*same, "--max-drop", "0", "--question", "worse").exit_code == 0
+    r = invoke(*same, "--max-drop", "0")
+    assert r.exit_code == 1 and "drop +0.000" in r.stdout, r.output
+    assert invoke(*same, "--max-drop", "0.02").exit_code == 0
 
 
 def test_a_bad_question_is_a_usage_error(mc_json):

@@ -11,9 +11,11 @@ handful of lucky or unlucky episodes does not flip it:
   exactly, and needs at least 2 episodes with a goal. The burden is on the run: a run
   passes only when its reach rate is, with confidence c, at least X.
 * ``--baseline REPORT --max-drop D``: the drop ``mean(baseline) - mean(run)`` passes
-  the gate only when its one-sided Welch-t upper bound at c is at most D, i.e. when the
-  run is, with confidence c, not more than D worse than the baseline (the question
-  ``noninferior``, as for every rule: the burden is on the run). The lenient question
+  the gate only when its one-sided upper bound at c is at most D, i.e. when the run is,
+  with confidence c, not more than D worse than the baseline (the question
+  ``noninferior``, as for every rule: the burden is on the run). The bound is the rule
+  ``reach drop <= D``'s: normal, from the two reach shares' standard errors (Welch's t on
+  the per-episode rates for a baseline written before those shares, or of one episode). The lenient question
   ``worse`` fails only when the lower bound exceeds D (the burden on the regression: a
   rerun of the same agent never fails it by chance, and neither does a run with too few
   episodes to tell). A baseline with fewer than 2 episodes is taken as an exact figure
@@ -167,6 +169,22 @@ def _drop_bound(current: Distribution, baseline: Baseline, confidence: float, si
     return drop + side * t_quantile(confidence, df) * se
 
 
+def _drop(report: Report, d: Distribution, baseline: Baseline,
+          confidence: float) -> tuple[float | None, float | None, float | None]:
+    """(drop, lower, upper bound) of the reach rate against the baseline's, as the rule
+    ``reach drop <= D`` decides it (:func:`hacaudit.audit.policy.drop_bounds` on the two
+    reach shares); Welch's t on the per-episode rates where either report lacks that share
+    (one written before it) or the baseline has too few episodes for one (then exact)."""
+    from hacaudit.audit.figures.reach import reach_estimate
+    from hacaudit.audit.policy import drop_bounds
+
+    est, base = report.reach.per_episode_ci, reach_estimate(baseline.report) if baseline.report else None
+    if est is not None and est.enough and base is not None and base.enough and base.kind == "share":
+        return drop_bounds(est, base, confidence)
+    drop = None if baseline.mean is None else baseline.mean - d.mean
+    return drop, drop_lower_bound(d, baseline, confidence), drop_upper_bound(d, baseline, confidence)
+
+
 def check(
     report: Report,
     min_reach_rate: float,
@@ -203,9 +221,7 @@ def check(
         return CheckResult(False, f"FAIL: {head} < --min-reach-rate {min_reach_rate:g}", figs)
     reason = f"PASS: {head} >= --min-reach-rate {min_reach_rate:g}"
     if baseline is not None and max_drop is not None:
-        drop = None if baseline.mean is None else baseline.mean - d.mean
-        dlb = drop_lower_bound(d, baseline, confidence)
-        dub = drop_upper_bound(d, baseline, confidence)
+        drop, dlb, dub = _drop(report, d, baseline, confidence)
         figs.update(baseline_mean=baseline.mean, baseline_episodes=baseline.n, drop=drop,
                     drop_lower_bound=dlb, drop_upper_bound=dub, max_drop=max_drop,
                     drop_question=question)

@@ -217,21 +217,30 @@ def _decide(rule: Rule, report: dict, c: float, baseline: dict | None) -> RuleRe
     return RuleResult(rule, ok, line, est.value, used, est.n)
 
 
-def _decide_drop(rule: Rule, fig, est: Estimate, base: Estimate, c: float,
-                 head: str, lvl: str) -> RuleResult:
-    if not base.enough:
-        return RuleResult(rule, False, f"FAIL {head}: the baseline has not enough data "
-                                       f"(n={base.n})", None, None, est.n)
-    drop = (base.value - est.value) if fig.higher_is_better else (est.value - base.value)
+def drop_bounds(est: Estimate, base: Estimate, confidence: float,
+                higher_is_better: bool = True) -> tuple[float, float, float]:
+    """(drop, lower, upper): how much worse ``est`` is than ``base`` (``base - est`` where higher
+    is better), with one-sided bounds at ``confidence`` from the two standard errors
+    (:func:`~hacaudit.audit.intervals.standard_error`): Welch's t for means, normal for
+    shares. What a drop rule and ``check --max-drop`` decide on alike."""
+    drop = (base.value - est.value) if higher_is_better else (est.value - base.value)
     se_a, se_b = standard_error(est), standard_error(base)
     se = math.hypot(se_a, se_b)
     if est.kind == "mean" and se > 0:
         va, vb = se_a**2, se_b**2
         df = (va + vb) ** 2 / ((va**2 / max(est.episodes - 1, 1)) + (vb**2 / max(base.episodes - 1, 1)))
-        q = t_quantile(c, df)
+        q = t_quantile(confidence, df)
     else:
-        q = NormalDist().inv_cdf(c)
-    low, high = drop - q * se, drop + q * se
+        q = NormalDist().inv_cdf(confidence)
+    return drop, drop - q * se, drop + q * se
+
+
+def _decide_drop(rule: Rule, fig, est: Estimate, base: Estimate, c: float,
+                 head: str, lvl: str) -> RuleResult:
+    if not base.enough:
+        return RuleResult(rule, False, f"FAIL {head}: the baseline has not enough data "
+                                       f"(n={base.n})", None, None, est.n)
+    drop, low, high = drop_bounds(est, base, c, fig.higher_is_better)
     if rule.question == "noninferior":
         ok, used, side = high <= rule.threshold, high, "upper"
     else:
@@ -260,4 +269,4 @@ def junit_xml(results: list[RuleResult], suite: str = "hacaudit check") -> str:
 
 
 __all__ = ["DEFAULT_QUESTION", "GATE_FIGURES", "QUESTIONS", "PolicyError", "Rule", "RuleResult",
-           "evaluate", "junit_xml", "load_policy", "parse_rule"]
+           "drop_bounds", "evaluate", "junit_xml", "load_policy", "parse_rule"]
