@@ -120,10 +120,12 @@ def compare_cmd(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out file."),
     across_spaces: bool = typer.Option(False, "--across-spaces", help="Compare two logs of different goal spaces (env, goal dims, thresholds, H) anyway; every line then says so."),
 ) -> None:
-    """The headline figures of two logs side by side: B - A, with Welch-t intervals.
+    """The figures of two logs side by side: B - A, with its interval where it has one.
 
-    Intervals are given for per-episode figures (reach rate, return,
-    length); pooled figures show the difference only. Two logs of different
+    One row per row the figure modules declare: Welch-t intervals for
+    per-episode samples (return, length), normal ones from the two standard
+    errors for shares and means (reach, plan reliability, horizon); medians
+    and plain counts show the difference only. Two logs of different
     goal spaces (env, goal dims, thresholds, H, reward goals) are refused:
     their figures measure different things.
 

@@ -35,11 +35,13 @@ def check_cmd(
 ) -> None:
     """CI gate on any figure of the report, decided on confidence bounds.
 
-    With --min-reach-rate only: passes when the one-sided Student-t lower
-    bound (at --confidence) of the mean per-episode reach rate is at least
-    it (needs 2+ episodes); with --baseline, also passes only when the
-    one-sided Welch-t upper bound of the drop below the baseline is at most
-    --max-drop (--question worse: fails only when its lower bound is above).
+    With --min-reach-rate only: passes when the one-sided lower bound (at
+    --confidence) of the mean per-episode reach rate, a share (Wilson, never
+    of zero width), is at least it, as --rule 'reach >= X' (needs 2+
+    episodes); with --baseline, also passes only when the one-sided upper
+    bound of the drop below the baseline is at most --max-drop, as --rule
+    'reach drop <= D' (--question worse: fails only when its lower bound is
+    above).
     Prints a one-line PASS/FAIL verdict first, whatever else fails, then the
     figures. A truncated log fails unless --allow-truncated.
 
