@@ -44,7 +44,8 @@ def test_the_text_report_opens_with_its_verdict(name):
         assert re.search(r"[≥≤] \d+%", x), x  # the bar
         if not x.strip().startswith(DOES_NOT_APPLY):
             assert INTERVAL.search(x), x
-    assert any(x.strip().startswith("solved: ") for x in block)
+    assert any(x.strip().startswith("solved (the run's own bars, point estimates): ") for x in block)
+    assert any(x.strip().startswith("verdicts (one-sided 95% bound vs bar): ") for x in block)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
@@ -98,7 +99,9 @@ def test_a_share_of_none_has_an_interval_above_zero():
 @pytest.mark.parametrize("name", SAMPLES)
 def test_brackets_are_95_intervals_only(name):
     full = invoke("report", SAMPLES[name], "--full").stdout
+    md = invoke("report", SAMPLES[name], "--format", "markdown").stdout  # no column wraps a cell there
     assert "[q1, q3]" not in full and "median [" not in full
+    assert "[q1" not in md and "median [" not in md
     for m in INTERVAL.finditer(full):
         assert float(m.group(2)) <= float(m.group(3))
 
@@ -162,3 +165,85 @@ def test_the_html_page_reads_as_words_and_draws_each_chart_once(tmp_path, name):
     assert not re.search(r"median [\d.,−-]+ \[", html)  # quartiles are not written as [a, b]
     bodies = [b.split("</title>", 1)[-1] for b in re.findall(r"<figure [^>]*>(.*?)</figure>", html, re.S)]
     assert len(bodies) == len(set(bodies))  # no chart twice
+
+
+def _point_mass_log(path, names=()):
+    """A custom env (tests/fake_envs.py's PointMass, unknown to hacaudit) recorded through the
+    recording API, its goal dims named by the user (or not)."""
+    import numpy as np
+    from fake_envs import PointMass
+
+    from hacaudit.recording.api import goal_space, record_evaluation
+
+    env = PointMass(max_steps=30)
+    space = goal_space(env, goal_dims=(0, 1), thresholds=(0.05, 0.05), H=3, env_id="PointMass-custom", names=names)
+
+    def propose(state):
+        return np.asarray(state) + 0.3 * np.sign(np.array([1.0, 1.0]) - np.asarray(state))
+
+    def act(state, goal):
+        return np.clip((goal.state - np.asarray(state)) / 0.1, -1.0, 1.0)
+
+    record_evaluation(env, propose, act, episodes=4, space=space, path=path)
+    return path
+
+
+def test_dims_are_named_as_the_log_s_goal_space_names_them(tmp_path):
+    """A custom env names its dims in its log (the recording API's ``goal_space(names=...)``):
+    the text, Markdown and HTML reports use those names; without names (the API's ``obs{i}``
+    placeholders) and with no built-in spec, they fall back to ``s[i]``."""
+    named = _point_mass_log(tmp_path / "named.mcap", names=("east", "north"))
+    doc = json.loads(invoke("report", named, "--format", "json").stdout)
+    assert doc["meta"]["goal_space"]["goal_dim_names"] == ["east", "north"]
+    text = invoke("report", named, "--full").stdout
+    md = invoke("report", named, "--format", "markdown").stdout
+    page = tmp_path / "named.html"
+    assert invoke("report", named, "--format", "html", "--out", page).exit_code == 0
+    html = page.read_text(encoding="utf-8")
+    for rendering in (text, md, html):
+        assert "east (s[0])" in rendering and "north (s[1])" in rendering
+        assert not re.search(r"(?<![\w(])s\[\d\]", rendering)  # no bare s[i] left
+    assert "missed in east (s[0])" in text and "missed in north (s[1])" in md
+    plain = invoke("report", _point_mass_log(tmp_path / "plain.mcap"), "--full").stdout
+    assert "missed in s[0]" in plain and "obs0 (s[0])" not in plain
+
+
+def test_solved_and_not_trusted_say_what_each_is_judged_on(tmp_path):
+    """The LunarLander sample is solved by the trainer's rule (its own bars, on point estimates)
+    and has figures that are not trusted (judged on the one-sided 95% bound): each line says
+    which, in the text, the Markdown and the HTML summary alike."""
+    doc = json.loads(invoke("report", SAMPLES["lunarlander"], "--format", "json").stdout)
+    assert doc["summary"]["solved"] is True
+    assert any(v["status"] == NOT_TRUSTED for v in doc["summary"]["verdicts"])
+    block = summary_block(invoke("report", SAMPLES["lunarlander"]).stdout)
+    md = invoke("report", SAMPLES["lunarlander"], "--format", "markdown").stdout.split("<details>")[0]
+    page = tmp_path / "r.html"
+    assert invoke("report", SAMPLES["lunarlander"], "--format", "html", "--out", page).exit_code == 0
+    top = page.read_text(encoding="utf-8").split('<section id="summary">', 1)[1].split("</section>", 1)[0]
+    solved = "solved (the run&#x27;s own bars, point estimates): yes"
+    for text in ("\n".join(block), md, top):
+        text = text.replace("'", "&#x27;")
+        assert solved in text and "solved: yes" not in text
+    assert any(x.strip().startswith("verdicts (one-sided 95% bound vs bar): 3 trusted, 2 not trusted") for x in block)
+    assert "one-sided 95% bound against the bar" in top and "point estimates" in top
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_every_bar_chart_has_error_bars_and_the_bars_it_is_judged_on(tmp_path, name):
+    """Every bar of every chart of the page (the summary's and each section's: shares, counts,
+    histograms) carries its 95% interval as an error bar; the chart of plan reliability draws the
+    bar each verdict of goal k is judged against."""
+    page = tmp_path / "r.html"
+    assert invoke("report", SAMPLES[name], "--format", "html", "--out", page).exit_code == 0
+    html = page.read_text(encoding="utf-8")
+    charts = {fid: body for fid, body in re.findall(r'<figure id="([^"]+)"[^>]*>(.*?)</figure>', html, re.S)
+              if 'class="bar"' in body}
+    assert len(charts) >= 10 and "fig-reach-histogram" in charts
+    for fid, body in charts.items():
+        assert body.count('class="err"') == body.count('class="bar"') > 0, fid
+    doc = json.loads(invoke("report", SAMPLES[name], "--format", "json").stdout)
+    judged = [v for v in doc["summary"]["verdicts"] if v["figure"].startswith("reliability@")]
+    realised = charts["fig-reliability-per-k-realised-share"]
+    assert realised.count('class="threshold"') == len(judged) == 3
+    for v in judged:
+        assert f"<title>bar {100 * v['bar']:.0f}%</title>" in realised

@@ -15,11 +15,11 @@ report's classes, and is generic:
   as tables), so sections and figures added to the report later appear without
   editing this module.
 
-Sections it knows (reach, reward, reliability, stability, plan length,
-sensitivity, hindsight, teacher, episodes) also get a sentence in the summary at the
-top: whether the explanations can be trusted on that count, and why, with the
-figure it rests on and a link to the section. The rules of thumb behind those
-sentences are printed with them.
+The summary at the top is the report's own (its ``summary``: each figure's verdict with its
+95% interval and bar, and whether the run is solved), then each figure's one-line summary
+(its ``sentence``, :mod:`hacaudit.audit.figures`, the words the text and Markdown reports
+print), each linked to its section. Every bar chart draws each bar's 95% interval, and the
+bar a verdict judges it against where there is one.
 
 The file has no script, loads nothing (figures are inline SVG, fonts are the
 reader's own) and has a print style sheet.
@@ -31,9 +31,11 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from hacaudit.audit.html_format import (
+    ABOUT,
     esc,
     fmt_num,
     fmt_pct,
+    human,
     interval_text,
     is_interval,
     is_num,
@@ -42,26 +44,17 @@ from hacaudit.audit.html_format import (
     section_title,
     slug,
 )
-from hacaudit.audit.html_summary import summary
-from hacaudit.audit.html_svg import bar_chart, box_plot, interval_plot
-from hacaudit.audit.tables import interval_end
-
-_ABOUT = {
-    "reach": "The share of each episode's goals that were reached (Appendix C): each goal "
-             "is a state to reach within the thresholds, and a minimum reward, within H steps.",
-    "reward": "The share of goals whose collected reward met the goal's desired minimum, and "
-              "the margin (collected minus desired).",
-    "plan_length": "How many goals a plan holds under Appendix E's stabilisation heuristic "
-                   "(the plan stops when its goals stop moving, or at the maximum).",
-    "sensitivity": "How far goals and plans move when the state is perturbed by noise of a "
-                   "given scale (in thresholds), from the probes of hacaudit probe (Appendix D.2).",
-    "hindsight": "How often a missed goal was replaced by the state actually reached "
-                 "(hindsight action), and how far off it was.",
-    "teacher": "The teacher's share of the env steps, over the whole log and per tenth.",
-    "episodes": "Returns and lengths of the episodes, and their trend over the log.",
-    "evals": "The evaluations the log records.",
-    "meta": "Which log this report was computed from.",
-}
+from hacaudit.audit.html_svg import (
+    bar_chart,
+    box_plot,
+    count_errors,
+    interval_plot,
+    mean_error,
+    row_error,
+    verdict_bars,
+)
+from hacaudit.audit.summary import SOLVED_BY
+from hacaudit.audit.tables import interval_end, named_dims
 
 
 class _Figures:
@@ -145,25 +138,13 @@ def _degenerate(v: dict[str, Any]) -> bool:
     return not v.get("n") or v.get("min") == v.get("max")
 
 
-#: JSON key words as a reader says them.
-_WORDS = {"ci": "95% interval", "n eff": "effective n", "se": "standard error", "q1": "first quartile",
-          "q3": "third quartile", "first tenth mean": "mean of the first tenth",
-          "last tenth mean": "mean of the last tenth", "std": "standard deviation"}
+def _dim(v: Any) -> str:
+    """A state dim as the page writes it before naming it (``s[1]``; -1: the reward half)."""
+    return "the reward" if v == -1 else f"s[{v}]"
 
 
-def human(name: str) -> str:
-    """A dotted JSON path as a label: ``by_proposer_ci.agent`` -> ``by proposer, 95% interval: agent``.
-
-    >>> human("trend.first_tenth_mean"), human("by_proposer_ci.agent")
-    ('trend: mean of the first tenth', 'by proposer, 95% interval: agent')
-    """
-    parts = []
-    for part in name.split("."):
-        words = part.replace("_", " ")
-        if words.endswith(" ci"):
-            words = words[:-3] + ", 95% interval"
-        parts.append(_WORDS.get(words, words))
-    return ": ".join(parts)
+def _cell(column: str, v: Any) -> str:
+    return esc(_dim(v)) if column == "dim" and isinstance(v, int) else _value(v)
 
 
 def _table_of_rows(rows: list[dict[str, Any]], caption: str = "") -> str:
@@ -173,7 +154,7 @@ def _table_of_rows(rows: list[dict[str, Any]], caption: str = "") -> str:
             if k not in cols:
                 cols.append(k)
     head = "".join(f"<th>{esc(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{_value(r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
+    body = "".join("<tr>" + "".join(f"<td>{_cell(c, r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
     cap = f"<caption>{esc(caption)}</caption>" if caption else ""
     return f'<table class="rows">{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
@@ -184,6 +165,8 @@ def _row_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, Callable[[dict],
     keys = list(rows[0])
     for k in keys:
         vals = [r.get(k) for r in rows]
+        if f"{k}_ci" in keys:  # the same share with its interval: drawn there, with its error bars
+            continue
         if k in ("share", "beyond") and any(is_num(x) for x in vals) and all(is_num(x) or x is None for x in vals):
             out.append((k, lambda r, k=k: r.get(k)))
         elif all(isinstance(x, dict) and set(x) == {"count", "total", "share"} for x in vals):
@@ -195,8 +178,14 @@ def _row_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, Callable[[dict],
     return out
 
 
-def _generic(section: str, data: Any, figs: _Figures) -> str:
-    """Tables for anything, plus the figures whose shape is recognised."""
+def _row_key(x: Any) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _generic(section: str, data: Any, figs: _Figures, bars: dict[tuple[str, str, str], float] | None = None) -> str:
+    """Tables for anything, plus the figures whose shape is recognised; ``bars`` (of
+    :func:`verdict_bars`) draws the bar a verdict judges a charted share against."""
+    bars = bars or {}
     if not isinstance(data, dict):
         return f'<table class="kv"><tr><th>{esc(section)}</th><td>{_value(data)}</td></tr></table>'
     kv, tables = [], []
@@ -207,8 +196,9 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
         if _is_hist(v):
             e, c = v["edges"], v["counts"]
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [f"{a:g}" for a in e[:-1]],
-                                     c, y_label="count", x_label=f"{label} (bin start)"),
-                     f"{section_title(section)}: {label} ({len(c)} bins, {fmt_num(sum(c))} in all).")
+                                     c, y_label="count", x_label=f"{label} (bin start)", errors=count_errors(c)),
+                     f"{section_title(section)}: {label} ({len(c)} bins, {fmt_num(sum(c))} in all; error bars: "
+                     "each count's 95% interval).")
             kv.append((label, ", ".join(f"{fmt_num(a)}: {fmt_num(n)}" for a, n in zip(e[:-1], c))))
             continue
         if is_summary(v) and not _degenerate(v):
@@ -217,8 +207,9 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
         if _counts(v) and len(v) > 1 and any(v.values()):
             keys = _count_keys(v)
             figs.add(name, bar_chart(f"{section_title(section)}: {label}", [k.replace("_", " ") for k in keys],
-                                     [v[k] for k in keys], y_label="count", x_label=label),
-                     f"{section_title(section)}: {label}, count of each.")
+                                     [v[k] for k in keys], y_label="count", x_label=label,
+                                     errors=count_errors([v[k] for k in keys])),
+                     f"{section_title(section)}: {label}, count of each (error bars: its 95% interval).")
         if _rows(v):
             first = next(iter(v[0]))
             for metric, get in _row_metrics(v)[:3]:
@@ -226,13 +217,17 @@ def _generic(section: str, data: Any, figs: _Figures) -> str:
                     continue
                 is_share = metric != "mean"
                 metric_label = metric.removesuffix("-share")
-                ivs = [r.get(metric_label) for r in v]
-                errors = [(iv.get("low"), iv.get("high")) if is_interval(iv) else None for iv in ivs]
+                rows_n = next((k for k in ("n", "total", "probes") if all(is_num(r.get(k)) for r in v)), None)
+                errors = [row_error(r, metric_label, rows_n) if is_share else mean_error(r) for r in v]
+                marks = [bars.get((section, metric_label, _row_key(r.get(first)))) for r in v]
+                barred = " and the bar its verdict is judged against (dashed)" if any(m is not None for m in marks) else ""
                 figs.add(f"{name}-{metric}", bar_chart(
-                    f"{section_title(section)}: {label}, {metric_label.replace('_', ' ')}", [str(r.get(first)) for r in v],
+                    f"{section_title(section)}: {label}, {metric_label.replace('_', ' ')}",
+                    [_dim(r.get(first)) if first == "dim" else str(r.get(first)) for r in v],
                     [get(r) for r in v], y_label=metric_label.replace("_", " "), x_label=first.replace("_", " "),
-                    ymax=1.0 if is_share else None, share=is_share, errors=errors),
-                    f"{section_title(section)}: {metric_label.replace('_', ' ')} per {first.replace('_', ' ')} ({label}).")
+                    ymax=1.0 if is_share else None, share=is_share, errors=errors, thresholds=marks),
+                    f"{section_title(section)}: {metric_label.replace('_', ' ')} per {first.replace('_', ' ')} ({label}); "
+                    f"error bars: the 95% interval{barred}.")
             tables.append(_table_of_rows(v, label))
             continue
         kv.append((label, _value(v) if not (isinstance(v, str)) else esc(v)))
@@ -295,7 +290,7 @@ def _page(title: str, subtitle: str, summary_html: str, sections: list[tuple[str
             f'<nav class="toc" aria-label="Sections"><a href="#summary">Summary</a>{toc}</nav>'
             f"{summary_html}{body}"
             "<footer>Written by hacaudit from the log alone. Every figure here is recomputed from the "
-            "MCAP file; the summary's rules of thumb are stated with it.</footer></body></html>\n")
+            "MCAP file.</footer></body></html>\n")
 
 
 def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
@@ -308,22 +303,26 @@ def report_html(doc: dict[str, Any], title: str = "hacaudit report") -> str:
         meta.get("truncated") and "TRUNCATED: complete episodes only",
         doc.get("schema")) if x)
     sections = []
+    bars = verdict_bars(doc)
     for key, data in doc.items():
         if key in ("schema", "summary"):  # the summary opens the page
             continue
         figs = _Figures(key)
-        tables = _generic(key, data, figs)
+        tables = _generic(key, data, figs, bars)
         definition = data.get("definition") if isinstance(data, dict) else None
-        about = definition or _ABOUT.get(key, "")
+        about = definition or ABOUT.get(key, "")
         intro = f'<p class="definition">{esc(about)}</p>' if about else ""
         sections.append((slug(key), section_title(key), intro + "".join(figs.items) + tables))
     # Each area in a sentence, as context: the verdicts are the table above it, decided as
     # the text report and check --rule decide them (hacaudit/audit/summary.py).
+    from hacaudit.audit.figures import declared_sentences
+
     lis = "".join(f'<li><span class="badge info">context</span>{esc(text)} '
-                  f'<a href="#{slug(sec)}">{esc(section_title(sec))}</a></li>' for sec, _v, text in summary(doc))
+                  f'<a href="#{slug(sec)}">{esc(section_title(sec))}</a></li>' for sec, text in declared_sentences(doc))
     summary_html = (f'<section id="summary"><h2>Summary: can the explanations be trusted?</h2>'
                     f'{_verdicts_html(doc.get("summary"))}<ul class="summary">{lis}</ul></section>')
-    return _page(title, subtitle, summary_html, sections)
+    page = _page(title, subtitle, summary_html, sections)
+    return named_dims(page, str(meta.get("env_id") or ""), meta.get("goal_space"))
 
 
 _BADGE = {"trusted": "good", "not trusted": "poor", "not enough data": "doubtful", "does not apply": "none"}
@@ -354,14 +353,16 @@ def _verdicts_html(s: Any) -> str:
               "figure's value with its 95% interval (error bar) and the bar it is judged against (dashed)."
               "</figcaption></figure>") if chart else ""
     solved = s.get("solved")
-    said = ("solved: not known (no evaluation result in the log)" if solved is None else
-            "solved: yes (the mean return, the reach rate and the run's own bars)" if solved else
-            "solved: no; missed " + "; ".join(map(str, s.get("missed") or [])))
-    return (f'<p class="meta">{esc(s.get("run"))}. {esc(said)}</p><p class="counts">{counts}</p>'
+    head = f"solved ({SOLVED_BY}):"
+    said = (f"{head} not known (no evaluation result in the log)" if solved is None else
+            f"{head} yes" if solved else f"{head} no; missed " + "; ".join(map(str, s.get("missed") or [])))
+    return (f'<p class="meta">{esc(s.get("run"))}.</p><p class="solved">{esc(said)}</p><p class="counts">{counts}</p>'
             '<table class="rows verdicts"><tr><th>verdict</th><th>figure</th><th>value [95% interval]</th>'
-            f'<th>n</th><th>bar</th></tr>{rows}</table>{figure}<p class="definition">A figure is trusted when its '
-            'one-sided 95% bound clears its bar (the lower bound where higher is better), as '
-            '<code>hacaudit check --rule</code> decides; the bar is the run\'s own where its config sets one.</p>')
+            f'<th>n</th><th>bar</th></tr>{rows}</table>{figure}<p class="definition">Verdicts are judged on the '
+            'one-sided 95% bound against the bar (the lower bound where higher is better), as '
+            '<code>hacaudit check --rule</code> decides; the bar is the run\'s own where its config sets one. '
+            '"solved" is the trainer\'s rule instead: the run\'s own bars on point estimates, so a solved run '
+            'can still have figures that are not trusted.</p>')
 
 
 def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:
@@ -371,7 +372,7 @@ def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:
     subtitle = f"A = {esc(doc.get('a', ''))} · B = {esc(doc.get('b', ''))} · {esc(doc.get('schema', ''))}"
     figs = _Figures("differences")
     figs.add("intervals", interval_plot("B − A with intervals", rows),
-             f"B − A per figure with its Welch {fmt_pct(conf) if is_num(conf) else ''} interval, where it has one.")
+             f"B − A per figure with its {fmt_pct(conf) if is_num(conf) else ''} interval, where it has one.")
     differ = [r for r in rows if is_num(r.get("low")) and is_num(r.get("high")) and (r["low"] > 0 or r["high"] < 0)]
     tested = [r for r in rows if is_num(r.get("low")) and is_num(r.get("high"))]
     verdict = "good" if not differ else "doubtful"
@@ -383,7 +384,8 @@ def compare_html(doc: dict[str, Any], title: str = "hacaudit compare") -> str:
                     f'<a href="#differences">Differences</a></li></ul></section>')
     sections = [("differences", "Differences (B − A)",
                  '<p class="definition">Each figure of A and of B, B − A, and its interval at the given '
-                 'confidence (Welch t over episodes) where the figure is a mean over episodes.</p>'
+                 'confidence where the figure has one: Welch\'s t for per-episode samples, the normal interval '
+                 'of the two standard errors for shares and means (episodes as clusters).</p>'
                  + "".join(figs.items) + (_table_of_rows(rows) if rows else ""))]
     rest = {k: v for k, v in doc.items() if k not in ("rows", "schema")}
     if rest:

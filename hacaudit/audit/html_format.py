@@ -7,6 +7,11 @@ import html
 import math
 from typing import Any
 
+from hacaudit.audit.tables import fmt_num, fmt_pct, interval_words
+
+__all__ = ["ABOUT", "esc", "fmt_num", "fmt_pct", "interval_text", "is_interval", "is_num", "is_summary", "point_of",
+           "section_title", "slug", "human"]
+
 _TITLES = {
     "meta": "About the log", "reach": "Goal-reach rate", "reward": "Desired-reward satisfaction",
     "reliability": "Plan reliability", "stability": "Plan stability", "plan_length": "Plan length",
@@ -14,28 +19,27 @@ _TITLES = {
     "teacher": "Teacher", "episodes": "Returns and episode lengths", "evals": "Evaluations",
 }
 
+#: What a section of the page is, where the report gives no definition of its own.
+ABOUT = {
+    "reach": "The share of each episode's goals that were reached (Appendix C): each goal "
+             "is a state to reach within the thresholds, and a minimum reward, within H steps.",
+    "reward": "The share of goals whose collected reward met the goal's desired minimum, and "
+              "the margin (collected minus desired).",
+    "plan_length": "How many goals a plan holds under Appendix E's stabilisation heuristic "
+                   "(the plan stops when its goals stop moving, or at the maximum).",
+    "sensitivity": "How far goals and plans move when the state is perturbed by noise of a "
+                   "given scale (in thresholds), from the probes of hacaudit probe (Appendix D.2).",
+    "hindsight": "How often a missed goal was replaced by the state actually reached "
+                 "(hindsight action), and how far off it was.",
+    "teacher": "The teacher's share of the env steps, over the whole log and per tenth.",
+    "episodes": "Returns and lengths of the episodes, and their trend over the log.",
+    "evals": "The evaluations the log records.",
+    "meta": "Which log this report was computed from.",
+}
+
+
 def esc(v: Any) -> str:
     return html.escape(str(v), quote=True)
-
-
-def fmt_num(v: Any) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, int):
-        return f"{v:,}"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "—"
-        if v != 0 and (abs(v) >= 1e5 or abs(v) < 1e-3):
-            return f"{v:.3g}"
-        return f"{v:,.3f}".rstrip("0").rstrip(".") if abs(v) < 1000 else f"{v:,.1f}"
-    return str(v)
-
-
-def fmt_pct(v: Any) -> str:
-    return "—" if not isinstance(v, (int, float)) or isinstance(v, bool) else f"{100 * v:.1f}%"
 
 
 def section_title(key: str) -> str:
@@ -67,13 +71,30 @@ def point_of(v: Any) -> Any:
 
 
 def interval_text(v: dict[str, Any]) -> str:
-    fmt = fmt_pct if v.get("kind") == "share" else fmt_num
-    n = f"n = {fmt_num(v['n'])}" + (f", {fmt_num(v['episodes'])} episodes" if is_num(v.get("episodes")) else "")
-    if not v.get("enough", True) or not is_num(v.get("value")):
-        return esc(f"not enough data ({n})")
-    conf = f"{v['confidence']:.0%} " if is_num(v.get("confidence")) else ""
-    return esc(f"{fmt(v['value'])} [{fmt(v['low'])}, {fmt(v['high'])}] ({conf}interval; {n})")
+    """:func:`~hacaudit.audit.tables.interval_words`, escaped for the page."""
+    return esc(interval_words(v))
 
 
 def is_summary(v: Any) -> bool:
     return isinstance(v, dict) and all(k in v for k in ("n", "min", "q1", "median", "q3", "max"))
+
+
+#: JSON key words as a reader says them.
+_WORDS = {"ci": "95% interval", "n eff": "effective n", "se": "standard error", "q1": "first quartile",
+          "q3": "third quartile", "first tenth mean": "mean of the first tenth",
+          "last tenth mean": "mean of the last tenth", "std": "standard deviation"}
+
+
+def human(name: str) -> str:
+    """A dotted JSON path as a label: ``by_proposer_ci.agent`` -> ``by proposer, 95% interval: agent``.
+
+    >>> human("trend.first_tenth_mean"), human("by_proposer_ci.agent")
+    ('trend: mean of the first tenth', 'by proposer, 95% interval: agent')
+    """
+    parts = []
+    for part in name.split("."):
+        words = part.replace("_", " ")
+        if words.endswith(" ci"):
+            words = words[:-3] + ", 95% interval"
+        parts.append(_WORDS.get(words, words))
+    return ": ".join(parts)
