@@ -247,3 +247,17 @@ def test_every_bar_chart_has_error_bars_and_the_bars_it_is_judged_on(tmp_path, n
     assert realised.count('class="threshold"') == len(judged) == 3
     for v in judged:
         assert f"<title>bar {100 * v['bar']:.0f}%</title>" in realised
+
+
+def test_the_readme_shows_the_mountaincar_sample_s_summary_as_report_prints_it():
+    """README's "Reading a report's summary" block is the sample's real summary, line for line
+    (the report's wrapped title line joined back), so the page cannot go stale."""
+    readme = (MOUNTAINCAR.parents[1] / "README.md").read_text()
+    start = readme.index("```\nSummary: ") + 4
+    shown = readme[start:readme.index("```", start)].rstrip("\n").splitlines()
+    r = invoke("report", SAMPLES["mountaincar"])
+    assert r.exit_code == 0, r.output
+    block = summary_block(r.stdout)
+    title_end = next(i for i, x in enumerate(block) if x.startswith("  "))
+    printed = [" ".join(x.strip() for x in block[:title_end])] + [x.rstrip() for x in block[title_end:]]
+    assert [x.rstrip() for x in shown] == printed
