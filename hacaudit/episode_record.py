@@ -1,20 +1,41 @@
 """One episode's events, stamped and computed from its states and rewards: the one writer of
-the per-episode part of the log format, used by the public
-:class:`~hacaudit.recording.api.Recorder` and by hacaudit's own evaluation
-(:mod:`hacaudit.algo.evaluate`); and the evaluation figures of many episodes.
+the per-episode part of the log format (``GoalProposed``, ``Plan``, ``EnvStep``,
+``GoalOutcome``, ``EpisodeSummary``), used by the public :class:`~hacaudit.recording.api.Recorder`,
+by hacaudit's own evaluation (:mod:`hacaudit.algo.evaluate`) and by its trainers
+(:mod:`hacaudit.algo.hac_general`, :mod:`hacaudit.algo.hac`); and the evaluation figures of
+many episodes.
 
 It builds events and does no I/O (the algorithm's rooms may use it): whoever holds it hands
-the events to a sink.
+the events to a sink, in the order it chooses (docs/log_format.md, Event order).
 
 The rules are docs/log_format.md's: ``GoalProposed``, ``Plan`` and ``EnvStep`` carry the
 step before the env step, ``GoalOutcome`` and ``EpisodeSummary`` the step after; a goal's
 outcome is decided from the state its window ended in and the reward collected in it
-(:mod:`hacaudit.envs.goals`), never taken from the caller.
+(:mod:`hacaudit.envs.goals`), never taken from the caller. What training adds:
+
+* who acted at each step (agent, teacher, random), counted in the summary;
+* a goal's subgoal-test flag (``open_goal(..., subgoal_test=True)``);
+* a teacher's window, whose goal is known only at its end (where the teacher got to):
+  :meth:`EpisodeRecord.open_window` opens it unnamed, its ``EnvStep`` events are held, and
+  :meth:`EpisodeRecord.name_goal` returns its ``GoalProposed`` (stamped at the window's first
+  step, from its first state) followed by them;
+* a goal under which no env step was taken (a run stopped before its window's first step)
+  ends without an outcome: :meth:`EpisodeRecord.drop_goal`;
+* ``numpy_window_sums``: ``GoalOutcome.reward_collected`` is the window's rewards summed as
+  numpy sums an array (pairwise), the reward hacaudit's trainer credits its top level with;
+  otherwise (evaluation, the recording API) they are summed in step order, the running sum the
+  reach test uses. The two can differ in the last bits (a relative 1e-16), never in what is
+  reached: the reach test always uses the running sum.
+
+The learning events (``HindsightAction``, ``HindsightGoal``, ``SubgoalPenalty``,
+``TrainMetrics``) and the run's own (``RunStarted`` aside: :func:`run_started`; ``EvalResult``:
+:func:`evaluation_result`; ``RunEnded``) are not per-episode records: the trainer builds them.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 
@@ -24,7 +45,7 @@ from hacaudit import __version__
 from hacaudit import events as ev
 from hacaudit.envs.goals import dims_reached, goal_reached, lead, reward_met
 from hacaudit.envs.plan_goals import plan_goals_evaluated, plan_goals_in_order, reliability_counts
-from hacaudit.events import Actor, GoalSpace, Mode, Plan
+from hacaudit.events import Actor, GoalSpace, Mode, Plan, PlanEnd, PlanStop
 
 
 @dataclass
@@ -33,20 +54,22 @@ class OpenGoal:
     the episode time it was set at."""
 
     index: int
-    state: np.ndarray
+    state: np.ndarray | None  #: None while a teacher's window has not named it
     reward: float
     proposer: Actor
     t0: int
     nontrivial: bool  #: not satisfied at proposal (lead >= 1)
+    subgoal_test: bool = False
 
 
 class EpisodeRecord:
     """The running state of one episode: ``start`` is the log step of its first env step."""
 
     def __init__(self, space: GoalSpace, episode: int, start: int, state: np.ndarray, mode: Mode = Mode.EVAL,
-                 *, events: bool = True):
+                 *, events: bool = True, numpy_window_sums: bool = False):
         self.space, self.episode, self.start, self.mode = space, episode, start, mode
         self.events = events  #: build the events (False: keep the counts only, for a screen without a log)
+        self.numpy_window_sums = numpy_window_sums  #: reward_collected summed pairwise (the module's rule)
         self.dims = np.asarray(space.goal_dims, dtype=np.int64)
         self.thr = np.asarray(space.thresholds, dtype=np.float64)
         self.states: list[np.ndarray] = [state]
@@ -54,8 +77,11 @@ class EpisodeRecord:
         self.actors: list[int] = []
         self.plans: list[tuple[int, np.ndarray, np.ndarray]] = []  # episode time, goal states, rewards
         self.goal: OpenGoal | None = None
-        self.collected = 0.0
+        self.held: list[tuple[np.ndarray, bool, bool]] = []  # an unnamed goal's steps: action, flags
+        self.collected = 0.0  #: reward collected since the goal in force was set, in step order
+        self.ret = 0.0  #: the episode's return so far, in step order
         self.used = 0
+        self.proposed = 0
         self.goals = self.reached = self.nontrivial = self.nontrivial_reached = 0
         self.terminated = self.truncated = False
 
@@ -71,34 +97,82 @@ class EpisodeRecord:
     def done(self) -> bool:
         return self.terminated or self.truncated
 
-    def open_goal(self, goal_state: np.ndarray, goal_reward: float, proposer: Actor) -> ev.GoalProposed | None:
-        s = self.state
-        self.goal = OpenGoal(self.goals, goal_state, goal_reward, proposer, self.T,
-                             bool(self.dims.size and lead(goal_state, s[self.dims], self.thr) >= 1.0))
+    def open_goal(self, goal_state: np.ndarray, goal_reward: float, proposer: Actor, *,
+                  subgoal_test: bool = False) -> ev.GoalProposed | None:
+        """The top level sets a goal from the current state; its ``GoalProposed``."""
+        self.goal = OpenGoal(self.proposed, goal_state, goal_reward, proposer, self.T, False, subgoal_test)
+        self.proposed += 1
         self.collected, self.used = 0.0, 0
+        return self._proposed()
+
+    def open_window(self, proposer: Actor = Actor.TEACHER) -> None:
+        """A window whose goal is named only at its end (:meth:`name_goal`): a teacher's."""
+        self.goal = OpenGoal(self.proposed, None, math.nan, proposer, self.T, False)
+        self.proposed += 1
+        self.collected, self.used = 0.0, 0
+
+    def name_goal(self, goal_state: np.ndarray, goal_reward: float) -> list:
+        """Names the goal of an :meth:`open_window` window; its ``GoalProposed`` (stamped at the
+        window's first step, from its first state), then the ``EnvStep`` events held since."""
+        g = self.goal
+        g.state, g.reward = goal_state, goal_reward
+        first = self._proposed()
+        held, self.held = self.held, []
+        if not self.events:
+            return []
+        return [first, *(self._step_event(g.t0 + i, *h) for i, h in enumerate(held))]
+
+    def _proposed(self) -> ev.GoalProposed | None:
+        g = self.goal
+        s = self.states[g.t0]
+        g.nontrivial = bool(self.dims.size and lead(g.state, s[self.dims], self.thr) >= 1.0)
         if not self.events:
             return None
-        return ev.GoalProposed(step=self.start + self.T, episode=self.episode, goal_index=self.goal.index, level=1,
-                            state=s.copy(), goal_state=goal_state.copy(), goal_reward=goal_reward,
-                            proposer=proposer, subgoal_test=False)
+        return ev.GoalProposed(step=self.start + g.t0, episode=self.episode, goal_index=g.index, level=1,
+                               state=s.copy(), goal_state=g.state.copy(), goal_reward=g.reward,
+                               proposer=g.proposer, subgoal_test=g.subgoal_test)
 
     def add_plan(self, plan: Plan) -> Plan:
         self.plans.append((self.T, plan.goal_states, plan.goal_rewards))
         return plan
 
+    def plan(self, goal_states: np.ndarray, goal_rewards: np.ndarray, stop: PlanStop, end: PlanEnd,
+             t: int | None = None) -> Plan:
+        """The ``Plan`` made from the state before the episode's env step ``t`` (default: the
+        current state), stamped with that step; kept for :meth:`finish`'s counts."""
+        t = self.T if t is None else int(t)
+        self.plans.append((t, goal_states, goal_rewards))
+        return Plan(step=self.start + t, episode=self.episode, mode=self.mode, state=self.states[t],
+                    goal_states=goal_states, goal_rewards=goal_rewards, stop=stop, end=end)
+
     def env_step(self, action: np.ndarray, reward: float, next_state: np.ndarray, terminated: bool,
                  truncated: bool, actor: Actor) -> ev.EnvStep | None:
-        g = self.goal
-        e = ev.EnvStep(step=self.start + self.T, episode=self.episode, t=self.T, state=self.state, action=action,
-                       reward=reward, next_state=next_state, terminated=terminated, truncated=truncated, actor=actor,
-                       goal_index=g.index, goal_state=g.state, goal_reward=g.reward) if self.events else None
+        """One env step under the goal in force; its ``EnvStep`` (None while the goal is unnamed:
+        held for :meth:`name_goal`)."""
         self.states.append(next_state)
         self.rewards.append(reward)
         self.actors.append(int(actor))
         self.collected += reward
+        self.ret += reward
         self.used += 1
         self.terminated, self.truncated = terminated, truncated
-        return e
+        if self.goal.state is None:
+            self.held.append((action, terminated, truncated))
+            return None
+        return self._step_event(self.T - 1, action, terminated, truncated, actor) if self.events else None
+
+    def _step_event(self, t: int, action: np.ndarray, terminated: bool, truncated: bool,
+                    actor: Actor | None = None) -> ev.EnvStep:
+        g = self.goal
+        return ev.EnvStep(step=self.start + t, episode=self.episode, t=t, state=self.states[t], action=action,
+                          reward=self.rewards[t], next_state=self.states[t + 1], terminated=terminated,
+                          truncated=truncated, actor=Actor(self.actors[t]) if actor is None else actor,
+                          goal_index=g.index, goal_state=g.state, goal_reward=g.reward)
+
+    def window(self) -> tuple[np.ndarray, np.ndarray]:
+        """The goal in force's window: its states (n + 1, from the one it was set in) and rewards (n)."""
+        t0 = self.goal.t0
+        return np.array(self.states[t0:]), np.array(self.rewards[t0:])
 
     def goal_over(self, H: int) -> bool:
         """Whether the goal in force has ended: reached, ``H`` steps used, or the episode's end."""
@@ -115,6 +189,8 @@ class EpisodeRecord:
         per_dim = dims_reached(at, g.state, self.thr)
         met = bool(reward_met(self.collected, g.reward))
         reached = bool(per_dim.all() and met)
+        collected = (float(np.asarray(self.rewards[g.t0:], dtype=np.float64).sum()) if self.numpy_window_sums
+                     else self.collected)
         self.goals += 1
         self.reached += reached
         self.nontrivial += g.nontrivial
@@ -126,12 +202,17 @@ class EpisodeRecord:
         return ev.GoalOutcome(step=self.start + self.T, episode=self.episode, goal_index=g.index, level=1,
                            proposer=g.proposer, goal_state=g.state, goal_reward=g.reward, reached=reached,
                            reached_dims=per_dim, reward_met=met, state_reached=at.copy(),
-                           reward_collected=self.collected, steps_used=self.T - g.t0)
+                           reward_collected=collected, steps_used=self.T - g.t0)
+
+    def drop_goal(self) -> None:
+        """Ends the goal in force without an outcome: no env step was taken under it (a run
+        stopped before its window's first step). Its ``GoalProposed`` stays unanswered."""
+        self.goal, self.held = None, []
 
     def summary(self) -> ev.EpisodeSummary:
         counts = np.bincount(np.asarray(self.actors, dtype=np.int64), minlength=3)
         return ev.EpisodeSummary(step=self.start + self.T, episode=self.episode, mode=self.mode,
-                              episode_return=float(sum(self.rewards)), length=self.T, goals=self.goals,
+                              episode_return=self.ret, length=self.T, goals=self.goals,
                               goals_reached=self.reached, agent_steps=int(counts[0]), teacher_steps=int(counts[1]),
                               random_steps=int(counts[2:].sum()), terminated=bool(self.terminated),
                               truncated=bool(self.truncated or not self.terminated))
@@ -152,7 +233,7 @@ class EpisodeRecord:
             cum = np.concatenate([[0.0], np.cumsum(self.rewards)])
             tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, H, self.thr)
             self.plan_counts = (tau, plan_goals_evaluated(times, lengths, n, H, self.T, self.terminated))
-        self.episode_return = float(sum(self.rewards))
+        self.episode_return = self.ret
         self.states, self.plans = [], []
         return self
 

@@ -16,9 +16,8 @@ import statistics
 import numpy as np
 
 from hacaudit.config import EvalConfig, TrainConfig
-from hacaudit.envs.plan_goals import plan_goals_evaluated, plan_goals_in_order, reliability_counts
-from hacaudit.episode_record import EpisodeRecord
-from hacaudit.events import Actor, EvalResult, EventSink, GoalSpace, Mode, Plan
+from hacaudit.episode_record import EpisodeRecord, evaluation_result
+from hacaudit.events import Actor, EvalResult, EventSink, GoalSpace, Mode
 
 
 def evaluate(
@@ -41,45 +40,31 @@ def evaluate(
     seed ``first_seed + i`` (default: ``cfg.eval.seed_offset``).
     """
     first_seed = cfg.eval.seed_offset if first_seed is None else int(first_seed)
-    returns, reach_rates = [], []
-    goals = nontrivial = nontrivial_reached = 0
     plans = plans and sink is not None
     positions = cfg.plan.max_goals if plans or cfg.eval.plan_positions else 0
-    evaluated = np.zeros(positions, dtype=np.int64)
-    realised = np.zeros(positions, dtype=np.int64)
     # An episode's events are held until it ends, so that its plans (one per step)
     # can be made in one batch and slotted in before their steps. The log is
     # flushed at each episode end anyway: a crash loses at most this episode.
     episode = _Episode(agent, env, cfg, None if sink is None else _EpisodeBuffer(sink, plans), positions,
                        first_seed)
+    played = []
     for ep in range(episodes):
-        ep_ret, reach_rate = episode.run(ep)
-        returns.append(ep_ret)
-        reach_rates.append(reach_rate)
-        goals += episode.goals
-        nontrivial += episode.nontrivial
-        nontrivial_reached += episode.nontrivial_reached
-        evaluated += episode.plan_evaluated
-        realised += episode.plan_realised
-        if stop_below is not None and ep_ret < stop_below:
+        played.append(episode.run(ep))
+        if stop_below is not None and played[-1].episode_return < stop_below:
             break
-    rets = np.array(returns)
-    return EvalResult(
-        step=episode.t_global,
-        episodes=len(rets),
-        mean_return=float(rets.mean()),
-        std_return=float(rets.std()),
-        mean_reach_rate=float(np.mean(reach_rates)),
-        solved=bool(rets.mean() >= cfg.env.solved_return),
-        returns=rets,
-        train_steps=train_steps,
-        goals=goals,
-        nontrivial_goals=nontrivial,
-        nontrivial_reached=nontrivial_reached,
-        plan_goals_evaluated=tuple(int(n) for n in evaluated),
-        plan_goals_realised=tuple(int(n) for n in realised),
-        first_seed=first_seed,
-    )
+    result = evaluation_result(played, episode.t_global, positions, first_seed)
+    return dataclasses.replace(result, solved=bool(result.mean_return >= cfg.env.solved_return),
+                               train_steps=train_steps)
+
+
+def episode_space(agent, cfg: TrainConfig) -> GoalSpace:
+    """The goal space an episode of ``agent`` is recorded in (:class:`EpisodeRecord`): its goal
+    dims and thresholds (every outcome is decided with them), H, and whether goals carry a
+    minimum reward. The log's full goal space (observation box, names) is the run's."""
+    goal = agent.goal
+    return GoalSpace(cfg.env.env_id, np.zeros(0), np.zeros(0), tuple(int(d) for d in goal.dims), (),
+                     np.asarray(goal.thresholds, dtype=np.float64), (int(cfg.hac.H),),
+                     bool(getattr(agent, "reward_goals", True)))
 
 
 def passes(result: EvalResult, solved_return: float, bars: EvalConfig, *, confident: bool = False) -> bool:
@@ -191,8 +176,7 @@ class _Episode:
     """One deterministic episode at a time; ``t_global`` counts env steps across them.
 
     With ``positions`` > 0 the agent plans from every step of the episode (one batch at
-    its end), and ``plan_evaluated`` / ``plan_realised`` count its plan goals 1 ..
-    ``positions`` by the report's reliability rule (:func:`reliability_counts`).
+    its end), and the finished record counts its plan goals by the report's reliability rule.
     """
 
     def __init__(self, agent, env, cfg: TrainConfig, events: _EpisodeBuffer | None, positions: int,
@@ -200,17 +184,12 @@ class _Episode:
         self.agent, self.env, self.cfg, self.events, self.positions = agent, env, cfg, events, positions
         self.first_seed = first_seed
         self.t_global = 0
-        self.goals = self.nontrivial = self.nontrivial_reached = 0  # of the last episode
-        self.plan_evaluated = self.plan_realised = np.zeros(positions, dtype=np.int64)
-        goal = agent.goal  # the goal dims and thresholds every event is decided with
-        self.space = GoalSpace(cfg.env.env_id, np.zeros(0), np.zeros(0), tuple(int(d) for d in goal.dims), (),
-                               np.asarray(goal.thresholds, dtype=np.float64), (int(cfg.hac.H),),
-                               bool(getattr(agent, "reward_goals", True)))
-        self.rec: EpisodeRecord | None = None  # the last episode
+        self.space = episode_space(agent, cfg)
+        self.rec: EpisodeRecord | None = None  # the episode being played
 
-    def run(self, ep: int) -> tuple[float, float]:
-        """Play episode ``ep``; its return and its goal reach rate. Its events are built by
-        :class:`~hacaudit.episode_record.EpisodeRecord`, the writer the public recorder uses."""
+    def run(self, ep: int) -> EpisodeRecord:
+        """Play episode ``ep``; its finished record (return, goals, plan counts). Its events are
+        built by :class:`~hacaudit.episode_record.EpisodeRecord`, the one writer of the format."""
         agent, events = self.agent, self.events
         obs, _ = self.env.reset(seed=self.first_seed + ep)
         state = np.asarray(obs, dtype=np.float64)
@@ -218,46 +197,33 @@ class _Episode:
         while not rec.done:
             goal = agent.propose(state)
             self._emit(rec.open_goal(goal.state, goal.reward, Actor.AGENT))
-            state = self._window(ep, state, goal)
-        self.goals, self.nontrivial, self.nontrivial_reached = rec.goals, rec.nontrivial, rec.nontrivial_reached
-        self.terminated, self.truncated = rec.terminated, rec.truncated
+            state = self._window(state, goal)
         made = self._plans()
+        rec.finish(self.cfg.hac.H)
         if events is not None:
             events.emit(rec.summary())
             events.release(made)
-        return float(sum(rec.rewards)), rec.reached / max(rec.goals, 1)
+        return rec
 
     def _emit(self, event) -> None:
         if event is not None:
             self.events.emit(event)
 
     def _plans(self) -> list:
-        """The plan from each step's state (none without ``positions``), and their counts."""
-        if not self.positions:
+        """The plan from each step's state, as ``Plan`` events (none without ``positions``)."""
+        rec = self.rec
+        if not self.positions or not rec.T:
             return []
-        cfg, goal = self.cfg, self.agent.goal
-        T = len(self.rec.rewards)
-        made = self.agent.plan_batch(np.array(self.rec.states[:T]), cfg.plan.max_goals,
-                                     cfg.plan.stop_when_stable) if T else []
-        lengths = np.array([len(p.goal_states) for p in made], dtype=np.int64)
-        n, d = int(lengths.max()) if T else 0, len(goal.dims)
-        G, R = np.full((T, n, d), np.nan), np.full((T, n), np.nan)
-        for i, p in enumerate(made):
-            G[i, :lengths[i]], R[i, :lengths[i]] = p.goal_states, p.goal_rewards
-        states = np.array(self.rec.states)[:, goal.dims]
-        cum = np.concatenate([[0.0], np.cumsum(self.rec.rewards)])
-        times = np.arange(T)
-        tau, _ = plan_goals_in_order(states, cum, times, G, R, lengths, cfg.hac.H, goal.thresholds)
-        evaluated = plan_goals_evaluated(times, lengths, n, cfg.hac.H, T, bool(self.terminated))
-        self.plan_evaluated, self.plan_realised = reliability_counts(tau, evaluated, self.positions)
-        return made
+        cfg = self.cfg
+        made = self.agent.plan_batch(np.array(rec.states[:rec.T]), cfg.plan.max_goals, cfg.plan.stop_when_stable)
+        return [rec.plan(p.goal_states, p.goal_rewards, p.stop, p.end, t) for t, p in enumerate(made)]
 
-    def _window(self, ep: int, state: np.ndarray, goal) -> np.ndarray:
+    def _window(self, state: np.ndarray, goal) -> np.ndarray:
         """At most H steps of the bottom level towards ``goal``; the state reached."""
         agent, events, rec = self.agent, self.events, self.rec
         for _ in range(self.cfg.hac.H):
             if events is not None:
-                events.plan_here(self.t_global, ep, state)
+                events.plan_here()
             action = agent.env_action(agent.act(state, goal, goal.reward - rec.collected))
             obs, r, terminated, truncated, _ = self.env.step(action.astype(np.float32))
             state = np.asarray(obs, dtype=np.float64)
@@ -273,27 +239,23 @@ class _EpisodeBuffer:
     """Holds one episode's events; on release, slots its plans in before their steps and
     emits all in order."""
 
+    _PLAN = object()  #: where the next plan goes
+
     def __init__(self, sink: EventSink, plans: bool):
         self.sink, self.plans = sink, plans
-        self.events: list = []  # events, and (step, episode, state) tuples where a plan goes
+        self.events: list = []  # events, and _PLAN where a plan goes
 
     def emit(self, event) -> None:
         self.events.append(event)
 
-    def plan_here(self, step: int, episode: int, state: np.ndarray) -> None:
+    def plan_here(self) -> None:
         if self.plans:
-            self.events.append((step, episode, state))
+            self.events.append(self._PLAN)
 
     def release(self, made: list) -> None:
-        """Emit the held events, the plan made from each step's state (``made``, in step
-        order) where :meth:`plan_here` marked it."""
+        """Emit the held events, the ``Plan`` made before each step (``made``, in step order)
+        where :meth:`plan_here` marked it."""
         made = iter(made)
         for item in self.events:
-            if isinstance(item, tuple):
-                step, episode, state = item
-                pl = next(made)
-                item = Plan(step=step, episode=episode, mode=Mode.EVAL, state=state,
-                            goal_states=pl.goal_states, goal_rewards=pl.goal_rewards, stop=pl.stop,
-                            end=pl.end)
-            self.sink.emit(item)
+            self.sink.emit(next(made) if item is self._PLAN else item)
         self.events.clear()

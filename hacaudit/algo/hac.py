@@ -22,7 +22,9 @@ original HAC: only reaching the goal does.
 
 Everything else (the windows, the bottom level with its hindsight goals, the
 hindsight action, subgoal testing, updates, evaluation and stopping) is
-HACGeneral's, and so are the events: top-level hindsight goals are not logged
+HACGeneral's, and so are the events (the per-episode ones written by the same
+:class:`~hacaudit.episode_record.EpisodeRecord`; only the top level's storing,
+:meth:`HAC._store_top`, is this module's): top-level hindsight goals are not logged
 as events (``HindsightGoal`` describes bottom-level relabellings only).
 """
 
@@ -35,10 +37,10 @@ import numpy as np
 from hacaudit.agent.end_goal import NO_REWARD, EndGoalAgent
 from hacaudit.agent.hierarchy import Goal
 from hacaudit.algo.hac_general import HACGeneral
-from hacaudit.algo.transitions import Window, window_reached
+from hacaudit.algo.transitions import Window
 from hacaudit.config import TrainConfig
 from hacaudit.envs.goals import dims_reached, goal_distance
-from hacaudit.events import Actor, GoalOutcome, HindsightAction, SubgoalPenalty
+from hacaudit.events import GoalOutcome, HindsightAction, SubgoalPenalty
 
 
 @dataclass(frozen=True)
@@ -93,38 +95,23 @@ class HAC(HACGeneral):
         super()._episode()
         self._store_top_hindsight()
 
-    def _store_window(self, w: Window, goal: Goal, test: bool, proposer: Actor, goal_index: int) -> None:
+    def _store_top(self, w: Window, goal: Goal, test: bool, outcome: GoalOutcome, demo: bool) -> None:
+        """Top level: subgoal testing, then the hindsight action, both under the end goal."""
         hac, agent, p = self.hac, self.agent, self.progress
-        if w.n == 0:
-            return
-        reached, per_dim, reward_met = window_reached(w, self.dims, self.thr, goal.state, goal.reward)
-        e = self._ep
-        e["goals"] += 1
-        e["reached"] += int(reached)
-        achieved = w.states[-1][self.dims].copy()
-        self.sink.emit(
-            GoalOutcome(step=p.env_steps, episode=p.episodes, goal_index=goal_index, level=1,
-                        proposer=proposer, goal_state=goal.state, goal_reward=goal.reward,
-                        reached=reached, reached_dims=per_dim, reward_met=reward_met,
-                        state_reached=achieved, reward_collected=float(w.rewards.sum()),
-                        steps_used=w.n)
-        )
-        self._store_bottom(w, goal, goal_index)
-
-        # Top level: subgoal testing, then the hindsight action, both under the end goal.
+        achieved = outcome.state_reached
         s0, s1 = w.states[0], w.states[-1]
         x0, x1 = agent.top_input(s0), agent.top_input(s1)
-        if test and not reached:
+        if test and not outcome.reached:
             agent.top.buffer.add(x0, agent.action_from_goal(goal.state, NO_REWARD), self.penalty, x1, 0.0)
             self.sink.emit(
-                SubgoalPenalty(step=p.env_steps, episode=p.episodes, goal_index=goal_index,
+                SubgoalPenalty(step=p.env_steps, episode=p.episodes, goal_index=outcome.goal_index,
                                goal_state=goal.state, goal_reward=goal.reward, penalty=self.penalty)
             )
         credited = goal
-        if not reached:
+        if not outcome.reached:
             credited = agent.clip_goal(achieved, NO_REWARD)
             self.sink.emit(
-                HindsightAction(step=p.env_steps, episode=p.episodes, goal_index=goal_index,
+                HindsightAction(step=p.env_steps, episode=p.episodes, goal_index=outcome.goal_index,
                                 original_state=goal.state, original_reward=goal.reward,
                                 hindsight_state=credited.state, hindsight_reward=credited.reward,
                                 distance=goal_distance(goal.state, credited.state, self.thr))

@@ -7,7 +7,11 @@ C, by the teacher (:meth:`_teacher_window`). After each window the three kinds
 of transition are stored (:meth:`_store_window`); after each episode both levels
 take gradient steps and, now and then, the agent is evaluated.
 
-This module does no I/O: everything it does is told to an ``EventSink``.
+This module does no I/O: everything it does is told to an ``EventSink``. The
+per-episode events (goals, plans, env steps, outcomes, the summary) are built by
+:class:`~hacaudit.episode_record.EpisodeRecord`, the writer hacaudit's evaluation and
+the public recorder use too; the learning events (hindsight actions and goals, subgoal
+penalties, metrics) are built here.
 """
 
 from __future__ import annotations
@@ -17,30 +21,20 @@ import math
 import numpy as np
 
 from hacaudit.agent.hierarchy import Goal, HierarchicalAgent
-from hacaudit.algo.evaluate import evaluate_during_training
+from hacaudit.algo.evaluate import episode_space, evaluate_during_training
 from hacaudit.algo.progress import TrainProgress
-from hacaudit.algo.transitions import (
-    Window,
-    achieved_goal,
-    bottom_transitions,
-    hindsight_goal,
-    window_reached,
-    with_goal,
-)
+from hacaudit.algo.transitions import Window, achieved_goal, bottom_transitions, hindsight_goal
 from hacaudit.config import TrainConfig
-from hacaudit.envs.goals import goal_distance, goal_reached
+from hacaudit.envs.goals import goal_distance
+from hacaudit.episode_record import EpisodeRecord
 from hacaudit.errors import NonFiniteError
 from hacaudit.events import (
     Actor,
-    EnvStep,
-    EpisodeSummary,
     EventSink,
     GoalOutcome,
-    GoalProposed,
     HindsightAction,
     HindsightGoal,
     Mode,
-    Plan,
     SubgoalPenalty,
     TrainMetrics,
 )
@@ -76,6 +70,8 @@ class HACGeneral:
         self.env_rng = np.random.default_rng(seeds[1])  # env reset seeds
         gs = agent.goal
         self.dims, self.thr = gs.dims, gs.thresholds
+        self.space = episode_space(agent, cfg)  # the goal dims and thresholds every outcome is decided in
+        self.rec: EpisodeRecord | None = None  # the episode being played (its events' writer)
         self.random_prob = (
             self.hac.random_action_prob if self.teacher is not None else self.hac.random_action_prob_no_teacher
         )
@@ -134,39 +130,23 @@ class HACGeneral:
     # ---- one episode -------------------------------------------------------------
 
     def _episode(self) -> None:
+        """One episode, its events written by an :class:`EpisodeRecord` (the log format's one
+        writer of per-episode events); the learning events are the trainer's own."""
         p = self.progress
         obs, _ = self.env.reset(seed=int(self.env_rng.integers(2**31)))
-        state = np.asarray(obs, dtype=np.float64)
-        self._ep = dict(ret=0.0, t=0, goals=0, reached=0, agent=0, teacher=0, random=0)
-        done = terminated = truncated = False
-        goal_index = 0
-        while not done:
-            if self._must_stop_now():
-                truncated = True
-                break
+        rec = self.rec = EpisodeRecord(self.space, p.episodes, p.env_steps, np.asarray(obs, dtype=np.float64),
+                                       Mode.TRAIN, numpy_window_sums=True)
+        while not rec.done and not self._must_stop_now():
             use_teacher = self.teacher is not None and self.rng.random() < self.teacher_prob
-            if use_teacher:
-                w, goal, test, terminated, truncated = self._teacher_window(state, goal_index)
-            else:
-                w, goal, test, terminated, truncated = self._agent_window(state, goal_index)
-            self._store_window(w, goal, test, Actor.TEACHER if use_teacher else Actor.AGENT, goal_index)
-            state = w.states[-1]
-            goal_index += 1
-            done = terminated or truncated
-        e = self._ep
+            w, goal, test = self._teacher_window() if use_teacher else self._agent_window()
+            self._store_window(w, goal, test, Actor.TEACHER if use_teacher else Actor.AGENT)
         p.episodes += 1
-        self.sink.emit(
-            EpisodeSummary(
-                step=p.env_steps, episode=p.episodes - 1, mode=Mode.TRAIN, episode_return=e["ret"],
-                length=e["t"], goals=e["goals"], goals_reached=e["reached"], agent_steps=e["agent"],
-                teacher_steps=e["teacher"], random_steps=e["random"], terminated=terminated,
-                truncated=truncated,
-            )
-        )
+        self.sink.emit(rec.summary())
 
-    def _env_step(self, state, norm_action, actor: Actor, goal_index: int, goal: Goal | None):
-        """One env step; returns (next_state, reward, terminated, truncated, event)."""
-        p, e = self.progress, self._ep
+    def _env_step(self, norm_action, actor: Actor) -> None:
+        """One env step, told to the episode's record; a plan made from where it led goes out
+        before its ``EnvStep`` (a teacher's steps are held until its goal is named)."""
+        p = self.progress
         action = self.agent.env_action(norm_action)
         obs, reward, terminated, truncated, _ = self.env.step(action.astype(np.float32))
         next_state = np.asarray(obs, dtype=np.float64)
@@ -176,140 +156,102 @@ class HACGeneral:
                 f"the env returned a non-finite {'reward' if not math.isfinite(reward) else 'observation'} "
                 f"at env step {p.env_steps} (episode {p.episodes}); nothing from that step was stored"
             )
-        event = EnvStep(
-            step=p.env_steps, episode=p.episodes, t=e["t"], state=state, action=action, reward=reward,
-            next_state=next_state, terminated=bool(terminated), truncated=bool(truncated), actor=actor,
-            goal_index=goal_index,
-            goal_state=goal.state if goal is not None else np.zeros(0),
-            goal_reward=goal.reward if goal is not None else math.nan,
-        )
+        event = self.rec.env_step(action, reward, next_state, bool(terminated), bool(truncated), actor)
         p.env_steps += 1
-        e["t"] += 1
-        e["ret"] += reward
-        e[{Actor.AGENT: "agent", Actor.TEACHER: "teacher", Actor.RANDOM: "random"}[actor]] += 1
-        self._maybe_plan(next_state)
-        return next_state, reward, bool(terminated), bool(truncated), event
+        self._maybe_plan()
+        if event is not None:
+            self.sink.emit(event)
 
-    def _maybe_plan(self, state: np.ndarray) -> None:
+    def _maybe_plan(self) -> None:
         every = self.cfg.plan.every_train_steps
-        p = self.progress
-        if every and p.env_steps % every == 0:
-            plan = self.agent.plan(state, self.cfg.plan.max_goals, self.cfg.plan.stop_when_stable)
-            self.sink.emit(
-                Plan(step=p.env_steps, episode=p.episodes, mode=Mode.TRAIN, state=state,
-                     goal_states=plan.goal_states, goal_rewards=plan.goal_rewards, stop=plan.stop,
-                     end=plan.end)
-            )
+        if every and self.progress.env_steps % every == 0:
+            plan = self.agent.plan(self.rec.state, self.cfg.plan.max_goals, self.cfg.plan.stop_when_stable)
+            self.sink.emit(self.rec.plan(plan.goal_states, plan.goal_rewards, plan.stop, plan.end))
 
-    def _agent_window(self, state: np.ndarray, goal_index: int):
+    def _agent_window(self) -> tuple[Window, Goal, bool]:
         """The top level picks a goal; the bottom level has H steps to reach it."""
-        hac, agent, rng = self.hac, self.agent, self.rng
+        hac, agent, rng, rec = self.hac, self.agent, self.rng, self.rec
         test = rng.random() < hac.subgoal_test_prob
-        goal = agent.propose(state, hac.top_noise, rng)
-        self.sink.emit(
-            GoalProposed(step=self.progress.env_steps, episode=self.progress.episodes,
-                         goal_index=goal_index, level=1, state=state, goal_state=goal.state,
-                         goal_reward=goal.reward, proposer=Actor.AGENT, subgoal_test=test)
-        )
-        states, actions, rewards = [state], [], []
-        collected = 0.0
-        terminated = truncated = False
+        goal = agent.propose(rec.state, hac.top_noise, rng)
+        self.sink.emit(rec.open_goal(goal.state, goal.reward, Actor.AGENT, subgoal_test=test))
+        actions = []
         for _ in range(hac.H):
             if self._must_stop_now():
-                truncated = True
                 break
             if not test and self.random_prob > 0 and rng.random() < self.random_prob:
                 a, actor = rng.uniform(-1.0, 1.0, size=agent.bottom_out), Actor.RANDOM
             else:
                 noise = 0.0 if test else hac.bottom_noise
-                a, actor = agent.act(state, goal, goal.reward - collected, noise, rng), Actor.AGENT
-            state, r, terminated, truncated, ev = self._env_step(state, a, actor, goal_index, goal)
-            self.sink.emit(ev)
-            states.append(state)
+                a, actor = agent.act(rec.state, goal, goal.reward - rec.collected, noise, rng), Actor.AGENT
+            self._env_step(a, actor)
             actions.append(a)
-            rewards.append(r)
-            collected += r
-            if terminated or truncated:
+            if rec.goal_over(hac.H):  # reached, or the episode ended
                 break
-            if goal_reached(state[self.dims], goal.state, self.thr, collected, goal.reward):
-                break
-        w = Window(np.array(states), np.array(actions), np.array(rewards), terminated)
-        return w, goal, test, terminated, truncated
+        return self._window(actions), goal, test
 
-    def _teacher_window(self, state: np.ndarray, goal_index: int):
+    def _teacher_window(self) -> tuple[Window, Goal, bool]:
         """The teacher acts for randint(0.75 H, H) steps; where it ends becomes the goal."""
-        hac, agent, rng = self.hac, self.agent, self.rng
+        hac, agent, rng, rec = self.hac, self.agent, self.rng, self.rec
         n = int(rng.integers(math.ceil(hac.teacher_min_frac * hac.H), hac.H + 1))
-        start_step = self.progress.env_steps
-        states, actions, rewards, events = [state], [], [], []
-        terminated = truncated = False
+        rec.open_window(Actor.TEACHER)
+        actions = []
         for _ in range(n):
             if self._must_stop_now():
-                truncated = True
                 break
-            a = agent.norm_env_action(self.teacher(state))
-            state, r, terminated, truncated, ev = self._env_step(state, a, Actor.TEACHER, goal_index, None)
-            events.append(ev)
-            states.append(state)
+            a = agent.norm_env_action(self.teacher(rec.state))
+            self._env_step(a, Actor.TEACHER)
             actions.append(a)
-            rewards.append(r)
-            if terminated or truncated:
+            if rec.done:
                 break
-        w = Window(np.array(states), np.array(actions), np.array(rewards), terminated)
+        w = self._window(actions)
         goal = agent.clip_goal(*achieved_goal(w, self.dims, hac.reduce_fraction))
-        # The goal is known only now: announce it, then the steps taken under it.
-        self.sink.emit(
-            GoalProposed(step=start_step, episode=self.progress.episodes, goal_index=goal_index,
-                         level=1, state=w.states[0], goal_state=goal.state, goal_reward=goal.reward,
-                         proposer=Actor.TEACHER, subgoal_test=False)
-        )
-        for ev in events:
-            self.sink.emit(with_goal(ev, goal))
-        return w, goal, False, terminated, truncated
+        # The goal is known only now: its GoalProposed, then the steps taken under it.
+        for event in rec.name_goal(goal.state, goal.reward):
+            self.sink.emit(event)
+        return w, goal, False
+
+    def _window(self, actions: list) -> Window:
+        """The goal in force's window so far, with the (normalised) actions taken in it."""
+        states, rewards = self.rec.window()
+        return Window(states, np.array(actions), rewards, self.rec.terminated)
 
     # ---- storing transitions ---------------------------------------------------------
 
-    def _store_window(self, w: Window, goal: Goal, test: bool, proposer: Actor, goal_index: int) -> None:
-        hac, agent, p = self.hac, self.agent, self.progress
-        if w.n == 0:
+    def _store_window(self, w: Window, goal: Goal, test: bool, proposer: Actor) -> None:
+        """The window's outcome (decided by the record), then its transitions at both levels."""
+        if w.n == 0:  # stopped before the window's first step: no outcome, nothing to learn
+            self.rec.drop_goal()
             return
-        reached, per_dim, reward_met = window_reached(w, self.dims, self.thr, goal.state, goal.reward)
-        window_reward = float(w.rewards.sum())
-        e = self._ep
-        e["goals"] += 1
-        e["reached"] += int(reached)
-        self.sink.emit(
-            GoalOutcome(step=p.env_steps, episode=p.episodes, goal_index=goal_index, level=1,
-                        proposer=proposer, goal_state=goal.state, goal_reward=goal.reward,
-                        reached=reached, reached_dims=per_dim, reward_met=reward_met,
-                        state_reached=w.states[-1][self.dims].copy(), reward_collected=window_reward,
-                        steps_used=w.n)
-        )
-
+        outcome = self.rec.close_goal()
+        self.sink.emit(outcome)
         demo = proposer == Actor.TEACHER
-        self._store_bottom(w, goal, goal_index, demo)
+        self._store_bottom(w, goal, outcome.goal_index, demo)
+        self._store_top(w, goal, test, outcome, demo)
 
-        # Top level: subgoal testing (A.3), then the hindsight action transition (A.1).
+    def _store_top(self, w: Window, goal: Goal, test: bool, outcome: GoalOutcome, demo: bool) -> None:
+        """Top level: subgoal testing (A.3), then the hindsight action transition (A.1)."""
+        hac, agent, p = self.hac, self.agent, self.progress
         s0, s1 = agent.top_input(w.states[0]), agent.top_input(w.states[-1])
         top_discount = 0.0 if w.terminated else hac.top.gamma
-        if test and not reached:
+        if test and not outcome.reached:
             agent.top.buffer.add(s0, agent.action_from_goal(goal.state, goal.reward),
                                  hac.subgoal_penalty, s1, 0.0)
             self.sink.emit(
-                SubgoalPenalty(step=p.env_steps, episode=p.episodes, goal_index=goal_index,
+                SubgoalPenalty(step=p.env_steps, episode=p.episodes, goal_index=outcome.goal_index,
                                goal_state=goal.state, goal_reward=goal.reward, penalty=hac.subgoal_penalty)
             )
         credited = goal
-        if not reached:
+        if not outcome.reached:
             credited = agent.clip_goal(*achieved_goal(w, self.dims, hac.reduce_fraction))
             self.sink.emit(
-                HindsightAction(step=p.env_steps, episode=p.episodes, goal_index=goal_index,
+                HindsightAction(step=p.env_steps, episode=p.episodes, goal_index=outcome.goal_index,
                                 original_state=goal.state, original_reward=goal.reward,
                                 hindsight_state=credited.state, hindsight_reward=credited.reward,
                                 distance=goal_distance(goal.state, credited.state, self.thr))
             )
+        # the window's reward as its outcome says (summed as numpy sums the window)
         top_t = (s0, agent.action_from_goal(credited.state, credited.reward),
-                 window_reward * self.cfg.env.reward_scale, s1, top_discount)
+                 outcome.reward_collected * self.cfg.env.reward_scale, s1, top_discount)
         agent.top.buffer.add(*top_t)
         if demo and agent.top.demos is not None:  # the teacher's goal, for cloning
             agent.top.demos.add(*top_t)
@@ -359,10 +301,10 @@ class HACGeneral:
         p, hac = self.progress, self.hac
         if p.env_steps < hac.warmup_steps:
             return
-        e = self._ep
+        rec = self.rec
         plan = (
-            (1, self.agent.top, math.ceil(hac.top_updates_per_goal * e["goals"]) + hac.updates_per_episode),
-            (0, self.agent.bottom, math.ceil(hac.bottom_updates_per_step * e["t"]) + hac.updates_per_episode),
+            (1, self.agent.top, math.ceil(hac.top_updates_per_goal * rec.goals) + hac.updates_per_episode),
+            (0, self.agent.bottom, math.ceil(hac.bottom_updates_per_step * rec.T) + hac.updates_per_episode),
         )
         for _, learner, _ in plan:
             learner.snapshot()

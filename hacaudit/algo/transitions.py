@@ -13,15 +13,10 @@ level's input before action ``j`` holds ``remaining = goal_reward - collected[j]
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hacaudit.envs.goals import dims_reached, reduce_reward, reward_met, within
-from hacaudit.events import EnvStep
-
-if TYPE_CHECKING:
-    from hacaudit.agent.hierarchy import Goal
 
 
 @dataclass(frozen=True)
@@ -123,12 +118,3 @@ def window_reached(
     per_dim = dims_reached(w.states[-1][dims], goal_state, thresholds)
     met = bool(reward_met(float(w.collected[-1]), goal_reward))
     return bool(per_dim.all() and met), per_dim, met
-
-
-def with_goal(ev: EnvStep, goal: Goal) -> EnvStep:
-    """``ev`` with the goal it was acted under."""
-    return EnvStep(
-        step=ev.step, episode=ev.episode, t=ev.t, state=ev.state, action=ev.action, reward=ev.reward,
-        next_state=ev.next_state, terminated=ev.terminated, truncated=ev.truncated, actor=ev.actor,
-        goal_index=ev.goal_index, goal_state=goal.state, goal_reward=goal.reward,
-    )
