@@ -132,18 +132,13 @@ class EpisodeRecord:
                                state=s.copy(), goal_state=g.state.copy(), goal_reward=g.reward,
                                proposer=g.proposer, subgoal_test=g.subgoal_test)
 
-    def add_plan(self, plan: Plan) -> Plan:
-        self.plans.append((self.T, plan.goal_states, plan.goal_rewards))
-        return plan
-
     def plan(self, goal_states: np.ndarray, goal_rewards: np.ndarray, stop: PlanStop, end: PlanEnd,
              t: int | None = None) -> Plan:
         """The ``Plan`` made from the state before the episode's env step ``t`` (default: the
         current state), stamped with that step; kept for :meth:`finish`'s counts."""
         t = self.T if t is None else int(t)
         self.plans.append((t, goal_states, goal_rewards))
-        return Plan(step=self.start + t, episode=self.episode, mode=self.mode, state=self.states[t],
-                    goal_states=goal_states, goal_rewards=goal_rewards, stop=stop, end=end)
+        return plan_event(self.start + t, self.episode, self.mode, self.states[t], goal_states, goal_rewards, stop, end)
 
     def env_step(self, action: np.ndarray, reward: float, next_state: np.ndarray, terminated: bool,
                  truncated: bool, actor: Actor) -> ev.EnvStep | None:
@@ -238,6 +233,13 @@ class EpisodeRecord:
         return self
 
 
+def plan_event(step: int, episode: int, mode: Mode, state: np.ndarray, goal_states: np.ndarray,
+               goal_rewards: np.ndarray, stop: PlanStop, end: PlanEnd) -> Plan:
+    """A ``Plan`` event: the plan made from ``state``, the state before env step ``step``."""
+    return Plan(step=step, episode=episode, mode=mode, state=state, goal_states=goal_states,
+                goal_rewards=goal_rewards, stop=stop, end=end)
+
+
 def evaluation_result(episodes: list[EpisodeRecord], step: int, positions: int, first_seed: int = 0) -> ev.EvalResult | None:
     """The ``EvalResult`` of finished episodes (None: none); plan goals 1 .. ``positions`` counted."""
     if not episodes:
@@ -273,4 +275,4 @@ def run_started(space: GoalSpace, kind: str, seed: int, config: dict | None) -> 
                       thresholds=np.asarray(space.thresholds, dtype=np.float64), goal_space=space)
 
 
-__all__ = ["EpisodeRecord", "OpenGoal", "evaluation_result", "run_started"]
+__all__ = ["EpisodeRecord", "OpenGoal", "evaluation_result", "plan_event", "run_started"]

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from hacaudit.envs.goals import at_rest, dims_reached, in_box, lead, plan_end, reward_met
-from hacaudit.episode_record import EpisodeRecord, evaluation_result, run_started
+from hacaudit.episode_record import EpisodeRecord, evaluation_result, plan_event, run_started
 from hacaudit.errors import ConfigError
 from hacaudit.events import Actor, EventSink, GoalSpace, Mode, Plan, PlanEnd, PlanStop
 
@@ -160,7 +160,8 @@ class Recorder:
         if ep.done:
             raise ConfigError(f"episode {self.episode} has ended (terminated or truncated); call end_episode()")
         if self.picker is not None:
-            self.sink.emit(ep.add_plan(self.plan(ep.state, ep.start + ep.T, self.episode)))
+            goals, rewards, end = ask_plan(self.picker, ep.state, self.space, self.plan_goals)
+            self.sink.emit(ep.plan(goals, rewards, plan_stop(end), end))
         self.sink.emit(ep.env_step(np.asarray(action, dtype=np.float64).ravel(), float(reward),
                                    _state(next_state, self.space), bool(terminated), bool(truncated), Actor(actor)))
         self.step_clock += 1
@@ -204,9 +205,8 @@ class Recorder:
     def plan(self, state: np.ndarray, step: int, episode: int) -> Plan:
         """The plan from ``state`` (:func:`ask_plan`), as a ``Plan`` event."""
         goals, rewards, end = ask_plan(self.picker, state, self.space, self.plan_goals)
-        return Plan(step=step, episode=episode, mode=self.mode, state=np.array(state, dtype=np.float64),
-                    goal_states=goals, goal_rewards=rewards,
-                    stop=PlanStop.STABILISED if end == PlanEnd.FIXED_POINT else PlanStop.MAX_GOALS, end=end)
+        return plan_event(step, episode, self.mode, np.array(state, dtype=np.float64), goals, rewards,
+                          plan_stop(end), end)
 
     # ------------------------------------------------------------------ internals
     def _episode(self) -> EpisodeRecord:
@@ -268,6 +268,11 @@ def ask_plan(picker: Callable, state, space: GoalSpace, max_goals: int) -> tuple
             break
         g, r = g_next, r_next
     return np.asarray(goals).reshape(len(goals), len(dims)), np.asarray(rewards, dtype=np.float64), end
+
+
+def plan_stop(end: PlanEnd) -> PlanStop:
+    """A plan's ``stop`` as its ``end`` implies: stabilised at a fixed point, else the goal count."""
+    return PlanStop.STABILISED if end == PlanEnd.FIXED_POINT else PlanStop.MAX_GOALS
 
 
 def split_goal(goal: GoalLike) -> tuple[Any, float]:
