@@ -8,14 +8,14 @@ from types import SimpleNamespace
 import numpy as np
 from script_modules import load_script
 
-from hacaudit.envs.spec import GoalSpace
+from hacaudit.envs.spec import GoalBox
 
 
 def test_each_fixed_point_is_sorted_by_rest_and_by_the_next_query():
     fp = load_script("benchmarks/fixed_points.py")
     # two goal dims: a position and a speed (the rest dim), thresholds of 1; the state
     # has a third dim outside the goals, which the plan keeps
-    goal = GoalSpace(dims=np.array([0, 1]), low=-np.full(2, 50.0), high=np.full(2, 50.0),
+    goal = GoalBox(dims=np.array([0, 1]), low=-np.full(2, 50.0), high=np.full(2, 50.0),
                      thresholds=np.ones(2), reward_low=-1.0, reward_high=1.0, rest_dims=np.array([1]))
 
     def act(x):  # repeats its goal dims, but moves a goal at position 20 or more by 3

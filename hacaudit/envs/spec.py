@@ -102,14 +102,14 @@ class EnvSpec:
             and all(math.isfinite(v) for v in self.goal_low + self.goal_high)
         )
 
-    def arrays(self) -> GoalSpace:
-        """The goal box as numpy arrays, for the hot path."""
+    def arrays(self) -> GoalBox:
+        """The goal box as numpy arrays, for the hot path (:class:`GoalBox`)."""
         if not self.complete:
             raise ConfigError(
                 f"env {self.env_id!r}: the goal space is incomplete (goal dims, finite bounds and "
                 "thresholds); hacaudit.envs.derive.complete_spec fills it in"
             )
-        return GoalSpace(
+        return GoalBox(
             dims=np.asarray(self.goal_dims, dtype=np.int64),
             low=np.asarray(self.goal_low, dtype=np.float64),
             high=np.asarray(self.goal_high, dtype=np.float64),
@@ -123,8 +123,12 @@ class EnvSpec:
 
 
 @dataclass(frozen=True)
-class GoalSpace:
-    """:class:`EnvSpec`'s goal box as arrays."""
+class GoalBox:
+    """:class:`EnvSpec`'s goal box as arrays: the goal dims, the box the top level's goals lie in
+    and their reward range, the reach thresholds, the terminal box and the rest dims.
+
+    What the agent sets goals in; not the log's :class:`hacaudit.goal_space.GoalSpace` (what a
+    goal is in a log, for the audit), which is built from the config."""
 
     dims: np.ndarray
     low: np.ndarray
