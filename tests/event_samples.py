@@ -1,10 +1,12 @@
-"""Hand-made events for the recording tests: one of every type, and random env steps."""
+"""Hand-made events for the recording tests: one of every type, and random env steps; a window's
+outcome as the trainer's episode record decides it."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from hacaudit import __version__
+from hacaudit.episode_record import EpisodeRecord
 from hacaudit.events import (
     Actor,
     EnvStep,
@@ -226,3 +228,13 @@ def one_of_each() -> list:
             first_seed=1_000_100,
         ),
     ]
+
+
+def window_outcome(w, dims, thr, goal_state, goal_reward):
+    """The GoalOutcome of ``w`` under the goal, as the trainer's EpisodeRecord decides it."""
+    space = GoalSpace("Line-v0", np.zeros(0), np.zeros(0), tuple(int(d) for d in dims), (), thr, (w.n,), True)
+    rec = EpisodeRecord(space, 0, 0, w.states[0], Mode.TRAIN, numpy_window_sums=True)
+    rec.open_goal(goal_state, goal_reward, Actor.AGENT)
+    for a, r, s in zip(w.actions, w.rewards, w.states[1:]):
+        rec.env_step(a, float(r), s, False, False, Actor.AGENT)
+    return rec.close_goal()

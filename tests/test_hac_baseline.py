@@ -8,13 +8,14 @@ import math
 
 import numpy as np
 import pytest
+from event_samples import window_outcome
 
 from hacaudit import runs
 from hacaudit.agent.end_goal import EndGoalAgent
 from hacaudit.algo.hac import HAC, hindsight_indices, top_reward
 from hacaudit.algo.hac_general import HACGeneral
 from hacaudit.algo.registry import algorithm_name, trainer_class, with_algorithm
-from hacaudit.algo.transitions import Window, bottom_transitions, window_reached
+from hacaudit.algo.transitions import Window, bottom_transitions
 from hacaudit.config import EvalConfig, PlanConfig, TrainConfig
 from hacaudit.envs.goals import goal_reached, reward_met
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
@@ -53,7 +54,8 @@ def test_bottom_transitions_of_a_state_only_goal_ignore_the_reward():
     assert t.discounts.tolist() == [0.9, 0.0, 0.9]
     with_min = bottom_transitions(w, dims, thr, np.array([2.0]), 0.0, 0.9)
     assert with_min.rewards.tolist() == [-1.0, -1.0, -1.0]  # the reward condition fails
-    assert window_reached(w, dims, thr, np.array([3.0]), NAN) == (True, np.array([True]), True)
+    out = window_outcome(w, dims, thr, np.array([3.0]), NAN)  # the outcome: no reward condition
+    assert out.reached and out.reached_dims.tolist() == [True] and out.reward_met
 
 
 def test_top_reward_and_hindsight_indices():

@@ -1,14 +1,15 @@
-"""Hand-computed transitions of small windows (Appendix A)."""
+"""Hand-computed transitions of small windows (Appendix A), and their outcomes as the trainer
+gets them from its episode record."""
 
 import numpy as np
 import pytest
+from event_samples import window_outcome
 
 from hacaudit.algo.transitions import (
     Window,
     achieved_goal,
     bottom_transitions,
     hindsight_goal,
-    window_reached,
 )
 
 DIMS = np.array([0])
@@ -60,8 +61,8 @@ def test_hindsight_action_is_final_state_and_reduced_reward():
     assert g_state.tolist() == [0.75] and g_reward == pytest.approx(-4.5)
 
 
-def test_window_reached_reports_dims_and_reward():
-    reached, dims, met = window_reached(window(), DIMS, THR, np.array([0.7]), -3.0)
-    assert reached and dims.tolist() == [True] and met
-    reached, dims, met = window_reached(window(), DIMS, THR, np.array([0.7]), -2.0)
-    assert not reached and dims.tolist() == [True] and not met
+def test_a_windows_outcome_reports_dims_and_reward():
+    out = window_outcome(window(), DIMS, THR, np.array([0.7]), -3.0)
+    assert out.reached and out.reached_dims.tolist() == [True] and out.reward_met and out.reward_collected == -3.0
+    out = window_outcome(window(), DIMS, THR, np.array([0.7]), -2.0)
+    assert not out.reached and out.reached_dims.tolist() == [True] and not out.reward_met

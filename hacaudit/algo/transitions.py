@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hacaudit.envs.goals import dims_reached, reduce_reward, reward_met, within
+from hacaudit.envs.goals import reduce_reward, reward_met, within
 
 
 @dataclass(frozen=True)
@@ -109,12 +109,3 @@ def achieved_goal(w: Window, dims: np.ndarray, fraction: float) -> tuple[np.ndar
     This is also the goal the top level is credited with when the teacher acted.
     """
     return hindsight_goal(w, w.n - 1, dims, fraction)
-
-
-def window_reached(
-    w: Window, dims: np.ndarray, thresholds: np.ndarray, goal_state: np.ndarray, goal_reward: float
-) -> tuple[bool, np.ndarray, bool]:
-    """Whether the window ended on its goal: ``(reached, per-dim reached, reward met)``."""
-    per_dim = dims_reached(w.states[-1][dims], goal_state, thresholds)
-    met = bool(reward_met(float(w.collected[-1]), goal_reward))
-    return bool(per_dim.all() and met), per_dim, met
