@@ -24,8 +24,8 @@ outcome is decided from the state its window ended in and the reward collected i
 * ``numpy_window_sums``: ``GoalOutcome.reward_collected`` is the window's rewards summed as
   numpy sums an array (pairwise), the reward hacaudit's trainer credits its top level with;
   otherwise (evaluation, the recording API) they are summed in step order, the running sum the
-  reach test uses. The two can differ in the last bits (a relative 1e-16), never in what is
-  reached: the reach test always uses the running sum.
+  reach test uses. The two can differ in the last bits (by at most 7e-15 of the sum in the
+  golden training logs), never in what is reached: the reach test always uses the running sum.
 
 The learning events (``HindsightAction``, ``HindsightGoal``, ``SubgoalPenalty``,
 ``TrainMetrics``) and the run's own (``RunStarted`` aside: :func:`run_started`; ``EvalResult``:
