@@ -13,15 +13,10 @@ level's input before action ``j`` holds ``remaining = goal_reward - collected[j]
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hacaudit.envs.goals import dims_reached, reduce_reward, reward_met, within
-from hacaudit.events import EnvStep
-
-if TYPE_CHECKING:
-    from hacaudit.agent.hierarchy import Goal
+from hacaudit.envs.goals import reduce_reward, reward_met, within
 
 
 @dataclass(frozen=True)
@@ -114,21 +109,3 @@ def achieved_goal(w: Window, dims: np.ndarray, fraction: float) -> tuple[np.ndar
     This is also the goal the top level is credited with when the teacher acted.
     """
     return hindsight_goal(w, w.n - 1, dims, fraction)
-
-
-def window_reached(
-    w: Window, dims: np.ndarray, thresholds: np.ndarray, goal_state: np.ndarray, goal_reward: float
-) -> tuple[bool, np.ndarray, bool]:
-    """Whether the window ended on its goal: ``(reached, per-dim reached, reward met)``."""
-    per_dim = dims_reached(w.states[-1][dims], goal_state, thresholds)
-    met = bool(reward_met(float(w.collected[-1]), goal_reward))
-    return bool(per_dim.all() and met), per_dim, met
-
-
-def with_goal(ev: EnvStep, goal: Goal) -> EnvStep:
-    """``ev`` with the goal it was acted under."""
-    return EnvStep(
-        step=ev.step, episode=ev.episode, t=ev.t, state=ev.state, action=ev.action, reward=ev.reward,
-        next_state=ev.next_state, terminated=ev.terminated, truncated=ev.truncated, actor=ev.actor,
-        goal_index=ev.goal_index, goal_state=goal.state, goal_reward=goal.reward,
-    )
