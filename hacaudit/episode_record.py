@@ -261,18 +261,24 @@ def evaluation_result(episodes: list[EpisodeRecord], step: int, positions: int, 
                       plan_goals_realised=tuple(int(v) for v in realised), first_seed=int(first_seed))
 
 
-def run_started(space: GoalSpace, kind: str, seed: int, config: dict | None) -> ev.RunStarted:
-    """The first event of a log of ``space``: the config as given (JSON), the goal space typed."""
-    try:
-        config_json = json.dumps(config or {}, sort_keys=True, allow_nan=False)
-    except (TypeError, ValueError) as e:
-        from hacaudit.errors import ConfigError
+def run_started(space: GoalSpace, kind: str, seed: int, config: dict | None, *, config_json: str | None = None,
+                versions: dict[str, str] | None = None) -> ev.RunStarted:
+    """The first event of a log of ``space``: the config as given (JSON), the goal space typed.
 
-        raise ConfigError(f"config must be JSON-ready data (numbers, strings, lists, dicts): {e}") from None
+    The one builder of ``RunStarted``: hacaudit's own runs (:func:`hacaudit.runs.setup.run_started`)
+    pass their typed config already as JSON (``config_json``) and their package versions.
+    """
+    if config_json is None:
+        try:
+            config_json = json.dumps(config or {}, sort_keys=True, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            from hacaudit.errors import ConfigError
+
+            raise ConfigError(f"config must be JSON-ready data (numbers, strings, lists, dicts): {e}") from None
     return ev.RunStarted(step=0, kind=kind, config_json=config_json, seed=int(seed),
-                      versions={"hacaudit": __version__, "numpy": np.__version__}, wall_time_unix=time.time(),
-                      env_id=space.env_id, goal_dims=tuple(space.goal_dims),
-                      thresholds=np.asarray(space.thresholds, dtype=np.float64), goal_space=space)
+                         versions=versions or {"hacaudit": __version__, "numpy": np.__version__},
+                         wall_time_unix=time.time(), env_id=space.env_id, goal_dims=tuple(space.goal_dims),
+                         thresholds=np.asarray(space.thresholds, dtype=np.float64), goal_space=space)
 
 
 __all__ = ["EpisodeRecord", "OpenGoal", "evaluation_result", "plan_event", "run_started"]

@@ -3,7 +3,6 @@ checked on a first observation, the starting config of an env, and its RunStarte
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import replace
 from importlib import metadata
@@ -11,7 +10,7 @@ from importlib import metadata
 import numpy as np
 import torch
 
-from hacaudit import numerics
+from hacaudit import episode_record, numerics
 from hacaudit.agent.hierarchy import HierarchicalAgent
 from hacaudit.algo.registry import trainer_class
 from hacaudit.config import TrainConfig, config_for_env
@@ -193,9 +192,6 @@ def goal_space(cfg: TrainConfig, env=None) -> GoalSpace:
 
 def run_started(cfg: TrainConfig, kind: str, env=None) -> RunStarted:
     """The first event of a training (``kind`` "train") or evaluation ("eval") log, with its
-    goal space (the observation box from ``env``)."""
-    return RunStarted(
-        step=0, kind=kind, config_json=cfg.to_json(), seed=cfg.seed, versions=package_versions(),
-        wall_time_unix=time.time(), env_id=cfg.env.env_id, goal_dims=tuple(cfg.env.goal_dims),
-        thresholds=np.asarray(cfg.env.thresholds, dtype=np.float64), goal_space=goal_space(cfg, env),
-    )
+    goal space (the observation box from ``env``), built by the format's one writer."""
+    return episode_record.run_started(goal_space(cfg, env), kind, cfg.seed, None, config_json=cfg.to_json(),
+                                      versions=package_versions())
