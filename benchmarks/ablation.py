@@ -30,8 +30,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from hacaudit.audit.runs import explanation_of, last_eval_result, summarize_run
-from hacaudit.audit.seeds import iqm_interval
+from hacaudit.audit.results.runs import explanation_of, last_eval_result, summarize_run
+from hacaudit.audit.results.seeds import iqm_interval
 from hacaudit.run_files import CHECKPOINT, EVAL_LOG, HELD_OUT_LOG
 from hacaudit.runs import HELD_OUT_SEEDS
 

@@ -6,7 +6,7 @@ Default logs: ``sample_logs/*/eval.mcap`` and ``sample_logs/mountaincar/train.mc
 Prints one Markdown table per log (figure, old figure, new figure with its 95 %
 interval, n): the before/after table of docs/auditing.md. The old figures are
 recomputed here from the same single pass over the log: the old reliability
-estimator (:class:`~hacaudit.audit.figures.legacy.OldReliability`), the pooled
+estimator (:class:`~hacaudit.audit.engine.figures.legacy.OldReliability`), the pooled
 per-episode reach rate (the old headline) and Appendix E's "stabilised" share. Rerun
 it after the sample logs are regenerated; nothing in it is typed in by hand.
 """
@@ -22,9 +22,9 @@ try:
 except ImportError:  # run from a checkout that is not pip-installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hacaudit.audit.aggregate import PROBE_TOPIC, READ_TOPICS, Auditor
-from hacaudit.audit.figures.legacy import OldReliability
-from hacaudit.audit.tables import DASH, est_mean, est_share, pct
+from hacaudit.audit.engine.aggregate import PROBE_TOPIC, READ_TOPICS, Auditor
+from hacaudit.audit.engine.figures.legacy import OldReliability
+from hacaudit.audit.engine.tables import DASH, est_mean, est_share, pct
 from hacaudit.recording import LogReader
 
 ROOT = Path(__file__).resolve().parents[1]

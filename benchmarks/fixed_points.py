@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hacaudit.audit.probe import check_pairing, load_agent
 from hacaudit.errors import HacauditError
 from hacaudit.events import Plan, PlanEnd
 from hacaudit.recording import LogReader
+from hacaudit.runs.probe import check_pairing, load_agent
 
 
 def sort_fixed_points(agent, states: np.ndarray, last_goals: np.ndarray) -> dict[str, int]:

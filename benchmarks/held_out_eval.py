@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 from hacaudit import runs
-from hacaudit.audit.runs import explanation_of
+from hacaudit.audit.results.runs import explanation_of
 from hacaudit.events import EvalResult
 from hacaudit.persist.checkpoint import load_checkpoint
 from hacaudit.recording import LogReader

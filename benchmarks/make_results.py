@@ -7,7 +7,7 @@
 The page has a section per env. The envs of the given runs get their section (and
 figure) written anew, naming this command; the sections of other envs already on the page
 are kept as they are, so each env's results can be brought up to date from its own runs.
-Every number comes from the logs (:mod:`hacaudit.audit.results`); the same logs give
+Every number comes from the logs (:mod:`hacaudit.audit.results.section`); the same logs give
 the same section, byte for byte. Needs matplotlib (pip install "hacaudit[plots]").
 Exit code 2, with one line on stderr, for a folder without runs or an unreadable log.
 """
@@ -18,9 +18,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from hacaudit.audit.curves import learning_curves, plot_curves
-from hacaudit.audit.results import labelled, results_markdown
-from hacaudit.audit.runs import find_runs, summarize_run
+from hacaudit.audit.results.curves import learning_curves, plot_curves
+from hacaudit.audit.results.runs import find_runs, summarize_run
+from hacaudit.audit.results.section import labelled, results_markdown
 from hacaudit.errors import HacauditError
 from hacaudit.runs.folders import env_slug
 

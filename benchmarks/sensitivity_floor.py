@@ -22,10 +22,10 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from hacaudit.audit.probe import load_agent, perturb, sample_states
 from hacaudit.envs.goals import goal_reached
 from hacaudit.envs.registry import builtin
 from hacaudit.recording import LogReader
+from hacaudit.runs.probe import load_agent, perturb, sample_states
 
 
 def future(env, state: np.ndarray, steps: int, act) -> np.ndarray:

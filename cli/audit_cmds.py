@@ -65,8 +65,8 @@ def report_cmd(
     probe log of another env), 5 --out cannot be written.
     """
     from hacaudit.audit import audit_log, to_json_dict
-    from hacaudit.audit.plots import matplotlib_available, write_plots
-    from hacaudit.audit.render import report_sections
+    from hacaudit.audit.render.plots import matplotlib_available, write_plots
+    from hacaudit.audit.render.text import report_sections
 
     if plots is not None and not matplotlib_available():
         fail("--plots needs matplotlib, which is not installed: pip install matplotlib "
@@ -83,7 +83,7 @@ def report_cmd(
     say_truncated(report)
     if report.sensitivity.problem:
         err.print(f"warning: {report.sensitivity.note}", soft_wrap=True, markup=False)
-    from hacaudit.audit.html import report_html
+    from hacaudit.audit.render.html import report_html
 
     title = f"hacaudit report: {log}" + (f" (episodes {episodes})" if episodes else "")
     print_sections(report_sections(report), fmt, title,
@@ -136,7 +136,7 @@ def compare_cmd(
     from dataclasses import asdict
 
     from hacaudit.audit import audit_log, compare
-    from hacaudit.audit.render import comparison_sections
+    from hacaudit.audit.gate.text import comparison_sections
 
     if not 0.0 < confidence < 1.0:
         fail(f"--confidence must be strictly between 0 and 1, got {confidence:g}", EXIT_USAGE)
@@ -149,7 +149,7 @@ def compare_cmd(
     say_truncated(rb)
     c = compare(ra, rb, confidence, across_spaces=across_spaces)
     data = {"schema": "hacaudit.compare/1", **asdict(c)} if fmt in (Format.json, Format.html) else None
-    from hacaudit.audit.html import compare_html
+    from hacaudit.audit.render.html import compare_html
 
     print_sections(comparison_sections(c), fmt, f"hacaudit compare: A={a} B={b}", data, out_path,
                    compare_html)
@@ -181,10 +181,10 @@ def probe_cmd(
     Exit codes: 0 ok, 2 usage error (bad option, output exists, a log and a
     checkpoint of different envs), 3 unreadable log or checkpoint.
     """
-    from hacaudit.audit.aggregate import Sensitivity
-    from hacaudit.audit.probe import companion_path, parse_noise_scales
-    from hacaudit.audit.probe import probe as run_probe
-    from hacaudit.audit.render import Section, sensitivity_section, to_rich
+    from hacaudit.audit.engine.aggregate import Sensitivity
+    from hacaudit.audit.render.text import Section, sensitivity_section, to_rich
+    from hacaudit.runs.probe import companion_path, parse_noise_scales
+    from hacaudit.runs.probe import probe as run_probe
 
     checkpoint, log = _checkpoint_or_picker(checkpoint, log, picker)
     if samples <= 0:

@@ -121,7 +121,7 @@ def print_sections(sections, fmt: Format, title: str, data, path: Path | None = 
     details that fit in :data:`DETAIL_LINES` lines are printed, the rest named in one
     line that ends with ``more`` (the command that prints all).
     """
-    from hacaudit.audit.render import to_markdown, to_rich
+    from hacaudit.audit.render.text import to_markdown, to_rich
 
     text = None
     if fmt is Format.json:
@@ -154,7 +154,7 @@ def _fitting(sections):
 
     from rich.console import Console
 
-    from hacaudit.audit.render import to_rich
+    from hacaudit.audit.render.text import to_rich
 
     def lines(section) -> int:
         probe = Console(file=io.StringIO(), width=out.width, highlight=False, color_system=None)

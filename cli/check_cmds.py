@@ -62,7 +62,7 @@ def check_cmd(
     goal space is a usage error (2), its fields named.
     """
     from hacaudit.audit import audit_log, load_baseline
-    from hacaudit.audit.policy import QUESTIONS
+    from hacaudit.audit.engine.policy import QUESTIONS
     from hacaudit.errors import HacauditError
 
     fmt = Format(fmt.value)
@@ -92,10 +92,10 @@ def check_cmd(
 
 def _baseline_space(report, base, across_spaces: bool) -> str:
     """"" when the baseline shares the log's goal space (or there is none); else a refusal, or
-    with --across-spaces the note every line carries (hacaudit.audit.gate.goal_space_note)."""
+    with --across-spaces the note every line carries (hacaudit.audit.gate.checks.goal_space_note)."""
     from dataclasses import asdict
 
-    from hacaudit.audit.gate import goal_space_note
+    from hacaudit.audit.gate.checks import goal_space_note
 
     if base is None or not isinstance((base.report or {}).get("meta"), dict):
         return ""
@@ -106,7 +106,7 @@ def _baseline_space(report, base, across_spaces: bool) -> str:
 def _not_checked(why: str, fmt: Format, junit: Path | None) -> None:
     """The verdict of a gate that could not look at its log: FAIL, in ``fmt``, and in the
     JUnit file when one is asked for (as far as it can be written: the error is said anyway)."""
-    from hacaudit.audit.policy import Rule, RuleResult
+    from hacaudit.audit.engine.policy import Rule, RuleResult
 
     line = f"FAIL: not checked: {why}"
     if fmt is Format.json:
@@ -128,7 +128,7 @@ def _truncation_line(report) -> str:
 
 
 def _truncation_result(line: str):
-    from hacaudit.audit.policy import Rule, RuleResult
+    from hacaudit.audit.engine.policy import Rule, RuleResult
 
     return RuleResult(Rule("complete log", "complete", "==", 1.0, "noninferior"), False, line, None, None, 0)
 
@@ -150,7 +150,7 @@ def _check_options(min_reach_rate, confidence, baseline, max_drop, policy, rules
 
 def _policy_rules(policy, rules, question, min_reach_rate, max_drop):
     """(rules, policy confidence), or (None, None) for the plain --min-reach-rate gate."""
-    from hacaudit.audit.policy import load_policy, parse_rule
+    from hacaudit.audit.engine.policy import load_policy, parse_rule
 
     if policy is None and not rules:
         return None, None
@@ -166,7 +166,7 @@ def _policy_rules(policy, rules, question, min_reach_rate, max_drop):
 def _write_junit(junit, results, quiet: bool = False) -> None:
     """Write the JUnit file, its missing folders made (exit 5, one line, when it cannot be
     written; ``quiet``: nothing said, for a command that is failing already)."""
-    from hacaudit.audit.policy import junit_xml
+    from hacaudit.audit.engine.policy import junit_xml
 
     if junit is None:
         return
@@ -183,7 +183,7 @@ def _write_junit(junit, results, quiet: bool = False) -> None:
 def _policy_check(report, chosen, level, base, fmt, cut, note: str = ""):
     """Print the rules' verdict (the overall line first in text); (passed, the results)."""
     from hacaudit.audit import to_json_dict
-    from hacaudit.audit.policy import evaluate
+    from hacaudit.audit.engine.policy import evaluate
 
     results = evaluate(chosen, to_json_dict(report), level, base.report if base else None)
     if note:
@@ -218,8 +218,8 @@ def _legacy_check(report, min_reach_rate, level, base, max_drop, question, fmt, 
     from dataclasses import replace
 
     from hacaudit.audit import check
-    from hacaudit.audit.policy import RuleResult, parse_rule
-    from hacaudit.audit.render import check_markdown
+    from hacaudit.audit.engine.policy import RuleResult, parse_rule
+    from hacaudit.audit.gate.text import check_markdown
 
     result = check(report, min_reach_rate, level, base, max_drop, question)
     if note:

@@ -1,6 +1,6 @@
 """``sweep`` and ``curves``: many runs, and their learning curves.
 
-Thin wrappers over :mod:`hacaudit.runs.sweep` and :mod:`hacaudit.audit.curves`.
+Thin wrappers over :mod:`hacaudit.runs.sweep` and :mod:`hacaudit.audit.results.curves`.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def _fmt(x, spec: str) -> str:
 def summary_rows(folders: list[Path], statuses: dict[str, str]) -> list[dict]:
     """One row per run folder, from its logs (status from this sweep where given); a folder
     whose log cannot be read gets its reason as ``error``."""
-    from hacaudit.audit.runs import summarize_run
+    from hacaudit.audit.results.runs import summarize_run
     from hacaudit.errors import LogError
 
     rows = []
@@ -209,8 +209,8 @@ def curves_cmd(
 
     Example: hacaudit curves runs/mc/*/train.mcap --format json > curves.json
     """
-    from hacaudit.audit.curves import CARRY_RULE, curves_json, learning_curves, plot_curves
-    from hacaudit.audit.runs import find_runs, summarize_run
+    from hacaudit.audit.results.curves import CARRY_RULE, curves_json, learning_curves, plot_curves
+    from hacaudit.audit.results.runs import find_runs, summarize_run
     from hacaudit.errors import ConfigError, LogError
 
     if points < 2:

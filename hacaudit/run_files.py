@@ -1,6 +1,6 @@
 """The files of a run folder: what ``train`` writes there and the audit reads, named once.
 
-``hacaudit.runs`` (which trains) and ``hacaudit.audit.runs`` (which reads finished runs
+``hacaudit.runs`` (which trains) and ``hacaudit.audit.results.runs`` (which reads finished runs
 without importing the training code) both take the names from here.
 """
 

@@ -83,7 +83,7 @@ def describe(folder: Path) -> str:
 
 def explanations(eval_log: Path) -> str:
     """The explanation figures of a sample's evaluation, each share with its interval and n."""
-    from hacaudit.audit.aggregate import audit_log
+    from hacaudit.audit.engine.aggregate import audit_log
 
     r = audit_log(eval_log)
 

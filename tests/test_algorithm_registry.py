@@ -75,8 +75,8 @@ def test_cloning_the_teacher_is_its_own_algorithm():
 
 def test_an_algorithm_variant_is_one_module_and_one_registry_line(tmp_path, monkeypatch):
     from hacaudit import runs
-    from hacaudit.audit.curves import learning_curves
-    from hacaudit.audit.runs import summarize_run
+    from hacaudit.audit.results.curves import learning_curves
+    from hacaudit.audit.results.runs import summarize_run
     from hacaudit.events import Actor, EnvStep
     from hacaudit.recording import LogReader
 

@@ -196,7 +196,7 @@ def test_check_against_a_json_baseline(logs):
     # z: the perfect baseline's is not 0), one-sided 95%
     from statistics import NormalDist
 
-    from hacaudit.audit.intervals import wilson
+    from hacaudit.audit.engine.intervals import wilson
 
     z = NormalDist().inv_cdf(0.975)
 
@@ -256,7 +256,7 @@ def test_compare_gives_differences_and_intervals(logs):
     interval of the two standard errors; the return row is Welch's, of no width without spread."""
     from statistics import NormalDist
 
-    from hacaudit.audit.intervals import wilson
+    from hacaudit.audit.engine.intervals import wilson
 
     r = invoke("compare", logs["good"], logs["worse"], "--format", "json")
     assert r.exit_code == 0, r.output

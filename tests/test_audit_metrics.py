@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hacaudit.audit import metrics as M
-from hacaudit.audit import stats as S
+from hacaudit.audit.engine import metrics as M
+from hacaudit.audit.engine import stats as S
 
 THR = np.array([1.0, 1.0])
 

@@ -15,7 +15,7 @@ from cli_helpers import invoke, one_line_error
 from samples import MOUNTAINCAR
 from synth_logs import golden_episodes, simple_episodes, write_log
 
-from hacaudit.audit.policy import PolicyError, evaluate, parse_rule
+from hacaudit.audit.engine.policy import PolicyError, evaluate, parse_rule
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +130,7 @@ def test_a_drop_rule_needs_a_baseline(logs):
 def test_the_projects_own_gate_policy_loads_and_the_mountaincar_sample_passes_it():
     from pathlib import Path
 
-    from hacaudit.audit.policy import load_policy
+    from hacaudit.audit.engine.policy import load_policy
 
     root = Path(__file__).resolve().parents[1]
     rules, confidence = load_policy(root / ".ci" / "gate.toml")

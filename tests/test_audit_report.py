@@ -16,7 +16,7 @@ import pytest
 from synth_logs import golden_episodes, simple_episodes, write_log, write_truncated_log
 
 from hacaudit.audit import REPORT_SCHEMA, audit_log, to_json_dict
-from hacaudit.audit.report import Share
+from hacaudit.audit.engine.report import Share
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +69,8 @@ def test_the_figures_receive_each_goal_as_named_records(tmp_path):
     goal, a subgoal test, misses in dim 2, margins of reward collected over the minimum)."""
     from synth_logs import write_log as write
 
-    from hacaudit.audit.aggregate import READ_TOPICS, Auditor
-    from hacaudit.audit.figures.base import Outcome, Proposal
+    from hacaudit.audit.engine.aggregate import READ_TOPICS, Auditor
+    from hacaudit.audit.engine.figures.base import Outcome, Proposal
     from hacaudit.recording import LogReader
 
     class Views:
@@ -134,7 +134,7 @@ def positional_record_reads(source: str) -> list[int]:
 def test_every_figure_reads_the_goal_records_by_name():
     from pathlib import Path
 
-    import hacaudit.audit.figures as figures
+    import hacaudit.audit.engine.figures as figures
 
     old = ("lead_of = {p[0]: p[4] for p in v.proposals}\n"
            "for gi, _t, _level, proposer, reached, _rd, _met, _margin, used in v.outcomes:\n"
@@ -303,8 +303,8 @@ def test_how_plans_ended_is_reported_and_old_logs_say_unknown(tmp_path, golden):
 
 
 def test_a_log_that_trained_nothing_says_its_hindsight_shares_are_no_figure(short_run):
-    from hacaudit.audit.figures.hindsight import NOT_TRAINED
-    from hacaudit.audit.render import report_sections, to_markdown
+    from hacaudit.audit.engine.figures.hindsight import NOT_TRAINED
+    from hacaudit.audit.render.text import report_sections, to_markdown
 
     def text(log):
         r = audit_log(short_run.folder / log)

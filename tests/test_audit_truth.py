@@ -19,7 +19,7 @@ truth on at least 16 of them (a binomial test of nominal coverage at the 1 % lev
 or fewer happens with probability 0.003 when coverage is 95 %) and is narrow enough to
 mean something; and the mean estimate over the seeds is within 3 standard errors of
 the truth (so a bias of a point or two fails). The old reliability estimator (``hacaudit.report/1``, kept as
-:func:`hacaudit.audit.metrics.plan_goals_realised`) is shown to miss the truth on the
+:func:`hacaudit.audit.engine.metrics.plan_goals_realised`) is shown to miss the truth on the
 same logs.
 """
 
@@ -31,10 +31,10 @@ from synth_logs import Ep, G, golden_episodes, settled
 from synth_logs import write_log as _write_log
 
 from hacaudit.audit import Auditor
-from hacaudit.audit.aggregate import READ_TOPICS
-from hacaudit.audit.figures.legacy import OldReliability
-from hacaudit.audit.figures.sensitivity import Sensitivity
-from hacaudit.audit.intervals import ClusterSums
+from hacaudit.audit.engine.aggregate import READ_TOPICS
+from hacaudit.audit.engine.figures.legacy import OldReliability
+from hacaudit.audit.engine.figures.sensitivity import Sensitivity
+from hacaudit.audit.engine.intervals import ClusterSums
 from hacaudit.events import Actor, PlanStop, ProbeResult
 from hacaudit.recording import LogReader
 
@@ -312,8 +312,8 @@ def wilson_text(k: int, n: int, z: float = 1.959964) -> str:
 
 
 def test_counts_print_with_their_wilson_interval():
-    from hacaudit.audit.report import Share
-    from hacaudit.audit.tables import share_ci
+    from hacaudit.audit.engine.report import Share
+    from hacaudit.audit.engine.tables import share_ci
 
     for k, n in ((1, 4), (2, 4), (1, 2), (88, 94)):
         assert share_ci(Share.of(k, n)) == f"{100 * k / n:.1f}% {wilson_text(k, n)} ({k}/{n})"
@@ -374,7 +374,7 @@ def test_stability_shares_recover_the_true_share_with_correlated_pairs():
     """Pairs of plans within an episode share that episode's chance of a move beyond the
     thresholds (drawn around P_MOVE): the share's interval, with episodes as clusters,
     still covers P_MOVE on at least 16 of 20 seeds, and its estimate is unbiased."""
-    from hacaudit.audit.figures.stability import _Stab
+    from hacaudit.audit.engine.figures.stability import _Stab
 
     p_move, estimates, covered = 0.3, [], 0
     for seed in SEEDS:
@@ -397,8 +397,8 @@ def test_compare_gives_intervals_for_the_estimated_figures():
     """``compare``'s difference of two independent estimates: b - a with the normal interval
     of their standard errors; it covers the true difference of two synthetic reliabilities
     (plans whose goal 1 comes true with probability 0.8 and 0.6) on at least 16 of 20 seeds."""
-    from hacaudit.audit.gate import estimate_difference
-    from hacaudit.audit.intervals import Estimate
+    from hacaudit.audit.engine.intervals import Estimate
+    from hacaudit.audit.gate.checks import estimate_difference
 
     a = Estimate(0.5, 400, 40, 0.45, 0.55, 0.95, True, kind="share", n_eff=100.0)
     b = Estimate(0.7, 400, 40, 0.65, 0.75, 0.95, True, kind="share", n_eff=100.0)
@@ -455,7 +455,7 @@ def test_the_headline_share_covers_the_truth_at_the_nominal_rate(p, spread):
     assert _unbiased([e.value for e in ests], p)
     # and the gate and the summary read this very interval
     r = reports[0]
-    from hacaudit.audit.report import to_json_dict
+    from hacaudit.audit.engine.report import to_json_dict
 
     doc = to_json_dict(r)
     reach = next(v for v in doc["summary"]["verdicts"] if v["figure"] == "reach")
@@ -475,10 +475,10 @@ def test_a_share_of_every_goal_has_an_interval_of_positive_width():
 
 
 def test_the_share_of_episodes_estimator_on_many_draws():
-    """:func:`~hacaudit.audit.intervals.share_of_episodes` alone, 2,000 draws per case: its 95%
+    """:func:`~hacaudit.audit.engine.intervals.share_of_episodes` alone, 2,000 draws per case: its 95%
     interval covers the true share between 92% and 99.5% of the time, independent goals or a
     share that varies by episode, few episodes or many, and is never of zero width."""
-    from hacaudit.audit.intervals import share_of_episodes
+    from hacaudit.audit.engine.intervals import share_of_episodes
 
     rng = np.random.default_rng(33)
     for p, episodes, spread in ((0.97, 5, 0.0), (0.9, 20, 0.0), (0.8, 10, 5.0), (0.5, 5, 3.0), (0.95, 100, 0.0)):

@@ -1,4 +1,4 @@
-"""The audit verifies what a log claims (hacaudit.audit.verify): every claim it can recompute
+"""The audit verifies what a log claims (hacaudit.audit.engine.verify): every claim it can recompute
 from the log's states, rewards and goal space is recomputed; a wrong claim is replaced by
 the audit's own value and said once per kind, with its count; a log that cannot be read
 consistently stops the audit with one line naming the first offending event (exit 3).

@@ -17,7 +17,7 @@ import pytest
 from hacaudit.agent.hierarchy import Goal
 from hacaudit.algo.evaluate import confirmation_seed, evaluate_during_training
 from hacaudit.algo.progress import TrainProgress, load_trainer_state, trainer_state
-from hacaudit.audit.runs import learning_curve
+from hacaudit.audit.results.runs import learning_curve
 from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.errors import ConfigError
 from hacaudit.events import EvalResult
@@ -166,7 +166,7 @@ def test_confirm_episodes_is_a_count():
 def test_the_results_page_says_which_runs_were_confirmed():
     import json
 
-    from hacaudit.audit.results_text import bars as _bars
+    from hacaudit.audit.results.words import bars as _bars
 
     def run(algo, **ev):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": ev}))
@@ -227,8 +227,8 @@ def test_the_report_of_a_training_log_counts_its_confirmations_and_says_the_last
     confirming EvalResults as the log holds them, and names the last one for what it is."""
     from pathlib import Path
 
-    from hacaudit.audit.aggregate import audit_log
-    from hacaudit.audit.render import report_sections, to_markdown
+    from hacaudit.audit.engine.aggregate import audit_log
+    from hacaudit.audit.render.text import report_sections, to_markdown
     from hacaudit.recording.reader import LogReader
 
     log = Path(__file__).parents[1] / "sample_logs" / "mountaincar" / "train.mcap"
@@ -244,7 +244,7 @@ def test_the_report_of_a_training_log_counts_its_confirmations_and_says_the_last
 def test_the_report_of_a_log_without_confirmations_says_none():
     from pathlib import Path
 
-    from hacaudit.audit.aggregate import audit_log
+    from hacaudit.audit.engine.aggregate import audit_log
 
     ev = audit_log(Path(__file__).parent / "golden" / "files" / "mc" / "train.mcap").evals
     assert (ev.confirmations, ev.last_confirmation) == (0, False)

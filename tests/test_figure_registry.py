@@ -1,5 +1,5 @@
 """One figure contract: every figure module is registered by one line of
-hacaudit/audit/figures/__init__.py, and declares the verdicts it gives the report's summary
+hacaudit/audit/engine/figures/__init__.py, and declares the verdicts it gives the report's summary
 (gate figures that ``check --rule`` knows, each with the direction the gate gives it); the
 summary, the HTML page and the gate read those declarations and nothing else."""
 
@@ -12,11 +12,11 @@ from pathlib import Path
 from cli_helpers import invoke
 from samples import MOUNTAINCAR
 
-from hacaudit.audit.figures import REPORT_FIGURES, Bar, Compared, Gated, declared_verdicts
-from hacaudit.audit.policy import GATE_FIGURES
-from hacaudit.audit.report import Report
+from hacaudit.audit.engine.figures import REPORT_FIGURES, Bar, Compared, Gated, declared_verdicts
+from hacaudit.audit.engine.policy import GATE_FIGURES
+from hacaudit.audit.engine.report import Report
 
-FOLDER = Path(__file__).resolve().parents[1] / "hacaudit" / "audit" / "figures"
+FOLDER = Path(__file__).resolve().parents[1] / "hacaudit" / "audit" / "engine" / "figures"
 NOT_FIGURES = {"__init__", "base", "legacy"}  # the protocol, and an old estimator kept for comparison
 
 
@@ -56,13 +56,13 @@ def test_the_summary_is_the_declarations():
 
 
 def test_the_contract_holds_for_every_registered_figure():
-    from hacaudit.audit.figures import contract_problems
+    from hacaudit.audit.engine.figures import contract_problems
 
     assert contract_problems() == []
 
 
 def test_the_gate_s_figures_are_the_declared_gates():
-    from hacaudit.audit.figures import declared_gates
+    from hacaudit.audit.engine.figures import declared_gates
 
     assert GATE_FIGURES == declared_gates()
     # the names that check --rule, .ci/gate.toml and docs/ci.md use are all still there
@@ -74,7 +74,7 @@ def test_the_gate_s_figures_are_the_declared_gates():
 
 def test_compare_s_rows_are_the_declared_rows():
     from hacaudit.audit import audit_log, compare
-    from hacaudit.audit.figures import declared_rows
+    from hacaudit.audit.engine.figures import declared_rows
 
     r = audit_log(MOUNTAINCAR / "eval.mcap")
     rows = compare(r, r).rows
@@ -96,7 +96,7 @@ def test_the_contract_check_can_fail():
     """Each way to break the contract is named: a figure that declares a gate nobody compares,
     a row that names a gate its figure lacks, a verdict on no gate, a figure with neither, a
     name twice, a verdict in the wrong direction."""
-    from hacaudit.audit.figures import contract_problems
+    from hacaudit.audit.engine.figures import contract_problems
 
     row = Compared("made-up row", lambda doc: None, "estimate", "made_up")
     cases = {
@@ -122,7 +122,7 @@ def test_every_figure_has_one_sentence_for_all_renderings(tmp_path):
     figure's section with it and the HTML page lists it, the same words."""
     import html as html_mod
 
-    from hacaudit.audit.figures import declared_sentences
+    from hacaudit.audit.engine.figures import declared_sentences
 
     doc = json.loads(invoke("report", MOUNTAINCAR / "eval.mcap", "--format", "json").stdout)
     said = declared_sentences(doc)

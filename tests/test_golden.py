@@ -48,7 +48,7 @@ ADDED_META_KEYS = ("goal_space", "corrections")
 #: the verdict fields. Left out of the comparison on both sides; every other figure counts.
 #: ``evals.last_missed``: the bars of the run's config its last evaluation missed
 #: (``evals.last_solved`` now means none was missed; no golden report changes by it);
-#: ``summary``: the verdict that opens the report (hacaudit/audit/summary.py);
+#: ``summary``: the verdict that opens the report (hacaudit/audit/engine/summary.py);
 #: ``reach.missed_on_reward``: goals missed on their reward alone, every goal dim reached;
 #: ``reach.per_episode_ci``: the headline's mean per-episode rate as a share with a bounded
 #: interval (the binomial floor: no interval of zero width), what the gate and the verdict use.

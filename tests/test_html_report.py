@@ -22,7 +22,7 @@ from cli_helpers import invoke, one_line_error
 from samples import SAMPLES
 from system_deps import require_chromium
 
-from hacaudit.audit.html import report_html
+from hacaudit.audit.render.html import report_html
 
 LOGS = {"mountaincar": SAMPLES / "mountaincar" / "eval.mcap",
         "lunarlander": SAMPLES / "lunarlander" / "eval.mcap"}

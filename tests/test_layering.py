@@ -8,8 +8,13 @@
 * the algorithm registry and the config load no torch (checked in a subprocess), so that
   reading a config or a log's algorithm name stays light;
 * nothing under ``hacaudit/`` imports the command layer (``hacaudit_cli``);
-* the audit never imports torch, the agent or checkpoints, except its sensitivity probe,
-  which must run the policy;
+* the audit never imports torch, the agent, the algorithm's loops, checkpoints or the runs
+  (the sensitivity probe, which must run the policy, lives in the runs, beside the code that
+  builds agents); of ``hacaudit.algo`` it reads only the registry's names and the rule of a
+  solved run, both without torch;
+* the audit's sub-rooms import one way: the engine none of the others; the renderers the
+  engine; the gate and the multi-run results the engine and the renderers; none of them the
+  room's own ``__init__`` (which re-exports them), and every audit module lies in one;
 * the env modules import neither config nor the viewer (both read them), and no module
   outside ``hacaudit/envs/`` writes a built-in env's id: they look it up in the registry.
 """
@@ -28,8 +33,18 @@ IO_AND_UP = ("hacaudit.recording", "hacaudit.audit", "hacaudit.viz", "hacaudit.r
              "hacaudit.sinks", "hacaudit_cli")
 BELOW_RUNS = ("hacaudit.persist", "hacaudit.sinks")
 ABOVE_PERSIST = ("hacaudit.runs", "hacaudit.recording", "hacaudit.audit", "hacaudit.viz")
-AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.persist", "hacaudit.runs")
-AUDIT_PROBES = ("hacaudit.audit.probe",)
+AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.algo", "hacaudit.persist", "hacaudit.runs",
+                 "hacaudit.teachers")
+#: What the audit may read of ``hacaudit.algo``: the algorithms' names (run lines, curves) and
+#: ``missed_bars``, the trainer's rule of a solved run that a report's summary repeats.
+AUDIT_MAY_USE = ("hacaudit.algo.registry", "hacaudit.algo.evaluate")
+#: The audit's sub-rooms, and the ones each may import.
+AUDIT_ROOMS = {
+    "hacaudit.audit.engine": (),
+    "hacaudit.audit.render": ("hacaudit.audit.engine",),
+    "hacaudit.audit.gate": ("hacaudit.audit.engine", "hacaudit.audit.render"),
+    "hacaudit.audit.results": ("hacaudit.audit.engine", "hacaudit.audit.render"),
+}
 
 
 def module_name(path: Path) -> str:
@@ -63,7 +78,7 @@ def within(name: str, rooms: tuple[str, ...]) -> bool:
 
 
 def test_the_rules_see_every_module():
-    assert {"hacaudit.runs.training", "hacaudit.audit.report", "hacaudit.agent.learner", "hacaudit.numerics"} <= set(MODULES)
+    assert {"hacaudit.runs.training", "hacaudit.audit.engine.report", "hacaudit.agent.learner", "hacaudit.numerics"} <= set(MODULES)
     assert "torch" in MODULES["hacaudit.agent.learner"]  # the reader does find imports
 
 
@@ -78,10 +93,65 @@ def test_the_library_never_imports_the_command_layer(module):
     assert not any(within(i, ("hacaudit_cli",)) for i in MODULES[module]), module
 
 
-@pytest.mark.parametrize("module", [m for m in MODULES if within(m, ("hacaudit.audit",)) and m not in AUDIT_PROBES])
+AUDIT_MODULES = [m for m in MODULES if within(m, ("hacaudit.audit",))]
+
+
+@pytest.mark.parametrize("module", AUDIT_MODULES)
 def test_the_audit_reads_logs_without_torch(module):
-    bad = sorted(i for i in MODULES[module] if within(i, AUDIT_MAY_NOT))
+    bad = sorted(i for i in MODULES[module] if within(i, AUDIT_MAY_NOT) and not within(i, AUDIT_MAY_USE))
     assert not bad, f"{module} imports {bad}"
+
+
+def test_the_audit_s_whole_room_loads_no_torch():
+    """Every audit module imported in one interpreter (the algo modules it may read with them):
+    torch, the agent and the runs stay out of ``sys.modules``."""
+    import subprocess
+    import sys
+
+    code = (f"import importlib, sys\nfor m in {sorted(AUDIT_MODULES)!r}: importlib.import_module(m)\n"
+            "print(sorted(m for m in sys.modules if m == 'torch' or m.startswith(('hacaudit.agent', 'hacaudit.runs'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def _room(module: str) -> str | None:
+    return next((r for r in AUDIT_ROOMS if within(module, (r,))), None)
+
+
+def sub_room_breaches(module: str, imports: set[str]) -> list[str]:
+    """What ``module`` of the audit breaks of the sub-rooms' rule: lying in none of them, or
+    importing an audit module outside its own sub-room and the ones it may import."""
+    room = _room(module)
+    if room is None:
+        return [f"{module} lies in none of the audit's sub-rooms {sorted(AUDIT_ROOMS)}"]
+    allowed = (room, *AUDIT_ROOMS[room])
+    return sorted(i for i in imports if within(i, ("hacaudit.audit",)) and not within(i, allowed))
+
+
+@pytest.mark.parametrize("module", [m for m in AUDIT_MODULES if m != "hacaudit.audit"])
+def test_the_audit_s_sub_rooms_import_one_way(module):
+    """Each audit module lies in a sub-room and imports only its own and the ones below it:
+    the engine nothing else of the audit; the renderers the engine; the gate and the results
+    the engine and the renderers (never ``hacaudit.audit`` itself, which re-exports them)."""
+    bad = sub_room_breaches(module, MODULES[module])
+    assert not bad, f"{module} imports {bad}"
+
+
+def test_the_sub_room_rule_sees_an_arrow_back_up():
+    """The rule flags an arrow back up (the engine importing a renderer, the gate the
+    results, a renderer the room's ``__init__``) and a module outside the sub-rooms, and lets
+    the allowed directions pass; the probe lies beside the code that builds agents."""
+    assert sub_room_breaches("hacaudit.audit.engine.aggregate", {"hacaudit.audit.render.text"}) == [
+        "hacaudit.audit.render.text"]
+    assert sub_room_breaches("hacaudit.audit.gate.checks", {"hacaudit.audit.results.runs.RunSummary"}) != []
+    assert sub_room_breaches("hacaudit.audit.render.html", {"hacaudit.audit", "hacaudit.audit.engine.tables"}) == [
+        "hacaudit.audit"]
+    assert sub_room_breaches("hacaudit.audit.probe", set()) != []
+    assert sub_room_breaches("hacaudit.audit.results.section", {
+        "hacaudit.audit.engine.aggregate", "hacaudit.audit.render.text", "hacaudit.audit.results.seeds"}) == []
+    assert "hacaudit.audit.engine.report" in MODULES["hacaudit.audit.render.text"]  # the reader finds them
+    assert "hacaudit.runs.setup" in MODULES["hacaudit.runs.probe"]  # the probe builds an agent
+    assert not [m for m in MODULES if m.rpartition(".")[2] in ("probe", "picker") and within(m, ("hacaudit.audit",))]
 
 
 # --------------------------------------------------------------------------- envs
@@ -234,7 +304,7 @@ def test_the_mcap_format_facts_have_one_home():
 
 #: Vectorised kernels that apply the reach test inline, one goal dim at a time, for speed:
 #: the in-order plan chain (plan_goals) and the audit's per-dim break finder (metrics).
-REACH_KERNELS = ("hacaudit.envs.plan_goals", "hacaudit.audit.metrics")
+REACH_KERNELS = ("hacaudit.envs.plan_goals", "hacaudit.audit.engine.metrics")
 
 
 def _is_abs_of_difference(node: ast.AST) -> bool:
@@ -265,7 +335,7 @@ def test_the_goal_arithmetic_has_one_public_home():
                 found.append(f"{name}:{node.lineno} threshold distance")
     assert not found, found
     for user in ("hacaudit.episode_record", "hacaudit.algo.hac_general", "hacaudit.agent.hierarchy",
-                 "hacaudit.audit.verify", "hacaudit.viz.send"):
+                 "hacaudit.audit.engine.verify", "hacaudit.viz.send"):
         assert goals in MODULES[user], user
 
 

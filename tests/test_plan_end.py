@@ -6,7 +6,7 @@ plan says the agent stays, and the episode ends, there. The plan horizon counts 
 steps after its last goal only when every goal came true in order and in time, the episode
 terminated by ``t + (n + 2) H`` and its last state lies within that goal's thresholds, or
 every state from that goal's coming true to the episode's last stayed within them
-(:func:`hacaudit.audit.metrics.plan_end_outcomes`). Each case below is built so that the
+(:func:`hacaudit.audit.engine.metrics.plan_end_outcomes`). Each case below is built so that the
 answer is known; the last test draws the outcome at random and checks the estimate and
 its interval against the probability it was drawn with.
 """
@@ -18,7 +18,7 @@ import pytest
 from synth_logs import Ep, G
 from test_audit_truth import _cover, _unbiased, audit, write_log
 
-from hacaudit.audit import metrics
+from hacaudit.audit.engine import metrics
 from hacaudit.events import PlanEnd, PlanStop
 
 H = 4
@@ -91,7 +91,7 @@ def test_a_fixed_point_end_is_split_by_whether_its_goal_is_at_rest(tmp_path, res
     import dataclasses
     import json
 
-    from hacaudit.audit.aggregate import READ_TOPICS, Auditor
+    from hacaudit.audit.engine.aggregate import READ_TOPICS, Auditor
     from hacaudit.recording import LogReader
 
     for final, outcome in ((LAND, "came_true"), (FAR, "ended_elsewhere")):

@@ -56,7 +56,7 @@ def test_config_show_prints_the_preset_as_a_file_train_takes(tmp_path):
 
 
 def test_train_with_the_preset_logs_the_papers_algorithm(tmp_path):
-    from hacaudit.audit.runs import summarize_run
+    from hacaudit.audit.results.runs import summarize_run
 
     folder = tmp_path / "run"
     r = invoke("train", "--env", "LunarLander-v3", "--preset", "paper", "--steps", "120",

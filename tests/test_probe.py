@@ -17,8 +17,7 @@ from typer.testing import CliRunner
 from hacaudit import runs
 from hacaudit.algo.progress import TrainProgress
 from hacaudit.audit import audit_log
-from hacaudit.audit.aggregate import read_probe_log
-from hacaudit.audit.probe import companion_path, parse_noise_scales, probe, reservoir
+from hacaudit.audit.engine.aggregate import read_probe_log
 from hacaudit.config import TrainConfig
 from hacaudit.envs.goals import goal_distance
 from hacaudit.envs.mountain_car import MOUNTAIN_CAR
@@ -27,6 +26,7 @@ from hacaudit.events import EnvStep, ProbeResult, RunStarted
 from hacaudit.persist.checkpoint import save_checkpoint
 from hacaudit.recording import LogReader, McapRecorder
 from hacaudit.runs.explanation import explain_state
+from hacaudit.runs.probe import companion_path, parse_noise_scales, probe, reservoir
 
 runner = CliRunner()
 

@@ -19,7 +19,7 @@ from cli_helpers import one_line_error_in_output as one_line_error
 from hacaudit_cli.main import app
 from typer.testing import CliRunner
 
-from hacaudit.audit.runs import find_runs, summarize_run
+from hacaudit.audit.results.runs import find_runs, summarize_run
 from hacaudit.config import TrainConfig
 from hacaudit.errors import ConfigError
 from hacaudit.events import RunEnded

@@ -1,4 +1,4 @@
-"""The IQM and its stratified bootstrap interval (hacaudit.audit.seeds), on populations
+"""The IQM and its stratified bootstrap interval (hacaudit.audit.results.seeds), on populations
 whose interquartile mean is known by construction."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hacaudit.audit.seeds import iqm, iqm_interval
+from hacaudit.audit.results.seeds import iqm, iqm_interval
 
 
 def test_iqm_is_the_mean_of_the_middle_half():

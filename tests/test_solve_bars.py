@@ -68,7 +68,7 @@ def test_the_results_page_says_which_runs_had_the_share_bar():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results_text import bars as _bars
+    from hacaudit.audit.results.words import bars as _bars
 
     def run(algo, **ev):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": ev}))
@@ -186,7 +186,7 @@ def test_the_results_page_says_which_runs_had_the_bar():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results_text import bars as _bars
+    from hacaudit.audit.results.words import bars as _bars
 
     def run(algo, bar=None):
         cfg = {"eval": {} if bar is None else {"min_nontrivial_reach_rate": bar}}
@@ -343,7 +343,7 @@ def test_the_results_page_says_which_runs_had_plan_bars():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results_text import bars as _bars
+    from hacaudit.audit.results.words import bars as _bars
 
     def run(algo, **bars):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": bars}))
@@ -360,7 +360,7 @@ def test_the_results_page_says_the_bars_every_run_had_in_one_sentence():
     import json
     from types import SimpleNamespace
 
-    from hacaudit.audit.results_text import bars as _bars
+    from hacaudit.audit.results.words import bars as _bars
 
     def run(algo, **bars):
         return SimpleNamespace(algorithm=algo, config_json=json.dumps({"eval": bars}))

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from cli_helpers import invoke
 
-from hacaudit.audit.curves import curves_json, learning_curves, run_values
-from hacaudit.audit.runs import (
+from hacaudit.audit.results.curves import curves_json, learning_curves, run_values
+from hacaudit.audit.results.runs import (
     CurvePoint,
     RunSummary,
     TrainSteps,
@@ -108,7 +108,7 @@ def test_a_failed_run_is_reported_and_the_others_finish(sweep_dir):
 
 @pytest.mark.slow
 def test_the_training_steps_agree_with_the_reports_teacher_section(sweep_dir):
-    from hacaudit.audit.aggregate import audit_log
+    from hacaudit.audit.engine.aggregate import audit_log
 
     _, runs, *_ = sweep_dir
     for r in runs:
@@ -130,7 +130,7 @@ def test_rerunning_skips_finished_runs_and_refuses_other_configs(sweep_dir):
 
 def test_the_training_steps_are_counted_by_taker_from_the_training_episodes(tmp_path):
     from hacaudit import runs as hrun
-    from hacaudit.audit.results import run_row
+    from hacaudit.audit.results.section import run_row
     from hacaudit.recording import open_recorder
 
     def episode(i, mode, agent, teacher, rand):
@@ -340,8 +340,8 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
 
     from samples import MOUNTAINCAR
 
-    from hacaudit.audit.results import results_markdown
-    from hacaudit.audit.runs import explanation_of, last_eval_result
+    from hacaudit.audit.results.runs import explanation_of, last_eval_result
+    from hacaudit.audit.results.section import results_markdown
     from hacaudit.run_files import HELD_OUT_LOG
     from hacaudit.runs import HELD_OUT_SEEDS, evaluate_checkpoint
 
@@ -360,7 +360,7 @@ def test_results_page_judges_runs_on_their_held_out_episodes_too(tmp_path):
     assert s.held_out[0] != s.explanation  # other episodes, other figures
     md = results_markdown([s], {})
     assert "Returns and explanations on held-out episodes (1 run, 2 episodes each, env seeds 2**31 + i" in md
-    from hacaudit.audit.results import explanation_row, held_out_row
+    from hacaudit.audit.results.section import explanation_row, held_out_row
     row = held_out_row(s.algorithm, [s], s.solved_return)
     assert row[1:4] == [f"{int(held.mean_return >= s.solved_return)} / 1", f"{held.mean_return:.1f} (n = 1)",
                         f"{100 * held.mean_reach_rate:.1f}% (n = 1)"]
@@ -377,7 +377,7 @@ def test_results_page_rewrites_only_the_sections_of_the_envs_it_has_runs_of(tmp_
 
     from samples import MOUNTAINCAR
 
-    from hacaudit.audit.results import results_markdown, sections_of
+    from hacaudit.audit.results.section import results_markdown, sections_of
 
     s = summarize_run(MOUNTAINCAR, explain=True)
     other = "## LunarLander-v3\n\nGenerated from these runs' logs by `an earlier command`.\n\n| a | b |\n"
@@ -467,7 +467,7 @@ def test_explanation_figures_are_those_of_the_report():
     from samples import MOUNTAINCAR
 
     from hacaudit.audit import audit_log
-    from hacaudit.audit.runs import explanation_of
+    from hacaudit.audit.results.runs import explanation_of
 
     log = MOUNTAINCAR / "eval.mcap"
     r, e = audit_log(log), explanation_of(log)
@@ -483,8 +483,8 @@ def test_explanation_figures_are_those_of_the_report():
 def test_the_held_out_row_counts_the_runs_at_the_solved_return_and_takes_the_iqm_of_each_figure():
     """Four runs whose held-out returns are known: three lie at -200 or above (one exactly at
     it), one below; the IQM of four values is the mean of the middle two."""
-    from hacaudit.audit.results import held_out_row
-    from hacaudit.audit.runs import Explanation, RunSummary
+    from hacaudit.audit.results.runs import Explanation, RunSummary
+    from hacaudit.audit.results.section import held_out_row
     from hacaudit.events import EvalResult
 
     def run(seed, ret, reach):
@@ -511,8 +511,8 @@ def test_runs_of_one_algorithm_with_two_learners_get_a_row_each():
     nothing."""
     import json
 
-    from hacaudit.audit.curves import learning_curves
-    from hacaudit.audit.results import labelled, results_markdown
+    from hacaudit.audit.results.curves import learning_curves
+    from hacaudit.audit.results.section import labelled, results_markdown
 
     def run(algo, seed, top, bottom, ret):
         cfg = json.dumps({"hac": {"top": {"algo": top}, "bottom": {"algo": bottom}}})
@@ -541,7 +541,7 @@ def test_runs_of_one_algorithm_with_two_learners_get_a_row_each():
 def test_every_curve_of_a_panel_has_a_colour_of_its_own():
     """The paper's algorithms keep their colours; the cloned variant and rows named for a
     learner take others, never one of those (matplotlib's cycle would repeat them)."""
-    from hacaudit.audit.curves import COLOURS, curve_colours
+    from hacaudit.audit.results.curves import COLOURS, curve_colours
 
     names = ["hac-general-teacher", "hac-general-teacher+bc", "hac-general", "hac",
              "hac-general-teacher (SAC)", "hac-general-teacher (TD3)"]

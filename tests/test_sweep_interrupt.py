@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from hacaudit.audit.runs import summarize_run
+from hacaudit.audit.results.runs import summarize_run
 from hacaudit.persist.resume_state import load_resume_state
 from hacaudit.recording.compare import event_difference, event_stream
 from hacaudit.runs import sweep, sweep_children

@@ -206,7 +206,7 @@ def test_a_run_can_judge_its_checkpoint_on_held_out_seeds(tmp_path):
     held_out.mcap; the train command says so. Without it no such file is written."""
     from cli_helpers import invoke
 
-    from hacaudit.audit.runs import summarize_run
+    from hacaudit.audit.results.runs import summarize_run
     from hacaudit.run_files import HELD_OUT_LOG
     folder = tmp_path / "run"
     r = invoke("train", "--steps", "300", "--eval-episodes", "1", "--set", "eval.held_out_episodes=2",

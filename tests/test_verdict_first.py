@@ -13,9 +13,9 @@ import pytest
 from cli_helpers import invoke
 from samples import LUNARLANDER, MOUNTAINCAR
 
-from hacaudit.audit.report import Share
-from hacaudit.audit.summary import DEFAULT_BARS, DOES_NOT_APPLY, NOT_TRUSTED, TRUSTED
-from hacaudit.audit.tables import share_ci
+from hacaudit.audit.engine.report import Share
+from hacaudit.audit.engine.summary import DEFAULT_BARS, DOES_NOT_APPLY, NOT_TRUSTED, TRUSTED
+from hacaudit.audit.engine.tables import share_ci
 
 SAMPLES = {"mountaincar": MOUNTAINCAR / "eval.mcap", "lunarlander": LUNARLANDER / "eval.mcap"}
 INTERVAL = re.compile(r"\d+(\.\d+)?% \[(\d+(?:\.\d+)?), (\d+(?:\.\d+)?)\]")

@@ -1,7 +1,7 @@
 """When a plan's goals come true: the in-order chain and which goals count, as pure functions.
 
 A plan made at episode time ``i`` lists goals ``g_1 .. g_n``. The two definitions here
-are the report's plan reliability (Appendix D.1, :mod:`hacaudit.audit.figures.plan_reliability`)
+are the report's plan reliability (Appendix D.1, :mod:`hacaudit.audit.engine.figures.plan_reliability`)
 and the evaluation's bars on it (``eval.min_reliability_k2``, ``eval.min_reliability_k3``),
 so that training stops on the very figure that ``hacaudit report`` prints:
 
@@ -9,7 +9,7 @@ so that training stops on the very figure that ``hacaudit report`` prints:
 * :func:`plan_goals_evaluated`: which goals count, whatever became of them;
 * :func:`reliability_counts`: the two combined into counts per goal position.
 
-Conventions are those of :mod:`hacaudit.audit.metrics`: ``T + 1`` states ``s_0 .. s_T``
+Conventions are those of :mod:`hacaudit.audit.engine.metrics`: ``T + 1`` states ``s_0 .. s_T``
 (goal dims), episode-relative times, distances in threshold units.
 """
 

@@ -80,9 +80,9 @@ def explain_state(
 def explain_with_picker(spec: str, log_path: Path, state: np.ndarray, max_goals: int,
                         stop_when_stable: bool = True):
     """``hacaudit explain LOG --picker module:factory``: the plan of an outside agent's goal picker
-    from ``state``, in the log's goal space (:mod:`hacaudit.audit.picker`); the same
+    from ``state``, in the log's goal space (:mod:`hacaudit.runs.picker`); the same
     :class:`Explanation` as a checkpoint's, and a config-like object (``env.env_id``, ``env.goal_dims``)."""
-    from hacaudit.audit.picker import picker_for_log
+    from hacaudit.runs.picker import picker_for_log
 
     if max_goals <= 0:
         raise ConfigError(f"the number of goals must be positive, not {max_goals}")

@@ -13,7 +13,7 @@ tells its outcome, an error included, as data (a small JSON file).
   on storage every node sees.
 
 A run is skipped when its folder already holds a finished run of the same config
-(:mod:`hacaudit.audit.runs` defines "finished"); a finished run of a different
+(:mod:`hacaudit.audit.results.runs` defines "finished"); a finished run of a different
 config is a conflict, reported and left alone, unless only its budget differs: a run
 that ended on its budget (env steps or wall time) and is asked for a larger one trains
 on from its resume state (``hacaudit train --resume RUN --steps N``; its earlier outputs
@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hacaudit.algo.registry import algorithm_name, check_algorithm, with_algorithm
-from hacaudit.audit.runs import same_config, summarize_run
+from hacaudit.audit.results.runs import same_config, summarize_run
 from hacaudit.config import BUDGET_FIELDS, TrainConfig
 from hacaudit.errors import ConfigError, LogError
 from hacaudit.run_files import TRAIN_LOG

@@ -82,7 +82,7 @@ class FinalEval:
                                        overwrite=True, record=record, seed_offset=HELD_OUT_SEEDS)
             outcome = replace(outcome, held_out_eval=held, held_out_log=held_log if record else None)
         if cfg.eval.probe_samples and record:  # the audit's own probe, as `hacaudit probe` runs it
-            from hacaudit.audit.probe import probe
+            from hacaudit.runs.probe import probe
 
             probed = probe(outcome.checkpoint, eval_log, samples=cfg.eval.probe_samples, seed=0, overwrite=True)
             outcome = replace(outcome, probe_log=probed.path)
