@@ -91,22 +91,25 @@ def explained(folder: Path, held_out: bool):
 
 
 def row(name: str, folders: list[Path], held_out: bool) -> list[str]:
-    returns, reach, ex = [], [], []
+    returns, reach, goals, ex = [], [], [], []
     for f in folders:
         res = last_eval_result(f / (HELD_OUT_LOG if held_out else EVAL_LOG))
         returns.append(res.mean_return)
-        reach.append(res.mean_reach_rate * 100)
+        reach.append(res.mean_reach_rate)
+        goals.append(res.goals)
         ex.append(explained(f, held_out))
 
-    def iqm(vals, fmt=".1f"):
-        vals = [v for v in vals if v is not None]
-        if not vals:
+    def iqm(vals, fmt=".1f", scale=1.0, items=None):
+        """The IQM [95% interval]; a share with its goals (``items``) is never of zero width."""
+        kept = [(v, n) for v, n in zip(vals, items or [None] * len(vals)) if v is not None]
+        if not kept:
             return "—"
-        e = iqm_interval([vals])
-        return format(e.value, fmt) if e.low is None else f"{e.value:{fmt}} [{e.low:{fmt}}, {e.high:{fmt}}]"
+        e = iqm_interval([[v for v, _ in kept]], items=[[n for _, n in kept]] if items else None)
+        v, lo, hi = (None if x is None else x * scale for x in (e.value, e.low, e.high))
+        return format(v, fmt) if lo is None else f"{v:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
 
     pct = lambda attr: iqm([getattr(x, attr) * 100 if getattr(x, attr) is not None else None for x in ex])  # noqa: E731
-    return [name, str(len(folders)), solved(folders), iqm(returns), iqm(reach), pct("nontrivial_reach"),
+    return [name, str(len(folders)), solved(folders), iqm(returns), iqm(reach, scale=100.0, items=goals), pct("nontrivial_reach"),
             pct("not_trivial"), pct("reliability_k2"), pct("reliability_k3"), iqm([x.horizon_median for x in ex], ".0f"),
             iqm([x.horizon_to_goal_median for x in ex], ".0f"), pct("goal_moved")]
 

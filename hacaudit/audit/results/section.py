@@ -42,17 +42,25 @@ def _mean_std(values: Sequence[float], fmt: str) -> str:
     return f"{format(statistics.fmean(values), fmt)} ± {format(statistics.pstdev(values), fmt)}"
 
 
-def _iqm(values: Sequence[float], fmt: str, unit: str = "") -> str:
-    """IQM [95% stratified bootstrap interval] (n runs), or a dash without values."""
+def _iqm(values: Sequence[float], fmt: str, unit: str = "", *, scale: float = 1.0,
+         items: Sequence[int] | None = None) -> str:
+    """IQM [95% stratified bootstrap interval] (n runs), or a dash without values; each
+    figure times ``scale``. With ``items`` (the goals behind each value, a share), the
+    interval is never narrower than their pooled Wilson one
+    (:func:`~hacaudit.audit.results.seeds.iqm_interval`)."""
     from hacaudit.audit.results.seeds import iqm_interval
 
-    vals = [v for v in values if v is not None]
-    if not vals:
+    kept = [(v, n) for v, n in zip(values, items if items is not None else [None] * len(values)) if v is not None]
+    if not kept:
         return "—"
-    e = iqm_interval([vals])
+    e = iqm_interval([[v for v, _ in kept]], items=[[n for _, n in kept]] if items is not None else None)
+
+    def f(x: float) -> str:
+        return format(x * scale, fmt)
+
     if e.low is None:
-        return f"{format(e.value, fmt)}{unit} (n = 1)"
-    return f"{format(e.value, fmt)}{unit} [{format(e.low, fmt)}, {format(e.high, fmt)}] (n = {e.n})"
+        return f"{f(e.value)}{unit} (n = 1)"
+    return f"{f(e.value)}{unit} [{f(e.low)}, {f(e.high)}] (n = {e.n})"
 
 
 def explanation_row(algorithm: str, runs: Sequence[RunSummary], held_out: bool = False) -> list[str]:
@@ -76,7 +84,7 @@ def held_out_row(algorithm: str, runs: Sequence[RunSummary], threshold: float) -
     res = [r.held_out[1] for r in runs if r.held_out is not None]
     at = sum(float(e.mean_return) >= threshold for e in res)
     return [algorithm, f"{at} / {len(res)}", _iqm([float(e.mean_return) for e in res], ".1f"),
-            _iqm([100.0 * float(e.mean_reach_rate) for e in res], ".1f", "%"),
+            _iqm([float(e.mean_reach_rate) for e in res], ".1f", "%", scale=100.0, items=[e.goals for e in res]),
             *explanation_row(algorithm, runs, held_out=True)[1:]]
 
 
@@ -184,7 +192,9 @@ def _header() -> list[str]:
         "  interval] over the runs that have the figure. See docs/auditing.md for each definition.",
         "- **Held out**: for the runs with a `held_out.mcap`, the same figures on those episodes,",
         "  after how many runs' mean return there is at the solved return or above, and the IQMs",
-        "  of that return and of the goal reach. The final evaluation replays the episodes of the",
+        "  of that return and of the goal reach (whose interval reaches at least as far as the pooled",
+        "  Wilson interval of the runs' goals, so that runs all at one reach still get a width). The",
+        "  final evaluation replays the episodes of the",
         "  full evaluation that training stopped on, so for a solved run its figures are at least",
         "  the bars by selection; the held-out ones are the figures to trust.",
         f"- **Curves**: mean ± std over runs of the in-training evaluations; {CARRY_RULE}.",
