@@ -57,7 +57,9 @@ def test_report_says_solved_with_the_same_meaning_as_train(unsolved):
     assert evals["last_solved"] is False
     assert evals["last_missed"]
     text = invoke("report", folder / "train.mcap").stdout
-    assert "solved: no; missed" in text and "(eval.min_reach_rate)" in text  # in the summary
+    words = " ".join(text.split())  # the summary's lines joined where the terminal wrapped them
+    assert "solved (the run's own bars, point estimates): no; missed" in words
+    assert "(eval.min_reach_rate)" in words
     assert "not solved (missed:" in invoke("report", folder / "train.mcap", "--full").stdout
 
 
