@@ -25,8 +25,8 @@ out = Console(highlight=False)
 
 def missed(result, cfg) -> list[str]:
     """The bars of ``cfg`` (a TrainConfig) that the evaluation ``result`` misses: empty when
-    it is solved, the one meaning of the word (:func:`hacaudit.algo.evaluate.missed_bars`)."""
-    from hacaudit.algo.evaluate import missed_bars
+    it is solved, the one meaning of the word (:func:`hacaudit.solved.missed_bars`)."""
+    from hacaudit.solved import missed_bars
 
     return missed_bars(result, cfg.env.solved_return, cfg.eval)
 

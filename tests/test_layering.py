@@ -35,9 +35,9 @@ BELOW_RUNS = ("hacaudit.persist", "hacaudit.sinks")
 ABOVE_PERSIST = ("hacaudit.runs", "hacaudit.recording", "hacaudit.audit", "hacaudit.viz")
 AUDIT_MAY_NOT = ("torch", "hacaudit.agent", "hacaudit.algo", "hacaudit.persist", "hacaudit.runs",
                  "hacaudit.teachers")
-#: What the audit may read of ``hacaudit.algo``: the algorithms' names (run lines, curves) and
-#: ``missed_bars``, the trainer's rule of a solved run that a report's summary repeats.
-AUDIT_MAY_USE = ("hacaudit.algo.registry", "hacaudit.algo.evaluate")
+#: What the audit may read of ``hacaudit.algo``: the algorithms' names (run lines, curves), a
+#: table with no torch. (The rule of a solved run is ``hacaudit.solved``'s, below both.)
+AUDIT_MAY_USE = ("hacaudit.algo.registry",)
 #: The audit's sub-rooms, and the ones each may import.
 AUDIT_ROOMS = {
     "hacaudit.audit.engine": (),

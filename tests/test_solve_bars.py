@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 from samples import LUNARLANDER, MOUNTAINCAR
 
-from hacaudit.algo.evaluate import evaluate, evaluate_during_training, passes
+from hacaudit.algo.evaluate import evaluate, evaluate_during_training
 from hacaudit.algo.progress import TrainProgress
 from hacaudit.config import EvalConfig, TrainConfig
 from hacaudit.errors import ConfigError
 from hacaudit.events import EvalResult
+from hacaudit.solved import passes
 
 
 def result(**kw) -> EvalResult:

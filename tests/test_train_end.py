@@ -1,7 +1,7 @@
 """The end of ``train``: the bar an unsolved run missed, the next commands on the run's own
 ``eval.mcap``, and lines that stdout (not a terminal here) never breaks inside a word.
 
-"Solved" has one meaning everywhere: :func:`hacaudit.algo.evaluate.passes` (the return,
+"Solved" has one meaning everywhere: :func:`hacaudit.solved.passes` (the return,
 the reach rate and the run's own bars), in ``train``, ``eval`` and ``report``.
 """
 
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from cli_helpers import invoke
 
-from hacaudit.algo.evaluate import missed_bars, passes
 from hacaudit.config import EvalConfig
 from hacaudit.events import EvalResult
+from hacaudit.solved import missed_bars, passes
 
 
 @pytest.fixture(scope="module")

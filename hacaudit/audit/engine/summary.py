@@ -194,11 +194,11 @@ def _algorithm(config_json: str) -> str | None:
 
 def missed_bars_of(result, run) -> list[str] | None:
     """The bars of the run's own config that ``result`` misses (what "solved" means, as
-    ``train`` says it: :func:`hacaudit.algo.evaluate.missed_bars`); ``None`` when the log's
+    ``train`` says it: :func:`hacaudit.solved.missed_bars`); ``None`` when the log's
     config cannot be read as a config of its env (a log written by hand)."""
-    from hacaudit.algo.evaluate import missed_bars
     from hacaudit.config import TrainConfig
     from hacaudit.recording.codec import from_message
+    from hacaudit.solved import missed_bars
 
     try:
         cfg = TrainConfig.from_json(run.config_json)
