@@ -143,3 +143,26 @@ def test_the_held_out_table_gives_the_goal_reach_a_width():
 
     reach = held_out_row("a", [run(s) for s in range(5)], 90.0)[3]
     assert reach == f"100.0% [{100 * wilson(1.0, 1000)[0]:.1f}, 100.0] (n = 5)" and reach != "100.0% [100.0, 100.0] (n = 5)"
+
+
+def test_explanation_shares_over_seeds_never_get_a_zero_width_interval():
+    """Five runs whose plans never came true (0 of 400 each) and whose goals were all non-trivial:
+    the seeds agree exactly, and the interval still says how far the truth may lie, from the
+    2,000 items behind them; without counts (older logs) the bootstrap's interval stands."""
+    from types import SimpleNamespace
+
+    from hacaudit.audit.results.runs import Explanation
+    from hacaudit.audit.results.section import explanation_row
+
+    def run(items):
+        ex = Explanation(nontrivial_reach=0.5, not_trivial=1.0, reliability_k2=0.0, reliability_k3=0.0,
+                         horizon_median=12.0, goal_moved=None, items=items)
+        return SimpleNamespace(explanation=ex)
+
+    counted = {"nontrivial_reach": 400, "not_trivial": 400, "reliability_k2": 400, "reliability_k3": 400}
+    row = explanation_row("x", [run(counted) for _ in range(5)])
+    assert row[2].startswith("100.0% [99.") and row[2].endswith(", 100.0] (n = 5)"), row[2]
+    assert row[3].startswith("0.0% [0.0, 0.") and not row[3].startswith("0.0% [0.0, 0.0]"), row[3]
+    assert row[5] == "12 [12, 12] (n = 5)" and row[6] == "—"  # a median of steps is no share
+    bare = explanation_row("x", [run({}) for _ in range(5)])
+    assert bare[3] == "0.0% [0.0, 0.0] (n = 5)"

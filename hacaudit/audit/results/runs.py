@@ -78,6 +78,9 @@ class Explanation:
     horizon_median: float | None  #: env steps a plan explains before it first breaks, or to a foretold end (median)
     goal_moved: float | None  #: probes at noise 0.25 thresholds whose first goal moved >= 1 threshold
     horizon_to_goal_median: float | None = None  #: the same, to the last goal alone (median)
+    #: the items behind each share above, by field name (goals, plans, probes), so that an
+    #: interval over runs is never narrower than their pooled binomial one
+    items: dict[str, int] = field(default_factory=dict)
 
 
 def explanation_of(eval_log: Path) -> Explanation:
@@ -88,14 +91,20 @@ def explanation_of(eval_log: Path) -> Explanation:
     r = audit_log(eval_log, companion=True)
     lead = r.goal_lead.by_proposer.get("agent")
     at = {a.k: a.realised.value for a in r.reliability.per_k}
-    moved = next((s.goal_beyond.share for s in r.sensitivity.per_scale
+    at_n = {a.k: a.realised.n for a in r.reliability.per_k}
+    probe = next((s.goal_beyond for s in r.sensitivity.per_scale
                   if abs(s.noise_scale - 0.25) < 1e-9), None) if r.sensitivity.available else None
+    moved = probe.share if probe is not None else None
+    items = {"reliability_k2": at_n.get(2, 0), "reliability_k3": at_n.get(3, 0),
+             "goal_moved": probe.total if probe is not None else 0}
+    if lead:
+        items.update(nontrivial_reach=lead.reach_nontrivial.n, not_trivial=lead.trivial.n)
     return Explanation(
         nontrivial_reach=lead.reach_nontrivial.value if lead else None,
         not_trivial=(1.0 - lead.trivial.value) if lead and lead.trivial.value is not None else None,
         reliability_k2=at.get(2), reliability_k3=at.get(3),
         horizon_median=r.plan_horizon.steps.median, goal_moved=moved,
-        horizon_to_goal_median=r.plan_horizon.to_last_goal.median)
+        horizon_to_goal_median=r.plan_horizon.to_last_goal.median, items=items)
 
 
 @dataclass(frozen=True)

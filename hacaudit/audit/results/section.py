@@ -69,12 +69,15 @@ def explanation_row(algorithm: str, runs: Sequence[RunSummary], held_out: bool =
     ex = ([r.held_out[0] for r in runs if r.held_out is not None] if held_out
           else [r.explanation for r in runs if r.explanation is not None])
 
-    def col(name: str, scale: float = 100.0, fmt: str = ".1f", unit: str = "%") -> str:
-        vals = [getattr(x, name) for x in ex]
-        return _iqm([v * scale for v in vals if v is not None], fmt, unit)
+    def share(name: str) -> str:  # a share over runs: floored by the items behind it where all have some
+        kept = [x for x in ex if getattr(x, name) is not None]
+        counts = [x.items.get(name, 0) for x in kept]
+        return _iqm([getattr(x, name) for x in kept], ".1f", "%", scale=100.0,
+                    items=counts if counts and all(n > 0 for n in counts) else None)
 
-    return [algorithm, col("nontrivial_reach"), col("not_trivial"), col("reliability_k2"),
-            col("reliability_k3"), col("horizon_median", 1.0, ".0f", ""), col("goal_moved")]
+    horizon = _iqm([x.horizon_median for x in ex if x.horizon_median is not None], ".0f", "")
+    return [algorithm, share("nontrivial_reach"), share("not_trivial"), share("reliability_k2"),
+            share("reliability_k3"), horizon, share("goal_moved")]
 
 
 def held_out_row(algorithm: str, runs: Sequence[RunSummary], threshold: float) -> list[str]:
@@ -189,7 +192,9 @@ def _header() -> list[str]:
         "  episode or the episode terminated), the median plan horizon in env steps (to the episode's end",
         "  where a plan's stable last goal is where the episode ended), and (with a probe log) the share",
         "  of probes at noise 0.25 thresholds that moved the first goal by a threshold or more; IQM [95%",
-        "  interval] over the runs that have the figure. See docs/auditing.md for each definition.",
+        "  interval] over the runs that have the figure (for a share, at least as wide as the pooled",
+        "  Wilson interval of the goals, plans or probes behind it, where the logs count them). See",
+        "  docs/auditing.md for each definition.",
         "- **Held out**: for the runs with a `held_out.mcap`, the same figures on those episodes,",
         "  after how many runs' mean return there is at the solved return or above, and the IQMs",
         "  of that return and of the goal reach (whose interval reaches at least as far as the pooled",
