@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from hacaudit.agent.networks import Actor, Critic, GaussianActor, NumpyActor
+from hacaudit.agent.optim import Adam
 from hacaudit.agent.plan_terms import GoalGeometry, consistency, lead_shortfall
 from hacaudit.config import LearnerConfig
 from hacaudit.replay import ReplayBuffer
@@ -54,8 +55,8 @@ class Learner:
         self.critic = Critic(obs_dim, action_dim, cfg.hidden, n_heads=n_heads)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=True)
+        self.actor_opt = Adam(self.actor.parameters(), lr=cfg.lr_actor)
+        self.critic_opt = Adam(self.critic.parameters(), lr=cfg.lr_critic)
         self._online = [*self.actor.parameters(), *self.critic.parameters()]
         self._target = [*self.actor_target.parameters(), *self.critic_target.parameters()]
         self.buffer = ReplayBuffer(cfg.buffer_size, obs_dim, action_dim, rng)
@@ -85,23 +86,23 @@ class Learner:
             return {}
         cfg = self.cfg
         delay = cfg.policy_delay if cfg.algo == "td3" else 1  # DDPG and SAC: every step
-        closs = aloss = 0.0
-        n_actor = 0
-        q_sum, q_min, q_max = 0.0, np.inf, -np.inf
+        # The figures of each update, read once at the end: a read per figure per update
+        # costs more than the figure on small networks.
+        critic_losses, q_means, q_mins, q_maxs, actor_losses = [], [], [], [], []
         for _ in range(n_updates):
             obs, act, rew, nobs, disc = (torch.from_numpy(x) for x in self.buffer.sample(cfg.batch_size))
             with torch.no_grad():
                 target = (rew + disc * self._next_value(nobs)).clamp(self.q_low, self.q_high)
             qs = self.critic(obs, act)
             loss = (qs - target).pow(2).mean(dim=1).sum()
-            self.critic_opt.zero_grad(set_to_none=True)
+            self.critic_opt.zero_grad()
             loss.backward()
             self.critic_opt.step()
-            closs += float(loss.detach()) / len(qs)
+            critic_losses.append(loss.detach())
             q0 = qs[0].detach()
-            q_sum += float(q0.mean())
-            q_min = min(q_min, float(q0.min()))
-            q_max = max(q_max, float(q0.max()))
+            q_means.append(q0.mean())
+            q_mins.append(q0.min())
+            q_maxs.append(q0.max())
             self.updates += 1
             if self.updates % delay == 0:
                 if cfg.algo == "sac":  # maximise min Q - alpha log pi over the policy's own samples
@@ -125,20 +126,27 @@ class Learner:
                     a_loss = a_loss + cfg.preact_penalty * pre.pow(2).mean()
                 if cfg.smooth_weight > 0 and self._input_noise is not None:
                     a_loss = a_loss + cfg.smooth_weight * self._smoothness(obs)
-                self.actor_opt.zero_grad(set_to_none=True)
+                self.actor_opt.zero_grad()
                 a_loss.backward()
                 self.actor_opt.step()
-                aloss += float(a_loss.detach())
-                n_actor += 1
+                actor_losses.append(a_loss.detach())
                 self._soft_update()
         self.policy = NumpyActor(self.actor)
+        heads = len(self.critic.weights[0])
+        closs, q_sum, aloss = 0.0, 0.0, 0.0
+        for x in torch.stack(critic_losses).tolist():  # summed in update order, as the figures were
+            closs += x / heads
+        for x in torch.stack(q_means).tolist():
+            q_sum += x
+        for x in (torch.stack(actor_losses).tolist() if actor_losses else []):
+            aloss += x
         return {
             "updates": n_updates,
             "critic_loss": closs / n_updates,
-            "actor_loss": aloss / max(n_actor, 1),
+            "actor_loss": aloss / max(len(actor_losses), 1),
             "q_mean": q_sum / n_updates,
-            "q_min": q_min,
-            "q_max": q_max,
+            "q_min": min(torch.stack(q_mins).tolist()),
+            "q_max": max(torch.stack(q_maxs).tolist()),
         }
 
     def _plan_loss(self, obs: torch.Tensor, act: torch.Tensor, nobs: torch.Tensor) -> torch.Tensor:
@@ -175,8 +183,7 @@ class Learner:
         nets = (self.actor, self.critic, self.actor_target, self.critic_target)
         tensors = [p.detach() for net in nets for p in net.parameters()]
         for opt in (self.actor_opt, self.critic_opt):
-            for state in opt.state.values():
-                tensors.extend(v for v in state.values() if torch.is_tensor(v))
+            tensors.extend(opt.tensors())
         return tensors
 
     @torch.no_grad()

@@ -90,17 +90,20 @@ class Critic(nn.Module):
             bound = 1.0 / fan_in**0.5  # the default init of nn.Linear
             self.weights.append(nn.Parameter(torch.empty(n_heads, fan_in, fan_out).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(n_heads, 1, fan_out).uniform_(-bound, bound)))
+        # The same parameters as plain tuples: a ParameterList's indexing and iteration cost
+        # more per update than its smallest layers (loading a state dict copies into them)
+        self._w, self._b = tuple(self.weights), tuple(self.biases)
 
     def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Q of every head: shape (n_heads, batch)."""
-        return self._heads(x, a, self.weights, self.biases)
+        return self._heads(x, a, self._w, self._b)
 
     def judge(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Q of every head with the weights held fixed, for the actor's loss: the gradient
         flows to ``a`` (and ``x``) only. The same values and input gradients as
         :meth:`forward`, without the weight gradients the actor's step would throw away
         (two of a SAC update's 18 large matrix products)."""
-        return self._heads(x, a, [w.detach() for w in self.weights], [b.detach() for b in self.biases])
+        return self._heads(x, a, [w.detach() for w in self._w], [b.detach() for b in self._b])
 
     @staticmethod
     def _heads(x: torch.Tensor, a: torch.Tensor, weights, biases) -> torch.Tensor:

@@ -51,6 +51,10 @@ def reward_met(reward_collected, goal_reward: float):
     >>> reward_met(1.0, 2.0), reward_met(1.0, float("nan"))
     (False, True)
     """
+    if isinstance(goal_reward, float):  # one minimum (a Python or numpy float): the common case, first
+        if goal_reward != goal_reward:  # NaN
+            return np.ones_like(reward_collected, dtype=bool) if np.ndim(reward_collected) else True
+        return reward_collected >= goal_reward
     if np.ndim(goal_reward):  # one minimum per goal: elementwise, NaN always met
         g = np.asarray(goal_reward, dtype=np.float64)
         with np.errstate(invalid="ignore"):
@@ -68,7 +72,7 @@ def goal_reached(
     goal_reward: float,
 ) -> bool:
     """Whether the goal (state and minimum reward; NaN: none) was reached."""
-    return bool(reward_met(reward_collected, goal_reward) and np.all(np.abs(achieved - goal) < thresholds))
+    return bool(reward_met(reward_collected, goal_reward) and (np.abs(achieved - goal) < thresholds).all())
 
 
 def goal_distance(a: np.ndarray, b: np.ndarray, thresholds: np.ndarray) -> float:
