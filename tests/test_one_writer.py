@@ -112,6 +112,19 @@ def test_only_the_record_builds_per_episode_events():
     assert set(built["episode_record.py"]) == set(EPISODE_EVENTS)
 
 
+def test_only_the_record_builds_run_started():
+    """No module of hacaudit builds a log's first event itself (the probe did once): every log
+    starts with episode_record.run_started's, so each carries its goal space the same way."""
+    built = []
+    for path in sorted(HACAUDIT.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call):
+                f = node.func
+                if (f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else "") == "RunStarted":
+                    built.append(str(path.relative_to(HACAUDIT)))
+    assert built == ["episode_record.py"], built
+
+
 def _train(algo: str, steps: int, stop_at_propose: int | None = None):
     cfg = with_algorithm(TrainConfig(seed=3, max_env_steps=steps, eval=EvalConfig(every_episodes=1000),
                                      plan=PlanConfig(every_train_steps=25)), algo)

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -244,8 +243,9 @@ def probe(
     (``out_path`` exists and ``overwrite`` is false). Nothing is written before every
     state has been probed, so a failure leaves no partial probe log.
     """
+    from hacaudit.episode_record import run_started
     from hacaudit.recording import LogReader, McapRecorder
-    from hacaudit.runs.setup import package_versions
+    from hacaudit.runs.setup import goal_space, package_versions
 
     checkpoint, log_path = (Path(checkpoint) if checkpoint is not None else None), Path(log_path)
     out = Path(out_path) if out_path is not None else companion_path(log_path)
@@ -278,16 +278,13 @@ def probe(
         if state.size != n_obs:
             raise ConfigError(f"{log_path}: the state at step {step} has {state.size} values; "
                               f"{f'picker {picker}' if picker else f'checkpoint {checkpoint}'} expects {n_obs}")
-    thr = np.asarray(agent.goal.thresholds, dtype=np.float64)
     results: list[ProbeResult] = []
     for index, (_, source_step, episode, state) in enumerate(chosen):
         results += _probe_state(agent, cfg, state, scales, noise_rng, index, source_step, episode)
 
-    run = RunStarted(
-        step=0, kind="probe", config_json=cfg.to_json(), seed=int(seed), versions=package_versions(),
-        wall_time_unix=time.time(), env_id=cfg.env.env_id, goal_dims=tuple(cfg.env.goal_dims),
-        thresholds=thr.copy(), goal_space=getattr(reader.metadata, "goal_space", None),
-    )
+    # the probed log's goal space (its states were checked against it), else the config's
+    space = getattr(reader.metadata, "goal_space", None) or goal_space(cfg)
+    run = run_started(space, "probe", int(seed), None, config_json=cfg.to_json(), versions=package_versions())
     with McapRecorder(out, overwrite=overwrite) as rec:
         rec.emit(run)
         for r in results:
