@@ -6,7 +6,9 @@ gradients computed and thrown away). ``--compare adam``: the optimisers' steps t
 
 Two learners with the same seed and the same buffer take their updates in alternated
 blocks, so the machine's load hits both alike; their weights must end equal (the change
-keeps every bit). Prints the median time per update of each and the ratio.
+keeps every bit). Prints the median time per update of each and the ratio. Times are the
+process's CPU time (one torch thread): on a shared core the time the process waits for it
+is left out, what the other processes do to its caches is not.
 
 Then the floor of an update on this core: the matrix products' floating-point operations
 of one update (counted by torch's ``FlopCounterMode``) at the rate the core reaches on the
@@ -83,9 +85,9 @@ def main() -> None:
     t_old, t_new = [], []
     for _ in range(args.blocks):
         for lrn, times in ((old, t_old), (new, t_new)):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             lrn.train(args.updates)
-            times.append((time.perf_counter() - t0) / args.updates * 1e3)
+            times.append((time.process_time() - t0) / args.updates * 1e3)
     same = all(torch.equal(a, b) for a, b in zip(old._all_tensors(), new._all_tensors()))
     a, b = statistics.median(t_old), statistics.median(t_new)
     names = {"judge": ("forward", "judge"), "adam": ("torch.optim.Adam", "hacaudit's Adam")}[args.compare]
@@ -107,10 +109,10 @@ def floor(lrn: Learner, args, measured_ms: float) -> None:
     h, w, b = torch.randn(heads, batch, width), torch.randn(heads, width, width), torch.randn(heads, 1, width)
     times = []
     for _ in range(7):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(50):
             torch.baddbmm(b, h, w)
-        times.append((time.perf_counter() - t0) / 50)
+        times.append((time.process_time() - t0) / 50)
     rate = 2 * heads * batch * width * width / statistics.median(times)
     floor_ms = flops / rate * 1e3
     print(f"floor: {flops / 1e6:.1f} MFLOP of matrix products per update; the core's rate on "
