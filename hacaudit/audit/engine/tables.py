@@ -57,6 +57,19 @@ def fmt_num(v: Any) -> str:
     return str(v)
 
 
+def fmt_short(v: Any) -> str:
+    """A number as a one-line sentence writes it: :func:`fmt_num`, with a float's decimals cut
+    to what a reader takes in (three significant digits, one decimal at least from 100 up).
+
+    >>> [fmt_short(x) for x in (293.521, 62.884, 6.584, 2.265, 0.1771, -1.045, 12345.6, 34.0, 45)]
+    ['293.5', '62.9', '6.58', '2.27', '0.177', '-1.04', '12,345.6', '34', '45']
+    """
+    if not isinstance(v, float) or not math.isfinite(v) or v.is_integer() or abs(v) < 1 or abs(v) >= 1e5:
+        return fmt_num(v)
+    decimals = 1 if abs(v) >= 10 else 2
+    return f"{v:,.{decimals}f}"
+
+
 def fmt_pct(v: Any) -> str:
     return DASH if not isinstance(v, (int, float)) or isinstance(v, bool) else f"{100 * v:.1f}%"
 
@@ -179,5 +192,5 @@ def est_mean(e: Estimate, digits: int = 2) -> str:
             f"(n={e.n:,}, {e.episodes:,} episodes)")
 
 
-__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "dim_label", "dim_name", "est_mean", "est_share", "fmt_num", "fmt_pct",
+__all__ = ["DASH", "NOT_ENOUGH", "Section", "Table", "dim_label", "dim_name", "est_mean", "est_share", "fmt_num", "fmt_pct", "fmt_short",
            "interval_end", "interval_words", "named_dims", "num", "pct", "share", "share_ci"]

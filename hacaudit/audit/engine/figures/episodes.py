@@ -16,7 +16,7 @@ from hacaudit.audit.engine.figures.base import Compared, Context, EpisodeView, G
 from hacaudit.audit.engine.intervals import mean_of_json
 from hacaudit.audit.engine.report import EpisodesReport, Trend
 from hacaudit.audit.engine.stats import describe, slope
-from hacaudit.audit.engine.tables import Section, Table, fmt_num, num
+from hacaudit.audit.engine.tables import Section, Table, fmt_short, num
 
 #: Fewest episodes for a trend to be shown (a tenth of fewer is one or two episodes: noise).
 MIN_TREND_EPISODES = 20
@@ -52,9 +52,9 @@ class Episodes:
     def sentence(doc: dict) -> str | None:
         if not isinstance(doc.get("episodes"), dict):
             return None
-        return (f"Mean return {fmt_num(json_at(doc, 'episodes', 'returns', 'mean'))} over "
-                f"{fmt_num(json_at(doc, 'episodes', 'returns', 'n'))} episodes (slope "
-                f"{fmt_num(json_at(doc, 'episodes', 'return_trend', 'slope_per_episode'))} per episode).")
+        return (f"Mean return {fmt_short(json_at(doc, 'episodes', 'returns', 'mean'))} over "
+                f"{fmt_short(json_at(doc, 'episodes', 'returns', 'n'))} episodes (slope "
+                f"{fmt_short(json_at(doc, 'episodes', 'return_trend', 'slope_per_episode'))} per episode).")
 
     def __init__(self) -> None:
         self.returns = array("d")

@@ -34,8 +34,8 @@ from hacaudit.audit.engine.tables import (
     Table,
     est_mean,
     est_share,
-    fmt_num,
     fmt_pct,
+    fmt_short,
     num,
     pct,
 )
@@ -233,12 +233,12 @@ def horizon_sentence(doc: dict) -> str | None:
     if not isinstance(hz, dict) or not _quartiles(hz.get("steps")) or not hz["steps"].get("n"):
         return None  # no plans: plan reliability says so
     left, goal = hz.get("steps_left"), hz.get("to_last_goal")
-    room = f"; the median plan had {fmt_num(left['median'])} steps left in its episode" if _quartiles(left) else ""
-    alone = f"; to their last goal alone, {fmt_num(goal['median'])}" if _quartiles(goal) else ""
+    room = f"; the median plan had {fmt_short(left['median'])} steps left in its episode" if _quartiles(left) else ""
+    alone = f"; to their last goal alone, {fmt_short(goal['median'])}" if _quartiles(goal) else ""
     steps = hz["steps"]
-    return (f"Plans explain a median of {fmt_num(steps['median'])} env steps ahead before their first goal "
+    return (f"Plans explain a median of {fmt_short(steps['median'])} env steps ahead before their first goal "
             "that fails, or to the episode's end where it ended, or stayed, at their stable last goal "
-            f"(quartiles {fmt_num(steps['q1'])} to {fmt_num(steps['q3'])}, {fmt_num(hz.get('plans'))} plans"
+            f"(quartiles {fmt_short(steps['q1'])} to {fmt_short(steps['q3'])}, {fmt_short(hz.get('plans'))} plans"
             f"{alone}{room}).{_moving_fixed_points(hz)}")
 
 
@@ -252,9 +252,9 @@ def _moving_fixed_points(hz: dict) -> str:
     stable = sum(v for c in by_end.values() if isinstance(c, dict) for v in c.values() if isinstance(v, int))
     if not n or not stable:
         return ""
-    return (f" {fmt_num(n)} of the {fmt_num(stable)} plans that ended at a stable goal ({fmt_pct(n / stable)}) "
+    return (f" {fmt_short(n)} of the {fmt_short(stable)} plans that ended at a stable goal ({fmt_pct(n / stable)}) "
             f"ended at a fixed point in motion, a goal that the world cannot hold; "
-            f"{fmt_num(moving.get('came_true', 0))} of those came true.")
+            f"{fmt_short(moving.get('came_true', 0))} of those came true.")
 
 
 __all__ = ["DEFINITION", "PlanHorizon", "PlanHorizonReport"]

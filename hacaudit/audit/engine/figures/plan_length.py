@@ -11,7 +11,7 @@ from collections import Counter
 
 from hacaudit.audit.engine.figures.base import Compared, Context, EpisodeView, json_at
 from hacaudit.audit.engine.report import PlanLengthReport
-from hacaudit.audit.engine.tables import DASH, Section, Table, fmt_num, fmt_pct, num, pct
+from hacaudit.audit.engine.tables import DASH, Section, Table, fmt_pct, fmt_short, num, pct
 from hacaudit.events import PlanEnd, PlanStop
 
 _STABILISED = int(PlanStop.STABILISED)
@@ -56,7 +56,7 @@ class PlanLength:
         if not isinstance(pl, dict) or not isinstance(pl.get("plans"), int) or not pl["plans"]:
             return None  # no plans: plan reliability says so
         limited = _of_plans(doc, "max_goals")
-        return (f"Plans hold {fmt_num(pl.get('mean'))} goals on average; "
+        return (f"Plans hold {fmt_short(pl.get('mean'))} goals on average; "
                 f"{fmt_pct(None if limited is None else 1.0 - limited)} of them stopped before the goal limit "
                 "(at a fixed point, or a goal that ends the episode).")
 

@@ -27,8 +27,8 @@ from hacaudit.audit.engine.tables import (
     Section,
     Table,
     est_share,
-    fmt_num,
     fmt_pct,
+    fmt_short,
     interval_end,
     interval_words,
     num,
@@ -220,7 +220,7 @@ class Reward:
         met = reward.get("met_ci")
         said = interval_words(met) if isinstance(met, dict) else fmt_pct(json_at(reward, "met", "share"))
         return (f"Desired rewards: {said} of goals collected at least their minimum (median margin "
-                f"{fmt_num(json_at(reward, 'margin', 'median'))}).")
+                f"{fmt_short(json_at(reward, 'margin', 'median'))}).")
 
     def __init__(self) -> None:
         self.met = 0
@@ -269,7 +269,7 @@ def reach_sentence(doc: dict) -> str | None:
     interval = f" [{interval_end(ci['low'])}, {interval_end(ci['high'])}]" if isinstance(ci, dict) and ci.get(
         "enough") else ""
     return (f"Goals: a mean of {fmt_pct(json_at(reach, 'per_episode', 'mean'))}{interval} of each episode's goals "
-            f"were reached, over {fmt_num(json_at(reach, 'per_episode', 'n'))} episodes.")
+            f"were reached, over {fmt_short(json_at(reach, 'per_episode', 'n'))} episodes.")
 
 
 __all__ = ["Reach", "Reward"]

@@ -19,7 +19,7 @@ from hacaudit.audit.engine.figures.base import Bar, Compared, Gated, json_at
 from hacaudit.audit.engine.intervals import Estimate, from_json
 from hacaudit.audit.engine.report import SensitivityAtScale, SensitivityReport, Share
 from hacaudit.audit.engine.stats import describe
-from hacaudit.audit.engine.tables import fmt_num, fmt_pct
+from hacaudit.audit.engine.tables import fmt_pct, fmt_short
 from hacaudit.errors import LogError
 from hacaudit.events import ProbeResult, RunStarted
 from hacaudit.recording import TOPICS, LogReader
@@ -171,7 +171,7 @@ def sensitivity_sentence(doc: dict) -> str | None:
     moved = next((x for x in (json_at(last, "goal_beyond", "share"), last.get("goal_beyond"), last.get("beyond"))
                   if isinstance(x, (int, float)) and not isinstance(x, bool)), None)
     return ("Sensitivity to small changes of the state: at the largest noise scale "
-            f"({fmt_num(last.get('noise_scale', last.get('scale')))}), {fmt_pct(moved)} of goals moved a "
+            f"({fmt_short(last.get('noise_scale', last.get('scale')))}), {fmt_pct(moved)} of goals moved a "
             "threshold or more.")
 
 __all__ = ["PROBE_TOPIC", "SENSITIVITY_DEFINITION", "Sensitivity", "companion_path", "read_probe_log"]
