@@ -166,3 +166,13 @@ def test_explanation_shares_over_seeds_never_get_a_zero_width_interval():
     assert row[5] == "12 [12, 12] (n = 5)" and row[6] == "—"  # a median of steps is no share
     bare = explanation_row("x", [run({}) for _ in range(5)])
     assert bare[3] == "0.0% [0.0, 0.0] (n = 5)"
+
+
+def test_a_share_of_none_over_runs_is_written_with_a_width():
+    """Two runs that realised none of their ~8,700 plans' goal 3: the pooled Wilson interval's
+    upper end is 0.02%, and the table must not round it to [0.0, 0.0]."""
+    from hacaudit.audit.results.section import _iqm
+
+    text = _iqm([0.0, 0.0], ".1f", "%", scale=100.0, items=[8768, 8569])
+    assert text == "0.0% [0.0, 0.02] (n = 2)"
+    assert "[0.0, 0.0]" not in text

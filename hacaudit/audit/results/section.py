@@ -60,6 +60,10 @@ def _iqm(values: Sequence[float], fmt: str, unit: str = "", *, scale: float = 1.
 
     if e.low is None:
         return f"{f(e.value)}{unit} (n = 1)"
+    if unit == "%" and scale == 100.0:  # a share: its ends keep the digits that keep them off the point
+        from hacaudit.audit.engine.tables import interval_end
+
+        return f"{f(e.value)}{unit} [{interval_end(e.low)}, {interval_end(e.high)}] (n = {e.n})"
     return f"{f(e.value)}{unit} [{f(e.low)}, {f(e.high)}] (n = {e.n})"
 
 
