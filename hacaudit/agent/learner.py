@@ -134,7 +134,9 @@ class Learner:
         self.policy = NumpyActor(self.actor)
         heads = len(self.critic.weights[0])
         closs, q_sum, aloss = 0.0, 0.0, 0.0
-        for x in torch.stack(critic_losses).tolist():  # summed in update order, as the figures were
+        # summed one by one in update order, as the figures always were (Python 3.12's sum()
+        # compensates float rounding, which would change the logged figures' last bits)
+        for x in torch.stack(critic_losses).tolist():
             closs += x / heads
         for x in torch.stack(q_means).tolist():
             q_sum += x

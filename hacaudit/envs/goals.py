@@ -51,11 +51,8 @@ def reward_met(reward_collected, goal_reward: float):
     >>> reward_met(1.0, 2.0), reward_met(1.0, float("nan"))
     (False, True)
     """
-    if isinstance(goal_reward, float):  # one minimum (a Python or numpy float): the common case, first
-        if goal_reward != goal_reward:  # NaN
-            return np.ones_like(reward_collected, dtype=bool) if np.ndim(reward_collected) else True
-        return reward_collected >= goal_reward
-    if np.ndim(goal_reward):  # one minimum per goal: elementwise, NaN always met
+    # a float (Python's or numpy's) is one minimum, the common case: no np.ndim call for it
+    if not isinstance(goal_reward, float) and np.ndim(goal_reward):  # one minimum per goal: elementwise, NaN always met
         g = np.asarray(goal_reward, dtype=np.float64)
         with np.errstate(invalid="ignore"):
             return np.isnan(g) | (np.asarray(reward_collected, dtype=np.float64) >= g)
